@@ -141,3 +141,18 @@ def spherical(l: int, m: int, theta: sp.Expr, phi: sp.Expr, condon_shortley: boo
     legendre = sp.sin(theta) ** am * legendre_derivative(l, am).as_expr().subs(t, sp.cos(theta))
     trig = sp.cos(am * phi) if m >= 0 else sp.sin(am * phi)
     return k(l, m) * phase(m, condon_shortley) * legendre * trig
+
+
+def sphere_integral(poly: sp.Expr) -> sp.Expr:
+    """Exact integral of a polynomial in x, y, z over the unit sphere.
+
+    Monomial rule: int x^a y^b z^c dOmega = 2 G((a+1)/2) G((b+1)/2) G((c+1)/2) / G((a+b+c+3)/2)
+    for a, b, c all even, 0 otherwise (G = Gamma).  Independent of every SH formula,
+    so it can check normalisations (Eq. 13) and orthogonality."""
+    total = sp.Integer(0)
+    for (a, b, c), coeff in sp.Poly(sp.expand(poly), *XYZ).terms():
+        if a % 2 or b % 2 or c % 2:
+            continue
+        g = sp.gamma(sp.Rational(a + 1, 2)) * sp.gamma(sp.Rational(b + 1, 2)) * sp.gamma(sp.Rational(c + 1, 2))
+        total += coeff * 2 * g / sp.gamma(sp.Rational(a + b + c + 3, 2))
+    return sp.simplify(total)
