@@ -183,6 +183,7 @@ def _dtheta2_legendre(l: int, am: int) -> sp.Expr:
 
 
 def dtheta(l: int, m: int) -> sp.Expr:
+    """dY_l^m/dtheta (Eq. 27 times k_l^m A_m)."""
     H.check_lm(l, m)
     return H.k(l, m) * _dtheta_legendre(l, abs(m)) * azimuthal(m)
 
@@ -300,7 +301,11 @@ def scd_evaluate(lmax: int, xyz, level: int = 2):
 
     The angles come from atan2, as an implementation would compute them.  The
     angular derivatives divide by sin(theta) and the chain rule by rho, so at a pole
-    derivatives are inf/nan (with numpy's warnings); that is the method, not hidden."""
+    derivatives are inf/nan (with numpy's warnings), for m = 0 too since Eq. 27's
+    ``m ct/st`` is 0 * inf there; near a pole the Hessian loses digits like 1/theta.
+    That is the method, not hidden."""
+    if level not in (0, 1, 2):
+        raise ValueError(f"level must be 0, 1 or 2, got {level!r}")
     v = np.atleast_2d(np.asarray(xyz, dtype=np.float64))
     X, Y_, Z = v[:, 0], v[:, 1], v[:, 2]
     n, L = len(v), lmax + 1

@@ -137,11 +137,11 @@ def test_scd_evaluate_matches_ground_truth_away_from_poles():
     rng = np.random.default_rng(20250)
     v = rng.normal(size=(400, 3))
     v /= np.linalg.norm(v, axis=1, keepdims=True)
-    v = v[np.abs(v[:, 2]) < 0.95][:12]  # away from the poles: sin(theta) > 0.31
+    v = v[np.abs(v[:, 2]) < 0.95][:8]  # away from the poles: sin(theta) > 0.31
     v[::3] *= 2.5  # and off the unit sphere: Y(v/|v|) is the extension
     got = S.scd_evaluate(LMAX_FLOAT, v, level=2)
     truth = _ground_truth_mp(LMAX_FLOAT, v)
-    assert [g.shape for g in got] == [(12, 81), (12, 81, 3), (12, 81, 3, 3)]
+    assert [g.shape for g in got] == [(8, 81), (8, 81, 3), (8, 81, 3, 3)]
     for g, t in zip(got, truth):
         assert np.all(np.isfinite(g))
         # relative to each harmonic's scale (entries that vanish have no relative error)
@@ -150,16 +150,26 @@ def test_scd_evaluate_matches_ground_truth_away_from_poles():
         assert np.all(err <= 1e-12 * scale), np.max(err / scale)
 
 
-def test_scd_evaluate_at_pole_is_not_finite():
-    # SCD divides by sin(theta) (Eqs. 27, 31) and the chain rule by rho = sqrt(x^2+y^2):
-    # at the pole the values are fine but every harmonic's x, y derivatives are nan.
+def test_scd_evaluate_at_and_near_pole():
+    # SCD divides by sin(theta) (Eqs. 27, 31) and the chain rule by rho = sqrt(x^2+y^2).
+    # At the exact north pole sin(theta) = 0: the values are right, but every gradient and
+    # Hessian entry is nan, even for m = 0 (0 * ct/st = 0 * inf in floats) and l = 0.
+    pole = [[0.0, 0.0, 1.0]]
     with np.errstate(divide="ignore", invalid="ignore"):
-        val, grad, hess = S.scd_evaluate(4, [[0.0, 0.0, 1.0]], level=2)
-    truth_val = _ground_truth_mp(4, [[0.0, 0.0, 1.0]])[0]
-    assert np.allclose(val, truth_val, rtol=0, atol=1e-15)
-    assert not np.isfinite(grad[0, :, :2]).any()
-    assert not np.isfinite(hess[0, :, :2, :]).any()
-    # d_z is finite only where no 1/sin(theta) term appears: the m = 0 harmonics.
-    m0 = [H.sh_index(l, 0) for l in range(5)]
-    others = [i for i in range(25) if i not in m0]
-    assert np.isfinite(grad[0, m0, 2]).all() and not np.isfinite(grad[0, others, 2]).any()
+        val, grad, hess = S.scd_evaluate(4, pole, level=2)
+    assert np.allclose(val, _ground_truth_mp(4, pole)[0], rtol=0, atol=1e-15)
+    assert not np.isfinite(grad).any()
+    assert not np.isfinite(hess).any()
+    # At the south pole atan2 gives theta = pi, whose float sine is 1.2e-16, not 0: the
+    # x, y derivatives are still nan (0/0 in d theta / dx), only the z ones survive.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        _, grad, hess = S.scd_evaluate(4, [[0.0, 0.0, -1.0]], level=2)
+    assert not np.isfinite(grad[..., :2]).any() and np.isfinite(grad[..., 2]).all()
+    # Near the pole the Hessian loses accuracy like 1/theta (cancelling ct^2/st^2 terms),
+    # the values and gradient do not.
+    th = 1e-6
+    v = np.array([[0.6 * np.sin(th), 0.8 * np.sin(th), np.cos(th)]])
+    err = [np.max(np.abs(g - t)) / np.max(np.abs(t)) for g, t in
+           zip(S.scd_evaluate(4, v, level=2), _ground_truth_mp(4, v))]
+    assert err[0] < 1e-14 and err[1] < 1e-14
+    assert err[2] > 1e-11

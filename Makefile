@@ -1,0 +1,33 @@
+# The two entry points of the README: `make reproduce` and `make test`.
+# Each bootstraps what it needs: a virtual environment with the Python packages.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.shh-installed
+LMAX ?= 8
+
+.PHONY: reproduce test test-exhaustive audit clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test]'
+	touch $@
+
+## regenerate everything committed under paper_checks/ (and, later, generated/)
+reproduce: audit
+
+audit: $(STAMP)
+	$(BIN)/shh audit --lmax $(LMAX) --format md --out paper_checks/audit.md
+	$(BIN)/shh audit --lmax $(LMAX) --format json --out paper_checks/audit.json
+
+## the test suite; exhaustive checks run at a smaller bound (SHH_EXHAUSTIVE_LMAX)
+test: $(STAMP)
+	SHH_EXHAUSTIVE_LMAX=$${SHH_EXHAUSTIVE_LMAX:-6} $(BIN)/python -m pytest -q
+
+## the exhaustive checks at the full bound
+test-exhaustive: $(STAMP)
+	SHH_EXHAUSTIVE_LMAX=10 $(BIN)/python -m pytest -q -m exhaustive
+
+clean:
+	rm -rf $(VENV) *.egg-info .pytest_cache
