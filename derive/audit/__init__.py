@@ -17,7 +17,7 @@ import importlib
 from .framework import Result, run_item
 from .terms import l_sym, m_sym
 
-MODULES = ("eq09_19_ssh", "eq20_23_sh_hessian", "fig1_code")
+MODULES = ("eq01_08_lights", "eq09_19_ssh", "eq20_23_sh_hessian", "eq24_37_scd", "fig1_code")
 
 
 def all_items():

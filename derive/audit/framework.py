@@ -36,10 +36,18 @@ class AuditError(RuntimeError):
 class Formula:
     lhs: Callable
     rhs: Callable
+    vector: bool = False  # lhs and rhs are vectors compared component by component
 
     def members(self, E, l, m) -> tuple:
         r = self.rhs(E, l, m)
         return tuple(r) if isinstance(r, (tuple, list)) else (r,)
+
+    def pairs(self, E, l, m):
+        """(printed, true) pairs to compare: the members of a chain, or vector components."""
+        truth = self.lhs(E, l, m)
+        if self.vector:
+            return list(zip(self.rhs(E, l, m), truth))
+        return [(member, truth) for member in self.members(E, l, m)]
 
 
 @dataclass
@@ -69,15 +77,22 @@ class Space:
 
 
 def _exact_zero(expr) -> bool:
+    """Decide exactly whether ``expr`` is zero; never by a floating tolerance alone."""
     expr = sp.sympify(expr)
     if expr == 0:
         return True
     expanded = sp.expand(expr)
-    if expanded == 0:
+    if expanded == 0 or sp.radsimp(expanded) == 0:
         return True
-    # Algebraic numbers that expand cannot merge (nested radicals): decide by
-    # radsimp, never by a floating tolerance.
-    return sp.radsimp(expanded) == 0 or sp.nsimplify(expanded) == 0
+    if expanded.free_symbols:
+        return sp.simplify(expanded) == 0
+    # A number that expansion and radsimp could not reduce: if it is numerically
+    # tiny, demand a symbolic proof either way rather than guess.
+    if abs(sp.N(expanded, 60)) < sp.Float("1e-45"):
+        if sp.simplify(expanded) == 0:
+            return True
+        raise AuditError(f"cannot decide whether {expanded} is zero")
+    return False
 
 
 class PointSpace(Space):
@@ -172,9 +187,8 @@ def find_counterexample(formula: Formula, space: Space, domain: Iterable[tuple])
     """The first (l, m, point) in order where a member of the rhs differs from the lhs."""
     for l, m in domain:
         for provider, label in space.providers():
-            truth = formula.lhs(provider, l, m)
-            for member in formula.members(provider, l, m):
-                hit = space.witness(provider, label, sp.sympify(member) - truth, member, truth)
+            for printed, truth in formula.pairs(provider, l, m):
+                hit = space.witness(provider, label, sp.sympify(printed) - truth, printed, truth)
                 if hit is not None:
                     return Counterexample(l, m, *hit)
     return None
@@ -182,7 +196,8 @@ def find_counterexample(formula: Formula, space: Space, domain: Iterable[tuple])
 
 def render(formula: Formula, namer, l_name, m_name) -> str:
     lhs = formula.lhs(namer, l_name, m_name)
-    parts = [lhs] + list(formula.members(namer, l_name, m_name))
+    parts = [lhs] + ([formula.rhs(namer, l_name, m_name)] if formula.vector
+                     else list(formula.members(namer, l_name, m_name)))
     return " = ".join(sp.latex(p) for p in parts)
 
 
