@@ -56,6 +56,13 @@ class NamedLight:
     def sin(self, e): return sp.sin(e)
     def cos(self, e): return sp.cos(e)
     def tan(self, e): return sp.tan(e)
+    def hess_Lt(self, l): return sp.Symbol(f"\\mathcal{{H}}\\tilde{{L}}_{{{sp.latex(l)}}}")
+    def hess_L(self, l, m): return sp.Symbol(f"\\mathcal{{H}}L_{{{sp.latex(l)}}}^{{{sp.latex(m)}}}")
+    def toolkit_hess_Lt(self, l):
+        return sp.Symbol(r"-\sqrt{(2l+1)\pi}\,(P'_l(\alpha)\nabla\alpha\nabla\alpha^T + P_l(\alpha)\mathcal{H}\alpha)")
+    def toolkit_hess_L(self, l, m):
+        return sp.Symbol(r"\sqrt{\tfrac{4\pi}{2l+1}}(Y\mathcal{H}\tilde{L}_l + \nabla\tilde{L}_l\nabla Y^T "
+                         r"+ \nabla Y\nabla\tilde{L}_l^T + \tilde{L}_l\mathcal{H}Y)")
     def vec(self, factor, v): return factor * v
     def vsqrt(self, v): return sp.sqrt(v)
 
@@ -83,6 +90,10 @@ class LightPoint:
     def Lt(self, l): return self._v(SL.zh_coefficient_x(l))
     def grad_Lt(self, l): return _grad(("Lt", l), self.key)
     def tangent(self): return self.r / sp.sqrt(self.d**2 - self.r**2)
+    def hess_Lt(self, l): return _hess(("Lt", l), self.key)
+    def hess_L(self, l, m): return _hess(("L", l, m), self.key)
+    def toolkit_hess_Lt(self, l): return tuple(self._v(e) for row in SL.zh_hessian(l) for e in row)
+    def toolkit_hess_L(self, l, m): return tuple(self._v(e) for row in SL.sh_coefficient_hessian(l, m) for e in row)
     def sin(self, e): return sp.sin(e)
     def cos(self, e): return sp.cos(e)
     def tan(self, e): return sp.tan(e)
@@ -99,6 +110,16 @@ def _grad(key, config):
     x, y, r = config
     at = dict(zip(SL.X, x)) | dict(zip(SL.Y_CENTRE, y)) | {SL.RADIUS: r}
     return tuple(sp.radsimp(sp.diff(f, v).xreplace(at)) for v in SL.X)
+
+
+@lru_cache(maxsize=None)
+def _hess(key, config):
+    """Second sympy.diff in x of Ltilde_l or L_l^m (by diff of the whole expression), exactly at ``config``."""
+    kind, *args = key
+    f = SL.zh_coefficient_x(*args) if kind == "Lt" else SL.sh_coefficient(*args)
+    x, y, r = config
+    at = dict(zip(SL.X, x)) | dict(zip(SL.Y_CENTRE, y)) | {SL.RADIUS: r}
+    return tuple(sp.radsimp(sp.diff(f, a, b).xreplace(at)) for a in SL.X for b in SL.X)
 
 
 class AlphaSymbolic:
@@ -183,6 +204,23 @@ def items():
             corrected_text=r"\nabla\tilde{L}_l(\mathbf{x}) = \sqrt{(2l+1)\pi}\, \sin(a(\mathbf{x}))\nabla a(\mathbf{x}) P_l(\alpha)",
             note="The radical covers the whole product; only (2l+1) pi belongs under it (then Eq. 8 follows from "
                  "Eq. 7). The left-hand side continues Eq. (7)'s grad P_l(alpha) label."),
+    ] + beyond_the_supplement()
+
+
+def beyond_the_supplement():
+    """The Hessians the main paper needs and the supplement does not derive (toolkit formulas)."""
+    small = lambda L: [(l, m) for l in range(min(L, 2) + 1) for m in range(-l, l + 1)]
+    return [
+        _it("8", "Hessian of Ltilde_l (beyond the supplement)", Formula(
+            lambda E, l, m: E.hess_Lt(l), lambda E, l, m: E.toolkit_hess_Lt(l), vector=True),
+            note="Not in the supplement: the toolkit's derive.spherical_light.zh_hessian, with "
+                 "grad alpha = -r^2 (y - x)/(alpha d^4), checked against the second sympy.diff of Eq. (1)."),
+        Item("8", "Hessian of L_l^m (beyond the supplement)", Formula(
+            lambda E, l, m: E.hess_L(l, m), lambda E, l, m: E.toolkit_hess_L(l, m), vector=True),
+            CONFIG_SPACE, small, namer=NAMED,
+            note="Not in the supplement: L_l^m = sqrt(4 pi/(2l+1)) Ltilde_l Y_l^m(w) differentiated by the product "
+                 "rule (derive.spherical_light.sh_coefficient_hessian), checked against the second sympy.diff of "
+                 "L_l^m for l <= 2 (the cost of differentiating the whole expression grows fast)."),
     ]
 
 
