@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .. import harmonics as H
 from .. import ssh
 from .common import NAMER, OFF_SPHERE, POLYNOMIAL, UNIT_SPHERE, m_nonnegative, m_only, m_positive, m_zero, r_of
 from .framework import Formula, Item, PointSpace
+from .terms import PolynomialTerms
 
 AX = "xyz"
 
@@ -104,14 +106,8 @@ def _eq12():
     ]
 
 
-class _NormSpace(PointSpace):
-    """Eq. (13) is a normalisation: check that k_l^m Q_l^m A_m has unit norm on the sphere."""
-
-
 def _eq13():
-    from .. import harmonics as H
-    from .terms import PolynomialTerms
-
+    """Eq. (13) is a normalisation: check that k_l^m Q_l^m A_m has unit norm on the sphere."""
     space = PointSpace(lambda: [(PolynomialTerms(), "integral over S^2")],
                        "exact integral over the unit sphere of (k_l^m Q_l^m A_m)^2 (monomial Gamma-function rule)")
 
@@ -161,7 +157,7 @@ def _d1_printed_neg(a):
 
 
 def _d2_printed_pos(ab):
-    k, X, Y = (lambda E, l, m: E.k(l, m)), (lambda E: E.x), (lambda E: E.y)
+    k = lambda E, l, m: E.k(l, m)
     return {
         "xx": lambda E, l, m: k(E, l, m) * (E.x**2 * E.Q(l - 2, m + 2) * E.c(m)
                                             + E.Q(l - 1, m + 1) * (2 * E.x * E.c1(m) + E.c(m)) + E.Q(l, m) * E.c2(m)),

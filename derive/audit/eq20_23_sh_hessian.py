@@ -22,8 +22,8 @@ import sympy as sp
 
 from .. import ssh
 from .common import NAMER, UNIT_SPHERE, m_positive
-from .framework import Formula, Item
-from .terms import NamedTerms
+from .framework import Formula, Item, render
+from .terms import NamedTerms, l_sym, m_sym
 
 I = {"x": 0, "y": 1, "z": 2}
 
@@ -138,7 +138,7 @@ def letters_printed(E, l, m):
 
 
 def letters_corrected(E, l, m):
-    """The values Eq. (23) needs (its lines then hold as printed)."""
+    """The terms of Eqs. (20), (21) that Eq. (23) abbreviates; with them its lines hold as printed."""
     k = E.k(l, m)
     fixed = dict(letters_printed(E, l, m))
     fixed.update({
@@ -195,8 +195,6 @@ def _items_22_23():
             line = _eq23(ab, sign)
             lhs = lambda E, l, m, ab=ab, sign=sign: E.d2Y(l, sign * m, ab[0], ab[1])
             shown = Formula(lhs, lambda E, l, m, line=line: line(E, l, m, _letter_symbols(E, l, m)))
-            from .framework import render
-            from .terms import l_sym, m_sym
             text = render(shown, NAMER, l_sym, m_sym)
             items.append(_it(
                 "23", f"d_{ab} Y_l^{label}",

@@ -30,11 +30,6 @@ def _idx(e) -> str:
     return sp.latex(e).replace(" ", "")
 
 
-def _ssh_lhs_sign(m) -> str:
-    """LaTeX superscript of Y_l^m for a (possibly symbolic) signed m."""
-    return _idx(m)
-
-
 class NamedTerms(ssh.DefinitionTerms):
     """Symbols named as the supplement names them, for printing formulas."""
 
@@ -71,22 +66,22 @@ class NamedTerms(ssh.DefinitionTerms):
         return sp.Symbol(f"K_{{{_idx(l)}}}^{{{_idx(m)}}}")
 
     def Y(self, l, m):
-        return sp.Symbol(f"Y_{{{_idx(l)}}}^{{{_ssh_lhs_sign(m)}}}")
+        return sp.Symbol(f"Y_{{{_idx(l)}}}^{{{_idx(m)}}}")
 
     def Ytilde(self, l, m):
-        return sp.Symbol(f"\\tilde{{Y}}_{{{_idx(l)}}}^{{{_ssh_lhs_sign(m)}}}")
+        return sp.Symbol(f"\\tilde{{Y}}_{{{_idx(l)}}}^{{{_idx(m)}}}")
 
     def dY(self, l, m, a):
-        return sp.Symbol(f"\\partial_{{{a}}}Y_{{{_idx(l)}}}^{{{_ssh_lhs_sign(m)}}}")
+        return sp.Symbol(f"\\partial_{{{a}}}Y_{{{_idx(l)}}}^{{{_idx(m)}}}")
 
     def d2Y(self, l, m, a, b):
-        return sp.Symbol(f"\\partial_{{{a}{b}}}Y_{{{_idx(l)}}}^{{{_ssh_lhs_sign(m)}}}")
+        return sp.Symbol(f"\\partial_{{{a}{b}}}Y_{{{_idx(l)}}}^{{{_idx(m)}}}")
 
     def dYtilde(self, l, m, a):
-        return sp.Symbol(f"\\partial_{{{a}}}\\tilde{{Y}}_{{{_idx(l)}}}^{{{_ssh_lhs_sign(m)}}}")
+        return sp.Symbol(f"\\partial_{{{a}}}\\tilde{{Y}}_{{{_idx(l)}}}^{{{_idx(m)}}}")
 
     def d2Ytilde(self, l, m, a, b):
-        return sp.Symbol(f"\\partial_{{{a}{b}}}\\tilde{{Y}}_{{{_idx(l)}}}^{{{_ssh_lhs_sign(m)}}}")
+        return sp.Symbol(f"\\partial_{{{a}{b}}}\\tilde{{Y}}_{{{_idx(l)}}}^{{{_idx(m)}}}")
 
     def dQ(self, l, m, a):
         return sp.Symbol(f"\\partial_{{{a}}}Q_{{{_idx(l)}}}^{{{_idx(m)}}}")
