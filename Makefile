@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive audit clean
+.PHONY: reproduce test test-exhaustive generate audit clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
@@ -14,8 +14,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q -e '.[test]'
 	touch $@
 
-## regenerate everything committed under paper_checks/ (and, later, generated/)
-reproduce: audit
+## regenerate everything committed under generated/ and paper_checks/
+reproduce: generate audit
+
+generate: $(STAMP)
+	rm -rf generated/cpp generated/glsl generated/python
+	$(BIN)/shh generate --out generated
 
 audit: $(STAMP)
 	$(BIN)/shh audit --lmax $(LMAX) --format md --out paper_checks/audit.md

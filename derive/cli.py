@@ -65,6 +65,51 @@ def cmd_audit(args) -> int:
     return 0
 
 
+def band_list(text: str) -> tuple[int, ...]:
+    """argparse type for --bands: '1-16', '4', '2,4,8' or '1-4,8'; each in 1..16."""
+    bands = set()
+    for part in text.split(","):
+        part = part.strip()
+        lo, sep, hi = part.partition("-")
+        try:
+            a, b = int(lo), int(hi) if sep else int(lo)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part!r} is not a number or a range like 1-16") from None
+        if not (1 <= a <= b <= 16):
+            raise argparse.ArgumentTypeError(f"{part!r} must lie within 1-16 (L bands = L*L coefficients)")
+        bands.update(range(a, b + 1))
+    return tuple(sorted(bands))
+
+
+def choice_list(name: str, allowed: tuple[str, ...]):
+    """argparse type for a comma-separated subset of ``allowed``, kept in ``allowed`` order."""
+    def parse(text: str) -> tuple[str, ...]:
+        got = [w.strip() for w in text.split(",") if w.strip()]
+        bad = [w for w in got if w not in allowed]
+        if bad or not got:
+            raise argparse.ArgumentTypeError(
+                f"{', '.join(bad) or 'nothing'} not among {', '.join(allowed)}")
+        return tuple(a for a in allowed if a in got)
+    return parse
+
+
+def cmd_generate(args) -> int:
+    from .codegen.emit import GenerateOptions, progress_bar, render_all, write_all
+
+    out = args.out
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise SystemExit(f"shh: error: --out {out!r} exists and is not a directory")
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+        raise SystemExit(f"shh: error: --out {out!r}: cannot create it in {parent!r}")
+    options = GenerateOptions(bands=args.bands, levels=args.levels, backends=args.backends,
+                              precisions=args.precision, condon_shortley=not args.no_condon_shortley)
+    files = render_all(options, progress=progress_bar)
+    written = write_all(files, out)
+    print(f"shh generate: wrote {len(written)} files under {out}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shh",
@@ -80,6 +125,25 @@ def build_parser() -> argparse.ArgumentParser:
     audit.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
     audit.add_argument("--out", metavar="PATH", default=None, help="write to PATH instead of standard output")
     audit.set_defaults(func=cmd_audit)
+
+    from .codegen.backends import BACKENDS, PRECISIONS
+    from .codegen.spec import LEVELS
+    gen = sub.add_parser(
+        "generate", help="emit C++, GLSL and Python kernels from the Jinja templates",
+        description="Emit SH value, gradient and Hessian kernels for the chosen band counts, levels, "
+                    "backends and precisions into DIR/cpp, DIR/glsl and DIR/python.")
+    gen.add_argument("--bands", type=band_list, default=tuple(range(1, 17)),
+                     help="band counts L (L*L coefficients): a list or ranges within 1-16 (default 1-16)")
+    gen.add_argument("--levels", type=choice_list("levels", LEVELS), default=LEVELS,
+                     help="derivative levels, comma-separated (default value,grad,hessian)")
+    gen.add_argument("--backends", type=choice_list("backends", tuple(BACKENDS)), default=tuple(BACKENDS),
+                     help="backends, comma-separated (default cpp,glsl,python)")
+    gen.add_argument("--precision", type=choice_list("precision", PRECISIONS), default=PRECISIONS,
+                     help="precisions, comma-separated (default float,double; NumPy kernels follow their input)")
+    gen.add_argument("--no-condon-shortley", action="store_true",
+                     help="drop the Condon-Shortley phase (sphericart's convention)")
+    gen.add_argument("--out", metavar="DIR", default="generated", help="output folder (default generated)")
+    gen.set_defaults(func=cmd_generate)
     return parser
 
 

@@ -1,0 +1,118 @@
+"""One SymPy printer per backend; each override says why it exists.
+
+Shared rules (``LiteralRules``): numbers are printed as literals typed for the
+target precision — the exact value rounded once, to 17 significant digits for
+double and 9 for float (the nearest float32, not a double rounded again);
+placeholder constants ``K<n>`` print as the literal of their exact value; small
+integer powers print as products (``pow`` is slower, and GLSL's ``pow`` is
+undefined for negative bases).
+"""
+from __future__ import annotations
+
+import math
+
+import mpmath
+import numpy as np
+import sympy as sp
+from sympy.printing.cxx import CXX17CodePrinter
+from sympy.printing.glsl import GLSLPrinter
+from sympy.printing.pycode import PythonCodePrinter
+
+
+def nearest_float32(value: sp.Expr) -> np.float32:
+    """The float32 nearest to an exact value (ties: even), by comparison at 50 digits."""
+    exact = mpmath.mpf(sp.N(value, 50))
+    f = np.float32(float(exact))
+    candidates = [f, np.nextafter(f, np.float32(np.inf)), np.nextafter(f, np.float32(-np.inf))]
+    return min(candidates, key=lambda c: (abs(mpmath.mpf(float(c)) - exact), int(np.frombuffer(c.tobytes(), np.uint32)[0]) & 1))
+
+
+def decimal_digits(value: sp.Expr, precision: str) -> str:
+    """The value's literal digits (no suffix): 17 significant for double, 9 for float."""
+    if precision == "double":
+        f = float(sp.N(value, 50))  # correctly rounded from 50 digits
+        text = format(f, ".17g")
+    else:
+        text = format(float(nearest_float32(value)), ".9g")
+    if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
+        text += ".0"
+    return text
+
+
+class LiteralRules:
+    """Mixin: typed literals, placeholder constants, powers as products."""
+
+    precision = "double"
+    constants: dict = {}
+
+    def literal(self, value) -> str:
+        raise NotImplementedError
+
+    def _print_Integer(self, expr):
+        return self.literal(expr)
+
+    def _print_Rational(self, expr):
+        return self.literal(expr)
+
+    def _print_Float(self, expr):
+        return self.literal(expr)
+
+    def _print_Half(self, expr):
+        return self.literal(expr)
+
+    def _print_One(self, expr):
+        return self.literal(expr)
+
+    def _print_Zero(self, expr):
+        return self.literal(expr)
+
+    def _print_NegativeOne(self, expr):
+        return self.literal(expr)
+
+    def parenthesize(self, item, level, strict=False):
+        # A non-negative literal needs no parentheses in a product: "1.5*z", not "(1.5)*z".
+        if getattr(item, "is_Number", False) and item >= 0:
+            return self._print(item)
+        return super().parenthesize(item, level, strict)
+
+    def _print_Symbol(self, expr):
+        if expr in self.constants:  # exact constant from the kernel spec
+            return self.literal(self.constants[expr])
+        return expr.name
+
+    def _print_Pow(self, expr):
+        base, exp = expr.as_base_exp()
+        if exp.is_Integer and 2 <= exp <= 8:
+            b = self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"])
+            return "*".join([b] * int(exp))
+        raise ValueError(f"kernel expressions must not contain {expr}: only small positive integer powers")
+
+
+class CppPrinter(LiteralRules, CXX17CodePrinter):
+    def __init__(self, precision="double", constants=None):
+        super().__init__({"strict": False})
+        self.precision, self.constants = precision, constants or {}
+
+    def literal(self, value):
+        return decimal_digits(value, self.precision) + ("f" if self.precision == "float" else "")
+
+
+class GlslPrinter(LiteralRules, GLSLPrinter):
+    def __init__(self, precision="float", constants=None):
+        super().__init__()
+        self.precision, self.constants = precision, constants or {}
+
+    def literal(self, value):
+        # GLSL: an unsuffixed literal is a float; doubles need "lf" or they lose precision.
+        return decimal_digits(value, self.precision) + ("lf" if self.precision == "double" else "")
+
+
+class NumpyPrinter(LiteralRules, PythonCodePrinter):
+    """Plain arithmetic on NumPy arrays: only +, -, * appear in the kernels."""
+
+    def __init__(self, precision="double", constants=None):
+        super().__init__({"strict": False})
+        self.precision, self.constants = precision, constants or {}
+
+    def literal(self, value):
+        return decimal_digits(value, self.precision)
