@@ -1,0 +1,8 @@
+// Must not compile: no kernel is generated for L = 17 (tests/test_backend_cpp.py).
+#include "shh.hpp"
+
+int main() {
+    double ylm[17 * 17];
+    shh::sh<17, double>(0.0, 0.0, 1.0, ylm);
+    return 0;
+}

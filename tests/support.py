@@ -1,0 +1,144 @@
+"""Shared by the backend tests: directions, the reference, tolerances, building the C++ harness."""
+from __future__ import annotations
+
+import concurrent.futures
+import ctypes
+import hashlib
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+
+from derive import reference
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+GENERATED = ROOT / "generated"
+BUILD = ROOT / "build" / "tests"
+LEVELS = ("value", "grad", "hessian")
+EPS = {"double": np.finfo(np.float64).eps, "float": np.finfo(np.float32).eps}
+
+
+def unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def hard_directions() -> np.ndarray:
+    """Poles, points 1e-12 .. 1e-3 from them, the equator, the axes, the octant diagonals."""
+    rows = [[0, 0, 1], [0, 0, -1]]
+    for d in (1e-12, 1e-9, 1e-6, 1e-3):
+        for pole in (1, -1):
+            rows += [[d, 0, pole], [0, d, pole], [d * 0.6, -d * 0.8, pole]]
+    for phi in np.linspace(0, 2 * np.pi, 7, endpoint=False):
+        rows.append([np.cos(phi), np.sin(phi), 0])
+    rows += [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]]
+    rows += [[sx, sy, sz] for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)]
+    return unit(rows)
+
+
+def random_directions(n=24, seed=7) -> np.ndarray:
+    return unit(np.random.default_rng(seed).normal(size=(n, 3)))
+
+
+def all_directions() -> np.ndarray:
+    return np.concatenate([random_directions(), hard_directions()])
+
+
+_REFERENCE_CACHE: dict = {}
+
+
+def reference_for(xyz: np.ndarray, bands: int, condon_shortley=True):
+    key = (xyz.tobytes(), bands, condon_shortley)
+    if key not in _REFERENCE_CACHE:
+        _REFERENCE_CACHE[key] = reference.evaluate(xyz, bands, condon_shortley=condon_shortley)
+    return _REFERENCE_CACHE[key]
+
+
+def band_scale(bands: int) -> np.ndarray:
+    """Per coefficient, sqrt((2l+1)/(4 pi)): the size of band l (max |Y_l^0| on the sphere)."""
+    l = np.floor(np.sqrt(np.arange(bands * bands))).astype(int)
+    return np.sqrt((2 * l + 1) / (4 * np.pi)), l
+
+
+def tolerance(kind: str, precision: str, bands: int) -> np.ndarray:
+    """Absolute error allowed per coefficient, relative to the magnitude of the quantity.
+
+    A value of band l has size s_l = sqrt((2l+1)/(4 pi)); each derivative brings a factor of
+    about l + 1 (a degree-l polynomial).  The recurrence for Q_l^m takes l - m steps, each
+    adding a rounding error of a few ulps of terms of size s_l, so the error grows at most
+    linearly in l: we allow 8 (l + 1) ulps of the scaled size.  Measured errors stay well
+    below (see test_error_growth_is_linear)."""
+    s, l = band_scale(bands)
+    order = {"value": 0, "grad": 1, "hessian": 2}[kind]
+    return 8.0 * (l + 1) * EPS[precision] * s * (l + 1.0) ** order
+
+
+def assert_close(kind, got, want, precision, bands, what=""):
+    tol = tolerance(kind, precision, bands)
+    shape = (1, -1) + (1,) * (got.ndim - 2)
+    err = np.abs(got.astype(np.float64) - want)
+    bad = err > tol.reshape(shape)
+    if bad.any():
+        idx = np.argwhere(bad)[0]
+        raise AssertionError(f"{what} {kind} L={bands} {precision}: error {err[tuple(idx)]:.3e} > "
+                             f"{tol[idx[1]]:.3e} at point {idx[0]}, coefficient {idx[1]} (got {got[tuple(idx)]}, "
+                             f"want {want[tuple(idx)]})")
+
+
+# --- the C++ harness -----------------------------------------------------------
+
+CXXFLAGS = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+
+
+def _digest(*parts) -> str:
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(p if isinstance(p, bytes) else str(p).encode())
+    return h.hexdigest()[:16]
+
+
+def generated_digest() -> str:
+    files = sorted((GENERATED / "cpp").glob("*.hpp"))
+    return _digest(*(f.read_bytes() for f in files), (ROOT / "tests" / "cpp" / "harness.cpp").read_bytes())
+
+
+def build_harness(bands: int, extra_flags=(), tag="o2") -> pathlib.Path:
+    """Compile tests/cpp/harness.cpp for one band count into a shared library (cached by content)."""
+    out = BUILD / f"harness-{tag}-L{bands:02d}-{_digest(generated_digest(), extra_flags)}.so"
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        cmd = (["g++"] + CXXFLAGS + list(extra_flags) +
+               ["-shared", "-fPIC", f"-I{GENERATED / 'cpp'}", f"-DSHH_HARNESS_LMIN={bands}",
+                f"-DSHH_HARNESS_LMAX={bands}", str(ROOT / "tests" / "cpp" / "harness.cpp"), "-o", str(out) + ".tmp"])
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        os.replace(str(out) + ".tmp", out)
+    return out
+
+
+def build_all(bands_list, extra_flags=(), tag="o2") -> dict[int, pathlib.Path]:
+    # Largest first: the L = 16 unit dominates; two workers use the machine's two cores.
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
+        futures = {b: pool.submit(build_harness, b, extra_flags, tag) for b in sorted(bands_list, reverse=True)}
+        return {b: f.result() for b, f in sorted(futures.items())}
+
+
+class CppKernels:
+    """ctypes front end of a harness library."""
+
+    def __init__(self, path):
+        self.lib = ctypes.CDLL(str(path))
+
+    def __call__(self, bands, level, xyz, precision="double"):
+        dtype = np.float64 if precision == "double" else np.float32
+        ctype = ctypes.c_double if precision == "double" else ctypes.c_float
+        fn = getattr(self.lib, f"shh_eval_{precision}")
+        xyz = np.ascontiguousarray(xyz, dtype=dtype)
+        n, size = len(xyz), bands * bands
+        ylm = np.zeros((n, size), dtype)
+        grad = np.zeros((n, size, 3), dtype)
+        hess = np.zeros((n, size, 3, 3), dtype)
+        ptr = lambda a: a.ctypes.data_as(ctypes.POINTER(ctype))
+        rc = fn(bands, LEVELS.index(level), ptr(xyz), ctypes.c_size_t(n), ptr(ylm), ptr(grad), ptr(hess))
+        assert rc == 0, f"harness has no kernel for L = {bands}"
+        return {"value": (ylm,), "grad": (ylm, grad), "hessian": (ylm, grad, hess)}[level]

@@ -1,0 +1,79 @@
+"""C++ backend: compiled with -Wall -Wextra -Werror -pedantic, run through ctypes, checked
+against the high-precision reference for every L to 16, every level, float and double."""
+import subprocess
+
+import numpy as np
+import pytest
+
+import support as S
+
+BANDS = range(1, 17)
+
+
+@pytest.fixture(scope="module")
+def libs():
+    return {b: S.CppKernels(p) for b, p in S.build_all(BANDS).items()}
+
+
+def directions(precision):
+    xyz = S.all_directions()
+    # float kernels see float inputs: the reference is taken at the rounded direction
+    return S.unit(xyz.astype(np.float32).astype(np.float64)) if precision == "float" else xyz
+
+
+@pytest.mark.parametrize("bands", BANDS)
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_cpp_matches_reference(libs, bands, precision):
+    xyz = directions(precision)
+    ref = S.reference_for(xyz, bands)
+    for level in S.LEVELS:
+        got = libs[bands](bands, level, xyz, precision)
+        for kind, g, r in zip(S.LEVELS, got, ref):
+            S.assert_close(kind, g, r, precision, bands, what=f"C++ {level}-level")
+
+
+@pytest.mark.parametrize("bands", [2, 5, 9, 16])
+def test_cpp_unit_sphere_invariants(libs, bands):
+    xyz = S.all_directions()
+    y, g, h = libs[bands](bands, "hessian", xyz, "double")
+    s, l = S.band_scale(bands)
+    tol = 16 * (l + 1) ** 3 * S.EPS["double"] * s  # Hessian-sized quantities
+    np.testing.assert_array_equal(h, np.swapaxes(h, -1, -2))
+    assert (np.abs(np.einsum("pia,pa->pi", g, xyz)) <= tol).all()
+    assert (np.abs(np.einsum("piab,pb->pia", h, xyz) + g) <= tol[None, :, None]).all()
+    assert (np.abs(np.trace(h, axis1=-2, axis2=-1) + l * (l + 1) * y) <= tol).all()
+
+
+def _compile_and_run(tmp_path, source, flags, name):
+    exe = tmp_path / name
+    cmd = ["g++"] + S.CXXFLAGS + flags + [f"-I{S.GENERATED / 'cpp'}", str(S.ROOT / "tests" / "cpp" / source),
+                                         "-o", str(exe)]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return subprocess.run([str(exe)], capture_output=True, text=True)
+
+
+def test_cpp_under_address_and_undefined_sanitizers(tmp_path):
+    r = _compile_and_run(tmp_path, "sanitize_main.cpp",
+                         ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"],
+                         "sanitize")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr
+    assert r.stdout.count("0 violations") == 6, r.stdout
+
+
+def test_glm_overload_with_the_supplement_signature(tmp_path):
+    r = _compile_and_run(tmp_path, "glm_main.cpp", [], "glm")
+    assert r.returncode == 0, r.stderr
+    rows = np.array([[float(v) for v in line.split()] for line in r.stdout.splitlines()])
+    xyz = S.unit(np.array([[0.36, 0.48, 0.8]], dtype=np.float32).astype(np.float64))
+    y, g, h = S.reference_for(xyz, 4)
+    S.assert_close("value", rows[None, :, 0], y, "float", 4, "glm")
+    S.assert_close("grad", rows[None, :, 1:4], g, "float", 4, "glm")
+    S.assert_close("hessian", rows[None, :, 4:].reshape(1, 16, 3, 3), h, "float", 4, "glm")
+
+
+def test_a_missing_band_count_is_a_compile_error(tmp_path):
+    cmd = ["g++", "-std=c++17", "-fsyntax-only", f"-I{S.GENERATED / 'cpp'}",
+           str(S.ROOT / "tests" / "cpp" / "missing_kernel.cpp")]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode != 0 and "no sh kernel was generated" in r.stderr
