@@ -8,6 +8,18 @@ LMAX ?= 8
 
 .PHONY: reproduce test test-exhaustive generate audit clean
 
+# Debian packages the tests use: g++ (C++ backend), glslang-tools (GLSL validation),
+# EGL + Mesa llvmpipe (headless GLSL execution), libglm-dev (the GLM drop-in overload).
+DEBIAN_PACKAGES := g++ glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev
+DEBIAN_STAMP := $(VENV)/.shh-debian
+
+$(DEBIAN_STAMP): | $(STAMP)
+	@if ! dpkg -s $(DEBIAN_PACKAGES) >/dev/null 2>&1; then \
+		echo "installing Debian packages: $(DEBIAN_PACKAGES)"; \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PACKAGES); \
+	fi
+	touch $@
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
 	$(BIN)/pip install -q --upgrade pip
@@ -26,11 +38,11 @@ audit: $(STAMP)
 	$(BIN)/shh audit --lmax $(LMAX) --format json --out paper_checks/audit.json
 
 ## the test suite; exhaustive checks run at a smaller bound (SHH_EXHAUSTIVE_LMAX)
-test: $(STAMP)
+test: $(STAMP) $(DEBIAN_STAMP)
 	SHH_EXHAUSTIVE_LMAX=$${SHH_EXHAUSTIVE_LMAX:-6} $(BIN)/python -m pytest -q
 
 ## the exhaustive checks at the full bound
-test-exhaustive: $(STAMP)
+test-exhaustive: $(STAMP) $(DEBIAN_STAMP)
 	SHH_EXHAUSTIVE_LMAX=10 $(BIN)/python -m pytest -q -m exhaustive
 
 clean:

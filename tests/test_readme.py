@@ -1,0 +1,46 @@
+"""The README's examples run as printed."""
+import re
+import subprocess
+import sys
+
+import support as S
+
+README = (S.ROOT / "README.md").read_text()
+
+
+def block(lang):
+    blocks = re.findall(rf"```{lang}\n(.*?)```", README, re.S)
+    assert blocks, f"no {lang} example in the README"
+    return blocks[0]
+
+
+def test_readme_starts_with_the_two_commands():
+    first = block("sh").strip().splitlines()
+    assert [line.split("#")[0].strip() for line in first] == ["make reproduce", "make test"]
+
+
+def test_cpp_example(tmp_path):
+    src = tmp_path / "example.cpp"
+    src.write_text(block("cpp"))
+    exe = tmp_path / "example"
+    subprocess.run(["g++"] + S.CXXFLAGS + [f"-I{S.GENERATED / 'cpp'}", str(src), "-o", str(exe)], check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    assert out.startswith("Y_2^1 = ")
+
+
+def test_python_example():
+    r = subprocess.run([sys.executable, "-c", block("python")], capture_output=True, text=True,
+                       env={"PYTHONPATH": str(S.GENERATED / "python")})
+    assert r.returncode == 0 and not r.stderr, r.stderr
+    ratios = r.stdout.split("] [")[1].strip(" []\n").split()
+    assert [round(float(v), 12) for v in ratios] == [-6.0, -6.0]
+
+
+def test_glsl_example(tmp_path):
+    shader = ("#version 450\n" + (S.GENERATED / "glsl" / "shh_l04.glsl").read_text()
+              + "\nlayout(local_size_x = 1) in;\nlayout(std430, binding = 0) buffer B { float o[]; };\n"
+              + "uniform vec3 direction;\nvoid main() {\n" + block("glsl") + "o[0] = lap + 6.0 * ylm[7];\n}\n")
+    path = tmp_path / "example.comp"
+    path.write_text(shader)
+    r = subprocess.run(["glslangValidator", str(path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout
