@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate audit clean
+.PHONY: reproduce test test-exhaustive generate opcount audit clean
 
 # Debian packages the tests use: g++ (C++ backend), glslang-tools (GLSL validation),
 # EGL + Mesa llvmpipe (headless GLSL execution), libglm-dev (the GLM drop-in overload).
@@ -27,11 +27,15 @@ $(STAMP): pyproject.toml
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate audit
+reproduce: generate opcount audit
 
 generate: $(STAMP)
 	rm -rf generated/cpp generated/glsl generated/python
-	$(BIN)/shh generate --out generated
+	$(BIN)/shh generate --methods ssh,scd,closed_form --out generated
+
+opcount: $(STAMP)
+	$(BIN)/shh opcount --from generated --format md --out paper_checks/opcount_table.md --plot paper_checks/fig2_opcount
+	$(BIN)/shh opcount --from generated --format json --out paper_checks/opcount.json
 
 audit: $(STAMP)
 	$(BIN)/shh audit --lmax $(LMAX) --format md --out paper_checks/audit.md

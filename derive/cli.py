@@ -103,11 +103,33 @@ def cmd_generate(args) -> int:
     if not os.path.isdir(parent) or not os.access(parent, os.W_OK):
         raise SystemExit(f"shh: error: --out {out!r}: cannot create it in {parent!r}")
     options = GenerateOptions(bands=args.bands, levels=args.levels, backends=args.backends,
-                              precisions=args.precision, condon_shortley=not args.no_condon_shortley)
+                              precisions=args.precision, condon_shortley=not args.no_condon_shortley,
+                              methods=args.methods)
     files = render_all(options, progress=progress_bar)
     written = write_all(files, out)
     print(f"shh generate: wrote {len(written)} files under {out}", file=sys.stderr)
     return 0
+
+
+def cmd_opcount(args) -> int:
+    from .figures import opcount_table
+
+    if args.out is not None:
+        check_writable(args.out)
+    if args.plot is not None:
+        check_writable(args.plot)
+    rows = opcount_table(args.bands, progress=_count_progress, source=args.source)
+    from .figures import opcount_json, opcount_markdown, plot_opcount
+    write_output(opcount_json(rows) if args.format == "json" else opcount_markdown(rows), args.out)
+    if args.plot is not None:
+        for path in plot_opcount(rows, args.plot):
+            print(f"shh opcount: wrote {path}", file=sys.stderr)
+    return 0
+
+
+def _count_progress(done, total):
+    from .codegen.emit import progress_bar
+    progress_bar(done, total)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -127,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     audit.set_defaults(func=cmd_audit)
 
     from .codegen.backends import BACKENDS, PRECISIONS
-    from .codegen.spec import LEVELS
+    from .codegen.spec import LEVELS, METHODS
     gen = sub.add_parser(
         "generate", help="emit C++, GLSL and Python kernels from the Jinja templates",
         description="Emit SH value, gradient and Hessian kernels for the chosen band counts, levels, "
@@ -142,8 +164,27 @@ def build_parser() -> argparse.ArgumentParser:
                      help="precisions, comma-separated (default float,double; NumPy kernels follow their input)")
     gen.add_argument("--no-condon-shortley", action="store_true",
                      help="drop the Condon-Shortley phase (sphericart's convention)")
+    gen.add_argument("--methods", type=choice_list("methods", METHODS), default=("ssh",),
+                     help="ssh (the supplement's, default), scd and closed_form (comparison paths, C++ and "
+                          "Python only; closed_form up to L = 8)")
     gen.add_argument("--out", metavar="DIR", default="generated", help="output folder (default generated)")
     gen.set_defaults(func=cmd_generate)
+
+    op = sub.add_parser(
+        "opcount", help="count the operations of the emitted kernels (the supplement's Fig. 2)",
+        description="Count multiplications, additions, divisions, square roots and trigonometric calls of "
+                    "the SSH, SCD and closed-form kernels per band count and level; optionally plot Fig. 2.")
+    op.add_argument("--bands", type=band_list, default=tuple(range(1, 17)),
+                    help="band counts L within 1-16 (default 1-16; the closed form stops at 8)")
+    op.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
+    op.add_argument("--out", metavar="PATH", default=None, help="write the table to PATH instead of standard output")
+    op.add_argument("--from", dest="source", metavar="DIR", default=None,
+                    help="read the counts from the C++ emitted under DIR (e.g. generated) instead of building "
+                         "the kernels anew; both routes give the same numbers (tests check it)")
+    op.add_argument("--plot", metavar="PATH", default=None,
+                    help="write the figure as PATH.png and PATH.svg (a .png or .svg suffix is dropped)")
+    op.set_defaults(func=cmd_opcount)
+    return parser
     return parser
 
 

@@ -45,6 +45,11 @@ def all_directions() -> np.ndarray:
     return np.concatenate([random_directions(), hard_directions()])
 
 
+def away_from_poles(xyz, min_sin_theta=1e-3) -> np.ndarray:
+    """The directions where SCD is defined: sin(theta) >= min_sin_theta."""
+    return xyz[np.hypot(xyz[:, 0], xyz[:, 1]) >= min_sin_theta]
+
+
 _REFERENCE_CACHE: dict = {}
 
 
@@ -99,13 +104,18 @@ def _digest(*parts) -> str:
 
 
 def generated_digest() -> str:
-    files = sorted((GENERATED / "cpp").glob("*.hpp"))
+    files = sorted((GENERATED / "cpp").rglob("*.hpp"))
     return _digest(*(f.read_bytes() for f in files), (ROOT / "tests" / "cpp" / "harness.cpp").read_bytes())
 
 
-def build_harness(bands: int, extra_flags=(), tag="o2") -> pathlib.Path:
+METHOD_FLAGS = {"ssh": [], "scd": ['-DSHH_HEADER="shh_scd.hpp"', "-DSHH_NS=shh::scd"],
+                "closed_form": ['-DSHH_HEADER="shh_closed_form.hpp"', "-DSHH_NS=shh::closed_form"]}
+
+
+def build_harness(bands: int, extra_flags=(), tag="o2", method="ssh") -> pathlib.Path:
     """Compile tests/cpp/harness.cpp for one band count into a shared library (cached by content)."""
-    out = BUILD / f"harness-{tag}-L{bands:02d}-{_digest(generated_digest(), extra_flags)}.so"
+    extra_flags = tuple(METHOD_FLAGS[method]) + tuple(extra_flags)
+    out = BUILD / f"harness-{method}-{tag}-L{bands:02d}-{_digest(generated_digest(), extra_flags)}.so"
     if not out.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
         cmd = (["g++"] + CXXFLAGS + list(extra_flags) +
@@ -116,10 +126,11 @@ def build_harness(bands: int, extra_flags=(), tag="o2") -> pathlib.Path:
     return out
 
 
-def build_all(bands_list, extra_flags=(), tag="o2") -> dict[int, pathlib.Path]:
+def build_all(bands_list, extra_flags=(), tag="o2", method="ssh") -> dict[int, pathlib.Path]:
     # Largest first: the L = 16 unit dominates; two workers use the machine's two cores.
     with concurrent.futures.ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-        futures = {b: pool.submit(build_harness, b, extra_flags, tag) for b in sorted(bands_list, reverse=True)}
+        futures = {b: pool.submit(build_harness, b, extra_flags, tag, method)
+                   for b in sorted(bands_list, reverse=True)}
         return {b: f.result() for b, f in sorted(futures.items())}
 
 

@@ -14,12 +14,12 @@ import sympy as sp
 import support as S
 from derive.codegen.emit import GenerateOptions, format_bands, render_all
 from derive.codegen.printers import CppPrinter, decimal_digits, nearest_float32
-from derive.codegen.spec import KernelOptions, build
+from derive.codegen.spec import METHODS, KernelOptions, build
 
 
 def test_committed_generated_code_is_reproduced():
     """Fails with a diff when generated/ is stale: run `make generate` (or `make reproduce`) and commit."""
-    fresh = render_all(GenerateOptions())
+    fresh = render_all(GenerateOptions(methods=METHODS))  # as `make generate` runs it
     on_disk = {str(p.relative_to(S.GENERATED)): p.read_text()
                for p in sorted(S.GENERATED.rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
     assert sorted(on_disk) == sorted(fresh), "file sets differ: " + str(set(on_disk) ^ set(fresh))
@@ -61,8 +61,10 @@ def test_literals_are_typed_and_correctly_rounded():
     assert np.float32(decimal_digits(k11, "float")) == f
     assert CppPrinter("float").doprint(2 * sp.Symbol("x") ** 3) == "2.0f*x*x*x"
     assert CppPrinter("double").doprint(sp.Rational(3, 2) * sp.Symbol("z")) == "1.5*z"
+    assert CppPrinter("double").doprint(1 / sp.Symbol("x")) == "1.0/x"
+    assert CppPrinter("float").doprint(sp.sqrt(sp.Symbol("x"))) == "std::sqrt(x)"
     with pytest.raises(ValueError, match="small positive integer powers"):
-        CppPrinter("double").doprint(1 / sp.Symbol("x"))
+        CppPrinter("double").doprint(sp.Symbol("x") ** -2)
 
 
 def test_generated_code_has_no_pow_or_division():

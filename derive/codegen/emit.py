@@ -13,12 +13,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import jinja2
+import sympy as sp
 
+from ..opcount import count_spec
 from .backends import BACKENDS, Backend
-from .spec import LEVELS, KernelOptions, KernelSpec, build
+from .spec import LEVELS, METHODS, KernelOptions, KernelSpec, build
 
 TEMPLATES = Path(__file__).resolve().parents[2] / "templates"
 ALL_BANDS = tuple(range(1, 17))
+# The comparison paths (SCD, closed form) are emitted for C++ and Python only; the closed form
+# only up to L = 8, since SymPy's CSE of the expanded closed forms takes minutes beyond that.
+COMPARISON_BACKENDS = ("cpp", "python")
+CLOSED_FORM_MAX_BANDS = 8
+NAMESPACE = {"ssh": "shh", "scd": "shh::scd", "closed_form": "shh::closed_form"}
 
 
 @dataclass(frozen=True)
@@ -28,6 +35,16 @@ class GenerateOptions:
     backends: tuple = tuple(BACKENDS)
     precisions: tuple = ("float", "double")
     condon_shortley: bool = True
+    methods: tuple = ("ssh",)
+
+    def bands_for(self, method: str, backend: str) -> tuple:
+        """The band counts emitted for ``method`` on ``backend`` (see COMPARISON_BACKENDS)."""
+        if method == "ssh":
+            return self.bands
+        if backend not in COMPARISON_BACKENDS:
+            return ()
+        limit = CLOSED_FORM_MAX_BANDS if method == "closed_form" else 16
+        return tuple(b for b in self.bands if b <= limit)
 
     def command(self) -> str:
         """The command line that regenerates exactly these files (without --out)."""
@@ -35,6 +52,8 @@ class GenerateOptions:
                  f"--backends {','.join(self.backends)}", f"--precision {','.join(self.precisions)}"]
         if not self.condon_shortley:
             parts.append("--no-condon-shortley")
+        if self.methods != ("ssh",):
+            parts.append(f"--methods {','.join(self.methods)}")
         return " ".join(parts)
 
     @property
@@ -72,6 +91,9 @@ class PrintedKernel:
     precision: str
     scalar: str
     lines: list
+    method: str = "ssh"
+    uses_sqrt: bool = False
+    operations: str = ""       # derive.opcount's count of this kernel, for its comment
 
 
 def print_kernel(spec: KernelSpec, backend: Backend, precision: str) -> PrintedKernel:
@@ -88,8 +110,10 @@ def print_kernel(spec: KernelSpec, backend: Backend, precision: str) -> PrintedK
             l = int(i**0.5)
             comment = f"Y_{l}^{i - l * (l + 1)}"
         lines.append(Line(name, printer.doprint(step.expr), step.section, comment, stores.get(step.target, [])))
+    uses_sqrt = any(p.exp == sp.S.Half for step in spec.steps for p in step.expr.atoms(sp.Pow))
     return PrintedKernel(spec.name, spec.options.level, spec.options.bands, spec.size, precision,
-                         backend.scalar[precision], lines)
+                         backend.scalar[precision], lines, spec.options.method, uses_sqrt,
+                         count_spec(spec).comment())
 
 
 def environment() -> jinja2.Environment:
@@ -99,63 +123,102 @@ def environment() -> jinja2.Environment:
         autoescape=False)
 
 
-def _kernels(options: GenerateOptions, backend: Backend, bands: int, progress) -> list[PrintedKernel]:
+def _kernels(options: GenerateOptions, backend: Backend, bands: int, progress, method="ssh") -> list[PrintedKernel]:
     # A backend with one body for every dtype (NumPy) ignores --precision.
     wanted = ([p for p in options.precisions if p in backend.precisions] if len(backend.precisions) > 1
               else list(backend.precisions))
     out = []
     for level in options.levels:
-        spec = build(KernelOptions(bands, level, options.condon_shortley))
+        spec = build(KernelOptions(bands, level, options.condon_shortley, method))
         out += [print_kernel(spec, backend, p) for p in wanted]
         progress()
     return out
 
 
-def render_all(options: GenerateOptions, progress=None) -> dict[str, str]:
-    """Every file of the generation as {path relative to the output folder: text}."""
+def _render_band(options: GenerateOptions, method: str, bands: int):
+    """All files of one (method, L) for every backend: one job, so its specs are built once."""
+    env = environment()
+    where = dict(method=method, namespace=NAMESPACE[method], command=options.command(),
+                 convention=options.convention, options=options)
+    files, kernels_by_backend = {}, {}
+    for name in options.backends:
+        if bands not in options.bands_for(method, name):
+            continue
+        backend = BACKENDS[name]
+        kernels = _kernels(options, backend, bands, lambda: None, method)
+        # the index templates need only each kernel's name and level
+        kernels_by_backend[name] = [PrintedKernel(k.name, k.level, k.bands, k.size, k.precision, k.scalar, [],
+                                                  k.method) for k in kernels]
+        for path, template, kw in _files_for_band(backend, bands, kernels, method):
+            files[path] = env.get_template(template).render(bands=bands, kernels=kw, **where)
+    return files, kernels_by_backend
+
+
+def render_all(options: GenerateOptions, progress=None, workers: int | None = None) -> dict[str, str]:
+    """Every file of the generation as {path relative to the output folder: text}.
+
+    Jobs (method, L) run in parallel processes; the result is assembled by path, so it does
+    not depend on which job finishes first."""
+    jobs = sorted({(method, b) for method in options.methods for name in options.backends
+                   for b in options.bands_for(method, name)}, key=lambda j: (-j[1], j[0]))
+    workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
+    results = {}
+    if workers > 1:
+        import concurrent.futures
+        import multiprocessing
+        ctx = multiprocessing.get_context("spawn")  # no inherited state: same bytes as a serial run
+        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            futures = {pool.submit(_render_band, options, *job): job for job in jobs}
+            for n, future in enumerate(concurrent.futures.as_completed(futures)):
+                results[futures[future]] = future.result()
+                if progress:
+                    progress(n + 1, len(jobs))
+    else:
+        for n, job in enumerate(jobs):
+            results[job] = _render_band(options, *job)
+            if progress:
+                progress(n + 1, len(jobs))
     env = environment()
     files: dict[str, str] = {}
-    steps = len(options.backends) * len(options.bands) * len(options.levels)
-    done = [0]
-
-    def tick():
-        done[0] += 1
-        if progress:
-            progress(done[0], steps)
-
-    common = dict(command=options.command(), convention=options.convention, options=options)
-    for name in options.backends:
-        backend = BACKENDS[name]
-        per_band = []
-        for bands in options.bands:
-            kernels = _kernels(options, backend, bands, tick)
-            per_band.append((bands, kernels))
-            for path, template, kw in _files_for_band(backend, bands, kernels):
-                files[path] = env.get_template(template).render(bands=bands, kernels=kw, **common)
-        for path, template in _index_files(backend, options):
-            files[path] = env.get_template(template).render(per_band=per_band, **common)
+    for (method, b), (band_files, _) in results.items():
+        files.update(band_files)
+    for method in options.methods:
+        for name in options.backends:
+            band_list = options.bands_for(method, name)
+            if not band_list:
+                continue
+            per_band = [(b, results[(method, b)][1][name]) for b in band_list]
+            where = dict(method=method, namespace=NAMESPACE[method], command=options.command(),
+                         convention=options.convention, options=options)
+            for path, template in _index_files(BACKENDS[name], options, method):
+                files[path] = env.get_template(template).render(per_band=per_band, **where)
     return dict(sorted(files.items()))
 
 
-def _files_for_band(backend: Backend, bands: int, kernels: list[PrintedKernel]):
+def _subdir(method: str) -> str:
+    return "" if method == "ssh" else method + "/"
+
+
+def _files_for_band(backend: Backend, bands: int, kernels: list[PrintedKernel], method: str):
+    sub = _subdir(method)
     if backend.name == "cpp":
-        yield f"cpp/shh_l{bands:02d}.hpp", "cpp/kernels.hpp.jinja", kernels
+        yield f"cpp/{sub}shh_l{bands:02d}.hpp", "cpp/kernels.hpp.jinja", kernels
     elif backend.name == "glsl":
         for precision, suffix in (("float", ""), ("double", "_double")):
             chosen = [k for k in kernels if k.precision == precision]
             if chosen:
                 yield f"glsl/shh_l{bands:02d}{suffix}.glsl", "glsl/kernels.glsl.jinja", chosen
     else:
-        yield f"python/shh_kernels/l{bands:02d}.py", "python/kernels.py.jinja", kernels
+        yield f"python/shh_kernels/{sub}l{bands:02d}.py", "python/kernels.py.jinja", kernels
 
 
-def _index_files(backend: Backend, options: GenerateOptions):
+def _index_files(backend: Backend, options: GenerateOptions, method: str):
     if backend.name == "cpp":
-        yield "cpp/shh.hpp", "cpp/shh.hpp.jinja"
-        if "hessian" in options.levels and "float" in options.precisions:
+        yield ("cpp/shh.hpp" if method == "ssh" else f"cpp/shh_{method}.hpp"), "cpp/shh.hpp.jinja"
+        if method == "ssh" and "hessian" in options.levels and "float" in options.precisions:
             yield "cpp/shh_glm.hpp", "cpp/glm.hpp.jinja"
     elif backend.name == "python":
-        yield "python/shh_kernels/__init__.py", "python/__init__.py.jinja"
+        yield f"python/shh_kernels/{_subdir(method)}__init__.py", "python/__init__.py.jinja"
 
 
 def write_all(files: dict[str, str], out: str) -> list[str]:

@@ -80,15 +80,25 @@ class LiteralRules:
             return self.literal(self.constants[expr])
         return expr.name
 
+    sqrt_function = "sqrt"
+
     def _print_Pow(self, expr):
         base, exp = expr.as_base_exp()
-        if exp.is_Integer and 2 <= exp <= 8:
-            b = self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"])
+        b = self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"])
+        if exp.is_Integer and 2 <= exp <= 32:
             return "*".join([b] * int(exp))
-        raise ValueError(f"kernel expressions must not contain {expr}: only small positive integer powers")
+        # The SCD method needs sqrt(x^2 + y^2) and 1/sin(theta): one call and one division.
+        if exp == sp.S.Half:
+            return f"{self.sqrt_function}({self._print(base)})"
+        if exp == -1:
+            return f"{self.literal(sp.Integer(1))}/{b}"
+        raise ValueError(f"kernel expressions must not contain {expr}: only small positive integer powers, "
+                         "sqrt and a reciprocal")
 
 
 class CppPrinter(LiteralRules, CXX17CodePrinter):
+    sqrt_function = "std::sqrt"
+
     def __init__(self, precision="double", constants=None):
         super().__init__({"strict": False})
         self.precision, self.constants = precision, constants or {}
@@ -108,7 +118,9 @@ class GlslPrinter(LiteralRules, GLSLPrinter):
 
 
 class NumpyPrinter(LiteralRules, PythonCodePrinter):
-    """Plain arithmetic on NumPy arrays: only +, -, * appear in the kernels."""
+    """Plain arithmetic on NumPy arrays: +, -, * (and np.sqrt, a reciprocal in SCD kernels)."""
+
+    sqrt_function = "np.sqrt"
 
     def __init__(self, precision="double", constants=None):
         super().__init__({"strict": False})

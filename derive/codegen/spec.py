@@ -23,6 +23,7 @@ from .. import harmonics as H
 from .. import ssh
 
 LEVELS = ("value", "grad", "hessian")
+METHODS = ("ssh", "scd", "closed_form")
 X, Y, Z = sp.symbols("x y z", real=True)
 
 
@@ -31,8 +32,11 @@ class KernelOptions:
     bands: int                 # L: degrees l = 0 .. L-1, L*L coefficients
     level: str                 # "value", "grad" or "hessian"
     condon_shortley: bool = True
+    method: str = "ssh"        # "ssh" (the supplement's), "scd" (Mezieres et al.) or "closed_form"
 
     def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if not isinstance(self.bands, int) or not 1 <= self.bands <= 32:
             raise ValueError(f"bands must be an integer in 1..32, got {self.bands!r}")
         if self.level not in LEVELS:
@@ -221,13 +225,31 @@ def _cse(exprs: list[sp.Expr]):
 @lru_cache(maxsize=None)
 def build(options: KernelOptions) -> KernelSpec:
     """The kernel spec for ``options`` (cached: the same options give the same object)."""
-    recurrence = recurrence_steps(options.bands)
-    outputs, stores = output_steps(options)
+    if options.method == "ssh":
+        recurrence = recurrence_steps(options.bands)
+        outputs, stores = output_steps(options)
+    elif options.method == "scd":
+        from .scd_spec import scd_steps
+        recurrence, outputs, stores = scd_steps(options)
+    else:
+        from .closed_form_spec import closed_form_steps
+        recurrence, outputs, stores = closed_form_steps(options)
     table = ConstantTable()
     tagged = [table.tag(st.expr) for st in outputs]
     replacements, reduced = _cse(tagged)
     ordered = _just_in_time(replacements, [(st.target, expr) for st, expr in zip(outputs, reduced)])
-    return KernelSpec(options, recurrence + ordered, stores, dict(table.values))
+    return KernelSpec(options, _live(recurrence + ordered, stores), stores, dict(table.values))
+
+
+def _live(steps: list[Step], stores: list[Store]) -> list[Step]:
+    """Drop steps whose result nothing reads (e.g. 1/sin(theta) in a one-band SCD value kernel)."""
+    live = {s.local for s in stores}
+    kept = []
+    for step in reversed(steps):
+        if step.target in live:
+            kept.append(step)
+            live |= step.expr.free_symbols
+    return kept[::-1]
 
 
 def _just_in_time(shared, outputs) -> list[Step]:

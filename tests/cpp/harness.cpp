@@ -1,7 +1,12 @@
 // Test harness: every generated kernel behind one C ABI, for ctypes.
 // shh_eval_<T>(L, level, xyz, n, ylm, grad, hess): level 0 = value, 1 = grad, 2 = hessian.
-// Returns 0, or -1 for an L that this build does not cover.
-#include "shh.hpp"
+// Returns 0, or -1 for an L that this build does not cover. SHH_HEADER and SHH_NS pick the
+// method: "shh.hpp" / shh (default), "shh_scd.hpp" / shh::scd, "shh_closed_form.hpp" / shh::closed_form.
+#ifndef SHH_HEADER
+#define SHH_HEADER "shh.hpp"
+#define SHH_NS shh
+#endif
+#include SHH_HEADER
 
 #ifndef SHH_HARNESS_LMIN
 #define SHH_HARNESS_LMIN 1
@@ -15,11 +20,11 @@ namespace {
 template <int L, typename T>
 void run(int level, const T* xyz, std::size_t n, T* ylm, T* grad, T* hess) {
     if (level == 0)
-        shh::sh_batch<L, T>(xyz, n, ylm);
+        SHH_NS::sh_batch<L, T>(xyz, n, ylm);
     else if (level == 1)
-        shh::sh_grad_batch<L, T>(xyz, n, ylm, grad);
+        SHH_NS::sh_grad_batch<L, T>(xyz, n, ylm, grad);
     else
-        shh::sh_hessian_batch<L, T>(xyz, n, ylm, grad, hess);
+        SHH_NS::sh_hessian_batch<L, T>(xyz, n, ylm, grad, hess);
 }
 
 template <typename T, int L = SHH_HARNESS_LMIN>

@@ -1,0 +1,65 @@
+"""The comparison paths of Fig. 2 run and are right: SCD (C++ and Python, L to 16, away from the
+poles, where it divides by sin theta) and the closed form (C++ and Python, L to 8)."""
+import sys
+
+import numpy as np
+import pytest
+
+import support as S
+
+sys.path.insert(0, str(S.GENERATED / "python"))
+import shh_kernels  # noqa: E402
+import shh_kernels.closed_form as closed_form  # noqa: E402
+import shh_kernels.scd as scd  # noqa: E402
+
+LIMIT = {"scd": 16, "closed_form": 8}
+
+
+def directions(method, precision="double"):
+    xyz = S.all_directions()
+    if precision == "float":
+        xyz = S.unit(xyz.astype(np.float32).astype(np.float64))
+    # SCD only where sin(theta) >= 0.05: its error grows like 1/sin(theta) toward the poles
+    return S.away_from_poles(xyz, 0.05) if method == "scd" else xyz
+
+
+def scd_tolerance_factor(method):
+    """SCD's chain rule carries 1/sin(theta): at sin(theta) >= 0.05 a factor <= 20 on the gradient
+    bound and 400 on the Hessian's, on top of the SSH bound; the closed form gets the SSH bound."""
+    return {"scd": (1, 20, 400), "closed_form": (1, 1, 1)}[method]
+
+
+@pytest.mark.parametrize("method", ["scd", "closed_form"])
+def test_python_comparison_kernels(method):
+    mod = {"scd": scd, "closed_form": closed_form}[method]
+    xyz = directions(method)
+    for bands in range(1, LIMIT[method] + 1):
+        ref = S.reference_for(xyz, bands)
+        got = mod.sh_hessian(xyz, bands)
+        for kind, g, r, f in zip(S.LEVELS, got, ref, scd_tolerance_factor(method)):
+            S.assert_close(kind, g / f, r / f, "double", bands, what=f"{method} NumPy")
+
+
+@pytest.mark.parametrize("method", ["scd", "closed_form"])
+def test_cpp_comparison_kernels(method):
+    libs = S.build_all(range(1, LIMIT[method] + 1), method=method)
+    for precision in ("double", "float"):
+        xyz = directions(method, precision)
+        for bands, path in libs.items():
+            kernels = S.CppKernels(path)
+            ref = S.reference_for(xyz, bands)
+            for level in S.LEVELS:
+                got = kernels(bands, level, xyz, precision)
+                for kind, g, r, f in zip(S.LEVELS, got, ref, scd_tolerance_factor(method)):
+                    S.assert_close(kind, g / f, r / f, precision, bands, what=f"{method} C++ {level}-level")
+
+
+def test_scd_fails_at_the_pole_and_ssh_does_not():
+    """SCD divides by sin(theta): at the pole its derivatives are not finite. This is the
+    method's known weakness, shown, not hidden; the SSH kernels are exact there."""
+    pole = np.array([[0.0, 0.0, 1.0]])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        _, g, h = scd.sh_hessian(pole, 3)
+    assert not np.isfinite(g).all() and not np.isfinite(h).all()
+    y2, g2, h2 = shh_kernels.sh_hessian(pole, 3)
+    assert np.isfinite(y2).all() and np.isfinite(g2).all() and np.isfinite(h2).all()

@@ -1,0 +1,83 @@
+"""The operation counter: rules pinned on hand-checked expressions, its two routes agree on every
+emitted kernel, and the committed Fig. 2 reproduction regenerates byte for byte."""
+import re
+
+import pytest
+import sympy as sp
+
+import support as S
+from derive.codegen.printers import CppPrinter
+from derive.opcount import OpCount, count_cpp, count_cpp_expression, count_expr
+
+x, y, z, a, b, c = sp.symbols("x y z a b c", real=True)
+K = sp.Symbol("K0", real=True)  # a placeholder constant, as the kernel specs carry them
+CONSTANTS = {K: sp.sqrt(3) / (2 * sp.sqrt(sp.pi))}
+
+HAND_CHECKED = [
+    (x * y * z, OpCount(mul=2)),                        # n factors: n - 1
+    (-x * y, OpCount(mul=1)),                           # a sign is free
+    (2 * x, OpCount(mul=1)),                            # x2 counts like any constant
+    (a + b - c, OpCount(add=2)),                        # subtraction is an addition
+    (x**3, OpCount(mul=2)),                             # printed x*x*x
+    (a * b + c, OpCount(mul=1, add=1)),                 # no FMA fusion
+    (sp.sqrt(x**2 + y**2), OpCount(mul=2, add=1, sqrt=1)),
+    (1 / x, OpCount(div=1)),
+    (-K, OpCount()),                                    # a literal
+    (z, OpCount()),                                     # a copy
+    (K * x * (a - 2 * b), OpCount(mul=3, add=1)),
+    (sp.Rational(3, 2) * z * a - sp.Rational(1, 2) * b, OpCount(mul=3, add=1)),
+]
+
+
+@pytest.mark.parametrize("expr, want", HAND_CHECKED)
+def test_counting_rules(expr, want):
+    assert count_expr(expr) == want
+
+
+def test_an_exact_constant_is_one_literal():
+    assert count_expr(-CONSTANTS[K] * x) == OpCount(mul=1)
+
+
+@pytest.mark.parametrize("expr, want", HAND_CHECKED)
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_the_cpp_route_reads_the_same_from_the_printed_text(expr, want, precision):
+    assert count_cpp_expression(CppPrinter(precision, CONSTANTS).doprint(expr)) == want
+
+
+def _comment_counts(text):
+    """The route-1 counts that the emitter wrote above each kernel."""
+    found = re.findall(r"^// Operations \(derive\.opcount\): (\d+) mul, (\d+) add, (\d+) div, (\d+) sqrt, "
+                       r"(\d+) trig\.\ntemplate <>\ninline void (\w+)<(\d+), (\w+)>", text, re.M)
+    return {(n, int(L), t): OpCount(*map(int, nums)) for *nums, n, L, t in found}
+
+
+def test_both_routes_agree_on_every_emitted_cpp_kernel():
+    checked = 0
+    for path in sorted((S.GENERATED / "cpp").rglob("shh_l*.hpp")):
+        text = path.read_text()
+        route1, route2 = _comment_counts(text), count_cpp(text)
+        assert route1 and route1.keys() == route2.keys(), path
+        for key in route1:
+            assert route1[key] == route2[key], (path, key, route1[key], route2[key])
+            checked += 1
+    assert checked == 16 * 6 * 2 + 8 * 6  # ssh and scd for L = 1..16, closed form to 8; 3 levels x 2 types
+
+
+def test_committed_figure_and_tables_are_reproduced(tmp_path):
+    from derive.figures import opcount_json, opcount_markdown, opcount_table, plot_opcount
+    rows = opcount_table(range(1, 17), source=S.GENERATED)
+    assert (S.ROOT / "paper_checks" / "opcount_table.md").read_text() == opcount_markdown(rows)
+    assert (S.ROOT / "paper_checks" / "opcount.json").read_text() == opcount_json(rows)
+    for path in plot_opcount(rows, tmp_path / "fig2_opcount"):
+        name = path.rsplit("/", 1)[-1]
+        assert (S.ROOT / "paper_checks" / name).read_bytes() == open(path, "rb").read(), name
+
+
+def test_the_note_quotes_the_table():
+    """Every ratio quoted in paper_checks/fig2_note.md is one the committed table (or figure data) has."""
+    note = (S.ROOT / "paper_checks" / "fig2_note.md").read_text()
+    table = (S.ROOT / "paper_checks" / "opcount_table.md").read_text()
+    quoted = re.findall(r"(\d+\.\d\d)x", note)
+    assert len(quoted) > 10
+    for q in quoted:
+        assert f"| {q} |" in table, q
