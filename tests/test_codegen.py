@@ -68,7 +68,7 @@ def test_literals_are_typed_and_correctly_rounded():
 
 
 def test_generated_code_has_no_pow_or_division():
-    for path in sorted((S.GENERATED / "cpp").glob("shh_l*.hpp")) + sorted((S.GENERATED / "python").rglob("l*.py")):
+    for path in sorted((S.GENERATED / "cpp").glob("shh_l*.hpp")) + sorted((S.GENERATED / "python" / "shh_kernels").glob("l*.py")):
         comment = "//" if path.suffix == ".hpp" else "#"
         code = "\n".join(l.split(comment)[0] for l in path.read_text().splitlines())
         assert "pow(" not in code and "**" not in code and "/" not in code, path

@@ -13,6 +13,9 @@ import shh_kernels.closed_form as closed_form  # noqa: E402
 import shh_kernels.scd as scd  # noqa: E402
 
 LIMIT = {"scd": 16, "closed_form": 8}
+# C++ SCD kernels compile about twice as slowly as SSH ones (55 s for L = 16): the C++ test covers
+# L <= 8 and 16; the NumPy test, printed from the same specs, covers every L to 16.
+CPP_BANDS = {"scd": list(range(1, 9)) + [16], "closed_form": list(range(1, 9))}
 
 
 def directions(method, precision="double"):
@@ -42,7 +45,7 @@ def test_python_comparison_kernels(method):
 
 @pytest.mark.parametrize("method", ["scd", "closed_form"])
 def test_cpp_comparison_kernels(method):
-    libs = S.build_all(range(1, LIMIT[method] + 1), method=method)
+    libs = S.build_all(CPP_BANDS[method], method=method)
     for precision in ("double", "float"):
         xyz = directions(method, precision)
         for bands, path in libs.items():
