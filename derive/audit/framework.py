@@ -20,7 +20,7 @@ corrected formula must itself pass the same check or the audit fails loudly.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
 import sympy as sp

@@ -17,7 +17,7 @@ import sympy as sp
 
 from ..opcount import count_spec
 from .backends import BACKENDS, Backend
-from .spec import LEVELS, METHODS, KernelOptions, KernelSpec, build
+from .spec import LEVELS, KernelOptions, KernelSpec, build
 
 TEMPLATES = Path(__file__).resolve().parents[2] / "templates"
 ALL_BANDS = tuple(range(1, 17))
