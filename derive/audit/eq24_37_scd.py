@@ -65,6 +65,8 @@ class NamedAngles:
     def s(self, l, m): return self._s("s", l, m)
     def dt(self, l, m): return self._s(r"\partial_{\theta}t", l, m)
     def d_of_q(self, l, m): return sp.Symbol(rf"\partial_{{\theta}}\left(P_{{{sp.latex(l)}}}^{{{sp.latex(m)}}}/\sin^{{{sp.latex(m)}}}\theta\right)")
+    def t_true(self, l, m): return self._s("t", l, m)
+    def s_true(self, l, m): return self._s("s", l, m)
     def d2_of_q(self, l, m): return sp.Symbol(rf"\partial_{{\theta\theta}}\left(P_{{{sp.latex(l)}}}^{{{sp.latex(m)}}}/\sin^{{{sp.latex(m)}}}\theta\right)")
     def cos_m(self, m, angle): return sp.cos(m * angle)
     def sin_m(self, m, angle): return sp.sin(m * angle)
@@ -117,6 +119,7 @@ class AnglePoint:
     def dt(self, l, m): return self._v(scd.d_theta(scd.t(l, m)))
     def d_of_q(self, l, m): return self._v(scd.t_definition(l, m))
     def d2_of_q(self, l, m): return self._v(scd.s_definition(l, m))
+    t_true, s_true = d_of_q, d2_of_q  # t, s of lower order fed into a recurrence line: the true values
 
     def cos_m(self, m, angle):
         c, s = (self.ct, self.st) if angle == "theta" else (self.point.cos_phi, self.point.sin_phi)
@@ -214,19 +217,20 @@ def _s_line(E, l, m, q_index_l):
     """The general line of Eq. (33) with the true s_(l-1), s_(l-2), t_(l-1) fed in, so the
     line itself is what is checked; ``q_index_l``: use q_l^m (as printed) instead of q_(l-1)^m."""
     qq = E.q(l, m) if q_index_l else E.q(l - 1, m)
-    return ((2 * l - 1) * (E.ct * (E.d2_of_q(l - 1, m) - qq) - 2 * E.st * E.d_of_q(l - 1, m))
-            - (l + m - 1) * E.d2_of_q(l - 2, m)) / (l - m)
+    return ((2 * l - 1) * (E.ct * (E.s_true(l - 1, m) - qq) - 2 * E.st * E.t_true(l - 1, m))
+            - (l + m - 1) * E.s_true(l - 2, m)) / (l - m)
 
 
 def _eq31_33():
-    s_true = lambda E, l, m: E.d2_of_q(l, m)
+    s_true = lambda E, l, m: E.s_true(l, m)
     return [
         _it("31", "d_thth P_l^m / sin^m", Formula(
             lambda E, l, m: E.d2P(l, m) / E.st**m,
             lambda E, l, m: (m * (m - 1) * E.ct**2 / E.st**2 * E.q(l, m) - m * E.q(l, m)
                              + 2 * m * E.ct / E.st * E.t(l, m) + E.s(l, m))), m_nonnegative),
         _it("32", "s = d_th t = d_thth (P/sin^m)", Formula(
-            s_true, lambda E, l, m: (E.dt(l, m), E.s(l, m))), m_nonnegative),
+            s_true, lambda E, l, m: (E.dt(l, m), E.s(l, m))), m_nonnegative,
+            printed_text=r"s_{l}^{m} = \partial_{\theta}t_{l}^{m} = \partial_{\theta\theta}\left(P_{l}^{m}/\sin^{m}\theta\right)"),
         _it("33", "s_m^m = 0", Formula(s_true, lambda E, l, m: sp.Integer(0)),
             lambda L: [(m, m) for m in range(L + 1)]),
         _it("33", "s_(m+1)^m", Formula(s_true, lambda E, l, m: -(2 * m + 1) * (E.ct * E.q(l, m))),
