@@ -112,24 +112,19 @@ def cmd_generate(args) -> int:
 
 
 def cmd_opcount(args) -> int:
-    from .figures import opcount_table
+    from .codegen.emit import progress_bar
+    from .figures import opcount_json, opcount_markdown, opcount_table, plot_opcount
 
     if args.out is not None:
         check_writable(args.out)
     if args.plot is not None:
         check_writable(args.plot)
-    rows = opcount_table(args.bands, progress=_count_progress, source=args.source)
-    from .figures import opcount_json, opcount_markdown, plot_opcount
+    rows = opcount_table(args.bands, progress=progress_bar, source=args.source)
     write_output(opcount_json(rows) if args.format == "json" else opcount_markdown(rows), args.out)
     if args.plot is not None:
         for path in plot_opcount(rows, args.plot):
             print(f"shh opcount: wrote {path}", file=sys.stderr)
     return 0
-
-
-def _count_progress(done, total):
-    from .codegen.emit import progress_bar
-    progress_bar(done, total)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -66,3 +66,25 @@ def test_scd_fails_at_the_pole_and_ssh_does_not():
     assert not np.isfinite(g).all() and not np.isfinite(h).all()
     y2, g2, h2 = shh_kernels.sh_hessian(pole, 3)
     assert np.isfinite(y2).all() and np.isfinite(g2).all() and np.isfinite(h2).all()
+
+
+def test_scd_angle_derivatives_on_the_sphere_are_eqs_36_37():
+    """The angle form that the SCD kernels print equals derive.scd's closed forms (checked there
+    against sympy.diff of atan2) at exact rational points of the unit sphere."""
+    import sympy as sp
+
+    from derive import scd as scd_core
+    from derive.codegen import scd_spec
+    from derive.points import UNIT_POINTS
+
+    mine = scd_spec.angle_derivatives_on_sphere()
+    d = scd_core.angle_derivatives()
+    theirs = (d.theta, d.phi, d.theta2, d.phi2)
+    flat = lambda t: [e for row in t for e in (row if isinstance(row, tuple) else (row,))]
+    for p in UNIT_POINTS:
+        angles = {scd_spec.st: p.sin_theta, scd_spec.inv_st: 1 / p.sin_theta, scd_spec.cp: p.cos_phi,
+                  scd_spec.sp_: p.sin_phi, scd_spec.ct: p.cos_theta}
+        cart = dict(zip((scd_core.x, scd_core.y, scd_core.z), p.xyz))
+        for a, b in zip(mine, theirs):
+            for e_mine, e_theirs in zip(flat(a), flat(b)):
+                assert sp.simplify(sp.sympify(e_mine).xreplace(angles) - sp.sympify(e_theirs).xreplace(cart)) == 0

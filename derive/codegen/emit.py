@@ -123,7 +123,7 @@ def environment() -> jinja2.Environment:
         autoescape=False)
 
 
-def _kernels(options: GenerateOptions, backend: Backend, bands: int, progress, method="ssh") -> list[PrintedKernel]:
+def _kernels(options: GenerateOptions, backend: Backend, bands: int, method="ssh") -> list[PrintedKernel]:
     # A backend with one body for every dtype (NumPy) ignores --precision.
     wanted = ([p for p in options.precisions if p in backend.precisions] if len(backend.precisions) > 1
               else list(backend.precisions))
@@ -131,7 +131,6 @@ def _kernels(options: GenerateOptions, backend: Backend, bands: int, progress, m
     for level in options.levels:
         spec = build(KernelOptions(bands, level, options.condon_shortley, method))
         out += [print_kernel(spec, backend, p) for p in wanted]
-        progress()
     return out
 
 
@@ -145,7 +144,7 @@ def _render_band(options: GenerateOptions, method: str, bands: int):
         if bands not in options.bands_for(method, name):
             continue
         backend = BACKENDS[name]
-        kernels = _kernels(options, backend, bands, lambda: None, method)
+        kernels = _kernels(options, backend, bands, method)
         # the index templates need only each kernel's name and level
         kernels_by_backend[name] = [PrintedKernel(k.name, k.level, k.bands, k.size, k.precision, k.scalar, [],
                                                   k.method) for k in kernels]

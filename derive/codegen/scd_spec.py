@@ -106,7 +106,7 @@ def angular(l, m, condon_shortley):
 def angle_derivatives_on_sphere():
     """d_a theta, d_a phi, d_ab theta, d_ab phi (Eqs. 36, 37) at |x| = 1 in sin/cos of the angles:
     the closed forms of ``derive.scd.angle_derivatives`` with r = 1, rho = sin(theta), x = rho cos(phi),
-    y = rho sin(phi), z = cos(theta) (tests/test_scd_kernels.py checks them at exact points)."""
+    y = rho sin(phi), z = cos(theta) (tests/test_comparison_methods.py checks them at exact points)."""
     d_theta = (ct * cp, ct * sp_, -st)
     d_phi = (-sp_ * inv_st, cp * inv_st, sp.Integer(0))
     th_xz, th_yz = cp * (st**2 - ct**2), sp_ * (st**2 - ct**2)
