@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate opcount audit clean
+.PHONY: reproduce test test-exhaustive generate opcount audit bench clean
 
 # Debian packages the tests use: g++ (C++ backend), glslang-tools (GLSL validation),
 # EGL + Mesa llvmpipe (headless GLSL execution), libglm-dev (the GLM drop-in overload).
@@ -27,7 +27,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate opcount audit
+reproduce: generate opcount audit bench
 
 generate: $(STAMP)
 	rm -rf generated/cpp generated/glsl generated/python
@@ -40,6 +40,11 @@ opcount: $(STAMP)
 audit: $(STAMP)
 	$(BIN)/shh audit --lmax $(LMAX) --format md --out paper_checks/audit.md
 	$(BIN)/shh audit --lmax $(LMAX) --format json --out paper_checks/audit.json
+
+## accuracy vs time of every method and peer, one run (one thread; about 10 minutes)
+bench: $(STAMP) $(DEBIAN_STAMP)
+	$(BIN)/shh bench --bands 2,4,8,16 --format md --out paper_checks/bench.md --json paper_checks/bench.json \
+		--plot paper_checks/bench_pareto
 
 ## the test suite; exhaustive checks run at a smaller bound (SHH_EXHAUSTIVE_LMAX)
 test: $(STAMP) $(DEBIAN_STAMP)

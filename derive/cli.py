@@ -127,6 +127,36 @@ def cmd_opcount(args) -> int:
     return 0
 
 
+def positive_int(name: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be at least 1, got {value}")
+        return value
+    return parse
+
+
+def cmd_bench(args) -> int:
+    from .bench import report, run
+
+    for path in (args.out, args.json, args.plot):
+        if path is not None:
+            check_writable(path)
+    result = run.bench(bands=args.bands, levels=args.levels, points=args.points,
+                       threads=1 if args.threads == "1" else "all", samples=args.samples, stream=not args.no_stream,
+                       progress=lambda msg: print(f"shh bench: {msg}", file=sys.stderr, flush=True))
+    write_output(report.to_json(result) if args.format == "json" else report.to_markdown(result), args.out)
+    if args.json is not None:
+        write_output(report.to_json(result), args.json)
+    if args.plot is not None:
+        for path in report.plot_pareto(result, args.plot):
+            print(f"shh bench: wrote {path}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shh",
@@ -179,7 +209,28 @@ def build_parser() -> argparse.ArgumentParser:
     op.add_argument("--plot", metavar="PATH", default=None,
                     help="write the figure as PATH.png and PATH.svg (a .png or .svg suffix is dropped)")
     op.set_defaults(func=cmd_opcount)
-    return parser
+
+    bench = sub.add_parser(
+        "bench", help="accuracy and time of every method and peer on the same directions, in one run",
+        description="Time and score shh's C++ (SSH float/double, SCD, closed form, contracted), NumPy, "
+                    "sphericart (C++ and Python), scipy and finite differences on the same directions, against "
+                    "a 50-digit mpmath reference; in cache and streaming; with compute and memory bounds.")
+    bench.add_argument("--bands", type=band_list, default=(2, 4, 8, 16), help="band counts (default 2,4,8,16)")
+    bench.add_argument("--levels", type=choice_list("levels", LEVELS), default=LEVELS,
+                       help="levels, comma-separated (default value,grad,hessian)")
+    bench.add_argument("--points", type=positive_int("--points"), default=1000,
+                       help="directions in the in-cache batch (default 1000)")
+    bench.add_argument("--threads", choices=("1", "all"), default="1", help="1 (default) or all cores")
+    bench.add_argument("--samples", type=positive_int("--samples"), default=7,
+                       help="timed samples per measurement; the median is reported (default 7)")
+    bench.add_argument("--no-stream", action="store_true", help="skip the streaming regime")
+    bench.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
+    bench.add_argument("--out", metavar="PATH", default=None, help="write to PATH instead of standard output")
+    bench.add_argument("--json", metavar="PATH", default=None,
+                       help="also write the JSON rows of the same run to PATH")
+    bench.add_argument("--plot", metavar="PATH", default=None,
+                       help="write the Pareto plot as PATH.png and PATH.svg")
+    bench.set_defaults(func=cmd_bench)
     return parser
 
 

@@ -95,7 +95,8 @@ def count_spec(spec) -> OpCount:
 # --- route 2: the emitted C++ text ---------------------------------------------------
 
 _TOKEN = re.compile(r"\s*(?:(\d+\.\d*(?:e[-+]?\d+)?f?)|([A-Za-z_][\w:]*)|(.))")
-_KERNEL = re.compile(r"^inline void (\w+)<(\d+), (\w+)>\(.*?\) \{$(.*?)^\}$", re.M | re.S)
+_KERNEL = re.compile(r"^inline SHH_ALWAYS_INLINE void (\w+)_kernel\(Band<(\d+)>, Scalar<(\w+)>, .*?\) \{$(.*?)^\}$",
+                     re.M | re.S)
 _ASSIGN = re.compile(r"^\s*const \w+ \w+ = (.*);$")
 
 

@@ -112,6 +112,16 @@ METHOD_FLAGS = {"ssh": [], "scd": ['-DSHH_HEADER="shh_scd.hpp"', "-DSHH_NS=shh::
                 "closed_form": ['-DSHH_HEADER="shh_closed_form.hpp"', "-DSHH_NS=shh::closed_form"]}
 
 
+# The entries harness (normalising, blocked and contracted entry points) instantiates many more
+# kernels; -O1 compiles it about 8x faster than -O2 (an L = 16 Hessian block entry: 10 s against
+# 85 s) and changes no result (no fast-math either way).
+# Beyond L = 8 only the Hessian level of the two normalising block entries (plain and contracted).
+def entries_flags(bands: int) -> tuple:
+    if bands <= 8:
+        return ("-O1", "-DSHH_HARNESS_ENTRIES")
+    return ("-O1", "-DSHH_HARNESS_ENTRIES", "-DSHH_HARNESS_ENTRY_LEVELS=4", "-DSHH_HARNESS_ENTRY_KINDS=20")
+
+
 def build_harness(bands: int, extra_flags=(), tag="o2", method="ssh") -> pathlib.Path:
     """Compile tests/cpp/harness.cpp for one band count into a shared library (cached by content)."""
     extra_flags = tuple(METHOD_FLAGS[method]) + tuple(extra_flags)
@@ -126,10 +136,11 @@ def build_harness(bands: int, extra_flags=(), tag="o2", method="ssh") -> pathlib
     return out
 
 
-def build_all(bands_list, extra_flags=(), tag="o2", method="ssh") -> dict[int, pathlib.Path]:
+def build_all(bands_list, extra_flags=(), tag="o2", method="ssh", entries=False) -> dict[int, pathlib.Path]:
     # Largest first: the L = 16 unit dominates; two workers use the machine's two cores.
     with concurrent.futures.ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 2)) as pool:
-        futures = {b: pool.submit(build_harness, b, extra_flags, tag, method)
+        futures = {b: pool.submit(build_harness, b, tuple(extra_flags) + (entries_flags(b) if entries else ()),
+                                  tag + ("-entries" if entries else ""), method)
                    for b in sorted(bands_list, reverse=True)}
         return {b: f.result() for b, f in sorted(futures.items())}
 
@@ -153,3 +164,24 @@ class CppKernels:
         rc = fn(bands, LEVELS.index(level), ptr(xyz), ctypes.c_size_t(n), ptr(ylm), ptr(grad), ptr(hess))
         assert rc == 0, f"harness has no kernel for L = {bands}"
         return {"value": (ylm,), "grad": (ylm, grad), "hessian": (ylm, grad, hess)}[level]
+
+    ENTRIES = {"normalized": 0, "block": 1, "normalized_block": 2, "contract": 3, "contract_normalized_block": 4}
+    CHANNELS = 3
+
+    def entry(self, name, bands, level, xyz, precision="double", coeffs=None):
+        """Another entry point (see harness.cpp): (outputs in AoS layout, invalid rows reported)."""
+        dtype = np.float64 if precision == "double" else np.float32
+        ctype = ctypes.c_double if precision == "double" else ctypes.c_float
+        fn = getattr(self.lib, f"shh_entry_{precision}")
+        fn.restype = ctypes.c_long
+        xyz = np.ascontiguousarray(xyz, dtype=dtype)
+        n, size = len(xyz), bands * bands
+        k = self.CHANNELS if name.startswith("contract") else size
+        out = (np.zeros((n, k), dtype), np.zeros((n, k, 3), dtype), np.zeros((n, k, 3, 3), dtype))
+        c = np.ascontiguousarray(np.zeros((self.CHANNELS, size)) if coeffs is None else coeffs, dtype=dtype)
+        ptr = lambda a: a.ctypes.data_as(ctypes.POINTER(ctype))
+        bad = fn(bands, LEVELS.index(level), self.ENTRIES[name], ptr(xyz), ctypes.c_size_t(n), ptr(c),
+                 *(ptr(a) for a in out))
+        assert bad != -1, f"harness has no kernel for L = {bands}"
+        assert bad != -2, f"harness built without the {level} entries (see entries_flags)"
+        return out[:LEVELS.index(level) + 1], bad

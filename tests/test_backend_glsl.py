@@ -85,3 +85,66 @@ def test_glsl_executes_and_matches_reference(ctx, bands, precision):
         got = run_kernel(ctx, bands, level, precision, xyz)
         for kind, g, r in zip(S.LEVELS, got, ref):
             S.assert_close(kind, g, r, precision, bands, what=f"GLSL {level}-level")
+
+
+def run_variant(ctx, bands, level, precision, xyz, variant, coeffs=None):
+    """Run a _normalized or _contract(_normalized) kernel; outputs as in run_kernel (contract: one channel)."""
+    dtype = np.float64 if precision == "double" else np.float32
+    program = ctx.compute_shader(compute_shader(S.GENERATED, bands, level, precision, variant=variant))
+    pts = np.ascontiguousarray(xyz, dtype=dtype)
+    n, size = len(pts), bands * bands
+    k = 1 if "contract" in variant else size
+    buffers = [ctx.buffer(pts.tobytes()), ctx.buffer(reserve=n * STRIDE[level] * k * pts.itemsize)]
+    if coeffs is not None:
+        buffers.append(ctx.buffer(np.ascontiguousarray(coeffs, dtype=dtype).tobytes()))
+    for binding, buf in enumerate(buffers):
+        buf.bind_to_storage_buffer(binding)
+    program["count"].value = n
+    program.run(group_x=(n + 31) // 32)
+    res = np.frombuffer(buffers[1].read(), dtype=dtype).reshape(n, STRIDE[level] * k)
+    for obj in buffers + [program]:
+        obj.release()
+    parts = [res[:, :k]]
+    if level != "value":
+        parts.append(res[:, k:4 * k].reshape(n, k, 3))
+    if level == "hessian":
+        parts.append(res[:, 4 * k:].reshape(n, k, 3, 3))
+    return parts
+
+
+@pytest.mark.parametrize("bands", [1, 4])
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_glsl_normalized_takes_any_length_and_poisons_bad_rows(ctx, bands, precision):
+    lengths = [1e-20, 1e-3, 1.0, 7.25, 1e20] if precision == "double" else [1e-15, 1e-3, 1.0, 7.25, 1e15]
+    dirs = S.all_directions()
+    if precision == "float":
+        dirs = S.unit(dirs.astype(np.float32).astype(np.float64))
+    ref = S.reference_for(dirs, bands)
+    for length in lengths:
+        got = run_variant(ctx, bands, "hessian", precision, dirs * length, "_normalized")
+        for k, (kind, g, r) in enumerate(zip(S.LEVELS, got, ref)):
+            S.assert_close(kind, g * length ** k, r, precision, bands, what=f"GLSL normalized |v|={length}")
+    bad = np.array([[0.0, 0.0, 0.0], [np.nan, 0, 1], [np.inf, 0, 0], [0.0, 0.6, 0.8]])
+    got = run_variant(ctx, bands, "hessian", precision, bad, "_normalized")
+    for arr in got:
+        assert np.isnan(arr[:3]).all() and np.isfinite(arr[3]).all()
+
+
+@pytest.mark.parametrize("bands", [2, 5])
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_glsl_contracted_equals_the_contracted_reference(ctx, bands, precision):
+    xyz = S.all_directions()
+    if precision == "float":
+        xyz = S.unit(xyz.astype(np.float32).astype(np.float64))
+    coeffs = np.random.default_rng(bands).normal(size=bands * bands)
+    if precision == "float":
+        coeffs = coeffs.astype(np.float32).astype(np.float64)
+    y, g, h = S.reference_for(xyz, bands)
+    want = (y @ coeffs, np.einsum("pia,i->pa", g, coeffs), np.einsum("piab,i->pab", h, coeffs))
+    for variant, length in (("_contract", 1.0), ("_contract_normalized", 3.5)):
+        for level in S.LEVELS if variant == "_contract" else ("hessian",):
+            got = run_variant(ctx, bands, level, precision, xyz * length, variant, coeffs)
+            for k, (kind, gk, w) in enumerate(zip(S.LEVELS, got, want)):
+                tol = 2 * np.abs(coeffs) @ S.tolerance(kind, precision, bands)
+                err = np.abs(gk[:, 0] * length ** k - w)
+                assert (err <= tol).all(), (variant, level, kind, err.max(), tol)

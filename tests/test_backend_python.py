@@ -42,7 +42,9 @@ def test_python_shapes_and_empty_input():
 def test_python_bad_input_is_named():
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
         shh_kernels.sh(np.zeros((4, 2)), 2)
-    with pytest.raises(ValueError, match=r"rows \[1\] are not finite"):
+    with pytest.raises(ValueError, match=r"rows \[1\] are zero, NaN or Inf"):
         shh_kernels.sh(np.array([[0, 0, 1.0], [np.nan, 0, 0]]), 2)
+    with pytest.raises(ValueError, match=r"rows \[0\] are not unit vectors .*normalize=True"):
+        shh_kernels.sh(np.array([[0, 0, 2.0], [0, 0, 1.0]]), 2)
     with pytest.raises(ValueError, match="bands must be one of"):
         shh_kernels.sh(np.array([[0, 0, 1.0]]), 17)

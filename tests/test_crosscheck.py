@@ -58,7 +58,7 @@ def test_no_condon_shortley_generation_equals_sphericart(tmp_path):
     spec.loader.exec_module(mod)
     xyz = S.random_directions(10, seed=9)
     out = tuple(np.empty((10, 25) + s) for s in [(), (3,), (3, 3)])
-    mod.sh_hessian(xyz[:, 0], xyz[:, 1], xyz[:, 2], out)
+    mod.sh_hessian(xyz[:, 0], xyz[:, 1], xyz[:, 2], shh_kernels._Store(*out))
     v, g, h = sphericart.SphericalHarmonics(4).compute_with_hessians(xyz)
     S.assert_close("value", out[0], v, "double", 5, what="no-CS")
     S.assert_close("hessian", out[2], np.moveaxis(h, (1, 2), (2, 3)), "double", 5, what="no-CS")

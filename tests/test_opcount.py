@@ -47,7 +47,8 @@ def test_the_cpp_route_reads_the_same_from_the_printed_text(expr, want, precisio
 def _comment_counts(text):
     """The route-1 counts that the emitter wrote above each kernel."""
     found = re.findall(r"^// Operations \(derive\.opcount\): (\d+) mul, (\d+) add, (\d+) div, (\d+) sqrt, "
-                       r"(\d+) trig\.\ntemplate <>\ninline void (\w+)<(\d+), (\w+)>", text, re.M)
+                       r"(\d+) trig\.\ntemplate <class V, class Out>\ninline SHH_ALWAYS_INLINE void (\w+)_kernel\(Band<(\d+)>, "
+                       r"Scalar<(\w+)>", text, re.M)
     return {(n, int(L), t): OpCount(*map(int, nums)) for *nums, n, L, t in found}
 
 

@@ -238,9 +238,9 @@ def test_evaluate_levels_and_indexing():
 @pytest.mark.parametrize(
     "x, y, r, match",
     [
-        ((0, 0, 0), (1, 1, 1), 2, r"inside or on the light: d = \|y - x\| = 1\.73.* <= r = 2"),
-        ((0, 0, 0), (3, 4, 0), 5, r"inside or on the light: d = \|y - x\| = 5\.0 <= r = 5\.0"),
-        ((1, 2, 3), (1, 2, 3), 0.5, r"inside or on the light: d = \|y - x\| = 0\.0"),
+        # on the surface only the value is defined (the derivatives ~ 1/sqrt(d - r));
+        # inside (d < r) is no longer an error: see tests/test_hard_cases_lights.py
+        ((0, 0, 0), (3, 4, 0), 5, r"on the surface of the light: d = \|y - x\| = r = 5\.0.*unbounded"),
         ((0, 0, 0), (3, 4, 0), 0, r"radius r must be positive, got r = 0\.0"),
         ((0, 0, 0), (3, 4, 0), -1, r"radius r must be positive, got r = -1\.0"),
         ((0, float("nan"), 0), (3, 4, 0), 1, r"x\[1\] must be finite"),
@@ -253,6 +253,17 @@ def test_evaluate_levels_and_indexing():
 def test_evaluate_rejects_bad_input(x, y, r, match):
     with pytest.raises(ValueError, match=match):
         S.evaluate(2, x, y, r)
+
+
+@pytest.mark.parametrize("x, y, r", [((0, 0, 0), (1, 1, 1), 2), ((1, 2, 3), (1, 2, 3), 0.5)])
+def test_evaluate_inside_the_light_is_the_whole_sphere(x, y, r):
+    # d < r used to raise; now the documented constant result: L_0^0 = sqrt(4 pi), the rest 0.
+    got = S.evaluate(2, x, y, r)
+    with mpmath.workdps(30):
+        assert abs(got.values[0] - 2 * mpmath.sqrt(mpmath.pi)) < 1e-28
+    assert all(v == 0 for v in got.values[1:])
+    assert all(c == 0 for g in got.gradients for c in g)
+    assert all(c == 0 for h in got.hessians for row in h for c in row)
 
 
 # ------------------------------------------------------- 6. far field

@@ -73,13 +73,35 @@ def format_bands(bands) -> str:
     return ",".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
 
 
+@dataclass(frozen=True)
+class Output:
+    """One result handed to the kernel's sink: kind "y" (value i), "g" (gradient i, component a)
+    or "h" (Hessian i, entry (a, b) with a <= b; the sink fills the symmetric entry)."""
+    kind: str
+    i: int
+    a: int = 0
+    b: int = 0
+
+
+def _output(store) -> Output | None:
+    if store.array == "ylm":
+        return Output("y", store.index)
+    if store.array == "grad":
+        return Output("g", *divmod(store.index, 3))
+    i, ab = divmod(store.index, 9)
+    a, b = divmod(ab, 3)
+    return Output("h", i, a, b) if a <= b else None
+
+
 @dataclass
 class Line:
     target: str
     code: str
     section: str
     comment: str = ""
-    stores: list = field(default_factory=list)
+    stores: list = field(default_factory=list)   # the Outputs this line's local is
+    dead: list = field(default_factory=list)     # locals read for the last time here (NumPy frees them)
+    constant: bool = False                       # no dependence on x, y, z (C++ keeps it a scalar)
 
 
 @dataclass
@@ -100,16 +122,33 @@ def print_kernel(spec: KernelSpec, backend: Backend, precision: str) -> PrintedK
     printer = backend.printer(precision, spec.constants)
     stores: dict = {}
     for st in spec.stores:
-        stores.setdefault(st.local, []).append(backend.store(st.array, st.index))
-    lines = []
+        out = _output(st)
+        if out is not None:
+            stores.setdefault(st.local, []).append(out)
+    last_use = {}
+    for n, step in enumerate(spec.steps):
+        last_use[step.target.name] = n
+        for sym in step.expr.free_symbols:
+            last_use[sym.name] = n
+    locals_ = {step.target.name for step in spec.steps}
+    dead_at: dict = {}
+    for name, n in last_use.items():
+        if name in locals_:
+            dead_at.setdefault(n, []).append(name)
+    constant_locals = set()
     for step in spec.steps:
+        if all(sym in spec.constants or sym in constant_locals for sym in step.expr.free_symbols):
+            constant_locals.add(step.target)
+    lines = []
+    for n, step in enumerate(spec.steps):
         comment = ""
         name = step.target.name
         if name.startswith("Y_"):
             i = int(name[2:])
             l = int(i**0.5)
             comment = f"Y_{l}^{i - l * (l + 1)}"
-        lines.append(Line(name, printer.doprint(step.expr), step.section, comment, stores.get(step.target, [])))
+        lines.append(Line(name, printer.doprint(step.expr), step.section, comment, stores.get(step.target, []),
+                          sorted(dead_at.get(n, [])), step.target in constant_locals))
     uses_sqrt = any(p.exp == sp.S.Half for step in spec.steps for p in step.expr.atoms(sp.Pow))
     return PrintedKernel(spec.name, spec.options.level, spec.options.bands, spec.size, precision,
                          backend.scalar[precision], lines, spec.options.method, uses_sqrt,

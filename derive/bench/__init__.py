@@ -1,0 +1,1 @@
+"""Benchmark support: accuracy metrics, peer implementations, the machine probe."""

@@ -1,0 +1,237 @@
+"""``shh bench``: what accuracy costs in time, for every method on the same directions in one run.
+
+Accuracy: every method's outputs on the same accuracy set (random directions and the hard set
+of ``accuracy.hard_directions``) against the 50-digit mpmath reference, as max / RMS absolute
+error and error relative to the band's magnitude (``accuracy.errors``).
+Time: ns per point, median of repeated runs, in two regimes: "cache" (``points`` directions,
+about 1,000, evaluated repeatedly) and "stream" (outputs of about 1 GiB, at most 2^24 points,
+written to memory once per run; compiled methods only).
+Bounds: compute = the op counter's flops per point / the core's measured peak flops per ns;
+memory = bytes written per point / the measured write bandwidth for a buffer of that size;
+``bound_ns`` is the larger (the tighter lower bound) and ``fraction_of_bound`` = bound_ns /
+ns_per_point.  sphericart and the Python methods have no op count: their bound is memory only.
+"""
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import tempfile
+
+import numpy as np
+
+from .. import opcount
+from ..codegen.spec import KernelOptions, build as build_spec
+from . import accuracy, machine, native, peers
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+GENERATED = ROOT / "generated"
+LEVELS = ("value", "grad", "hessian")
+PER_COEFF = {"value": 1, "grad": 4, "hessian": 13}
+CHANNELS = 3
+RANDOM_ACCURACY_POINTS = 200
+STREAM_BYTES = 1 << 30
+CPP_METHOD = {"shh-ssh": "ssh", "shh-scd": "scd", "shh-closed-form": "closed_form"}
+
+
+def _kernel_flops(method: str, bands: int, level: str) -> int:
+    c = opcount.count_spec(build_spec(KernelOptions(bands, level, True, method)))
+    return c.mul + c.add + c.div + c.sqrt
+
+
+# flops of detail::to_unit (2 max, 3 div, 5 for |v|^2, 4 start, 4 x 4 Newton, 4 products)
+NORMALISE_FLOPS = 34
+
+
+def flops_per_point(method: str, bands: int, level: str) -> int | None:
+    """Arithmetic per point of a compiled method's entry point, from the op counter."""
+    n = bands * bands
+    scale = {"value": 0, "grad": 3 * n, "hessian": 9 * n}[level]  # derivatives times 1/|v|, 1/|v|^2
+    if method in CPP_METHOD:
+        return _kernel_flops(CPP_METHOD[method], bands, level) + NORMALISE_FLOPS + scale
+    if method == "shh-contract-rgb":
+        outputs = {"value": 1, "grad": 4, "hessian": 7}[level] * n  # y, g (3), h (6 unique) per i
+        return (_kernel_flops("ssh", bands, level) + NORMALISE_FLOPS + 2 * CHANNELS * outputs
+                + {"value": 0, "grad": 3, "hessian": 9}[level] * CHANNELS)
+    if method == "finite-differences":
+        value = _kernel_flops("ssh", bands, "value") + NORMALISE_FLOPS
+        evals = {"value": 1, "grad": 7, "hessian": 25}[level]
+        combine = {"value": 0, "grad": 2 * 3 * n, "hessian": 2 * 3 * n + 4 * 3 * n + 4 * 3 * n}[level]
+        return evals * value + combine
+    return None
+
+
+def _contract_reference(ref, bands, level):
+    """f, grad f, Hessian f of the C++ driver's fixed coefficients, from the reference arrays."""
+    n = bands * bands
+    coeffs = np.sin(1.0 + np.arange(CHANNELS * n)).reshape(CHANNELS, n)
+    values, grads, hessians = accuracy.slice_bands(ref, bands)
+    f = values @ coeffs.T                                      # (P, C)
+    g = np.einsum("pia,ci->pca", grads, coeffs)                 # (P, C, 3)
+    h = np.einsum("piab,ci->pcab", hessians, coeffs)            # (P, C, 3, 3)
+    return (f, g, h)[:LEVELS.index(level) + 1]
+
+
+def _contract_errors(got, want):
+    """Errors relative to the largest |want| of each (point, channel, kind)."""
+    out = {"max_abs_err": 0.0, "rms_abs_err": 0.0, "max_rel_err": 0.0, "rms_rel_err": 0.0, "n_nonfinite": 0}
+    sq_abs = sq_rel = 0.0
+    count = 0
+    for g, w in zip(got, want):
+        g = g.reshape(w.shape[0], w.shape[1], -1)
+        w = w.reshape(g.shape)
+        scale = np.maximum(np.abs(w).max(axis=2, keepdims=True), accuracy.SCALE_FLOOR)
+        with np.errstate(invalid="ignore", over="ignore"):
+            err = np.abs(g - w)
+        bad = ~np.isfinite(err)
+        out["n_nonfinite"] += int(bad.sum())
+        err[bad] = np.inf
+        rel = err / scale
+        out["max_abs_err"] = max(out["max_abs_err"], float(err.max()))
+        out["max_rel_err"] = max(out["max_rel_err"], float(rel.max()))
+        sq_abs += float((err ** 2).sum())
+        sq_rel += float((rel ** 2).sum())
+        count += err.size
+    out["rms_abs_err"] = math.sqrt(sq_abs / count)
+    out["rms_rel_err"] = math.sqrt(sq_rel / count)
+    return out
+
+
+def _read_cpp_outputs(path, points, bands, level, method):
+    data = np.fromfile(path, dtype=np.float64)
+    k = CHANNELS if method == "shh-contract-rgb" else bands * bands
+    per = PER_COEFF[level] * k
+    data = data.reshape(points, per)
+    parts = [data[:, :k]]
+    if level != "value":
+        parts.append(data[:, k:4 * k].reshape(points, k, 3))
+    if level == "hessian":
+        parts.append(data[:, 4 * k:].reshape(points, k, 3, 3))
+    return tuple(parts)
+
+
+def _score(method, got, ref, bands, level, n_random):
+    """Accuracy on the random and the hard part of the accuracy set."""
+    out = {}
+    for name, part in (("", slice(0, n_random)), ("hard_", slice(n_random, None))):
+        g = tuple(a[part] for a in got)
+        r = tuple(a[part] for a in ref)
+        if method == "shh-contract-rgb":
+            e = _contract_errors(g, _contract_reference(r, bands, level))
+        else:
+            e = accuracy.errors(g, r, level)
+        for key in ("max_abs_err", "rms_abs_err", "max_rel_err", "rms_rel_err", "n_nonfinite"):
+            out[name + key] = e[key]
+    return out
+
+
+def _hard_groups(names):
+    """Hard-set row indices by group: exact poles, each distance from a pole, equator, axes, diagonals."""
+    groups: dict = {}
+    for i, name in enumerate(names):
+        if name in ("north pole", "south pole"):
+            key = "pole"
+        elif "pole +" in name:
+            key = "pole + " + name.split("+ ")[1].split(" ")[0]
+        else:
+            key = name.split(" ")[0]  # equator, axis, diagonal
+        groups.setdefault(key, []).append(i)
+    return groups
+
+
+GROUP_ORDER = ["pole", "pole + 1e-15", "pole + 1e-12", "pole + 1e-09", "pole + 1e-06", "pole + 0.001",
+               "equator", "axis", "diagonal"]
+
+
+def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7, stream=True,
+          build_dir=None, progress=None) -> dict:
+    """Run the whole benchmark; returns {"rows": [...], "machine": {...}, "hard_cases": [...], ...}."""
+    say = progress or (lambda msg: None)
+    for level in levels:
+        if level not in LEVELS:
+            raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
+    if threads == "all":
+        threads = os.cpu_count() or 1
+    build_dir = pathlib.Path(build_dir or ROOT / "build" / "bench")
+    mask = sum(1 << LEVELS.index(l) for l in levels)
+
+    random_acc = accuracy.random_directions(RANDOM_ACCURACY_POINTS, seed=20251212)
+    hard_names, hard = accuracy.hard_directions()
+    acc = np.concatenate([random_acc, hard])
+    timing = accuracy.random_directions(points, seed=77)
+    top = max(bands)
+    say(f"reference: {len(acc)} directions at 50 digits, L = {top}")
+    ref_top = accuracy.reference(acc, top, dps=50)
+
+    say("machine: peak flops and write bandwidth")
+    probes = {size: machine.measure(build_dir / "machine", cache_bytes=size) for size in (256 << 10, 2 << 20, 32 << 20)}
+    mach = probes[256 << 10]
+
+    def write_bw(nbytes, regime):
+        if regime == "stream":
+            return mach["write_bytes_per_ns"]["stream"]["one_thread" if threads == 1 else "all_threads"]
+        for size in sorted(probes):
+            if nbytes <= size:
+                return probes[size]["write_bytes_per_ns"]["cache"]["one_thread" if threads == 1 else "all_threads"]
+        return mach["write_bytes_per_ns"]["stream"]["one_thread" if threads == 1 else "all_threads"]
+
+    say(f"building the C++ drivers for L = {', '.join(map(str, bands))}")
+    exes = native.build_all(bands, build_dir, GENERATED)
+    rows, hard_rows = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        pts_file = pathlib.Path(tmp) / "points.bin"
+        np.concatenate([acc, timing]).astype(np.float64).tofile(pts_file)
+        for b in bands:
+            ref = accuracy.slice_bands(ref_top, b)
+            say(f"L = {b}: C++ methods")
+            timed = native.run(exes[b], pts_file, len(acc), tmp, points, STREAM_BYTES if stream else 0, samples,
+                               threads, mask)
+            scores = {}
+            for row in timed:
+                key = (row["method"], row["precision"], row["level"])
+                if key not in scores:
+                    got = _read_cpp_outputs(pathlib.Path(tmp) / f"{key[0]}-{key[1]}-{key[2]}.bin", len(acc), b,
+                                            key[2], key[0])
+                    scores[key] = _score(key[0], got, ref, b, key[2], len(random_acc))
+                    if key[0] != "shh-contract-rgb":
+                        hard_rows += _hard_rows(key, got, ref, b, len(random_acc), hard_names)
+                rows.append(_row(row, scores[key], write_bw, threads, mach))
+            for name, fn in peers.PYTHON_METHODS.items():
+                for level in levels:
+                    say(f"L = {b}: {name} {level}")
+                    got = fn(acc, b, level)
+                    ns = peers.time_python(fn, timing, b, level, repeats=max(3, samples // 2))
+                    row = dict(method=name, precision="double", bands=b, level=level, regime="cache",
+                               ns_per_point=ns, points=points, bytes_per_point=8 * PER_COEFF[level] * b * b)
+                    rows.append(_row(row, _score(name, got, ref, b, level, len(random_acc)), write_bw, threads, mach))
+                    hard_rows += _hard_rows((name, "double", level), got, ref, b, len(random_acc), hard_names)
+    return {"rows": rows, "hard_cases": hard_rows, "machine": mach, "threads": threads, "points": points,
+            "accuracy_points": {"random": len(random_acc), "hard": len(hard)}, "stream_bytes": STREAM_BYTES,
+            "flags": " ".join(native.FLAGS)}
+
+
+def _row(timed, score, write_bw, threads, mach):
+    row = {k: timed[k] for k in ("method", "precision", "bands", "level", "regime", "ns_per_point", "points",
+                                 "bytes_per_point")}
+    row["threads"] = threads
+    row.update(score)
+    flops = None if row["method"] in peers.PYTHON_METHODS else flops_per_point(row["method"], row["bands"],
+                                                                                 row["level"])
+    row["flops_per_point"] = flops
+    peak = mach["flops_per_ns"][row["precision"]] * threads  # every core at its measured peak
+    row["compute_bound_ns"] = None if flops is None else flops / peak
+    row["memory_bound_ns"] = row["bytes_per_point"] / write_bw(row["bytes_per_point"] * row["points"], row["regime"])
+    row["bound_ns"] = max(b for b in (row["compute_bound_ns"], row["memory_bound_ns"]) if b is not None)
+    row["fraction_of_bound"] = row["bound_ns"] / row["ns_per_point"]
+    return row
+
+
+def _hard_rows(key, got, ref, bands, n_random, names):
+    method, precision, level = key
+    out = []
+    for group, idx in _hard_groups(names).items():
+        sel = np.array(idx) + n_random
+        e = accuracy.errors(tuple(a[sel] for a in got), tuple(a[sel] for a in ref), level)
+        out.append(dict(method=method, precision=precision, bands=bands, level=level, group=group,
+                        max_rel_err=e["max_rel_err"], n_nonfinite=e["n_nonfinite"]))
+    return out

@@ -1,0 +1,232 @@
+"""Hard cases that must stay stable: a permanent suite over every backend entry point.
+
+Directions: exactly at the poles and 1e-15 .. 1e-3 from them, on the equator, along each axis,
+the eight octant diagonals (``derive.bench.accuracy.hard_directions``), for every L to 16 in
+double and to 8 in float; inputs of any length through the normalising entry points; zero, NaN
+and Inf rows; the contracted kernels.
+
+The error bound (``support.tolerance``), written down: for band l, with s_l = sqrt((2l+1)/(4 pi))
+the size of the band and eps the unit roundoff of the precision,
+
+    |error of a k-th derivative| <= 8 (l + 1) eps s_l (l + 1)^k          (k = 0, 1, 2).
+
+Why it holds: Q_l^m comes from l - m steps of a three-term recurrence whose coefficients are
+at most 2 in size on the unit sphere; forward recurrence for Legendre-type functions on
+|z| <= 1 is stable, so each step adds a few ulps of s_l and the error grows at most linearly
+in l.  c_m, s_m are m complex products (again linear).  A derivative is a degree-l polynomial
+derivative, whose size is at most about (l + 1) times the value's (Bernstein/Markov for
+the sphere), and the kernels form it from the same rounded Q's, so each derivative order
+multiplies the bound by (l + 1).  Nothing divides: at the poles the SSH formulas are
+polynomials like everywhere else, so the bound has no 1/sin(theta) factor (SCD's has; see
+paper_checks/bench.md).  Normalising adds about 2 ulps to the direction, which moves the
+result by |gradient| * 2 eps <= 2 (l + 1) eps s_l: inside the same bound.  The worst measured
+error is about 2 (l + 1) ulps of s_l, a quarter of the bound.
+"""
+import sys
+
+import numpy as np
+import pytest
+
+import support as S
+from derive.bench import accuracy
+
+sys.path.insert(0, str(S.GENERATED / "python"))
+import shh_kernels  # noqa: E402
+
+DOUBLE_BANDS = list(range(1, 17))
+FLOAT_BANDS = list(range(1, 9))
+# The other entry points share the kernels the AoS batch runs at every L; they are checked at
+# L <= 8 (every entry, every level) and at L = 16 (the Hessian of the normalising block entries,
+# plain and contracted: see support.entries_flags).
+ENTRY_BANDS = [1, 2, 3, 4, 5, 6, 7, 8, 16]
+BIG_ENTRIES = ("normalized_block", "contract_normalized_block")
+NAMES, HARD = accuracy.hard_directions()
+
+
+@pytest.fixture(scope="module")
+def batch_libs():
+    return {b: S.CppKernels(p) for b, p in S.build_all(DOUBLE_BANDS).items()}
+
+
+@pytest.fixture(scope="module")
+def libs():
+    return {b: S.CppKernels(p) for b, p in S.build_all(ENTRY_BANDS, entries=True).items()}
+
+
+def reference(xyz, bands):
+    return accuracy.reference(np.ascontiguousarray(xyz, dtype=np.float64), bands, dps=40)
+
+
+def as_precision(xyz, precision):
+    # float kernels see float inputs: the reference is taken at the rounded direction
+    return S.unit(xyz.astype(np.float32).astype(np.float64)) if precision == "float" else xyz
+
+
+def check(got, ref, precision, bands, what, scale=None):
+    for kind, g, r in zip(S.LEVELS, got, ref):
+        assert np.isfinite(g).all(), f"{what}: non-finite {kind}"
+        if scale is not None:  # derivatives of Y(v/|v|) at |v| = r: undo 1/r^k
+            k = S.LEVELS.index(kind)
+            g = g * scale.reshape((-1,) + (1,) * (g.ndim - 1)) ** k
+        S.assert_close(kind, g, r, precision, bands, what=what)
+
+
+def test_the_hard_set_is_what_it_claims():
+    assert len(HARD) >= 40 and np.allclose(np.linalg.norm(HARD, axis=1), 1, atol=1e-15)
+    assert [0.0, 0.0, 1.0] in HARD.tolist() and [0.0, 0.0, -1.0] in HARD.tolist()
+    sin_theta = np.hypot(HARD[:, 0], HARD[:, 1])
+    for eps in (1e-15, 1e-12, 1e-9, 1e-6, 1e-3):
+        assert np.isclose(sin_theta, eps, rtol=1e-12).sum() >= 4, eps  # near both poles, two azimuths
+
+
+@pytest.mark.parametrize("precision, bands", [("double", b) for b in DOUBLE_BANDS] +
+                         [("float", b) for b in FLOAT_BANDS])
+def test_the_cpp_batch_is_stable_on_the_hard_set(batch_libs, precision, bands):
+    xyz = as_precision(HARD, precision)
+    ref = reference(xyz, bands)
+    for level in S.LEVELS:
+        check(batch_libs[bands](bands, level, xyz, precision), ref, precision, bands, f"AoS batch {level}")
+
+
+@pytest.mark.parametrize("precision, bands", [("double", b) for b in ENTRY_BANDS] +
+                         [("float", b) for b in ENTRY_BANDS if b in FLOAT_BANDS])
+def test_every_other_cpp_entry_point_is_stable_on_the_hard_set(libs, precision, bands):
+    xyz = as_precision(HARD, precision)
+    ref = reference(xyz, bands)
+    for level in S.LEVELS if bands <= 8 else ("hessian",):
+        for entry in ("normalized", "block", "normalized_block") if bands <= 8 else ("normalized_block",):
+            got, bad = libs[bands].entry(entry, bands, level, xyz, precision)
+            assert bad == 0
+            check(got, ref, precision, bands, f"{entry} {level}")
+
+
+@pytest.mark.parametrize("bands", DOUBLE_BANDS)
+def test_numpy_is_stable_on_the_hard_set(bands):
+    ref = reference(HARD, bands)
+    check(shh_kernels.sh_hessian(HARD, bands), ref, "double", bands, "NumPy")
+    check(shh_kernels.sh_hessian(HARD * 3.0, bands, normalize=True), ref, "double", bands, "NumPy normalize",
+          scale=np.full(len(HARD), 3.0))
+
+
+LENGTHS = {"double": [1e-150, 1e-20, 1e-3, 0.5, 1.0, 7.25, 1e20, 1e150],
+           "float": [1e-15, 1e-3, 0.5, 1.0, 7.25, 1e3, 1e15]}
+
+
+def scaled_inputs(precision, n_random=6):
+    """Directions (hard set and random) at every length of LENGTHS: (vectors, directions, lengths).
+
+    In double the directions are the unscaled ones (scaling by 1e-150 moves a direction by at most
+    an ulp, which the bound absorbs: see the module docstring), so one reference serves every
+    length; float inputs are rounded to float32 and get the rounded vector's own direction."""
+    base = np.concatenate([HARD, S.random_directions(n_random, seed=31)])
+    count = len(LENGTHS[precision])
+    lengths = np.repeat(LENGTHS[precision], len(base))
+    vectors = np.tile(base, (count, 1)) * lengths[:, None]
+    if precision == "float":
+        vectors = vectors.astype(np.float32).astype(np.float64)
+        big = np.abs(vectors).max(axis=1, keepdims=True)
+        return vectors, S.unit(vectors / big), np.linalg.norm(vectors / big, axis=1) * big[:, 0], None
+    return vectors, None, lengths, (base, count)
+
+
+@pytest.mark.parametrize("precision, bands", [("double", 1), ("double", 4), ("double", 8), ("double", 16),
+                                              ("float", 3), ("float", 8)])
+def test_normalising_entry_points_take_any_length(libs, precision, bands):
+    vectors, dirs, norms, tiled = scaled_inputs(precision)
+    if tiled is None:
+        ref = reference(dirs, bands)
+    else:
+        base, count = tiled
+        ref = tuple(np.concatenate([a] * count) for a in reference(base, bands))
+    lib = libs[bands]
+    for entry in ("normalized", "normalized_block") if bands <= 8 else ("normalized_block",):
+        got, bad = lib.entry(entry, bands, "hessian", vectors, precision)
+        assert bad == 0
+        check(got, ref, precision, bands, f"C++ {entry}", scale=norms)
+    if precision == "double":
+        check(shh_kernels.sh_hessian(vectors, bands, normalize=True), ref, precision, bands, "NumPy", scale=norms)
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_cpp_zero_nan_inf_rows_are_reported_and_all_nan(libs, precision):
+    bands = 5
+    xyz = np.array([[0.6, 0.0, 0.8], [0, 0, 0], [np.nan, 0, 1], [0.0, -0.0, 0.0], [np.inf, 0, 0],
+                    [1.0, 2.0, 3.0], [0, -np.inf, np.inf]] + [[0.0, 0.6, -0.8]] * 20)  # 27 rows: two blocks
+    invalid = [1, 2, 3, 4, 6]
+    good = [i for i in range(len(xyz)) if i not in invalid]
+    ref = reference(S.unit(xyz[good]), bands)
+    norms = np.linalg.norm(xyz[good], axis=1)
+    lib = libs[bands]
+    for entry in ("normalized", "normalized_block", "contract_normalized_block"):
+        coeffs = np.random.default_rng(3).normal(size=(3, bands * bands))
+        got, bad = lib.entry(entry, bands, "hessian", xyz, precision, coeffs)
+        assert bad == len(invalid), entry
+        for arr in got:
+            assert np.isnan(arr[invalid]).all(), entry  # every output of an invalid row is NaN
+            assert np.isfinite(arr[good]).all(), entry  # and only those
+        if entry != "contract_normalized_block":
+            check(tuple(a[good] for a in got), ref, precision, bands, entry, scale=norms)
+
+
+def test_python_zero_nan_inf_rows_raise_naming_them():
+    xyz = np.array([[0.6, 0.0, 0.8], [0, 0, 0], [np.nan, 0, 1], [0.0, 0.0, 1.0], [np.inf, 0, 0]])
+    for fn in (lambda v: shh_kernels.sh(v, 3, normalize=True), lambda v: shh_kernels.sh_hessian(v, 3),
+               lambda v: shh_kernels.sh_hessian_contract(v, np.ones(9), normalize=True)):
+        with pytest.raises(ValueError, match=r"rows \[1, 2, 4\] are zero, NaN or Inf"):
+            fn(xyz)
+    with pytest.raises(ValueError, match="coeffs must have shape"):
+        shh_kernels.sh_contract(xyz[:1], np.ones(8))
+    with pytest.raises(ValueError, match="coeffs contain NaN or Inf"):
+        shh_kernels.sh_contract(xyz[:1], np.full(9, np.nan))
+
+
+def contraction(ref, coeffs):
+    values, grads, hessians = ref
+    return (values @ coeffs.T, np.einsum("pia,ci->pca", grads, coeffs), np.einsum("piab,ci->pcab", hessians, coeffs))
+
+
+def assert_contraction_close(got, want, coeffs, precision, bands, what):
+    """|error| <= sum_i |c_i| * (the per-harmonic bound): the contraction adds one rounding per term."""
+    for kind, g, w in zip(S.LEVELS, got, want):
+        tol = np.abs(coeffs) @ S.tolerance(kind, precision, bands) * 2
+        err = np.abs(g.astype(np.float64) - w)
+        assert (err <= tol.reshape((1, -1) + (1,) * (err.ndim - 2))).all(), (what, kind, err.max(), tol.min())
+
+
+@pytest.mark.parametrize("precision, bands", [(p, b) for p in ("double", "float") for b in (1, 2, 5, 8)] +
+                         [("double", 16)])
+def test_contracted_kernels_equal_the_contracted_reference(libs, bands, precision):
+    xyz = as_precision(np.concatenate([HARD, S.random_directions(12, seed=8)]), precision)
+    coeffs = np.random.default_rng(bands).normal(size=(3, bands * bands))
+    if precision == "float":
+        coeffs = coeffs.astype(np.float32).astype(np.float64)
+    ref = reference(xyz, bands)
+    want = contraction(ref, coeffs)
+    for level in S.LEVELS if bands <= 8 else ("hessian",):
+        n = S.LEVELS.index(level) + 1
+        if bands <= 8:
+            got, bad = libs[bands].entry("contract", bands, level, xyz, precision, coeffs)
+            assert_contraction_close(got, want[:n], coeffs, precision, bands, f"C++ contract {level}")
+        got, bad = libs[bands].entry("contract_normalized_block", bands, level, xyz * 2.5, precision, coeffs)
+        assert bad == 0
+        scaled = tuple(g * 2.5 ** k for k, g in enumerate(got))
+        assert_contraction_close(scaled, want[:n], coeffs, precision, bands, f"C++ contract block {level}")
+    if precision == "double":
+        f, g, h = shh_kernels.sh_hessian_contract(xyz, coeffs)
+        assert_contraction_close((f, g, h), want, coeffs, precision, bands, "NumPy contract")
+        f1, g1, h1 = shh_kernels.sh_hessian_contract(xyz, coeffs[1])  # one channel: no channel axis
+        assert f1.shape == (len(xyz),) and g1.shape == (len(xyz), 3) and h1.shape == (len(xyz), 3, 3)
+        np.testing.assert_allclose(h1, h[:, 1], rtol=0, atol=1e-12 * np.abs(h).max())
+
+
+@pytest.mark.parametrize("flags, tag", [(["-march=native"], "native"), (["-DSHH_SIMD_BYTES=0"], "scalar")])
+def test_block_path_at_other_simd_widths(flags, tag):
+    """The blocked entry points at the build machine's widest vectors and with SIMD off."""
+    libs = {b: S.CppKernels(p) for b, p in S.build_all([7], extra_flags=flags, tag=tag, entries=True).items()}
+    for bands, lib in libs.items():
+        for precision in ("double", "float"):
+            xyz = as_precision(np.concatenate([HARD, S.random_directions(21, seed=2)]), precision)
+            ref = reference(xyz, bands)
+            got, bad = lib.entry("normalized_block", bands, "hessian", xyz * 0.75, precision)
+            assert bad == 0
+            check(got, ref, precision, bands, f"{tag} block", scale=np.full(len(xyz), 0.75))
