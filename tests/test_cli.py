@@ -44,3 +44,18 @@ def test_json_to_file(tmp_path):
     assert r.returncode == 0, r.stderr
     rows = json.loads(out.read_text())
     assert {row["equation"] for row in rows} >= {str(n) for n in range(1, 38)}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--threads", "3"], "invalid choice"), (["--points", "0"], "--points must be at least 1"),
+    (["--samples", "x"], "--samples must be a positive integer"), (["--levels", "jerk"], "jerk not among"),
+    (["--bands", "17"], "must lie within 1-16"),
+])
+def test_bad_bench_options_fail_before_any_work(args, message):
+    r = run("bench", *args)
+    assert r.returncode == 2 and message in r.stderr, r.stderr
+
+
+def test_bench_checks_its_output_paths_first(tmp_path):
+    r = run("bench", "--bands", "2", "--out", str(tmp_path / "missing" / "b.md"))
+    assert r.returncode != 0 and "does not exist" in r.stderr and "reference" not in r.stderr

@@ -18,8 +18,12 @@ derivative, whose size is at most about (l + 1) times the value's (Bernstein/Mar
 the sphere), and the kernels form it from the same rounded Q's, so each derivative order
 multiplies the bound by (l + 1).  Nothing divides: at the poles the SSH formulas are
 polynomials like everywhere else, so the bound has no 1/sin(theta) factor (SCD's has; see
-paper_checks/bench.md).  Normalising adds about 2 ulps to the direction, which moves the
-result by |gradient| * 2 eps <= 2 (l + 1) eps s_l: inside the same bound.  The worst measured
+paper_checks/bench.md).  The normalising entry points add one term (``radial_allowance``):
+their unit vector is off the sphere by up to 2 ulps, which the r^2 = 1 recurrence turns into
+up to l (l + 1) / 2 * 2 eps s_l (the slope P_l'(1) of Y_l^0 at the pole); the tests take the
+reference at the direction of the input vector as given, rounded or not.  Measured: the L = 16
+normalising block entry errs by up to 134 ulps of s_l near the pole (l = 15), within
+8 (l + 1) + l (l + 1) = 368.  The worst measured
 error is about 2 (l + 1) ulps of s_l, a quarter of the bound.
 """
 import sys
@@ -62,13 +66,31 @@ def as_precision(xyz, precision):
     return S.unit(xyz.astype(np.float32).astype(np.float64)) if precision == "float" else xyz
 
 
+def radial_allowance(kind, precision, bands):
+    """What normalising adds to the bound: the computed unit vector is off the sphere by up to
+    2 ulps, and the kernels, which use r^2 = 1, turn a radial error d into at most
+    P_l'(1) d = l (l + 1) / 2 d relative to the band's size (at the poles, where Y_l^0 = P_l(z)),
+    times (l + 1) per derivative order as in the main bound."""
+    s, l = S.band_scale(bands)
+    order = S.LEVELS.index(kind)
+    return 2 * S.EPS[precision] * l * (l + 1) / 2 * s * (l + 1.0) ** order
+
+
 def check(got, ref, precision, bands, what, scale=None):
+    """Every output finite and within the bound; ``scale`` (the input lengths) marks a
+    normalising entry point: derivatives are scaled back and the radial allowance is added."""
     for kind, g, r in zip(S.LEVELS, got, ref):
         assert np.isfinite(g).all(), f"{what}: non-finite {kind}"
-        if scale is not None:  # derivatives of Y(v/|v|) at |v| = r: undo 1/r^k
-            k = S.LEVELS.index(kind)
-            g = g * scale.reshape((-1,) + (1,) * (g.ndim - 1)) ** k
-        S.assert_close(kind, g, r, precision, bands, what=what)
+        if scale is None:
+            S.assert_close(kind, g, r, precision, bands, what=what)
+            continue
+        k = S.LEVELS.index(kind)
+        g = g.astype(np.float64) * scale.reshape((-1,) + (1,) * (g.ndim - 1)) ** k
+        tol = S.tolerance(kind, precision, bands) + radial_allowance(kind, precision, bands)
+        err = np.abs(g - r)
+        worst = np.unravel_index(np.argmax(err / tol.reshape((1, -1) + (1,) * (g.ndim - 2))), err.shape)
+        assert (err <= tol.reshape((1, -1) + (1,) * (g.ndim - 2))).all(), (
+            f"{what} {kind} L={bands} {precision}: error {err[worst]:.3e} > {tol[worst[1]]:.3e} at {worst}")
 
 
 def test_the_hard_set_is_what_it_claims():
@@ -108,36 +130,37 @@ def test_numpy_is_stable_on_the_hard_set(bands):
           scale=np.full(len(HARD), 3.0))
 
 
-LENGTHS = {"double": [1e-150, 1e-20, 1e-3, 0.5, 1.0, 7.25, 1e20, 1e150],
-           "float": [1e-15, 1e-3, 0.5, 1.0, 7.25, 1e3, 1e15]}
+# Lengths the normalising entry points must take. Scaling by a power of two keeps the direction
+# exactly; the others round it, so their reference is taken at the rounded vector itself (the
+# reference normalises each row at 40 digits).
+EXACT_LENGTHS = {"double": [2.0 ** -500, 0.5, 1.0, 2.0 ** 500], "float": [2.0 ** -60, 0.5, 1.0, 2.0 ** 60]}
+ROUNDED_LENGTHS = {"double": [1e-150, 7.25e-3, 7.25, 1e150], "float": [1e-15, 7.25e-3, 7.25, 1e15]}
 
 
-def scaled_inputs(precision, n_random=6):
-    """Directions (hard set and random) at every length of LENGTHS: (vectors, directions, lengths).
-
-    In double the directions are the unscaled ones (scaling by 1e-150 moves a direction by at most
-    an ulp, which the bound absorbs: see the module docstring), so one reference serves every
-    length; float inputs are rounded to float32 and get the rounded vector's own direction."""
-    base = np.concatenate([HARD, S.random_directions(n_random, seed=31)])
-    count = len(LENGTHS[precision])
-    lengths = np.repeat(LENGTHS[precision], len(base))
-    vectors = np.tile(base, (count, 1)) * lengths[:, None]
-    if precision == "float":
-        vectors = vectors.astype(np.float32).astype(np.float64)
-        big = np.abs(vectors).max(axis=1, keepdims=True)
-        return vectors, S.unit(vectors / big), np.linalg.norm(vectors / big, axis=1) * big[:, 0], None
-    return vectors, None, lengths, (base, count)
+def scaled_inputs(precision):
+    """(vectors, their reference rows, their lengths): the hard set at every length above."""
+    dtype = np.float64 if precision == "double" else np.float32
+    base = as_precision(HARD, precision)
+    vectors, rows = [], []
+    for length in EXACT_LENGTHS[precision]:
+        vectors.append((base * length).astype(dtype).astype(np.float64))
+        rows.append(base)                    # the same direction, exactly
+    for length in ROUNDED_LENGTHS[precision]:
+        v = (base * length).astype(dtype).astype(np.float64)
+        vectors.append(v)
+        rows.append(v)                       # the rounded vector's own direction
+    vectors = np.concatenate(vectors)
+    big = np.abs(vectors).max(axis=1, keepdims=True)
+    norms = np.linalg.norm(vectors / big, axis=1) * big[:, 0]
+    return vectors, rows, norms
 
 
 @pytest.mark.parametrize("precision, bands", [("double", 1), ("double", 4), ("double", 8), ("double", 16),
                                               ("float", 3), ("float", 8)])
 def test_normalising_entry_points_take_any_length(libs, precision, bands):
-    vectors, dirs, norms, tiled = scaled_inputs(precision)
-    if tiled is None:
-        ref = reference(dirs, bands)
-    else:
-        base, count = tiled
-        ref = tuple(np.concatenate([a] * count) for a in reference(base, bands))
+    vectors, rows, norms = scaled_inputs(precision)
+    parts = [reference(r, bands) for r in rows]
+    ref = tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
     lib = libs[bands]
     for entry in ("normalized", "normalized_block") if bands <= 8 else ("normalized_block",):
         got, bad = lib.entry(entry, bands, "hessian", vectors, precision)

@@ -144,7 +144,7 @@ GROUP_ORDER = ["pole", "pole + 1e-15", "pole + 1e-12", "pole + 1e-09", "pole + 1
 
 
 def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7, stream=True,
-          build_dir=None, progress=None) -> dict:
+          build_dir=None, progress=None, probe_sizes=(256 << 10, 2 << 20, 32 << 20)) -> dict:
     """Run the whole benchmark; returns {"rows": [...], "machine": {...}, "hard_cases": [...], ...}."""
     say = progress or (lambda msg: None)
     for level in levels:
@@ -152,6 +152,9 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
             raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {level!r}")
     if threads == "all":
         threads = os.cpu_count() or 1
+    # sphericart's Python module runs OpenMP threads: same thread count as the C++ methods
+    # (takes effect if sphericart is not loaded yet, as in `shh bench`)
+    os.environ["OMP_NUM_THREADS"] = str(threads)
     build_dir = pathlib.Path(build_dir or ROOT / "build" / "bench")
     mask = sum(1 << LEVELS.index(l) for l in levels)
 
@@ -164,8 +167,8 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
     ref_top = accuracy.reference(acc, top, dps=50)
 
     say("machine: peak flops and write bandwidth")
-    probes = {size: machine.measure(build_dir / "machine", cache_bytes=size) for size in (256 << 10, 2 << 20, 32 << 20)}
-    mach = probes[256 << 10]
+    probes = {size: machine.measure(build_dir / "machine", cache_bytes=size) for size in probe_sizes}
+    mach = probes[min(probes)]
 
     def write_bw(nbytes, regime):
         if regime == "stream":
@@ -200,7 +203,9 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
                 for level in levels:
                     say(f"L = {b}: {name} {level}")
                     got = fn(acc, b, level)
-                    ns = peers.time_python(fn, timing, b, level, repeats=max(3, samples // 2))
+                    # sphericart is timed without the conversion to this convention (its own call)
+                    extra = {"convert": False} if name == "sphericart-python" else {}
+                    ns = peers.time_python(fn, timing, b, level, repeats=max(3, samples // 2), **extra)
                     row = dict(method=name, precision="double", bands=b, level=level, regime="cache",
                                ns_per_point=ns, points=points, bytes_per_point=8 * PER_COEFF[level] * b * b)
                     rows.append(_row(row, _score(name, got, ref, b, level, len(random_acc)), write_bw, threads, mach))

@@ -12,7 +12,10 @@
 //
 //   Single point, unit (x, y, z):
 //     void sh_hessian<L, T>(T x, T y, T z, T* ylm, T* grad, T* hess);
-//   Single point, any finite non-zero (x, y, z), normalised here (lengths 1e-150 .. 1e150 are fine):
+//   Single point, any finite non-zero (x, y, z), normalised here: values for every length; the
+//   derivatives scale as 1/|v| and 1/|v|^2 and are finite while those are (double: |v| from about
+//   1e-154 to the largest double for the Hessian; float: 1e-19 to 1e38), beyond that Inf (or NaN
+//   where the unit-sphere derivative is 0):
 //     bool sh_hessian_normalized<L, T>(T x, T y, T z, T* ylm, T* grad, T* hess);
 //       returns false for a zero, NaN or Inf input, and then every output is NaN.
 //   Batches: AoS xyz = x0 y0 z0 x1 ..., point p's outputs at ylm + p*L*L, grad + 3*p*L*L, hess + 9*p*L*L:
@@ -34,16 +37,20 @@
 //       blocked as above with Q = C, 3*C, 9*C (q = c, 3*c + a, 9*c + 3*a + b); any input, as _normalized.
 //
 // Vectorisation: the block loops carry SHH_VECTORIZE_LOOP (GCC ivdep / clang assume_safety)
-// for the auto-vectoriser (which needs -fno-math-errno for the sqrt here). The normaliser uses a Newton
-// inverse square root, so no -fno-math-errno is needed for it.
+// for the auto-vectoriser (which needs -fno-math-errno for the sqrt here). The normaliser needs no
+// division or sqrt (power-of-two scaling, Newton inverse square root).
 // Generated here: L in {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16}.
 #pragma once
 
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <type_traits>
+#if defined(__AVX512F__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#endif
 
 #ifndef SHH_ALWAYS_INLINE
 #if defined(__GNUC__) || defined(__clang__)
@@ -161,7 +168,7 @@ SHH_ALWAYS_INLINE inline void by_blocks(std::size_t n, Body&& body) {
         for (std::size_t j = 0; j < B; ++j) body(p + j, T{}, B);
     }
     const std::size_t short_block = n - p;
-    for (; p < n; ++p) body(p, T{}, short_block);
+    for (std::size_t j = 0; j < short_block; ++j) body(p + j, T{}, short_block);
 }
 
 // Offset of point p's first output in a blocked array with Q outputs per point.
@@ -231,13 +238,52 @@ struct Contract {
     }
 };
 
-// v / |v| and 1 / |v| for any finite non-zero v: scaled by max |v_a| first, so that no square
-// over- or underflows (|v| = 1e-150 or 1e150 is exact to rounding), then a Newton inverse
-// square root on [1, 3] (branch-free, vectorisable, no errno).
+// v / |v| and 1 / |v| for any finite non-zero v, with no division and no sqrt (both are slow
+// on SIMD vectors and sqrt does not vectorise without -fno-math-errno): v is scaled by the power
+// of two that brings max |v_a| into [1, 2) (exact), then 1/|w| comes from Newton's iteration
+// for the inverse square root of q = |w|^2 in [1, 12). The direction is right for every finite
+// non-zero v, subnormal or huge; only 1/|v| can overflow (below about 1e-308 in double).
 template <class V>
 struct Unit {
     V x, y, z, inv_r;
+    V q;  // |w|^2 after scaling: in [1, 12) exactly when v was finite and non-zero
 };
+
+template <class V>
+struct IntOf;  // the unsigned integer type (or vector) of V's size, for the exponent bits
+template <>
+struct IntOf<double> {
+    using type = std::uint64_t;
+};
+template <>
+struct IntOf<float> {
+    using type = std::uint32_t;
+};
+#if SHH_SIMD_BYTES
+template <>
+struct IntOf<Lanes<double>::type> {
+    typedef std::uint64_t type __attribute__((vector_size(SHH_SIMD_BYTES)));
+};
+template <>
+struct IntOf<Lanes<float>::type> {
+    typedef std::uint32_t type __attribute__((vector_size(SHH_SIMD_BYTES)));
+};
+#endif
+
+// 2^-e for s = m 2^e, m in [1, 2), s normal and below 2^(max exponent - 1): exponent bits only.
+template <typename T, class V>
+SHH_ALWAYS_INLINE inline V power_of_two_reciprocal(V s) {
+    using I = typename IntOf<V>::type;
+    using U = std::conditional_t<sizeof(T) == 8, std::uint64_t, std::uint32_t>;
+    constexpr U exponent_mask = sizeof(T) == 8 ? U(0x7FF0000000000000ull) : U(0x7F800000u);
+    constexpr U twice_bias = sizeof(T) == 8 ? U(0x7FE0000000000000ull) : U(0x7F000000u);
+    I bits;
+    std::memcpy(&bits, &s, sizeof(V));
+    bits = (I{} + twice_bias) - (bits & exponent_mask);
+    V r;
+    std::memcpy(&r, &bits, sizeof(V));
+    return r;
+}
 
 template <typename T, class V>
 SHH_ALWAYS_INLINE inline Unit<V> to_unit(V x, V y, V z) {
@@ -245,17 +291,63 @@ SHH_ALWAYS_INLINE inline Unit<V> to_unit(V x, V y, V z) {
     const V ax = x < zero ? -x : x, ay = y < zero ? -y : y, az = z < zero ? -z : z;
     V s = ax > ay ? ax : ay;
     s = s > az ? s : az;
-    const V xs = x / s, ys = y / s, zs = z / s;
-    const V q = xs * xs + ys * ys + zs * zs;  // in [1, 3]
-    // least-squares quadratic start for 1/sqrt(q) on [1, 3] (relative error < 2.4e-2), then four
-    // Newton steps (error squares each step: 8e-4, 1e-6, 1.4e-12, rounding)
-    V u = T(1.39407) + q * (T(-0.49132) + q * T(0.07397));
-    u = u * (T(1.5) - T(0.5) * q * u * u);
-    u = u * (T(1.5) - T(0.5) * q * u * u);
-    u = u * (T(1.5) - T(0.5) * q * u * u);
-    u = u * (T(1.5) - T(0.5) * q * u * u);
-    return {xs * u, ys * u, zs * u, u / s};
+    // subnormal or huge maxima are first brought into the normal range (also a power of two)
+    constexpr T tiny = sizeof(T) == 8 ? T(0x1p-900) : T(0x1p-100);
+    constexpr T huge = sizeof(T) == 8 ? T(0x1p900) : T(0x1p100);
+    constexpr T up = sizeof(T) == 8 ? T(0x1p600) : T(0x1p60);
+    constexpr T down = sizeof(T) == 8 ? T(0x1p-600) : T(0x1p-60);
+    const V pre = s < tiny ? zero + up : (s > huge ? zero + down : zero + T(1));
+    const V p2 = power_of_two_reciprocal<T>(V(s * pre));
+    const V wx = x * pre * p2, wy = y * pre * p2, wz = z * pre * p2;
+    const V q = wx * wx + wy * wy + wz * wz;  // in [1, 12)
+    // least-squares quadratic start for 1/sqrt(q) on [1, 12] (relative error < 0.23), then five
+    // Newton steps (the error squares: 7e-2, 7e-3, 8e-5, 9e-9, rounding)
+    V u;
+#if SHH_SIMD_BYTES == 64 && defined(__AVX512F__)
+    // AVX-512's 14-bit estimate needs two Newton steps for double, one for float
+    if constexpr (std::is_same_v<V, Lanes<double>::type>) {
+        u = V(_mm512_maskz_rsqrt14_pd(__mmask8(0xFF), __m512d(q)));
+        for (int step = 0; step < 2; ++step) u = u * (T(1.5) - T(0.5) * q * u * u);
+    } else if constexpr (std::is_same_v<V, Lanes<float>::type>) {
+        u = V(_mm512_maskz_rsqrt14_ps(__mmask16(0xFFFF), __m512(q)));
+        u = u * (T(1.5) - T(0.5) * q * u * u);
+    } else
+#endif
+    {
+        u = T(0.876125) + q * (T(-0.106505) + q * T(0.004961));
+        for (int step = 0; step < 5; ++step) u = u * (T(1.5) - T(0.5) * q * u * u);
+    }
+    return {wx * u, wy * u, wz * u, u * p2 * pre, q};
 }
+
+// Whether any lane's input was zero, NaN or Inf (Unit::q outside [1, 12)), accumulated without
+// leaving the vector registers; the exact rows are found by a second pass only if so.
+template <typename T>
+struct AnyInvalid {
+    T scalar = T(0);
+#if SHH_SIMD_BYTES
+    typename Lanes<T>::type lanes{};
+#endif
+    template <class V>
+    SHH_ALWAYS_INLINE void add(V q) {
+        if constexpr (std::is_same_v<V, T>) {
+            scalar += (q >= T(1) && q < T(12)) ? T(0) : T(1);
+        }
+#if SHH_SIMD_BYTES
+        else {
+            const V zero{};
+            lanes += ((q >= T(1)) & (q < T(12))) ? zero : zero + T(1);
+        }
+#endif
+    }
+    bool any() const {
+        T total = scalar;
+#if SHH_SIMD_BYTES
+        for (std::size_t j = 0; j < SHH_SIMD_BYTES / sizeof(T); ++j) total += lanes[j];
+#endif
+        return total > T(0);
+    }
+};
 
 template <typename T>
 SHH_ALWAYS_INLINE inline bool valid(T x, T y, T z) {
@@ -268,7 +360,8 @@ inline void fill_nan(T* out, std::size_t count, std::size_t stride) {
     for (std::size_t q = 0; q < count; ++q) out[q * stride] = std::numeric_limits<T>::quiet_NaN();
 }
 
-// Second pass of the normalising block loops: rows with invalid input get NaN everywhere.
+// Second pass of the normalising block loops, run only when the first counted invalid rows:
+// those rows get NaN everywhere.
 template <typename T>
 inline void fill_nan_blocked(T* out, std::size_t p, std::size_t n, std::size_t Q) {
     if (!out) return;
@@ -363,13 +456,15 @@ template <int L, typename T>
 inline std::size_t sh_normalized_block(const T* SHH_RESTRICT x, const T* SHH_RESTRICT y, const T* SHH_RESTRICT z,
                                       std::size_t n, T* SHH_RESTRICT ylm) {
     constexpr std::size_t N = std::size_t(L) * L;
+    detail::AnyInvalid<T> invalid;
     detail::by_blocks<T, false>(n, [&](std::size_t p, auto lanes, std::size_t b) {
         using V = decltype(lanes);
         const auto u = detail::to_unit<T>(detail::load<V>(x + p), detail::load<V>(y + p), detail::load<V>(z + p));
+        invalid.add(u.q);
         detail::Store<T, V> out{ylm + detail::block_offset<T>(p, N), nullptr, nullptr, b, u.inv_r, u.inv_r * u.inv_r};
         detail::sh_kernel(detail::Band<L>{}, detail::Scalar<T>{}, u.x, u.y, u.z, out);
     });
-    return detail::poison_invalid_blocked(x, y, z, n, ylm, N, (T*)nullptr, 3 * N, (T*)nullptr, 9 * N);
+    return !invalid.any() ? 0 : detail::poison_invalid_blocked(x, y, z, n, ylm, N, (T*)nullptr, 3 * N, (T*)nullptr, 9 * N);
 }
 
 template <int L, int C, typename T>
@@ -383,14 +478,16 @@ template <int L, int C, typename T>
 inline std::size_t sh_contract_normalized_block(const T* SHH_RESTRICT x, const T* SHH_RESTRICT y,
                                                    const T* SHH_RESTRICT z, std::size_t n, const T* SHH_RESTRICT coeffs,
                                                    T* SHH_RESTRICT f) {
+    detail::AnyInvalid<T> invalid;
     detail::by_blocks<T, false>(n, [&](std::size_t p, auto lanes, std::size_t b) {
         using V = decltype(lanes);
         const auto u = detail::to_unit<T>(detail::load<V>(x + p), detail::load<V>(y + p), detail::load<V>(z + p));
+        invalid.add(u.q);
         detail::Contract<L * L, C, T, V> acc{coeffs};
         detail::sh_kernel(detail::Band<L>{}, detail::Scalar<T>{}, u.x, u.y, u.z, acc);
         acc.write(f + detail::block_offset<T>(p, C), nullptr, nullptr, b, u.inv_r, u.inv_r * u.inv_r);
     });
-    return detail::poison_invalid_blocked(x, y, z, n, f, std::size_t(C), (T*)nullptr, 3 * std::size_t(C), (T*)nullptr, 9 * std::size_t(C));
+    return !invalid.any() ? 0 : detail::poison_invalid_blocked(x, y, z, n, f, std::size_t(C), (T*)nullptr, 3 * std::size_t(C), (T*)nullptr, 9 * std::size_t(C));
 }
 
 // --- sh_grad: values and gradients ----------------------------------------
@@ -437,13 +534,15 @@ template <int L, typename T>
 inline std::size_t sh_grad_normalized_block(const T* SHH_RESTRICT x, const T* SHH_RESTRICT y, const T* SHH_RESTRICT z,
                                       std::size_t n, T* SHH_RESTRICT ylm, T* SHH_RESTRICT grad) {
     constexpr std::size_t N = std::size_t(L) * L;
+    detail::AnyInvalid<T> invalid;
     detail::by_blocks<T, false>(n, [&](std::size_t p, auto lanes, std::size_t b) {
         using V = decltype(lanes);
         const auto u = detail::to_unit<T>(detail::load<V>(x + p), detail::load<V>(y + p), detail::load<V>(z + p));
+        invalid.add(u.q);
         detail::Store<T, V> out{ylm + detail::block_offset<T>(p, N), grad + detail::block_offset<T>(p, 3 * N), nullptr, b, u.inv_r, u.inv_r * u.inv_r};
         detail::sh_grad_kernel(detail::Band<L>{}, detail::Scalar<T>{}, u.x, u.y, u.z, out);
     });
-    return detail::poison_invalid_blocked(x, y, z, n, ylm, N, grad, 3 * N, (T*)nullptr, 9 * N);
+    return !invalid.any() ? 0 : detail::poison_invalid_blocked(x, y, z, n, ylm, N, grad, 3 * N, (T*)nullptr, 9 * N);
 }
 
 template <int L, int C, typename T>
@@ -457,14 +556,16 @@ template <int L, int C, typename T>
 inline std::size_t sh_grad_contract_normalized_block(const T* SHH_RESTRICT x, const T* SHH_RESTRICT y,
                                                    const T* SHH_RESTRICT z, std::size_t n, const T* SHH_RESTRICT coeffs,
                                                    T* SHH_RESTRICT f, T* SHH_RESTRICT grad) {
+    detail::AnyInvalid<T> invalid;
     detail::by_blocks<T, false>(n, [&](std::size_t p, auto lanes, std::size_t b) {
         using V = decltype(lanes);
         const auto u = detail::to_unit<T>(detail::load<V>(x + p), detail::load<V>(y + p), detail::load<V>(z + p));
+        invalid.add(u.q);
         detail::Contract<L * L, C, T, V> acc{coeffs};
         detail::sh_grad_kernel(detail::Band<L>{}, detail::Scalar<T>{}, u.x, u.y, u.z, acc);
         acc.write(f + detail::block_offset<T>(p, C), grad + detail::block_offset<T>(p, 3 * C), nullptr, b, u.inv_r, u.inv_r * u.inv_r);
     });
-    return detail::poison_invalid_blocked(x, y, z, n, f, std::size_t(C), grad, 3 * std::size_t(C), (T*)nullptr, 9 * std::size_t(C));
+    return !invalid.any() ? 0 : detail::poison_invalid_blocked(x, y, z, n, f, std::size_t(C), grad, 3 * std::size_t(C), (T*)nullptr, 9 * std::size_t(C));
 }
 
 // --- sh_hessian: values, gradients and Hessians ----------------------------------------
@@ -512,13 +613,15 @@ template <int L, typename T>
 inline std::size_t sh_hessian_normalized_block(const T* SHH_RESTRICT x, const T* SHH_RESTRICT y, const T* SHH_RESTRICT z,
                                       std::size_t n, T* SHH_RESTRICT ylm, T* SHH_RESTRICT grad, T* SHH_RESTRICT hess) {
     constexpr std::size_t N = std::size_t(L) * L;
+    detail::AnyInvalid<T> invalid;
     detail::by_blocks<T, false>(n, [&](std::size_t p, auto lanes, std::size_t b) {
         using V = decltype(lanes);
         const auto u = detail::to_unit<T>(detail::load<V>(x + p), detail::load<V>(y + p), detail::load<V>(z + p));
+        invalid.add(u.q);
         detail::Store<T, V> out{ylm + detail::block_offset<T>(p, N), grad + detail::block_offset<T>(p, 3 * N), hess + detail::block_offset<T>(p, 9 * N), b, u.inv_r, u.inv_r * u.inv_r};
         detail::sh_hessian_kernel(detail::Band<L>{}, detail::Scalar<T>{}, u.x, u.y, u.z, out);
     });
-    return detail::poison_invalid_blocked(x, y, z, n, ylm, N, grad, 3 * N, hess, 9 * N);
+    return !invalid.any() ? 0 : detail::poison_invalid_blocked(x, y, z, n, ylm, N, grad, 3 * N, hess, 9 * N);
 }
 
 template <int L, int C, typename T>
@@ -532,14 +635,16 @@ template <int L, int C, typename T>
 inline std::size_t sh_hessian_contract_normalized_block(const T* SHH_RESTRICT x, const T* SHH_RESTRICT y,
                                                    const T* SHH_RESTRICT z, std::size_t n, const T* SHH_RESTRICT coeffs,
                                                    T* SHH_RESTRICT f, T* SHH_RESTRICT grad, T* SHH_RESTRICT hess) {
+    detail::AnyInvalid<T> invalid;
     detail::by_blocks<T, false>(n, [&](std::size_t p, auto lanes, std::size_t b) {
         using V = decltype(lanes);
         const auto u = detail::to_unit<T>(detail::load<V>(x + p), detail::load<V>(y + p), detail::load<V>(z + p));
+        invalid.add(u.q);
         detail::Contract<L * L, C, T, V> acc{coeffs};
         detail::sh_hessian_kernel(detail::Band<L>{}, detail::Scalar<T>{}, u.x, u.y, u.z, acc);
         acc.write(f + detail::block_offset<T>(p, C), grad + detail::block_offset<T>(p, 3 * C), hess + detail::block_offset<T>(p, 9 * C), b, u.inv_r, u.inv_r * u.inv_r);
     });
-    return detail::poison_invalid_blocked(x, y, z, n, f, std::size_t(C), grad, 3 * std::size_t(C), hess, 9 * std::size_t(C));
+    return !invalid.any() ? 0 : detail::poison_invalid_blocked(x, y, z, n, f, std::size_t(C), grad, 3 * std::size_t(C), hess, 9 * std::size_t(C));
 }
 
 }  // namespace shh::scd

@@ -1,0 +1,60 @@
+"""`shh bench` end to end at a small size: every method's outputs reach the report in this
+project's convention (so a layout or sign slip in the driver shows as a large error), the rows
+carry the keys the issue asks for, and the report states the targets it measured."""
+import json
+import math
+
+import pytest
+
+from derive.bench import report, run
+
+KEYS = {"method", "precision", "bands", "level", "regime", "ns_per_point", "max_abs_err", "max_rel_err", "bound_ns"}
+
+
+@pytest.fixture(scope="module")
+def result():
+    return run.bench(bands=(2, 5), levels=("value", "hessian"), points=64, samples=1, stream=False,
+                     probe_sizes=(256 << 10,))
+
+
+def test_every_method_is_scored_and_accurate(result):
+    rows = result["rows"]
+    methods = {r["method"] for r in rows}
+    assert methods == {"shh-ssh", "shh-contract-rgb", "shh-scd", "shh-closed-form", "finite-differences",
+                       "sphericart-cpp", "numpy", "sphericart-python", "scipy"}
+    for r in rows:
+        assert KEYS <= r.keys(), r
+        assert r["ns_per_point"] > 0 and r["bound_ns"] > 0
+        # on random directions every method is accurate to its precision (FD: to its truncation error)
+        limit = {"float": 1e-4, "double": 1e-12}[r["precision"]]
+        if r["method"] == "finite-differences" and r["level"] != "value":
+            limit = 1e-5
+        assert r["max_rel_err"] < limit, r
+    # the hard set: SSH has no NaN anywhere, SCD and scipy's angular derivatives fail at the poles
+    by = {(r["method"], r["precision"], r["bands"], r["level"]): r for r in rows}
+    assert by[("shh-ssh", "double", 5, "hessian")]["hard_n_nonfinite"] == 0
+    assert by[("shh-ssh", "double", 5, "hessian")]["hard_max_rel_err"] < 1e-13
+    assert by[("shh-scd", "double", 5, "hessian")]["hard_n_nonfinite"] > 0
+    assert by[("scipy", "double", 5, "hessian")]["hard_n_nonfinite"] > 0
+
+
+def test_report_and_json(result, tmp_path):
+    text = report.to_markdown(result)
+    assert "## Speed targets" in text and "| 5 | hessian |" in text
+    payload = json.loads(report.to_json(result))
+    assert {s["level"] for s in payload["speed_targets"]} == {"value", "hessian"}
+    for s in payload["speed_targets"]:
+        assert math.isclose(s["speedup"], s["sphericart_ns"] / s["shh_ns"])
+    written = report.plot_pareto(result, str(tmp_path / "pareto"))
+    assert all((tmp_path / f"pareto.{ext}").stat().st_size > 1000 for ext in ("png", "svg")) and len(written) == 2
+
+
+def test_targets_follow_the_issue():
+    assert report.speed_target("hessian", 4) == report.speed_target("hessian", 8) == 10
+    assert report.speed_target("hessian", 16) == 5 and report.speed_target("grad", 16) == 2
+    assert report.speed_target("value", 2) == 1 and report.speed_target("hessian", 2) is None
+
+
+def test_bad_bench_options_are_named():
+    with pytest.raises(ValueError, match="level must be one of"):
+        run.bench(bands=(2,), levels=("jerk",))
