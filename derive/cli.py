@@ -8,15 +8,20 @@ import sys
 DEFAULT_LMAX = 8
 
 
-def positive_bound(text: str) -> int:
-    """argparse type for --lmax: an integer >= 1."""
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--lmax must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"--lmax must be at least 1, got {value}")
-    return value
+def positive_int(name: str):
+    """argparse type for an option that takes an integer >= 1 (the message names the option)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be at least 1, got {value}")
+        return value
+    return parse
+
+
+positive_bound = positive_int("--lmax")
 
 
 def check_writable(path: str) -> None:
@@ -125,18 +130,6 @@ def cmd_opcount(args) -> int:
         for path in plot_opcount(rows, args.plot):
             print(f"shh opcount: wrote {path}", file=sys.stderr)
     return 0
-
-
-def positive_int(name: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text, 10)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be at least 1, got {value}")
-        return value
-    return parse
 
 
 def cmd_bench(args) -> int:

@@ -53,25 +53,7 @@ def ctx():
 
 
 def run_kernel(ctx, bands, level, precision, xyz):
-    dtype = np.float64 if precision == "double" else np.float32
-    program = ctx.compute_shader(compute_shader(S.GENERATED, bands, level, precision))
-    pts = np.ascontiguousarray(xyz, dtype=dtype)
-    n, size = len(pts), bands * bands
-    inp = ctx.buffer(pts.tobytes())
-    out = ctx.buffer(reserve=n * STRIDE[level] * size * pts.itemsize)
-    inp.bind_to_storage_buffer(0)
-    out.bind_to_storage_buffer(1)
-    program["count"].value = n
-    program.run(group_x=(n + 31) // 32)
-    res = np.frombuffer(out.read(), dtype=dtype).reshape(n, STRIDE[level] * size)
-    for obj in (inp, out, program):
-        obj.release()
-    parts = [res[:, :size]]
-    if level != "value":
-        parts.append(res[:, size:4 * size].reshape(n, size, 3))
-    if level == "hessian":
-        parts.append(res[:, 4 * size:].reshape(n, size, 3, 3))
-    return parts
+    return run_variant(ctx, bands, level, precision, xyz, "")
 
 
 @pytest.mark.parametrize("bands", EXECUTED_BANDS)
@@ -88,7 +70,8 @@ def test_glsl_executes_and_matches_reference(ctx, bands, precision):
 
 
 def run_variant(ctx, bands, level, precision, xyz, variant, coeffs=None):
-    """Run a _normalized or _contract(_normalized) kernel; outputs as in run_kernel (contract: one channel)."""
+    """Run one kernel variant ("", "_normalized", "_contract", "_contract_normalized") per point:
+    (ylm, grad, hess) up to the level, for the contracted variants with one channel."""
     dtype = np.float64 if precision == "double" else np.float32
     program = ctx.compute_shader(compute_shader(S.GENERATED, bands, level, precision, variant=variant))
     pts = np.ascontiguousarray(xyz, dtype=dtype)
