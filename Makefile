@@ -41,7 +41,7 @@ audit: $(STAMP)
 	$(BIN)/shh audit --lmax $(LMAX) --format md --out paper_checks/audit.md
 	$(BIN)/shh audit --lmax $(LMAX) --format json --out paper_checks/audit.json
 
-## accuracy vs time of every method and peer, one run (one thread; about 10 minutes)
+## accuracy vs time of every method and peer, one run (one thread; about 20 minutes, most of it compiling)
 bench: $(STAMP) $(DEBIAN_STAMP)
 	$(BIN)/shh bench --bands 2,4,8,16 --format md --out paper_checks/bench.md --json paper_checks/bench.json \
 		--plot paper_checks/bench_pareto

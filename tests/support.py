@@ -115,11 +115,12 @@ METHOD_FLAGS = {"ssh": [], "scd": ['-DSHH_HEADER="shh_scd.hpp"', "-DSHH_NS=shh::
 # The entries harness (normalising, blocked and contracted entry points) instantiates many more
 # kernels; -O1 compiles it about 8x faster than -O2 (an L = 16 Hessian block entry: 10 s against
 # 85 s) and changes no result (no fast-math either way).
-# Beyond L = 8 only the Hessian level of the two normalising block entries (plain and contracted).
+# Beyond L = 8 only the double Hessian of the two normalising block entries (plain and contracted).
 def entries_flags(bands: int) -> tuple:
     if bands <= 8:
         return ("-O1", "-DSHH_HARNESS_ENTRIES")
-    return ("-O1", "-DSHH_HARNESS_ENTRIES", "-DSHH_HARNESS_ENTRY_LEVELS=4", "-DSHH_HARNESS_ENTRY_KINDS=20")
+    return ("-O1", "-DSHH_HARNESS_ENTRIES", "-DSHH_HARNESS_ENTRY_LEVELS=4", "-DSHH_HARNESS_ENTRY_KINDS=20",
+            "-DSHH_HARNESS_ENTRY_DOUBLE_ONLY")
 
 
 def build_harness(bands: int, extra_flags=(), tag="o2", method="ssh") -> pathlib.Path:

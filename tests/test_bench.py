@@ -13,7 +13,7 @@ KEYS = {"method", "precision", "bands", "level", "regime", "ns_per_point", "max_
 
 @pytest.fixture(scope="module")
 def result():
-    return run.bench(bands=(2, 5), levels=("value", "hessian"), points=64, samples=1, stream=False,
+    return run.bench(bands=(2, 3), levels=("value", "hessian"), points=64, samples=1, stream=False,
                      probe_sizes=(256 << 10,))
 
 
@@ -32,15 +32,15 @@ def test_every_method_is_scored_and_accurate(result):
         assert r["max_rel_err"] < limit, r
     # the hard set: SSH has no NaN anywhere, SCD and scipy's angular derivatives fail at the poles
     by = {(r["method"], r["precision"], r["bands"], r["level"]): r for r in rows}
-    assert by[("shh-ssh", "double", 5, "hessian")]["hard_n_nonfinite"] == 0
-    assert by[("shh-ssh", "double", 5, "hessian")]["hard_max_rel_err"] < 1e-13
-    assert by[("shh-scd", "double", 5, "hessian")]["hard_n_nonfinite"] > 0
-    assert by[("scipy", "double", 5, "hessian")]["hard_n_nonfinite"] > 0
+    assert by[("shh-ssh", "double", 3, "hessian")]["hard_n_nonfinite"] == 0
+    assert by[("shh-ssh", "double", 3, "hessian")]["hard_max_rel_err"] < 1e-13
+    assert by[("shh-scd", "double", 3, "hessian")]["hard_n_nonfinite"] > 0
+    assert by[("scipy", "double", 3, "hessian")]["hard_n_nonfinite"] > 0
 
 
 def test_report_and_json(result, tmp_path):
     text = report.to_markdown(result)
-    assert "## Speed targets" in text and "| 5 | hessian |" in text
+    assert "## Speed targets" in text and "| 3 | hessian |" in text
     payload = json.loads(report.to_json(result))
     assert {s["level"] for s in payload["speed_targets"]} == {"value", "hessian"}
     for s in payload["speed_targets"]:

@@ -96,11 +96,20 @@ def to_markdown(result) -> str:
              f"- Time: ns per point, median of repeated runs. *cache*: {result['points']} directions evaluated "
              f"repeatedly; *stream*: outputs of about {result['stream_bytes'] >> 20} MiB (at most 2^24 points) "
              "written once per run (compiled methods only). Every shh and sphericart entry point takes "
-             "non-unit input and normalises it; shh writes SoA outputs, sphericart AoS; the same values, "
-             "gradients and full 3x3 Hessians (9 entries) are written.",
+             "non-unit input and normalises it; shh writes its blocked layout (cache-line blocks of points), "
+             "sphericart its AoS layout; the same values, gradients and full 3x3 Hessians (9 entries) are "
+             "written. sphericart's Python API is timed without the conversion to this convention.",
              "- Bounds: compute = op-counter flops per point / peak flops per ns; memory = bytes written per "
              "point / measured write bandwidth for a buffer of that size. `bound` is the larger; `of bound` = "
-             "bound / time. sphericart and the Python methods have no op count (memory bound only).", ""]
+             "bound / time. sphericart and the Python methods have no op count (memory bound only). The "
+             "bandwidth probe writes with 256-bit plain stores; shh's blocked kernels store whole 512-bit "
+             "vectors into whole cache lines and beat it by up to about 30%, so an `of bound` above 1 means "
+             "the kernel runs at the write bandwidth, and the memory bound is approximate to that extent.",
+             "- Contracted rows (`shh-contract-rgb`: f = sum_i c_i Y_i for three fixed channels "
+             "c_i = sin(1 + index), its gradient and Hessian) are scored against the same contraction of the "
+             "reference, relative to the largest |f|, |grad f| or |Hess f| of that point and channel: with "
+             "L*L coefficients of both signs the sum cancels, so this includes the conditioning of the sum "
+             "(the tests bound the error by sum_i |c_i| times the per-harmonic bound).", ""]
 
     lines += ["## Speed targets: shh (SSH, double) vs sphericart's C++ library, one thread, in cache", "",
               "| L | level | shh ns/pt | sphericart ns/pt | speed-up | target | met |", "|---|---|---|---|---|---|---|"]
@@ -108,6 +117,24 @@ def to_markdown(result) -> str:
         lines.append(f"| {s['bands']} | {s['level']} | {_g(s['shh_ns'])} | {_g(s['sphericart_ns'])} | "
                      f"{s['speedup']:.2f}x | {_target(s['target'])} | "
                      f"{'—' if s['met'] is None else ('yes' if s['met'] else '**no**')} |")
+    for s in speed_targets(result):
+        if s["met"] is False:
+            r = _find(result["rows"], method="shh-ssh", precision="double", regime="cache", bands=s["bands"],
+                      level=s["level"])
+            need = s["sphericart_ns"] / s["target"]
+            bw = r["bytes_per_point"] / r["memory_bound_ns"]
+            lines += ["", f"**Missed: L = {s['bands']} {s['level']}, {s['speedup']:.2f}x of {s['target']:g}x.** "
+                      f"{s['target']:g}x needs {need:.1f} ns per point. The outputs are {r['bytes_per_point']:.0f} "
+                      f"bytes per point ({r['points']} points: {r['bytes_per_point'] * r['points'] / 2**20:.1f} MiB), "
+                      f"which the measured write bandwidth for that size ({bw:.1f} B/ns) takes {r['memory_bound_ns']:.1f} "
+                      f"ns to write; shh takes {s['shh_ns']:.1f} ns, so it already writes at "
+                      f"{r['bytes_per_point'] / s['shh_ns']:.1f} B/ns ({r['memory_bound_ns'] / s['shh_ns']:.2f}x the "
+                      f"probe's rate), while its arithmetic alone needs {_g(r['compute_bound_ns'])} ns. The target "
+                      f"needs {r['bytes_per_point'] / need:.1f} B/ns of writes: the kernel is bound by writing its "
+                      "outputs, not by computing them."
+                      + (" Writing the six distinct Hessian entries instead of nine would cut the bytes by "
+                         f"{3 * s['bands'] ** 2 * 8 / r['bytes_per_point']:.0%}; the comparison keeps sphericart's "
+                         "full 3x3 output." if s["level"] == "hessian" else "")]
     lines += ["", f"Streaming (target: at least {STREAM_TARGET:.0%} of the memory-write bound):", "",
               "| L | level | precision | ns/pt | memory bound ns | fraction | met |", "|---|---|---|---|---|---|---|"]
     for s in stream_targets(result):

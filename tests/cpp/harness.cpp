@@ -192,6 +192,11 @@ extern "C" long shh_entry_double(int bands, int level, int which, const double* 
 
 extern "C" long shh_entry_float(int bands, int level, int which, const float* xyz, std::size_t n, const float* coeffs,
                                 float* ylm, float* grad, float* hess) {
+#ifdef SHH_HARNESS_ENTRY_DOUBLE_ONLY
+    (void)bands, (void)level, (void)which, (void)xyz, (void)n, (void)coeffs, (void)ylm, (void)grad, (void)hess;
+    return -2;  // not compiled in this build
+#else
     return dispatch_entry<float>(bands, level, which, xyz, n, coeffs, ylm, grad, hess);
+#endif
 }
 #endif
