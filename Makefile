@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate opcount audit bench clean
+.PHONY: reproduce test test-exhaustive generate opcount audit scenes bench clean
 
 # Debian packages the tests use: g++ (C++ backend), glslang-tools (GLSL validation),
 # EGL + Mesa llvmpipe (headless GLSL execution), libglm-dev (the GLM drop-in overload).
@@ -27,7 +27,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate opcount audit bench
+reproduce: generate opcount audit scenes bench
 
 generate: $(STAMP)
 	rm -rf generated/cpp generated/glsl generated/python
@@ -40,6 +40,13 @@ opcount: $(STAMP)
 audit: $(STAMP)
 	$(BIN)/shh audit --lmax $(LMAX) --format md --out paper_checks/audit.md
 	$(BIN)/shh audit --lmax $(LMAX) --format json --out paper_checks/audit.json
+
+## the example scenes: uniform vs adaptive lighting grid at equal construction time, with images
+SCENES := default few_large_lights many_small_lights close_light
+scenes: $(STAMP)
+	rm -rf paper_checks/scenes
+	$(BIN)/shh scene $(SCENES) --compare --images paper_checks/scenes --image-link scenes \
+		--out paper_checks/scenes.md --json paper_checks/scenes.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 20 minutes, most of it compiling)
 bench: $(STAMP) $(DEBIAN_STAMP)

@@ -150,6 +150,45 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_scene(args) -> int:
+    from .scene import planner, simulate
+    from .scene.schema import SceneError, load_scene, packaged_scenes
+
+    if args.list:
+        for name in packaged_scenes():
+            print(name)
+        return 0
+    specs = args.scenes or [None]
+    try:
+        scenes = [load_scene(spec) for spec in specs]
+    except SceneError as exc:
+        raise SystemExit(f"shh: error: {exc}") from None
+    names = [s.name for s in scenes]
+    if len(set(names)) != len(names):
+        raise SystemExit(f"shh: error: scene names repeat ({', '.join(names)}); their images would overwrite each other")
+    if args.explain:
+        write_output("\n".join(planner.explain(planner.make_plan(s, compare=args.compare)) for s in scenes), args.out)
+        return 0
+    for path in (args.out, args.json):
+        if path is not None:
+            check_writable(path)
+    results = []
+    for scene in scenes:
+        progress = simulate.Progress(enabled=not args.quiet)
+        print(f"shh scene: {scene.name} ({len(scene.lights)} lights)", file=sys.stderr, flush=True)
+        images = None if args.images == "" else os.path.join(args.images, scene.name)
+        results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress))
+        if images is not None:
+            print(f"shh scene: wrote images under {images}", file=sys.stderr)
+    payload = results[0] if len(results) == 1 else results
+    text = simulate.to_json(payload) if args.format == "json" else \
+        simulate.to_markdown(results, image_root=args.image_link, compare=args.compare)
+    write_output(text, args.out)
+    if args.json is not None:
+        write_output(simulate.to_json(payload), args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shh",
@@ -224,6 +263,28 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--plot", metavar="PATH", default=None,
                        help="write the Pareto plot as PATH.png and PATH.svg")
     bench.set_defaults(func=cmd_bench)
+
+    scene = sub.add_parser(
+        "scene", help="simulate a spherical-light scene: SH lighting grid, adaptive refinement, images",
+        description="Render a scene (TOML; see derive/scene/scenes/schema.md) lit by spherical lights through an SH "
+                    "lighting grid, computing only what the scene needs (see --explain). With --compare, build a "
+                    "uniform and an adaptive grid at equal construction time and report their error against the "
+                    "exact per-pixel reference.")
+    scene.add_argument("scenes", nargs="*", metavar="SCENE",
+                       help="scene files or packaged scene names (default: the packaged 'default' scene)")
+    scene.add_argument("--list", action="store_true", help="list the packaged scenes and exit")
+    scene.add_argument("--explain", action="store_true", help="print the plan (what is computed and why) without running")
+    scene.add_argument("--compare", action="store_true",
+                       help="uniform vs adaptive grid at equal construction time, measured in the same run")
+    scene.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
+    scene.add_argument("--out", metavar="PATH", default=None, help="write the report to PATH instead of standard output")
+    scene.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")
+    scene.add_argument("--images", metavar="DIR", default="shh-scenes",
+                       help="write each scene's PNG images to DIR/<scene name> (default shh-scenes; '' for none)")
+    scene.add_argument("--image-link", metavar="PREFIX", default=None,
+                       help="in the Markdown report, link each scene's compare.png as PREFIX/<scene>/compare.png")
+    scene.add_argument("--quiet", action="store_true", help="no progress bar")
+    scene.set_defaults(func=cmd_scene)
     return parser
 
 

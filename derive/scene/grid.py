@@ -1,0 +1,337 @@
+"""SH lighting grids: uniform, and adaptive (octree) by a Hessian-based error estimate.
+
+Vertices store the RGB SH coefficients L (3, B) and their spatial gradients (3, B, 3).
+Inside a cell, a point p takes the trilinear blend of the corners' first-order Taylor
+expansions (gradient-based interpolation):
+
+    L(p) = sum_v w_v(p) [L_v + grad L_v . (p - v)],   w_v = prod_a (t_a or 1 - t_a).
+
+For a quadratic field with Hessian H this is exact up to
+
+    L(p) - f(p) = -1/2 sum_v w_v (p - v)^T H (p - v) = -1/2 sum_a H_aa h_a^2 t_a (1 - t_a)
+
+(the mixed terms cancel: sum over the two corners of an axis of w (p - v)_a is 0), so the
+leading error in a cell of size h is at most  1/8 sum_a |H_aa| h_a^2,  the estimate used
+here with the largest corner value of |H_aa|.  (Plain trilinear interpolation of values has
+the same leading term with the opposite sign; gradients pay off beyond leading order.)
+For shading, the per-coefficient estimate is weighted band by band with the scene's shading
+weights W_cl, |sum_m dL_lm Y_lm| <= sqrt((2l+1)/(4 pi)) |dL_l.|:
+
+    estimate = max_c 1/8 sum_a h_a^2 max_v sum_l W_cl sqrt((2l+1)/(4 pi)) |H_aa,l.,c|_2.
+
+Only cells that meet a receiver surface are kept: no other cell is ever shaded.  The
+adaptive grid starts from the root cells and splits the leaves with the largest estimate
+until every estimate is below the tolerance, or the vertex or time budget is spent, or the
+maximum depth is reached.  The uniform grid splits every kept cell to a fixed depth and needs
+no Hessian at all.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import lighting
+
+# the 8 corners of a cell, x fastest
+CORNERS = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], np.int64)
+_KEY_BITS = 21
+
+
+def _key(coords: np.ndarray) -> np.ndarray:
+    c = coords.astype(np.int64)
+    return (c[..., 0] << (2 * _KEY_BITS)) | (c[..., 1] << _KEY_BITS) | c[..., 2]
+
+
+@dataclass(frozen=True)
+class GridDomain:
+    lo: np.ndarray           # (3,)
+    hi: np.ndarray           # (3,)
+    root: tuple              # root cells per axis
+    max_depth: int
+
+    def cell_size(self, level) -> np.ndarray:
+        """(3,) for a scalar level, (n, 3) for an array of levels."""
+        base = (self.hi - self.lo) / np.array(self.root, float)
+        return base / np.power(2.0, np.asarray(level, float))[..., None]
+
+    def check(self) -> None:
+        if max(self.root) << self.max_depth >= 1 << _KEY_BITS:
+            raise ValueError(f"grid root {self.root} at depth {self.max_depth} exceeds the vertex lattice "
+                             f"(2^{_KEY_BITS} per axis)")
+
+
+@dataclass
+class GridStats:
+    vertices: int
+    leaves: int
+    depth_histogram: dict
+    bytes: int
+    build_seconds: float
+    max_estimate: float
+    evaluated_pairs: int
+    skipped_pairs: int
+    stopped_by: str
+
+
+@dataclass
+class Grid:
+    """A built grid: vertices (with lighting) and leaf cells (with their corners)."""
+    domain: GridDomain
+    bands: int
+    positions: np.ndarray                # (V, 3)
+    values: np.ndarray                   # (V, 3, B)
+    gradients: np.ndarray                # (V, 3, B, 3)
+    leaf_level: np.ndarray               # (n,)
+    leaf_ijk: np.ndarray                 # (n, 3) in the leaf's level
+    leaf_corners: np.ndarray             # (n, 8) vertex indices
+    leaf_estimate: Optional[np.ndarray]  # (n,) or None (uniform)
+    stats: GridStats = field(default=None)
+
+    def storage_bytes(self) -> int:
+        """What rendering from the grid needs: vertex lighting, gradients and the leaf table."""
+        return int(self.values.nbytes + self.gradients.nbytes + self.positions.nbytes
+                   + self.leaf_level.astype(np.int8).nbytes + self.leaf_ijk.astype(np.int32).nbytes
+                   + self.leaf_corners.astype(np.int32).nbytes)
+
+    # ---------------------------------------------------------- queries
+
+    def locate(self, points: np.ndarray) -> np.ndarray:
+        """Leaf index of each point (-1 where no kept leaf contains it)."""
+        dom = self.domain
+        out = np.full(len(points), -1, np.int64)
+        for level in np.unique(self.leaf_level):
+            at_level = np.flatnonzero(self.leaf_level == level)
+            keys = _key(self.leaf_ijk[at_level])
+            order = np.argsort(keys)
+            sorted_keys = keys[order]
+            todo = np.flatnonzero(out < 0)
+            if not len(todo):
+                break
+            h = dom.cell_size(level)
+            limit = np.array(dom.root, np.int64) << int(level)
+            ijk = np.clip(np.floor((points[todo] - dom.lo) / h).astype(np.int64), 0, limit - 1)
+            q = _key(ijk)
+            pos = np.minimum(np.searchsorted(sorted_keys, q), len(sorted_keys) - 1)
+            hit = sorted_keys[pos] == q
+            out[todo[hit]] = at_level[order[pos[hit]]]
+        return out
+
+    def interpolate(self, points: np.ndarray, leaves: np.ndarray) -> np.ndarray:
+        """Gradient-based trilinear interpolation: (P, 3, B) at ``points`` in ``leaves``."""
+        if np.any(leaves < 0):
+            raise ValueError(f"{int((leaves < 0).sum())} points lie in no cell of the grid")
+        h = self.domain.cell_size(self.leaf_level[leaves])
+        lo = self.domain.lo + self.leaf_ijk[leaves] * h
+        t = np.clip((points - lo) / h, 0.0, 1.0)
+        out = np.zeros((len(points),) + self.values.shape[1:])
+        for k, corner in enumerate(CORNERS):
+            w = np.prod(np.where(corner == 1, t, 1.0 - t), axis=1)
+            v = self.leaf_corners[leaves, k]
+            offset = points - self.positions[v]
+            out += w[:, None, None] * (self.values[v] + np.einsum("pcba,pa->pcb", self.gradients[v], offset))
+        return out
+
+
+def hessian_reducer(band_weights: np.ndarray):
+    """Map Hessian diagonals (m, 3, B, 3) to (m, 3 channels, 3 axes):
+    sum_l W_cl sqrt((2l+1)/(4 pi)) |H_aa,l.,c|_2, the per-vertex factor of the estimate."""
+    bands = band_weights.shape[1]
+    l_of_i = lighting.band_of_coefficient(bands)
+    scale = band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :]
+
+    def reduce(h: np.ndarray) -> np.ndarray:
+        diag = h                                                # (m, 3, B, 3)
+        per_band = np.zeros(diag.shape[:2] + (bands, 3))
+        np.add.at(per_band, (slice(None), slice(None), l_of_i), diag**2)
+        return np.einsum("cl,mcla->mca", scale, np.sqrt(per_band))
+    return reduce
+
+
+class GridBuilder:
+    """Builds grids over ``domain`` for the lighting of ``lights`` at ``bands`` bands.
+
+    ``keep(lo, hi)`` says which cells (boxes, (n, 3) each) meet a receiver;
+    ``skip_radius`` per light and the vertex support decide which lights are skipped.
+    """
+
+    def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
+                 bands: int, band_weights: np.ndarray, keep: Callable, skip_radius: Optional[np.ndarray],
+                 progress=None):
+        domain.check()
+        self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
+        self.band_weights, self.keep, self.skip_radius = band_weights, keep, skip_radius
+        self.progress = progress
+        self._reduce = hessian_reducer(band_weights)
+        self._reset()
+
+    def _reset(self):
+        b = self.bands * self.bands
+        self.keys = np.zeros(0, np.int64)
+        self.positions = np.zeros((0, 3))
+        self.values = np.zeros((0, 3, b))
+        self.gradients = np.zeros((0, 3, b, 3))
+        self.hess_factor = np.zeros((0, 3, 3))
+        self.evaluated = self.skipped = 0
+        self.vertex_seconds = 0.0
+
+    # ---------------------------------------------------------- cells
+
+    def _kept(self, level: int, ijk: np.ndarray) -> np.ndarray:
+        h = self.domain.cell_size(level)
+        lo = self.domain.lo + ijk * h
+        return ijk[self.keep(lo, lo + h)]
+
+    def root_cells(self) -> np.ndarray:
+        r = self.domain.root
+        ijk = np.stack(np.meshgrid(np.arange(r[0]), np.arange(r[1]), np.arange(r[2]), indexing="ij"), -1).reshape(-1, 3)
+        return self._kept(0, ijk)
+
+    def children(self, level: int, ijk: np.ndarray) -> np.ndarray:
+        kids = (2 * ijk[:, None, :] + CORNERS[None, :, :]).reshape(-1, 3)
+        return self._kept(level + 1, kids)
+
+    # ---------------------------------------------------------- vertices
+
+    def _lattice_corners(self, level: np.ndarray, ijk: np.ndarray) -> np.ndarray:
+        shift = (self.domain.max_depth - level)[:, None, None]
+        return (ijk[:, None, :] + CORNERS[None]) << shift            # (n, 8, 3) finest lattice
+
+    def _support(self, lattice: np.ndarray) -> np.ndarray:
+        """Diagonal of the largest cell that has the vertex as a corner."""
+        depth = self.domain.max_depth
+        zeros = np.full(lattice.shape, depth, np.int64)
+        for k in range(depth - 1, -1, -1):                            # trailing zero bits, capped
+            zeros = np.where(lattice % (1 << (k + 1)) != 0, np.minimum(zeros, k), zeros)
+        level = depth - zeros.min(axis=1)
+        return np.linalg.norm(self.domain.cell_size(level), axis=1)
+
+    def _lookup(self, keys: np.ndarray) -> np.ndarray:
+        order = np.argsort(self.keys)
+        sorted_keys = self.keys[order]
+        pos = np.minimum(np.searchsorted(sorted_keys, keys), max(len(sorted_keys) - 1, 0))
+        found = len(sorted_keys) > 0
+        idx = np.full(len(keys), -1, np.int64)
+        if found:
+            hit = sorted_keys[pos] == keys
+            idx[hit] = order[pos[hit]]
+        return idx
+
+    def new_vertex_count(self, level: np.ndarray, ijk: np.ndarray) -> int:
+        keys = np.unique(_key(self._lattice_corners(level, ijk)).ravel())
+        return int((self._lookup(keys) < 0).sum())
+
+    def ensure_vertices(self, level: np.ndarray, ijk: np.ndarray, lighting_level: str) -> np.ndarray:
+        """Evaluate the corners of the cells that are new; return the (n, 8) corner indices."""
+        lattice = self._lattice_corners(level, ijk)
+        keys = _key(lattice)
+        unique, first = np.unique(keys.ravel(), return_index=True)
+        missing = self._lookup(unique) < 0
+        if missing.any():
+            new_lattice = lattice.reshape(-1, 3)[first[missing]]
+            positions = self.domain.lo + new_lattice * self.domain.cell_size(self.domain.max_depth)
+            start = time.perf_counter()
+            sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
+                                       support=self._support(new_lattice), skip_radius=self.skip_radius,
+                                       reduce_hessian=self._reduce, diagonal=True, progress=self.progress)
+            self.vertex_seconds += time.perf_counter() - start
+            self.evaluated += sample.evaluated_pairs
+            self.skipped += sample.skipped_pairs
+            self.keys = np.concatenate([self.keys, unique[missing]])
+            self.positions = np.concatenate([self.positions, positions])
+            self.values = np.concatenate([self.values, sample.values])
+            self.gradients = np.concatenate([self.gradients, sample.gradients])
+            if sample.hessians is not None:
+                self.hess_factor = np.concatenate([self.hess_factor, sample.hessians])
+        return self._lookup(keys.ravel()).reshape(keys.shape)
+
+    def estimate(self, level: np.ndarray, corners: np.ndarray) -> np.ndarray:
+        """The leading interpolation error bound of each cell (see the module docstring)."""
+        h2 = self.domain.cell_size(level) ** 2 / 8                   # (n, 3)
+        worst = self.hess_factor[corners].max(axis=1)                 # (n, 3 channels, 3 axes)
+        return np.einsum("na,nca->nc", h2, worst).max(axis=1)
+
+    # ---------------------------------------------------------- grids
+
+    def _grid(self, level, ijk, corners, estimate, seconds, stopped_by) -> Grid:
+        grid = Grid(self.domain, self.bands, self.positions, self.values, self.gradients,
+                    level, ijk, corners, estimate)
+        levels, counts = np.unique(level, return_counts=True)
+        grid.stats = GridStats(
+            vertices=len(self.positions), leaves=len(level),
+            depth_histogram={int(a): int(b) for a, b in zip(levels, counts)},
+            bytes=grid.storage_bytes(), build_seconds=seconds,
+            max_estimate=float(estimate.max()) if estimate is not None and len(estimate) else float("nan"),
+            evaluated_pairs=self.evaluated, skipped_pairs=self.skipped, stopped_by=stopped_by)
+        return grid
+
+    def _split(self, level: np.ndarray, ijk: np.ndarray):
+        """The kept children of the cells (level, ijk): their levels and coordinates."""
+        levels = np.unique(level)
+        kids = [self.children(int(lv), ijk[level == lv]) for lv in levels]
+        kid_level = np.concatenate([np.full(len(k), lv + 1, np.int64) for k, lv in zip(kids, levels)])
+        return kid_level, np.concatenate(kids)
+
+    def uniform(self, depth: int) -> Grid:
+        """Every kept cell split to ``depth``; vertices at the gradient level (no Hessian)."""
+        if not 0 <= depth <= self.domain.max_depth:
+            raise ValueError(f"uniform depth must be in 0..{self.domain.max_depth}, got {depth}")
+        self._reset()
+        start = time.perf_counter()
+        ijk = self.root_cells()
+        for level in range(depth):
+            ijk = self.children(level, ijk)
+        level = np.full(len(ijk), depth)
+        corners = self.ensure_vertices(level, ijk, "gradient")
+        return self._grid(level, ijk, corners, None, time.perf_counter() - start, f"depth {depth}")
+
+    def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None,
+                 batch_fraction: float = 1.0) -> Grid:
+        """Split the leaves of largest estimate until all are below ``tolerance``, or a budget
+        (vertices, seconds) is spent, or the maximum depth is reached."""
+        self._reset()
+        start = time.perf_counter()
+        ijk = self.root_cells()
+        level = np.zeros(len(ijk), np.int64)
+        corners = self.ensure_vertices(level, ijk, "hessian")
+        estimate = self.estimate(level, corners)
+        stopped_by = "tolerance"
+        while True:
+            splittable = np.flatnonzero((estimate > tolerance) & (level < self.domain.max_depth))
+            if not len(splittable):
+                stopped_by = "tolerance" if not np.any(estimate > tolerance) else "max depth"
+                break
+            ranked = splittable[np.argsort(-estimate[splittable], kind="stable")]
+            take = max(1, int(math.ceil(batch_fraction * len(ranked))))
+            per_vertex = self.vertex_seconds / max(len(self.positions), 1)
+            if time_budget is not None:
+                left = time_budget - (time.perf_counter() - start)
+                # a split adds at most 19 vertices; keep the predicted batch inside the budget
+                take = min(take, int(left / max(per_vertex * 19 * 0.5, 1e-9)))
+                if take < 1:
+                    stopped_by = "time"
+                    break
+            chosen = ranked[:take]
+            while True:
+                kid_level, kid_ijk = self._split(level[chosen], ijk[chosen])
+                new = self.new_vertex_count(kid_level, kid_ijk)
+                if len(self.positions) + new <= max_vertices:
+                    break
+                if len(chosen) == 1:
+                    chosen = chosen[:0]
+                    break
+                chosen = chosen[: len(chosen) // 2]
+            if not len(chosen):
+                stopped_by = "vertex budget"
+                break
+            kid_corners = self.ensure_vertices(kid_level, kid_ijk, "hessian")
+            keep = np.ones(len(level), bool)
+            keep[chosen] = False
+            level = np.concatenate([level[keep], kid_level])
+            ijk = np.concatenate([ijk[keep], kid_ijk])
+            corners = np.concatenate([corners[keep], kid_corners])
+            estimate = np.concatenate([estimate[keep], self.estimate(kid_level, kid_corners)])
+        return self._grid(level, ijk, corners, estimate, time.perf_counter() - start, stopped_by)

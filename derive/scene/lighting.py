@@ -1,0 +1,303 @@
+"""SH lighting from many spherical lights, with its gradient and Hessian in the receiver position.
+
+Per light (centre y, radius r, RGB radiance), seen from a receiver x with u = y - x, d = |u| > r:
+
+    L_l^m(x) = c_l Ltilde_l(alpha(x)) Y_l^m(w),   c_l = sqrt(4 pi/(2l+1)),  w = u/d,
+    alpha = sqrt(1 - r^2/d^2),   Ltilde_l = sqrt(pi/(2l+1)) (P_{l-1}(alpha) - P_{l+1}(alpha)),
+
+the zonal lobe of the light's cap rotated to its direction (supplement Eqs. 1-3).  The
+formulas below are those :mod:`derive.spherical_light` derives and proves symbolically
+(``zh_alpha_derivative``, ``zh_alpha_second_derivative``, ``cap_cosine_gradient``,
+``cap_cosine_hessian``, ``sh_coefficient_hessian``); this module is their NumPy form,
+vectorised over points, and ``tests/test_scene_lighting.py`` checks it against that
+module's mpmath evaluator, Monte Carlo integration over the caps and finite differences:
+
+    dLtilde_l/dalpha = -sqrt((2l+1) pi) P_l(alpha),   d2Ltilde_l/dalpha2 = -sqrt((2l+1) pi) P'_l(alpha),
+    grad alpha = -rho u / (s alpha),   H alpha = 4 alpha'' u u^T + 2 alpha' I,
+    with s = d^2, rho = r^2/s, alpha' = rho/(2 s alpha), alpha'' = -rho/(s^2 alpha) - rho^2/(4 s^2 alpha^3),
+    grad_x Y(u) = -(grad Y)(w)/d,   H_x Y(u) = (H Y)(w)/d^2   (zero-homogeneous Y; du/dx = -I),
+
+and the product rule.  Y, grad Y and H Y at w come from the generated NumPy kernels
+(``generated/python/shh_kernels``) of exactly the band count and level asked for, through
+:class:`KernelCalls`, which counts every call so that tests can prove, for instance, that a
+scene without adaptive refinement never evaluates a Hessian kernel.
+
+Lights add (radiance is additive; lights do not occlude one another, and receivers cast no
+shadows: the lighting is unshadowed, as in the SH-lighting setting of the paper).
+
+Skipping lights: a light contributes at most  B(d) = max_c(radiance_c K_c) Omega(d)  to the
+shaded radiance at distance d, where Omega(d) = 2 pi (1 - sqrt(1 - r^2/d^2)) is its solid
+angle and K_c = sum_l W_cl (2l+1)/(4 pi) bounds the shading kernel (|sum_m L_l^m Y_l^m(n)|
+<= Omega (2l+1)/(4 pi) per unit radiance, by the addition theorem and |Ltilde_l| <=
+Omega sqrt((2l+1)/(4 pi))).  :func:`skip_radii` turns a per-light threshold into the
+distance beyond which B is below it.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+GENERATED_PYTHON = Path(__file__).resolve().parents[2] / "generated" / "python"
+
+#: level of the lighting -> the generated kernel that provides it
+KERNEL_OF_LEVEL = {"value": "sh", "gradient": "sh_grad", "hessian": "sh_hessian"}
+LEVELS = tuple(KERNEL_OF_LEVEL)
+
+
+def _shh_kernels():
+    if str(GENERATED_PYTHON) not in sys.path:
+        sys.path.insert(0, str(GENERATED_PYTHON))
+    import shh_kernels
+    return shh_kernels
+
+
+class KernelCalls:
+    """The generated NumPy SH kernels, counted per (kernel name, bands): calls and points."""
+
+    def __init__(self) -> None:
+        self.calls: Counter = Counter()
+        self.points: Counter = Counter()
+        self._kernels = _shh_kernels()
+
+    def __call__(self, kernel: str, directions: np.ndarray, bands: int):
+        if kernel not in KERNEL_OF_LEVEL.values():
+            raise ValueError(f"unknown kernel {kernel!r}; expected one of {sorted(KERNEL_OF_LEVEL.values())}")
+        self.calls[(kernel, bands)] += 1
+        self.points[(kernel, bands)] += len(directions)
+        result = getattr(self._kernels, kernel)(directions, bands)
+        return result if isinstance(result, tuple) else (result,)
+
+    def count(self, kernel: str) -> int:
+        """Calls of ``kernel`` at any band count."""
+        return sum(n for (name, _), n in self.calls.items() if name == kernel)
+
+    def summary(self) -> dict:
+        return {f"{name}/L{bands}": {"calls": n, "points": self.points[(name, bands)]}
+                for (name, bands), n in sorted(self.calls.items())}
+
+
+@dataclass(frozen=True)
+class Lights:
+    """Lights as arrays: centres (N, 3), radii (N,), RGB radiance (N, 3)."""
+    centers: np.ndarray
+    radii: np.ndarray
+    radiance: np.ndarray
+
+    @classmethod
+    def from_scene(cls, lights) -> "Lights":
+        return cls(np.array([l.center for l in lights], float).reshape(-1, 3),
+                   np.array([l.radius for l in lights], float),
+                   np.array([l.radiance for l in lights], float).reshape(-1, 3))
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+
+def band_of_coefficient(bands: int) -> np.ndarray:
+    """l for every flat index i = l(l+1) + m < bands^2."""
+    return np.concatenate([np.full(2 * l + 1, l) for l in range(bands)])
+
+
+# ------------------------------------------------------------------ zonal part
+
+
+def zonal_terms(alpha: np.ndarray, bands: int, derivatives: int):
+    """Ltilde_l(alpha) and, up to ``derivatives`` (0, 1, 2), its first and second
+    alpha-derivatives, each of shape (M, bands).
+
+    Legendre values go through q_n = 1 - P_n(alpha), whose recurrence
+    q_{n+1} = ((2n+1)(1-alpha) + (2n+1) alpha q_n - n q_{n-1})/(n+1) has no cancellation
+    for small caps (alpha -> 1), where P_{l-1} - P_{l+1} = q_{l+1} - q_{l-1} is tiny.
+    """
+    alpha = np.asarray(alpha, float)
+    one_minus = 1.0 - alpha
+    q = [np.zeros_like(alpha), one_minus]                   # q_0, q_1
+    for n in range(1, bands + 1):
+        q.append(((2 * n + 1) * one_minus + (2 * n + 1) * alpha * q[n] - n * q[n - 1]) / (n + 1))
+    ls = np.arange(bands)
+    lower = np.stack([q[max(l - 1, 0)] for l in ls], axis=-1)
+    upper = np.stack([q[l + 1] for l in ls], axis=-1)
+    value = np.sqrt(np.pi / (2 * ls + 1)) * (upper - lower)
+    out = [value]
+    if derivatives >= 1:
+        p = np.stack([1.0 - q[l] for l in ls], axis=-1)
+        out.append(-np.sqrt((2 * ls + 1) * np.pi) * p)
+    if derivatives >= 2:
+        # P'_0 = 0, P'_1 = 1, P'_{n+1} = P'_{n-1} + (2n+1) P_n
+        dp = [np.zeros_like(alpha), np.ones_like(alpha)]
+        for n in range(1, bands - 1):
+            dp.append(dp[n - 1] + (2 * n + 1) * (1.0 - q[n]))
+        out.append(-np.sqrt((2 * ls + 1) * np.pi) * np.stack(dp[:bands], axis=-1))
+    return out
+
+
+def cap_cosine(u: np.ndarray, r, derivatives: int):
+    """alpha = sqrt(1 - r^2/|u|^2) at u = y - x, with grad_x alpha (M, 3) and H_x alpha (M, 3, 3)."""
+    s = np.einsum("ij,ij->i", u, u)
+    rho = r * r / s
+    alpha = np.sqrt(1.0 - rho)
+    out = [alpha]
+    if derivatives >= 1:
+        out.append(-(rho / (s * alpha))[:, None] * u)
+    if derivatives >= 2:
+        a1 = rho / (2 * s * alpha)
+        a2 = -rho / (s * s * alpha) - rho * rho / (4 * s * s * alpha**3)
+        out.append(4 * a2[:, None, None] * u[:, :, None] * u[:, None, :] + 2 * a1[:, None, None] * np.eye(3))
+    return out
+
+
+def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float, bands: int, level: str,
+                 diagonal: bool = False):
+    """L_l^m of a light of unit radiance at ``points`` (M, 3) (``center`` (3,) or one per
+    point (M, 3), ``radius`` scalar or (M,)): (values (M, B), gradients
+    (M, B, 3) or None, Hessians (M, B, 3, 3) or None), B = bands^2.  With ``diagonal`` the
+    Hessians are only their diagonals (M, B, 3): all the grid's error estimate reads."""
+    order = LEVELS.index(level)
+    center = np.broadcast_to(np.asarray(center, float), points.shape)
+    radius = np.broadcast_to(np.asarray(radius, float), points.shape[:1])
+    u = center - points
+    d = np.sqrt(np.einsum("ij,ij->i", u, u))
+    if np.any(d <= radius):
+        bad = int(np.flatnonzero(d <= radius)[0])
+        raise ValueError(f"point {points[bad].tolist()} is inside or on the light at {center[bad].tolist()} "
+                         f"(radius {radius[bad]}); the lighting is defined outside the lights only")
+    w = u / d[:, None]
+    ylm = kernels(KERNEL_OF_LEVEL[level], w, bands)
+    alpha_terms = cap_cosine(u, radius, order)
+    zonal = zonal_terms(alpha_terms[0], bands, order)
+    l_of_i = band_of_coefficient(bands)
+    rotation = np.sqrt(4 * np.pi / (2 * l_of_i + 1))
+    a = [rotation * z[:, l_of_i] for z in zonal]               # c_l Ltilde_l and its alpha-derivatives
+    y = ylm[0]
+    values = a[0] * y
+    if order == 0:
+        return values, None, None
+    grad_alpha = alpha_terms[1]
+    grad_y = -ylm[1] / d[:, None, None]                        # grad_x Y(u)
+    gradients = (a[1] * y)[:, :, None] * grad_alpha[:, None, :] + a[0][:, :, None] * grad_y
+    if order == 1:
+        return values, gradients, None
+    hess_alpha = alpha_terms[2]
+    inv_d2 = 1.0 / (d * d)
+    if diagonal:
+        diag_alpha = np.diagonal(hess_alpha, axis1=1, axis2=2)                     # (M, 3)
+        diag_y = np.diagonal(ylm[2], axis1=2, axis2=3) * inv_d2[:, None, None]       # (M, B, 3)
+        return values, gradients, (
+            (y * a[2])[:, :, None] * (grad_alpha**2)[:, None, :] + (y * a[1])[:, :, None] * diag_alpha[:, None, :]
+            + (2 * a[1])[:, :, None] * grad_alpha[:, None, :] * grad_y + a[0][:, :, None] * diag_y)
+    hess_y = ylm[2] * inv_d2[:, None, None, None]              # H_x Y(u)
+    outer_aa = grad_alpha[:, :, None] * grad_alpha[:, None, :]
+    cross = grad_alpha[:, None, :, None] * grad_y[:, :, None, :]
+    hessians = (y[:, :, None, None] * (a[2][:, :, None, None] * outer_aa[:, None] + a[1][:, :, None, None] * hess_alpha[:, None])
+                + a[1][:, :, None, None] * (cross + np.swapaxes(cross, 2, 3))
+                + a[0][:, :, None, None] * hess_y)
+    return values, gradients, hessians
+
+
+# ------------------------------------------------------------------ skipping lights
+
+
+def solid_angle(radius: np.ndarray, distance: np.ndarray) -> np.ndarray:
+    """Omega = 2 pi (1 - cos a) with sin a = r/d, in the form without cancellation."""
+    rho = (radius / distance) ** 2
+    return 2 * np.pi * rho / (1 + np.sqrt(1 - rho))
+
+
+def skip_radii(lights: Lights, kernel_bound: np.ndarray, threshold: float) -> np.ndarray:
+    """Per light, the distance from its centre beyond which its shaded contribution bound
+    max_c(radiance_c K_c) Omega(d) is at most ``threshold``; inf when the light may never
+    be skipped (threshold 0), 0 when it is below the threshold everywhere."""
+    peak = (lights.radiance * kernel_bound[None, :]).max(axis=1)
+    radii = np.full(len(lights), np.inf)
+    if threshold <= 0:
+        return radii
+    q = np.divide(threshold, 2 * np.pi * peak, out=np.full(len(lights), np.inf), where=peak > 0)
+    # 1 - sqrt(1 - r^2/R^2) = q  <=>  R = r / sqrt(q (2 - q))
+    small = q < 1
+    radii[small] = lights.radii[small] / np.sqrt(q[small] * (2 - q[small]))
+    radii[~small] = 0.0
+    return radii
+
+
+# ------------------------------------------------------------------ many lights
+
+
+@dataclass
+class LightingSample:
+    """RGB SH lighting at M points: values (M, 3, B), gradients (M, 3, B, 3) or None,
+    Hessians (M, 3, B, 3, 3) or a reduction of them, or None; pairs evaluated / skipped."""
+    values: np.ndarray
+    gradients: Optional[np.ndarray]
+    hessians: Optional[np.ndarray]
+    evaluated_pairs: int
+    skipped_pairs: int
+
+
+def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: int, level: str,
+             support: Optional[np.ndarray] = None, skip_radius: Optional[np.ndarray] = None,
+             reduce_hessian: Optional[Callable[[np.ndarray], np.ndarray]] = None, diagonal: bool = False,
+             chunk: int = 1024, pair_batch: int = 2048,
+             progress: Optional[Callable[[int], None]] = None) -> LightingSample:
+    """Sum of all lights at ``points`` (M, 3), at ``level`` (value, gradient, hessian).
+
+    A light is skipped at a point when it is farther than ``skip_radius[j]`` from every
+    point within ``support[i]`` of it (the region a grid vertex's value is used for).
+    ``diagonal`` keeps only the Hessians' diagonals (m, 3, B, 3); ``reduce_hessian`` maps a
+    chunk's Hessians (or diagonals) to what is kept.  Points go in chunks of ``chunk``; the
+    (point, light) pairs of a chunk that are not skipped go to the kernels ``pair_batch`` at a
+    time, so the number of kernel calls does not grow with the number of lights.
+    """
+    if level not in LEVELS:
+        raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
+    points = np.asarray(points, float).reshape(-1, 3)
+    m, size = len(points), bands * bands
+    support = np.zeros(m) if support is None else np.asarray(support, float)
+    skip_radius = np.full(len(lights), np.inf) if skip_radius is None else skip_radius
+    values = np.zeros((m, 3, size))
+    gradients = np.zeros((m, 3, size, 3)) if level != "value" else None
+    hessians = None
+    evaluated = skipped = 0
+    for start in range(0, m, chunk):
+        stop = min(start + chunk, m)
+        pts = points[start:stop]
+        h_shape = (stop - start, 3, size, 3) if diagonal else (stop - start, 3, size, 3, 3)
+        h_chunk = np.zeros(h_shape) if level == "hessian" else None
+        distance = np.linalg.norm(pts[:, None, :] - lights.centers[None, :, :], axis=2)
+        active = distance - support[start:stop, None] < skip_radius[None, :]
+        rows, cols = np.nonzero(active)                 # row-major: sorted by point
+        for first in range(0, len(rows), pair_batch):
+            r, j = rows[first:first + pair_batch], cols[first:first + pair_batch]
+            # every (point, light) pair of the batch in one kernel call
+            v, g, h = single_light(kernels, pts[r], lights.centers[j], lights.radii[j], bands, level, diagonal)
+            starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
+            at = r[starts]
+            rgb = lights.radiance[j]
+            values[start:stop][at] += np.add.reduceat(rgb[:, :, None] * v[:, None, :], starts, axis=0)
+            if g is not None:
+                gradients[start:stop][at] += np.add.reduceat(rgb[:, :, None, None] * g[:, None], starts, axis=0)
+            if h is not None:
+                h_chunk[at] += np.add.reduceat(rgb.reshape((-1, 3) + (1,) * (h.ndim - 1)) * h[:, None], starts, axis=0)
+        evaluated += len(rows)
+        skipped += active.size - int(active.sum())
+        if h_chunk is not None:
+            kept = h_chunk if reduce_hessian is None else reduce_hessian(h_chunk)
+            if hessians is None:
+                hessians = np.empty((m,) + kept.shape[1:])
+            hessians[start:stop] = kept
+        if progress is not None:
+            progress(stop - start)
+    if level == "hessian" and hessians is None:        # no points
+        hessians = np.zeros((0, 3, size, 3) if diagonal else (0, 3, size, 3, 3))
+    return LightingSample(values, gradients, hessians, evaluated, skipped)
+
+
+def kernel_bound(band_weights: np.ndarray) -> np.ndarray:
+    """K_c = sum_l W_cl (2l+1)/(4 pi) for per-channel, per-band shading weights W (3, L)."""
+    ls = np.arange(band_weights.shape[1])
+    return (band_weights * (2 * ls + 1) / (4 * math.pi)).sum(axis=1)

@@ -1,0 +1,809 @@
+"""Load and validate TOML scene files into frozen dataclasses.
+
+A scene file has a ``[camera]``, an optional ``[sh]`` (SH band selection),
+a ``[grid]`` (the adaptive interpolation grid's box and refinement
+settings), optional ``[outputs]``, spherical lights given one by one in
+``[[lights]]`` and/or as lattices in ``[[light_arrays]]``, and receivers
+(planes and spheres with a Phong material) in ``[[receivers]]``.  Every key,
+type, default and constraint is listed in ``scenes/schema.md``.
+
+Validation is strict: unknown keys are errors (with a spelling suggestion),
+booleans are never numbers, vectors are exactly 3 finite numbers, and
+nothing is dropped or clamped.  Every problem raises :class:`SceneError`
+whose message starts with the source name and the dotted key path, e.g.
+``scene.toml: lights[2].radius: must be > 0, got -1.0``.  Lights must lie
+strictly outside the grid box and must not touch any receiver.
+
+Entry points: :func:`parse_scene` (text), :func:`load_scene` (a file or a
+packaged scene name) and :func:`packaged_scenes`.
+"""
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path, PurePath
+from typing import Any, Final, Union
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+__all__ = [
+    "SceneError", "Light", "Material", "Plane", "Sphere", "Receiver", "Camera",
+    "SHSettings", "GridSettings", "IrradiancePoint", "Outputs", "Scene",
+    "parse_scene", "load_scene", "packaged_scenes", "SCENES_DIR",
+    "MAX_LIGHTS", "MAX_BANDS", "MAX_DEPTH", "MAX_IMAGE_SIZE",
+]
+
+Vec3 = tuple[float, float, float]
+Int3 = tuple[int, int, int]
+
+SCENES_DIR: Final = Path(__file__).parent / "scenes"
+MAX_LIGHTS: Final = 4096
+MAX_BANDS: Final = 16
+MAX_DEPTH: Final = 10
+MAX_IMAGE_SIZE: Final = 4096
+GRID_MODES: Final = ("adaptive", "uniform", "none")
+RECEIVER_TYPES: Final = ("plane", "sphere")
+# sin of the angle below which camera.up counts as parallel to the view
+# direction: the camera basis (up x forward) would be numerically meaningless.
+PARALLEL_SIN_TOLERANCE: Final = 1e-6
+# albedo + specular <= 1 is checked with this slack so that values meant to
+# sum to exactly 1 (0.7 + 0.3 = 1 - 1 ulp, 0.35 + 0.65 = 1 + 1 ulp) pass.
+ENERGY_TOLERANCE: Final = 1e-12
+
+
+class SceneError(ValueError):
+    """An invalid scene: ``"<source>: <key path>: <what is wrong>"``."""
+
+
+# --------------------------------------------------------------------------
+# The scene model
+
+@dataclass(frozen=True)
+class Light:
+    """A uniform spherical light of constant RGB radiance."""
+    center: Vec3
+    radius: float
+    radiance: Vec3
+
+
+@dataclass(frozen=True)
+class Material:
+    """Phong material: diffuse albedo plus a specular lobe of the given
+    exponent (None when the material has no specular part)."""
+    albedo: Vec3
+    specular: Vec3
+    exponent: float | None
+
+    @property
+    def glossy(self) -> bool:
+        return any(s > 0 for s in self.specular)
+
+
+@dataclass(frozen=True)
+class Plane:
+    name: str
+    point: Vec3
+    normal: Vec3  # unit length
+    material: Material
+
+
+@dataclass(frozen=True)
+class Sphere:
+    name: str
+    center: Vec3
+    radius: float
+    material: Material
+
+
+Receiver = Union[Plane, Sphere]
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Pinhole camera; ``fov`` is the vertical field of view in degrees and
+    ``up`` is kept as written (not normalised)."""
+    position: Vec3
+    target: Vec3
+    up: Vec3
+    fov: float
+    width: int
+    height: int
+    exposure: float
+
+
+@dataclass(frozen=True)
+class SHSettings:
+    bands: int | None  # None: choose automatically from band_tolerance
+    band_tolerance: float
+
+
+@dataclass(frozen=True)
+class GridSettings:
+    min: Vec3
+    max: Vec3
+    root: Int3
+    mode: str
+    uniform_depth: int
+    max_depth: int
+    tolerance: float
+    max_vertices: int
+    cull_tolerance: float
+
+
+@dataclass(frozen=True)
+class IrradiancePoint:
+    position: Vec3
+    normal: Vec3  # unit length
+
+
+@dataclass(frozen=True)
+class Outputs:
+    image: bool
+    grid_stats: bool
+    irradiance: tuple[IrradiancePoint, ...]
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    description: str
+    source: str
+    camera: Camera
+    sh: SHSettings
+    grid: GridSettings
+    outputs: Outputs
+    lights: tuple[Light, ...]  # explicit lights first, then light_arrays
+    receivers: tuple[Receiver, ...]
+
+
+# --------------------------------------------------------------------------
+# Locations, messages and the table reader
+
+REQUIRED: Final = object()  # sentinel default: the key must be present
+
+
+def _show(value: Any) -> str:
+    """A value as it would be written in TOML, for error messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        text = json.dumps(value, ensure_ascii=False)
+        return text if len(text) <= 80 else text[:77] + '..."'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_show(v)}" for k, v in value.items()) + "}"
+    return str(value)
+
+
+def _key(key: str) -> str:
+    """A key for a dotted path: bare when TOML allows it, quoted otherwise."""
+    bare = key and all(c.isascii() and (c.isalnum() or c in "-_") for c in key)
+    return key if bare else json.dumps(key, ensure_ascii=False)
+
+
+def _bound(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() else repr(x)
+
+
+@dataclass(frozen=True)
+class _Where:
+    """Where a value sits: the source name and its dotted key path."""
+    source: str
+    path: str = ""
+
+    def key(self, key: str) -> _Where:
+        return _Where(self.source, f"{self.path}.{_key(key)}" if self.path else _key(key))
+
+    def item(self, index: int) -> _Where:
+        return _Where(self.source, f"{self.path}[{index}]")
+
+    def error(self, message: str) -> SceneError:
+        return SceneError(f"{self.source}: {self.path}: {message}" if self.path
+                          else f"{self.source}: {message}")
+
+
+class _Table:
+    """A TOML table being read; rejects keys outside ``allowed`` at once so
+    that a misspelt key is reported as such, not as a missing one."""
+
+    def __init__(self, data: dict[str, Any], where: _Where, allowed: tuple[str, ...],
+                 unknown_hint: dict[str, str] | None = None) -> None:
+        self.data = data
+        self.where = where
+        for key in data:
+            if key not in allowed:
+                hint = (unknown_hint or {}).get(key) or _suggestion(key, allowed)
+                raise where.key(key).error(f"unknown key ({hint})")
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.data
+
+    def at(self, key: str) -> _Where:
+        return self.where.key(key)
+
+    def default(self, key: str, default: Any, expected: str) -> Any:
+        if default is REQUIRED:
+            raise self.at(key).error(f"required key missing (expected {expected})")
+        return default
+
+
+def _suggestion(key: str, allowed: tuple[str, ...]) -> str:
+    close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+    if close:
+        return f"did you mean {close[0]!r}?"
+    return "expected one of: " + ", ".join(allowed)
+
+
+def _table(value: Any, where: _Where, allowed: tuple[str, ...],
+           unknown_hint: dict[str, str] | None = None) -> _Table:
+    if not isinstance(value, dict):
+        raise where.error(f"must be a table, got {_show(value)}")
+    return _Table(value, where, allowed, unknown_hint)
+
+
+def _subtable(parent: _Table, key: str, allowed: tuple[str, ...], required: bool) -> _Table:
+    if key not in parent:
+        if required:
+            raise parent.at(key).error("required table missing")
+        return _Table({}, parent.at(key), allowed)
+    return _table(parent.data[key], parent.at(key), allowed)
+
+
+def _table_array(parent: _Table, key: str) -> list[tuple[Any, _Where]]:
+    """The entries of an array of tables (``[[key]]``), each with its path;
+    the entries are checked to be tables by whoever reads them."""
+    if key not in parent:
+        return []
+    value, where = parent.data[key], parent.at(key)
+    if not isinstance(value, list):
+        raise where.error(f"must be an array of tables ([[{where.path}]]), got {_show(value)}")
+    return [(entry, where.item(i)) for i, entry in enumerate(value)]
+
+
+# --------------------------------------------------------------------------
+# Scalars
+
+def _is_number(value: Any) -> bool:
+    # bool is a subclass of int: true/false must never pass as 1/0.
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class _Range:
+    """An interval of admissible numbers (always finite)."""
+    lo: float | None = None
+    hi: float | None = None
+    lo_closed: bool = False
+    hi_closed: bool = False
+    unit: str = ""
+
+    def __contains__(self, x: float) -> bool:
+        if not math.isfinite(x):
+            return False
+        if self.lo is not None and not (x >= self.lo if self.lo_closed else x > self.lo):
+            return False
+        return self.hi is None or (x <= self.hi if self.hi_closed else x < self.hi)
+
+    def __str__(self) -> str:
+        unit = f" {self.unit}" if self.unit else ""
+        if self.hi is None:
+            assert self.lo is not None
+            return f"{'>=' if self.lo_closed else '>'} {_bound(self.lo)}{unit}"
+        if self.lo is None:
+            return f"{'<=' if self.hi_closed else '<'} {_bound(self.hi)}{unit}"
+        return (f"in {'[' if self.lo_closed else '('}{_bound(self.lo)}, "
+                f"{_bound(self.hi)}{']' if self.hi_closed else ')'}{unit}")
+
+
+POSITIVE: Final = _Range(lo=0.0)
+NON_NEGATIVE: Final = _Range(lo=0.0, lo_closed=True)
+
+
+def _as_number(value: Any, where: _Where, allowed: _Range) -> float:
+    if not _is_number(value):
+        raise where.error(f"must be a number {allowed}, got {_show(value)}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise where.error(f"must be a finite number {allowed}, got {_show(value)}")
+    if x not in allowed:
+        raise where.error(f"must be {allowed}, got {_show(value)}")
+    return x
+
+
+def _number(table: _Table, key: str, allowed: _Range, default: Any = REQUIRED) -> float:
+    if key not in table:
+        return table.default(key, default, f"a number {allowed}")
+    return _as_number(table.data[key], table.at(key), allowed)
+
+
+def _int_range(lo: int, hi: int | None) -> str:
+    return f"an integer >= {lo}" if hi is None else f"an integer in {lo}..{hi}"
+
+
+def _integer(table: _Table, key: str, lo: int, hi: int | None = None,
+             default: Any = REQUIRED) -> int:
+    expected = _int_range(lo, hi)
+    if key not in table:
+        return table.default(key, default, expected)
+    value = table.data[key]
+    if not _is_int(value) or value < lo or (hi is not None and value > hi):
+        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
+    return int(value)
+
+
+def _boolean(table: _Table, key: str, default: bool) -> bool:
+    if key not in table:
+        return default
+    value = table.data[key]
+    if not isinstance(value, bool):
+        raise table.at(key).error(f"must be true or false, got {_show(value)}")
+    return value
+
+
+def _string(table: _Table, key: str, default: Any = REQUIRED, *,
+            non_empty: bool = False) -> str:
+    expected = "a non-empty string" if non_empty else "a string"
+    if key not in table:
+        return table.default(key, default, expected)
+    value = table.data[key]
+    if not isinstance(value, str) or (non_empty and not value):
+        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
+    return value
+
+
+def _choice(table: _Table, key: str, choices: tuple[str, ...], default: Any = REQUIRED) -> str:
+    expected = " or ".join(json.dumps(c) for c in choices)
+    if key not in table:
+        return table.default(key, default, expected)
+    value = table.data[key]
+    if value not in choices or not isinstance(value, str):
+        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
+    return value
+
+
+# --------------------------------------------------------------------------
+# Vectors
+
+VEC3_EXPECTED: Final = "a list of 3 finite numbers"
+
+
+def _as_vec3(value: Any, where: _Where) -> Vec3:
+    if (not isinstance(value, list) or len(value) != 3
+            or not all(_is_number(v) and math.isfinite(v) for v in value)):
+        raise where.error(f"must be {VEC3_EXPECTED}, got {_show(value)}")
+    return (float(value[0]), float(value[1]), float(value[2]))
+
+
+def _vec3(table: _Table, key: str, default: Any = REQUIRED) -> Vec3:
+    if key not in table:
+        return table.default(key, default, VEC3_EXPECTED)
+    return _as_vec3(table.data[key], table.at(key))
+
+
+def _int3(table: _Table, key: str, lo: int, default: Any = REQUIRED) -> Int3:
+    expected = f"a list of 3 integers >= {lo}"
+    if key not in table:
+        return table.default(key, default, expected)
+    value = table.data[key]
+    if (not isinstance(value, list) or len(value) != 3
+            or not all(_is_int(v) and v >= lo for v in value)):
+        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
+    return (int(value[0]), int(value[1]), int(value[2]))
+
+
+def _norm(v: Vec3) -> float:
+    return math.hypot(*v)
+
+
+def _unit(v: Vec3, where: _Where) -> Vec3:
+    """v / |v|; scaled by its largest component first so that neither huge
+    nor subnormal components overflow or underflow the norm."""
+    scale = max(abs(c) for c in v)
+    if scale == 0:
+        raise where.error(f"must be non-zero, got {_show(list(v))}")
+    scaled = (v[0] / scale, v[1] / scale, v[2] / scale)
+    n = _norm(scaled)
+    return (scaled[0] / n, scaled[1] / n, scaled[2] / n)
+
+
+def _sub(a: Vec3, b: Vec3) -> Vec3:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _dot(a: Vec3, b: Vec3) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a: Vec3, b: Vec3) -> Vec3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _check_components(v: Vec3, where: _Where, allowed: _Range) -> None:
+    if not all(c in allowed for c in v):
+        raise where.error(f"must have every component {allowed}, got {_show(list(v))}")
+
+
+def _as_radiance(value: Any, where: _Where) -> Vec3:
+    radiance = _as_vec3(value, where)
+    _check_components(radiance, where, NON_NEGATIVE)
+    if not any(c > 0 for c in radiance):
+        raise where.error(f"must have at least one component > 0 (a light that emits), "
+                          f"got {_show(list(radiance))}")
+    return radiance
+
+
+def _radiance(table: _Table, key: str) -> Vec3:
+    if key not in table:
+        return table.default(key, REQUIRED, f"{VEC3_EXPECTED} >= 0, not all 0")
+    return _as_radiance(table.data[key], table.at(key))
+
+
+# --------------------------------------------------------------------------
+# Sections
+
+CAMERA_KEYS: Final = ("position", "target", "up", "fov", "width", "height", "exposure")
+SH_KEYS: Final = ("bands", "band_tolerance")
+GRID_KEYS: Final = ("min", "max", "root", "mode", "uniform_depth", "max_depth",
+                    "tolerance", "max_vertices", "cull_tolerance")
+OUTPUT_KEYS: Final = ("image", "grid_stats", "irradiance")
+IRRADIANCE_KEYS: Final = ("position", "normal")
+LIGHT_KEYS: Final = ("center", "radius", "radiance")
+LIGHT_ARRAY_KEYS: Final = ("min", "max", "count", "radius", "radiance")
+MATERIAL_KEYS: Final = ("albedo", "specular", "exponent")
+RECEIVER_KEYS: Final = {
+    "plane": ("type", "name", "point", "normal", "material"),
+    "sphere": ("type", "name", "center", "radius", "material"),
+}
+TOP_KEYS: Final = ("name", "description", "camera", "sh", "grid", "outputs",
+                   "lights", "light_arrays", "receivers")
+
+
+def _read_camera(top: _Table) -> Camera:
+    t = _subtable(top, "camera", CAMERA_KEYS, required=True)
+    position = _vec3(t, "position")
+    target = _vec3(t, "target")
+    up = _vec3(t, "up", (0.0, 0.0, 1.0))
+    view = _sub(target, position)
+    if view == (0.0, 0.0, 0.0):
+        raise t.at("target").error(
+            f"must differ from camera.position, got {_show(list(target))}")
+    up_unit = _unit(up, t.at("up"))
+    if _norm(_cross(up_unit, _unit(view, t.at("target")))) <= PARALLEL_SIN_TOLERANCE:
+        raise t.at("up").error(
+            f"must not be parallel to the view direction target - position = "
+            f"{_show(list(view))}, got {_show(list(up))}")
+    return Camera(
+        position=position, target=target, up=up,
+        fov=_number(t, "fov", _Range(0.0, 180.0, unit="degrees")),
+        width=_integer(t, "width", 1, MAX_IMAGE_SIZE),
+        height=_integer(t, "height", 1, MAX_IMAGE_SIZE),
+        exposure=_number(t, "exposure", POSITIVE, 1.0),
+    )
+
+
+def _read_sh(top: _Table) -> SHSettings:
+    t = _subtable(top, "sh", SH_KEYS, required=False)
+    bands: int | None = None
+    if "bands" in t and t.data["bands"] != "auto":
+        value = t.data["bands"]
+        if not _is_int(value) or not 1 <= value <= MAX_BANDS:
+            raise t.at("bands").error(
+                f'must be "auto" or an integer in 1..{MAX_BANDS}, got {_show(value)}')
+        bands = int(value)
+    return SHSettings(bands=bands,
+                      band_tolerance=_number(t, "band_tolerance", _Range(0.0, 1.0), 0.05))
+
+
+def _read_grid(top: _Table) -> GridSettings:
+    t = _subtable(top, "grid", GRID_KEYS, required=True)
+    lo, hi = _vec3(t, "min"), _vec3(t, "max")
+    for axis, a, b in zip("xyz", lo, hi):
+        if not a < b:
+            raise t.at("max").error(
+                f"must exceed grid.min on every axis (axis {axis}: {_show(b)} <= {_show(a)}), "
+                f"got min {_show(list(lo))}, max {_show(list(hi))}")
+    uniform_depth = _integer(t, "uniform_depth", 0, MAX_DEPTH, 2)
+    max_depth = _integer(t, "max_depth", 0, MAX_DEPTH, 6)
+    if max_depth < uniform_depth:
+        raise t.at("max_depth").error(
+            f"must be >= grid.uniform_depth ({uniform_depth}), got {max_depth}")
+    return GridSettings(
+        min=lo, max=hi,
+        root=_int3(t, "root", 1, (4, 4, 4)),
+        mode=_choice(t, "mode", GRID_MODES, "adaptive"),
+        uniform_depth=uniform_depth, max_depth=max_depth,
+        tolerance=_number(t, "tolerance", POSITIVE, 0.01),
+        max_vertices=_integer(t, "max_vertices", 8, None, 200000),
+        cull_tolerance=_number(t, "cull_tolerance", NON_NEGATIVE, 1e-3),
+    )
+
+
+def _read_outputs(top: _Table) -> Outputs:
+    t = _subtable(top, "outputs", OUTPUT_KEYS, required=False)
+    points = []
+    for entry, where in _table_array(t, "irradiance"):
+        p = _table(entry, where, IRRADIANCE_KEYS)
+        points.append(IrradiancePoint(position=_vec3(p, "position"),
+                                      normal=_unit(_vec3(p, "normal"), p.at("normal"))))
+    return Outputs(image=_boolean(t, "image", True),
+                   grid_stats=_boolean(t, "grid_stats", True),
+                   irradiance=tuple(points))
+
+
+def _read_light(entry: Any, where: _Where) -> Light:
+    t = _table(entry, where, LIGHT_KEYS)
+    return Light(center=_vec3(t, "center"), radius=_number(t, "radius", POSITIVE),
+                 radiance=_radiance(t, "radiance"))
+
+
+@dataclass(frozen=True)
+class _LightArray:
+    """A validated [[light_arrays]] entry, expanded by :meth:`lights`."""
+    where: _Where
+    lo: Vec3
+    hi: Vec3
+    count: Int3
+    radius: float
+    radiances: tuple[Vec3, ...]
+
+    @property
+    def size(self) -> int:
+        return self.count[0] * self.count[1] * self.count[2]
+
+    def _coordinate(self, axis: int, index: int) -> float:
+        lo, hi = self.lo[axis], self.hi[axis]
+        return lo + (hi - lo) * (index + 0.5) / self.count[axis]
+
+    def lights(self) -> list[Light]:
+        """Lattice lights, x fastest, then y, then z; cell-centred points
+        min + (max - min) (i + 1/2) / n, radiance cycled in the same order."""
+        nx, ny, nz = self.count
+        out = []
+        for k in range(nz):
+            for j in range(ny):
+                for i in range(nx):
+                    center = (self._coordinate(0, i), self._coordinate(1, j),
+                              self._coordinate(2, k))
+                    radiance = self.radiances[len(out) % len(self.radiances)]
+                    out.append(Light(center=center, radius=self.radius, radiance=radiance))
+        return out
+
+
+def _read_array_radiances(t: _Table, count: Int3) -> tuple[Vec3, ...]:
+    """One radiance for all lights, or a list cycled over the lattice."""
+    expected = f"{VEC3_EXPECTED} or a non-empty list of such lists"
+    if "radiance" not in t:
+        t.default("radiance", REQUIRED, expected)
+    value, where = t.data["radiance"], t.at("radiance")
+    if value == []:
+        raise where.error(f"must be {expected}, got []")
+    if not (isinstance(value, list) and any(isinstance(v, list) for v in value)):
+        return (_as_radiance(value, where),)
+    size = count[0] * count[1] * count[2]
+    if len(value) > size:
+        # Cycling would leave the surplus unused: refuse rather than drop it.
+        raise where.error(f"lists {len(value)} radiances for only {size} lights "
+                          f"(count {_show(list(count))}); the surplus would be unused")
+    return tuple(_as_radiance(v, where.item(i)) for i, v in enumerate(value))
+
+
+def _read_light_array(entry: Any, where: _Where) -> _LightArray:
+    t = _table(entry, where, LIGHT_ARRAY_KEYS)
+    lo, hi = _vec3(t, "min"), _vec3(t, "max")
+    for axis, a, b in zip("xyz", lo, hi):
+        if not a <= b:
+            raise t.at("max").error(
+                f"must be >= min on every axis (axis {axis}: {_show(b)} < {_show(a)}), "
+                f"got min {_show(list(lo))}, max {_show(list(hi))}")
+    count = _int3(t, "count", 1)
+    for axis, a, b, n in zip("xyz", lo, hi, count):
+        if a == b and n > 1:
+            # Every light on that axis would sit at the same place.
+            raise t.at("count").error(
+                f"axis {axis} has min == max, so its count must be 1, got {_show(list(count))}")
+    size = count[0] * count[1] * count[2]
+    if size > MAX_LIGHTS:
+        raise t.at("count").error(
+            f"the product of the counts must be <= {MAX_LIGHTS}, got {_show(list(count))} = {size}")
+    radius = _number(t, "radius", POSITIVE)
+    return _LightArray(where, lo, hi, count, radius, _read_array_radiances(t, count))
+
+
+def _read_material(receiver: _Table) -> Material:
+    t = _subtable(receiver, "material", MATERIAL_KEYS, required=False)
+    unit_interval = _Range(0.0, 1.0, lo_closed=True, hi_closed=True)
+    albedo = _vec3(t, "albedo", (0.8, 0.8, 0.8))
+    _check_components(albedo, t.at("albedo"), unit_interval)
+    specular = _vec3(t, "specular", (0.0, 0.0, 0.0))
+    _check_components(specular, t.at("specular"), unit_interval)
+    total = tuple(a + s for a, s in zip(albedo, specular))
+    if any(x > 1 + ENERGY_TOLERANCE for x in total):
+        raise t.where.error(
+            f"albedo + specular must be <= 1 in every channel (energy conservation), got "
+            f"{_show(list(albedo))} + {_show(list(specular))} = {_show(list(total))}")
+    glossy = any(s > 0 for s in specular)
+    exponent = _number(t, "exponent", _Range(lo=1.0, lo_closed=True),
+                       REQUIRED if glossy else None)
+    # The exponent of a material without specular part is checked but unused.
+    return Material(albedo=albedo, specular=specular, exponent=exponent if glossy else None)
+
+
+def _read_receiver(entry: Any, where: _Where, index: int) -> Receiver:
+    if not isinstance(entry, dict):
+        raise where.error(f"must be a table, got {_show(entry)}")
+    if "type" not in entry:
+        raise where.key("type").error('required key missing (expected "plane" or "sphere")')
+    kind = entry["type"]
+    if kind not in RECEIVER_TYPES or not isinstance(kind, str):
+        raise where.key("type").error(f'must be "plane" or "sphere", got {_show(kind)}')
+    other = "sphere" if kind == "plane" else "plane"
+    hints = {k: f"not a key of a {kind} receiver; it belongs to {other} receivers"
+             for k in RECEIVER_KEYS[other] if k not in RECEIVER_KEYS[kind]}
+    t = _Table(entry, where, RECEIVER_KEYS[kind], hints)
+    name = _string(t, "name", f"{kind}{index}", non_empty=True)
+    if kind == "plane":
+        return Plane(name=name, point=_vec3(t, "point"),
+                     normal=_unit(_vec3(t, "normal"), t.at("normal")),
+                     material=_read_material(t))
+    return Sphere(name=name, center=_vec3(t, "center"),
+                  radius=_number(t, "radius", POSITIVE), material=_read_material(t))
+
+
+def _read_receivers(top: _Table) -> tuple[Receiver, ...]:
+    receivers: list[Receiver] = []
+    seen: dict[str, int] = {}
+    for i, (entry, where) in enumerate(_table_array(top, "receivers")):
+        receiver = _read_receiver(entry, where, i)
+        if receiver.name in seen:
+            raise where.key("name").error(
+                f"duplicate receiver name {_show(receiver.name)} "
+                f"(already used by receivers[{seen[receiver.name]}])")
+        seen[receiver.name] = i
+        receivers.append(receiver)
+    if not receivers:
+        raise top.at("receivers").error(
+            "the scene needs at least one receiver ([[receivers]]), got none")
+    return tuple(receivers)
+
+
+# --------------------------------------------------------------------------
+# Lights as a whole and geometry
+
+def _read_all_lights(top: _Table) -> list[tuple[Light, _Where]]:
+    """Explicit lights, then array lights, each with the label that names it
+    in errors (``lights[3]`` or ``light_arrays[1] light 5``)."""
+    explicit = [(_read_light(e, w), w) for e, w in _table_array(top, "lights")]
+    arrays = [_read_light_array(e, w) for e, w in _table_array(top, "light_arrays")]
+    total = len(explicit) + sum(a.size for a in arrays)
+    if total == 0:
+        raise top.at("lights").error(
+            "the scene needs at least one light ([[lights]] or [[light_arrays]]), got none")
+    if total > MAX_LIGHTS:
+        raise top.at("lights").error(
+            f"at most {MAX_LIGHTS} lights are allowed in total, got {total} "
+            f"({len(explicit)} in lights + {total - len(explicit)} from light_arrays)")
+    labelled = list(explicit)
+    for array in arrays:
+        for j, light in enumerate(array.lights()):
+            labelled.append((light, _Where(array.where.source, f"{array.where.path} light {j}")))
+    return labelled
+
+
+def _distance_to_box(p: Vec3, lo: Vec3, hi: Vec3) -> float:
+    return math.hypot(*(max(a - x, 0.0, x - b) for x, a, b in zip(p, lo, hi)))
+
+
+def _describe_light(light: Light) -> str:
+    return f"the light (center {_show(list(light.center))}, radius {_show(light.radius)})"
+
+
+def _check_light_outside_grid(light: Light, where: _Where, grid: GridSettings) -> None:
+    d = _distance_to_box(light.center, grid.min, grid.max)
+    if not d > light.radius:
+        raise where.error(
+            f"{_describe_light(light)} reaches into the grid domain grid.min..grid.max = "
+            f"{_show(list(grid.min))}..{_show(list(grid.max))} (distance {d:.6g} <= radius); "
+            f"lights must lie outside it")
+
+
+def _check_light_clear_of_receiver(light: Light, where: _Where,
+                                   receiver: Receiver, index: int) -> None:
+    if isinstance(receiver, Plane):
+        d = abs(_dot(_sub(light.center, receiver.point), receiver.normal))
+        if not d > light.radius:
+            raise where.error(
+                f"{_describe_light(light)} intersects receivers[{index}] (plane "
+                f"{_show(receiver.name)} through {_show(list(receiver.point))} with normal "
+                f"{_show(list(receiver.normal))}; distance {d:.6g} <= radius); "
+                f"lights must not touch receivers")
+    else:
+        d = math.dist(light.center, receiver.center)
+        if not d > light.radius + receiver.radius:
+            raise where.error(
+                f"{_describe_light(light)} intersects receivers[{index}] (sphere "
+                f"{_show(receiver.name)}, center {_show(list(receiver.center))}, radius "
+                f"{_show(receiver.radius)}; centre distance {d:.6g} <= sum of radii); "
+                f"lights must not touch receivers")
+
+
+# --------------------------------------------------------------------------
+# Entry points
+
+def _default_name(source: str) -> str:
+    # "<string>" and the like are not file names: no stem to take.
+    return "scene" if source.startswith("<") else PurePath(source).stem
+
+
+def parse_scene(text: str, source: str = "<string>") -> Scene:
+    """Parse and validate TOML scene text; ``source`` prefixes every error."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{source}: invalid TOML: {exc}") from None
+    top = _Table(data, _Where(source), TOP_KEYS)
+    name = _string(top, "name", _default_name(source), non_empty=True)
+    description = _string(top, "description", "")
+    camera = _read_camera(top)
+    sh = _read_sh(top)
+    grid = _read_grid(top)
+    outputs = _read_outputs(top)
+    lights = _read_all_lights(top)
+    receivers = _read_receivers(top)
+    for light, where in lights:
+        _check_light_outside_grid(light, where, grid)
+        for index, receiver in enumerate(receivers):
+            _check_light_clear_of_receiver(light, where, receiver, index)
+    return Scene(name=name, description=description, source=source, camera=camera,
+                 sh=sh, grid=grid, outputs=outputs,
+                 lights=tuple(light for light, _ in lights), receivers=receivers)
+
+
+def packaged_scenes() -> list[str]:
+    """Names (file stems) of the scenes shipped in derive/scene/scenes/."""
+    if not SCENES_DIR.is_dir():
+        return []
+    return sorted(p.stem for p in SCENES_DIR.glob("*.toml") if p.is_file())
+
+
+def _names_packaged_scene(spec: str) -> bool:
+    looks_like_name = ("/" not in spec and os.sep not in spec and not spec.endswith(".toml"))
+    return looks_like_name and spec in packaged_scenes()
+
+
+def _resolve(spec: str | os.PathLike[str] | None) -> Path:
+    if spec is None:
+        return SCENES_DIR / "default.toml"
+    if isinstance(spec, str) and _names_packaged_scene(spec):
+        return SCENES_DIR / f"{spec}.toml"
+    return Path(spec)
+
+
+def load_scene(spec: str | os.PathLike[str] | None = None) -> Scene:
+    """Load a scene: None is the packaged scene "default"; a string without
+    "/" and not ending in ".toml" that names a packaged scene is that scene;
+    anything else is a file path."""
+    path = _resolve(spec)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        known = ", ".join(packaged_scenes()) or "(none)"
+        raise SceneError(f"{source}: no such scene file; packaged scenes: {known}") from None
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{source}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise SceneError(f"{source}: cannot read the scene file ({exc.strerror})") from None
+    return parse_scene(text, source)

@@ -1,0 +1,338 @@
+"""Run a scene: the reference image, the planned grids, images, figures and the report.
+
+``compare`` builds a uniform grid, then an adaptive grid given the uniform grid's measured
+construction time as its time budget (same run, same process), and reports the error of
+each grid's image against the reference image, with construction times, vertex counts and
+memory.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from . import lighting, render
+from .grid import GridBuilder, GridDomain
+from .planner import Plan, make_plan
+
+PIXEL_CHUNK = 4096
+
+
+class Progress:
+    """A one-line progress bar on a stream (stderr); silent when disabled."""
+
+    def __init__(self, stream=None, enabled: bool = True, width: int = 30):
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled, self.width = enabled, width
+        self.label, self.total, self.done, self._last = "", 1, 0, -1
+
+    def start(self, label: str, total: int) -> None:
+        self.label, self.total, self.done, self._last = label, max(int(total), 1), 0, -1
+        self._draw()
+
+    def advance(self, n: int) -> None:
+        self.done += n
+        self._draw()
+
+    def finish(self, note: str = "") -> None:
+        if self.enabled:
+            self.done = max(self.done, self.total)
+            self._draw(force=True, note=note)
+            self.stream.write("\n")
+            self.stream.flush()
+
+    def _draw(self, force: bool = False, note: str = "") -> None:
+        if not self.enabled:
+            return
+        percent = min(100, int(100 * self.done / self.total))
+        if percent == self._last and not force:
+            return
+        self._last = percent
+        filled = self.width * percent // 100
+        bar = "#" * filled + "-" * (self.width - filled)
+        self.stream.write(f"\r{self.label} [{bar}] {percent:3d}% {self.done} vertices {note}")
+        self.stream.flush()
+
+
+def _builder(scene, plan: Plan, kernels, progress: Optional[Progress]) -> GridBuilder:
+    domain = GridDomain(np.array(scene.grid.min), np.array(scene.grid.max), tuple(scene.grid.root),
+                        scene.grid.max_depth)
+    return GridBuilder(domain, kernels, lighting.Lights.from_scene(scene.lights), plan.bands,
+                       plan.band_weights, render.cells_meeting_receivers(scene.receivers),
+                       plan.skip_radius, progress=None if progress is None else progress.advance)
+
+
+def reference_radiance(scene, plan: Plan, hits, kernels, shader) -> np.ndarray:
+    """Exact per-pixel SH lighting (every light, no grid), shaded."""
+    lights = lighting.Lights.from_scene(scene.lights)
+    out = np.zeros((len(hits.shaded), 3))
+    for start in range(0, len(hits.shaded), PIXEL_CHUNK):
+        rows = np.arange(start, min(start + PIXEL_CHUNK, len(hits.shaded)))
+        sample = lighting.evaluate(kernels, lights, hits.position[rows], plan.bands, "value")
+        out[rows] = shader.shade(hits, sample.values, rows)
+    return out
+
+
+def grid_radiance(grid, hits, shader):
+    """Shaded radiance of every shaded pixel from the grid, and each pixel's leaf."""
+    leaves = grid.locate(hits.position)
+    out = np.zeros((len(hits.shaded), 3))
+    for start in range(0, len(hits.shaded), PIXEL_CHUNK):
+        rows = np.arange(start, min(start + PIXEL_CHUNK, len(hits.shaded)))
+        coeff = grid.interpolate(hits.position[rows], leaves[rows])
+        out[rows] = shader.shade(hits, coeff, rows)
+    return out, leaves
+
+
+def _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, shading_seconds) -> dict:
+    s = grid.stats
+    display = render.tone_map(render.assemble(hits, radiance, scene), scene.camera.exposure)
+    err = render.image_error(display, reference, hits)
+    linear = radiance - ref_radiance
+    return {
+        "rmse": err["rmse"], "psnr": err["psnr"],
+        "rmse_linear": float(np.sqrt(np.mean(linear**2))) if len(linear) else 0.0,
+        "max_abs_error_linear": float(np.abs(linear).max()) if len(linear) else 0.0,
+        "build_seconds": s.build_seconds, "vertices": s.vertices, "leaves": s.leaves, "bytes": s.bytes,
+        "depth_histogram": s.depth_histogram, "stopped_by": s.stopped_by,
+        "max_estimate": None if math.isnan(s.max_estimate) else s.max_estimate,
+        "light_vertex_pairs_evaluated": s.evaluated_pairs, "light_vertex_pairs_skipped": s.skipped_pairs,
+        "seconds_per_vertex": s.build_seconds / max(s.vertices, 1),
+        "shading_seconds": shading_seconds,
+    }, display
+
+
+
+def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[Progress] = None,
+        kernels: Optional[lighting.KernelCalls] = None, time_budget: Optional[float] = None) -> dict:
+    """Simulate ``scene`` as planned; returns the figures (JSON-ready) and writes images to
+    ``images`` when given.  ``time_budget`` overrides the adaptive grid's time budget."""
+    plan = make_plan(scene, compare=compare)
+    kernels = lighting.KernelCalls() if kernels is None else kernels
+    shader = render.Shader(scene, plan, kernels)
+    result = {"scene": scene.name, "source": str(scene.source), "bands": plan.bands,
+              "lights": len(scene.lights), "receivers": len(scene.receivers),
+              "image": [scene.camera.width, scene.camera.height]}
+    hits = render.trace(scene)
+    result["shaded_pixels"] = int(len(hits.shaded))
+
+    start = time.perf_counter()
+    ref_radiance = reference_radiance(scene, plan, hits, kernels, shader)
+    result["reference_seconds"] = time.perf_counter() - start
+    reference = render.tone_map(render.assemble(hits, ref_radiance, scene), scene.camera.exposure)
+    pictures = {"reference": reference}
+
+    builder = _builder(scene, plan, kernels, progress)
+    built = {}
+    if "uniform" in plan.grids:
+        if progress:
+            progress.start(f"uniform grid (depth {scene.grid.uniform_depth})", _uniform_vertex_estimate(builder, scene))
+        built["uniform"] = builder.uniform(scene.grid.uniform_depth)
+        if progress:
+            progress.finish(f"{built['uniform'].stats.build_seconds:.2f} s")
+    if "adaptive" in plan.grids:
+        budget = time_budget
+        if budget is None and "uniform" in built:
+            budget = built["uniform"].stats.build_seconds
+        if progress:
+            progress.start("adaptive grid", scene.grid.max_vertices)
+        built["adaptive"] = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
+        if progress:
+            progress.finish(f"{built['adaptive'].stats.build_seconds:.2f} s, stopped by {built['adaptive'].stats.stopped_by}")
+        result["adaptive_time_budget"] = budget
+    if compare:
+        # the same estimate at the uniform grid's vertex count: separates the estimate's quality
+        # from the cost of Hessian-level vertices
+        if progress:
+            progress.start("adaptive grid, equal vertices", built["uniform"].stats.vertices)
+        built["adaptive_equal_vertices"] = builder.adaptive(scene.grid.tolerance, built["uniform"].stats.vertices)
+        if progress:
+            progress.finish(f"{built['adaptive_equal_vertices'].stats.build_seconds:.2f} s")
+
+    leaves_of = {}
+    for name, grid in built.items():
+        start = time.perf_counter()
+        radiance, leaves = grid_radiance(grid, hits, shader)
+        figures, display = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, time.perf_counter() - start)
+        result[name] = figures
+        pictures[name] = display
+        leaves_of[name] = leaves
+    if compare:
+        result["claim"] = claim(result)
+    if scene.outputs.irradiance:
+        result["irradiance"] = irradiance_points(scene, plan, kernels, built)
+    result["kernel_calls"] = kernels.summary()
+    result["plan"] = [{"topic": d.topic, "choice": d.choice, "reason": d.reason} for d in plan.decisions]
+    if images is not None:
+        result["images"] = write_images(Path(images), pictures, built, leaves_of, hits, scene)
+    return result
+
+
+def _uniform_vertex_estimate(builder: GridBuilder, scene) -> int:
+    ijk = builder.root_cells()
+    for level in range(scene.grid.uniform_depth):
+        ijk = builder.children(level, ijk)
+    return builder.new_vertex_count(np.full(len(ijk), scene.grid.uniform_depth), ijk)
+
+
+def irradiance_points(scene, plan: Plan, kernels, built) -> list:
+    """Irradiance E(n) = sum_lm Lambda_l L_lm Y_lm(n) (clamped cosine, every light) at the
+    scene's points, exact and from each grid."""
+    from .. import shading
+    pts = np.array([p.position for p in scene.outputs.irradiance], float)
+    normals = np.array([p.normal for p in scene.outputs.irradiance], float)
+    lb = min(plan.bands, max(m.diffuse_bands for m in plan.materials.values()))
+    factors = shading.per_coefficient(shading.diffuse_factors(lb)) * np.pi
+    y = kernels("sh", normals, lb)[0]
+    lights = lighting.Lights.from_scene(scene.lights)
+    exact = lighting.evaluate(kernels, lights, pts, plan.bands, "value").values
+    out = [{"position": list(p), "normal": list(n), "exact": np.einsum("pci,i,pi->pc", exact[:, :, :lb * lb], factors, y)[k].tolist()}
+           for k, (p, n) in enumerate(zip(pts.tolist(), normals.tolist()))]
+    for name, grid in built.items():
+        leaves = grid.locate(pts)
+        inside = leaves >= 0
+        values = np.full((len(pts), 3), np.nan)
+        if inside.any():
+            coeff = grid.interpolate(pts[inside], leaves[inside])
+            values[inside] = np.einsum("pci,i,pi->pc", coeff[:, :, :lb * lb], factors, y[inside])
+        for k in range(len(pts)):
+            out[k][name] = values[k].tolist() if inside[k] else None   # None: the point is in no kept cell
+    return out
+
+
+def claim(result: dict) -> dict:
+    """Does the adaptive grid beat the uniform grid at equal construction time, by how much."""
+    u, a = result["uniform"], result["adaptive"]
+    return {
+        "holds": a["rmse"] < u["rmse"],
+        "psnr_gain_db": a["psnr"] - u["psnr"],
+        "rmse_ratio_uniform_over_adaptive": u["rmse"] / a["rmse"] if a["rmse"] > 0 else float("inf"),
+        "build_time_ratio_adaptive_over_uniform": a["build_seconds"] / u["build_seconds"] if u["build_seconds"] else None,
+    }
+
+
+def write_images(folder: Path, pictures: dict, built: dict, leaves_of: dict, hits, scene) -> dict:
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for name, img in pictures.items():
+        if name == "adaptive_equal_vertices":
+            continue
+        render.write_png(folder / f"{name}.png", img)
+        files[name] = f"{name}.png"
+    errors = {name: np.abs(pictures[name] - pictures["reference"]).mean(axis=2) for name in built
+              if name != "adaptive_equal_vertices"}
+    vmax = max((float(e.max()) for e in errors.values()), default=0.0)
+    for name, err in errors.items():
+        render.write_png(folder / f"{name}_error.png", render.heat_map(err, vmax))
+        files[f"{name}_error"] = f"{name}_error.png"
+        grid = built[name]
+        render.write_png(folder / f"{name}_cells.png",
+                         render.cell_picture(hits, leaves_of[name], grid.leaf_level, scene.grid.max_depth))
+        files[f"{name}_cells"] = f"{name}_cells.png"
+    files["error_scale_max"] = vmax
+    if {"uniform", "adaptive"} <= set(built):
+        _panel(folder / "compare.png", pictures, errors, vmax, hits, leaves_of, built, scene)
+        files["compare"] = "compare.png"
+    return files
+
+
+def _panel(path, pictures, errors, vmax, hits, leaves_of, built, scene) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.4), dpi=100)
+    tiles = [("reference (per pixel)", pictures["reference"]),
+             ("uniform grid", pictures["uniform"]), ("adaptive grid", pictures["adaptive"]),
+             ("adaptive cells (colour = depth)", render.cell_picture(hits, leaves_of["adaptive"],
+                                                                  built["adaptive"].leaf_level, scene.grid.max_depth)),
+             (f"|uniform - reference| (0..{vmax:.2g})", render.heat_map(errors["uniform"], vmax)),
+             (f"|adaptive - reference| (0..{vmax:.2g})", render.heat_map(errors["adaptive"], vmax))]
+    for ax, (title, img) in zip(axes.ravel(), tiles):
+        ax.imshow(np.clip(img, 0, 1), interpolation="nearest")
+        ax.set_title(title, fontsize=10)
+        ax.axis("off")
+    fig.suptitle(f"scene {scene.name}: {len(scene.lights)} lights", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, metadata={"Software": None})
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ reports
+
+
+def to_json(results) -> str:
+    return json.dumps(results, indent=2, sort_keys=False, default=float) + "\n"
+
+
+def _fmt_bytes(n: int) -> str:
+    return f"{n / 2**20:.2f} MiB" if n >= 2**20 else f"{n / 2**10:.1f} KiB"
+
+
+def to_markdown(results: list, image_root: Optional[str] = None, compare: bool = True) -> str:
+    if compare:
+        out = ["# Uniform vs adaptive SH lighting grids at equal construction time", "",
+               "Generated by `shh scene --compare` (derive/scene/simulate.py). Per scene: a uniform grid",
+               "(gradient-level vertices; every cell that meets a receiver split to `grid.uniform_depth`), then",
+               "an adaptive grid (Hessian-level vertices; octree split by the Hessian error estimate) whose time",
+               "budget is the uniform grid's measured construction time, in the same run. Errors are over the",
+               "shaded pixels, on tone-mapped display values in [0, 1] (PSNR with peak 1), against the exact",
+               "per-pixel SH lighting with every light (no grid, no skipped light).", ""]
+    else:
+        out = ["# shh scene", ""]
+    for r in results:
+        out += _scene_markdown(r, image_root)
+    return "\n".join(out) + "\n"
+
+
+_GRID_HEADER = ["| grid | RMSE | PSNR (dB) | build (s) | vertices | leaves | memory | depths | stopped by |",
+                "|---|---|---|---|---|---|---|---|---|"]
+
+
+def _grid_row(name: str, g: dict) -> str:
+    depths = ", ".join(f"{k}: {v}" for k, v in g["depth_histogram"].items())
+    return (f"| {name.replace('_', ' ')} | {g['rmse']:.3g} | {g['psnr']:.2f} | {g['build_seconds']:.2f} | {g['vertices']} | "
+            f"{g['leaves']} | {_fmt_bytes(g['bytes'])} | {depths} | {g['stopped_by']} |")
+
+
+def _scene_markdown(r: dict, image_root: Optional[str]) -> list:
+    out = [f"## {r['scene']}", "",
+           f"{r['lights']} lights, {r['receivers']} receivers, {r['image'][0]}x{r['image'][1]} pixels "
+           f"({r['shaded_pixels']} shaded), L = {r['bands']} bands; the reference image took "
+           f"{r['reference_seconds']:.2f} s.", ""]
+    grids = [name for name in ("uniform", "adaptive", "adaptive_equal_vertices") if name in r]
+    if grids:
+        out += _GRID_HEADER + [_grid_row(name, r[name]) for name in grids] + [""]
+    if "claim" in r:
+        u, a, c = r["uniform"], r["adaptive"], r["claim"]
+        verdict = "**holds**" if c["holds"] else "**does not hold**"
+        better = "lower" if c["holds"] else "higher"
+        ratio = c["rmse_ratio_uniform_over_adaptive"] if c["holds"] else 1 / c["rmse_ratio_uniform_over_adaptive"]
+        out += [f"The paper's claim {verdict} here: in {c['build_time_ratio_adaptive_over_uniform']:.2f}x the uniform "
+                f"grid's construction time, the adaptive grid's RMSE is {ratio:.2f}x {better} "
+                f"({c['psnr_gain_db']:+.2f} dB PSNR), with {a['vertices']} vertices against {u['vertices']}.", ""]
+        if "adaptive_equal_vertices" in r:
+            e = r["adaptive_equal_vertices"]
+            per = a["seconds_per_vertex"] / u["seconds_per_vertex"]
+            out += [f"At the uniform grid's vertex count, with no time limit, the adaptive grid reaches "
+                    f"{e['psnr']:.2f} dB ({e['psnr'] - u['psnr']:+.2f} dB against uniform), so the Hessian estimate "
+                    f"{'does' if e['rmse'] < u['rmse'] else 'does not'} place vertices better than the uniform grid; "
+                    f"a vertex of the adaptive grid costs {per:.2f}x one of the uniform grid "
+                    f"(Hessian level, coarse vertices that see more lights, refinement passes).", ""]
+        if image_root is not None and "images" in r:
+            out += [f"![{r['scene']}: reference, grids, cells and errors]({image_root}/{r['scene']}/compare.png)", ""]
+    calls = ", ".join(f"{k} x{v['calls']} ({v['points']} points)" for k, v in r["kernel_calls"].items())
+    out += [f"Kernel calls: {calls}.", ""]
+    if r.get("irradiance"):
+        out += ["| irradiance at | normal | exact (RGB) | " + " | ".join(grids) + " |",
+                "|---|---|---|" + "---|" * len(grids)]
+        for p in r["irradiance"]:
+            cells = [("in no cell" if p[g] is None else ", ".join(f"{v:.4g}" for v in p[g])) for g in grids]
+            out.append(f"| {p['position']} | {p['normal']} | {', '.join(f'{v:.4g}' for v in p['exact'])} | "
+                       + " | ".join(cells) + " |")
+        out.append("")
+    return out
