@@ -89,8 +89,18 @@ def grid_radiance(grid, hits, shader):
     return out, leaves
 
 
-def _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, shading_seconds) -> dict:
+def _grid_statistics(grid) -> dict:
     s = grid.stats
+    return {
+        "build_seconds": s.build_seconds, "vertices": s.vertices, "leaves": s.leaves, "bytes": s.bytes,
+        "depth_histogram": s.depth_histogram, "stopped_by": s.stopped_by,
+        "max_estimate": None if math.isnan(s.max_estimate) else s.max_estimate,
+        "light_vertex_pairs_evaluated": s.evaluated_pairs, "light_vertex_pairs_skipped": s.skipped_pairs,
+        "seconds_per_vertex": s.build_seconds / max(s.vertices, 1),
+    }
+
+
+def _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, shading_seconds) -> dict:
     display = render.tone_map(render.assemble(hits, radiance, scene), scene.camera.exposure)
     err = render.image_error(display, reference, hits)
     linear = radiance - ref_radiance
@@ -98,14 +108,8 @@ def _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, shading_
         "rmse": err["rmse"], "psnr": err["psnr"],
         "rmse_linear": float(np.sqrt(np.mean(linear**2))) if len(linear) else 0.0,
         "max_abs_error_linear": float(np.abs(linear).max()) if len(linear) else 0.0,
-        "build_seconds": s.build_seconds, "vertices": s.vertices, "leaves": s.leaves, "bytes": s.bytes,
-        "depth_histogram": s.depth_histogram, "stopped_by": s.stopped_by,
-        "max_estimate": None if math.isnan(s.max_estimate) else s.max_estimate,
-        "light_vertex_pairs_evaluated": s.evaluated_pairs, "light_vertex_pairs_skipped": s.skipped_pairs,
-        "seconds_per_vertex": s.build_seconds / max(s.vertices, 1),
-        "shading_seconds": shading_seconds,
+        **_grid_statistics(grid), "shading_seconds": shading_seconds,
     }, display
-
 
 
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[Progress] = None,
@@ -118,14 +122,17 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
     result = {"scene": scene.name, "source": str(scene.source), "bands": plan.bands,
               "lights": len(scene.lights), "receivers": len(scene.receivers),
               "image": [scene.camera.width, scene.camera.height]}
-    hits = render.trace(scene)
-    result["shaded_pixels"] = int(len(hits.shaded))
-
-    start = time.perf_counter()
-    ref_radiance = reference_radiance(scene, plan, hits, kernels, shader)
-    result["reference_seconds"] = time.perf_counter() - start
-    reference = render.tone_map(render.assemble(hits, ref_radiance, scene), scene.camera.exposure)
-    pictures = {"reference": reference}
+    # outputs.image = false: no rays, no reference, no images (only grid figures and points)
+    render_image = scene.outputs.image or compare
+    pictures = {}
+    if render_image:
+        hits = render.trace(scene)
+        result["shaded_pixels"] = int(len(hits.shaded))
+        start = time.perf_counter()
+        ref_radiance = reference_radiance(scene, plan, hits, kernels, shader)
+        result["reference_seconds"] = time.perf_counter() - start
+        reference = render.tone_map(render.assemble(hits, ref_radiance, scene), scene.camera.exposure)
+        pictures["reference"] = reference
 
     builder = _builder(scene, plan, kernels, progress)
     built = {}
@@ -139,8 +146,8 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         budget = time_budget
         if budget is None and "uniform" in built:
             budget = built["uniform"].stats.build_seconds
-        if progress:
-            progress.start("adaptive grid", scene.grid.max_vertices)
+        if progress:   # with a time budget, against the uniform grid's vertex count
+            progress.start("adaptive grid", built["uniform"].stats.vertices if budget else scene.grid.max_vertices)
         built["adaptive"] = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
         if progress:
             progress.finish(f"{built['adaptive'].stats.build_seconds:.2f} s, stopped by {built['adaptive'].stats.stopped_by}")
@@ -156,6 +163,9 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
 
     leaves_of = {}
     for name, grid in built.items():
+        if not render_image:
+            result[name] = _grid_statistics(grid)
+            continue
         start = time.perf_counter()
         radiance, leaves = grid_radiance(grid, hits, shader)
         figures, display = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, time.perf_counter() - start)
@@ -168,7 +178,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         result["irradiance"] = irradiance_points(scene, plan, kernels, built)
     result["kernel_calls"] = kernels.summary()
     result["plan"] = [{"topic": d.topic, "choice": d.choice, "reason": d.reason} for d in plan.decisions]
-    if images is not None:
+    if images is not None and render_image:
         result["images"] = write_images(Path(images), pictures, built, leaves_of, hits, scene)
     return result
 
@@ -295,15 +305,18 @@ _GRID_HEADER = ["| grid | RMSE | PSNR (dB) | build (s) | vertices | leaves | mem
 
 def _grid_row(name: str, g: dict) -> str:
     depths = ", ".join(f"{k}: {v}" for k, v in g["depth_histogram"].items())
-    return (f"| {name.replace('_', ' ')} | {g['rmse']:.3g} | {g['psnr']:.2f} | {g['build_seconds']:.2f} | {g['vertices']} | "
+    error = f"{g['rmse']:.3g} | {g['psnr']:.2f}" if "rmse" in g else "- | -"
+    return (f"| {name.replace('_', ' ')} | {error} | {g['build_seconds']:.2f} | {g['vertices']} | "
             f"{g['leaves']} | {_fmt_bytes(g['bytes'])} | {depths} | {g['stopped_by']} |")
 
 
 def _scene_markdown(r: dict, image_root: Optional[str]) -> list:
-    out = [f"## {r['scene']}", "",
-           f"{r['lights']} lights, {r['receivers']} receivers, {r['image'][0]}x{r['image'][1]} pixels "
-           f"({r['shaded_pixels']} shaded), L = {r['bands']} bands; the reference image took "
-           f"{r['reference_seconds']:.2f} s.", ""]
+    if "reference_seconds" in r:
+        what = (f"{r['image'][0]}x{r['image'][1]} pixels ({r['shaded_pixels']} shaded), L = {r['bands']} bands; "
+                f"the reference image took {r['reference_seconds']:.2f} s.")
+    else:
+        what = f"L = {r['bands']} bands; no image (outputs.image = false)."
+    out = [f"## {r['scene']}", "", f"{r['lights']} lights, {r['receivers']} receivers, {what}", ""]
     grids = [name for name in ("uniform", "adaptive", "adaptive_equal_vertices") if name in r]
     if grids:
         out += _GRID_HEADER + [_grid_row(name, r[name]) for name in grids] + [""]

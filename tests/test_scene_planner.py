@@ -1,0 +1,273 @@
+"""The planner (derive/scene/planner.py), the simulation (simulate.py) and `shh scene`.
+
+Small scenes (tiny images, shallow grids) keep this file to a few seconds.  Kernel calls are
+counted by lighting.KernelCalls, the only way the scene code reaches the generated kernels.
+"""
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+from derive.cli import main
+from derive.scene import lighting, planner, render, simulate
+from derive.scene.schema import load_scene, packaged_scenes, parse_scene
+
+TINY = """
+name = "tiny"
+[camera]
+position = [0.0, -2.5, 1.6]
+target = [0.0, 0.0, 0.0]
+fov = 50
+width = 24
+height = 18
+[sh]
+bands = "auto"
+[grid]
+min = [-1.0, -1.0, -0.05]
+max = [1.0, 1.0, 0.05]
+root = [2, 2, 1]
+mode = "{mode}"
+uniform_depth = 2
+max_depth = 4
+tolerance = 0.01
+max_vertices = 3000
+cull_tolerance = {cull}
+[outputs]
+irradiance = [ {{ position = [0.1, 0.0, 0.0], normal = [0.0, 0.0, 1.0] }} ]
+{lights}
+[[receivers]]
+type = "plane"
+name = "floor"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = {material}
+"""
+
+ONE_LIGHT = """
+[[lights]]
+center = [0.2, 0.1, 0.4]
+radius = 0.1
+radiance = [4.0, 3.0, 2.0]
+"""
+
+MANY_LIGHTS = """
+[[light_arrays]]
+min = [-0.9, -0.9, 0.3]
+max = [0.9, 0.9, 0.3]
+count = [6, 6, 1]
+radius = 0.02
+radiance = [[6.0, 2.0, 1.0], [1.0, 5.0, 2.0]]
+"""
+
+DIFFUSE = "{ albedo = [0.8, 0.8, 0.8] }"
+
+
+def tiny(mode="uniform", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE):
+    return parse_scene(TINY.format(mode=mode, cull=cull, lights=lights, material=material), "tiny.toml")
+
+
+def with_grid(scene, **changes):
+    return dataclasses.replace(scene, grid=dataclasses.replace(scene.grid, **changes))
+
+
+# ------------------------------------------------------------------ bands
+
+
+def test_diffuse_needs_three_bands():
+    # Ramamoorthi & Hanrahan: Lambda_2/Lambda_0 = 1/4 > 0.05 >= |Lambda_4|/Lambda_0 = 1/24
+    plan = planner.make_plan(tiny())
+    assert plan.bands == 3
+    assert plan.materials["floor"].diffuse_bands == 3 and plan.materials["floor"].glossy_bands == 0
+
+
+def test_sharper_glossy_lobes_need_more_bands():
+    bands = []
+    for exponent in (2, 8, 32, 128):
+        material = f"{{ albedo = [0.5, 0.5, 0.5], specular = [0.3, 0.3, 0.3], exponent = {exponent} }}"
+        plan = planner.make_plan(tiny(material=material))
+        bands.append(plan.materials["floor"].glossy_bands)
+        assert plan.bands == max(3, bands[-1])
+    assert bands == sorted(bands) and bands[0] < bands[-1]
+    # the lobe exp(-l^2/(2n)) of n = 128 needs about sqrt(2 n ln 20) = 39 bands: capped
+    assert bands[-1] == planner.MAX_BANDS
+    assert any("capped at 16" in d.reason for d in planner.make_plan(tiny(material=material)).decisions)
+
+
+def test_explicit_bands_override_the_choice():
+    scene = tiny()
+    scene = dataclasses.replace(scene, sh=dataclasses.replace(scene.sh, bands=6))
+    plan = planner.make_plan(scene)
+    assert plan.bands == 6 and plan.materials["floor"].diffuse_bands == 6
+    assert any("sh.bands is set" in d.reason for d in plan.decisions)
+
+
+# ------------------------------------------------------------------ levels: count kernel calls
+
+
+@pytest.mark.parametrize("mode, expect", [
+    ("none", {"sh": True, "sh_grad": False, "sh_hessian": False}),
+    ("uniform", {"sh": True, "sh_grad": True, "sh_hessian": False}),
+    ("adaptive", {"sh": True, "sh_grad": False, "sh_hessian": True}),
+])
+def test_only_the_planned_levels_are_evaluated(mode, expect):
+    kernels = lighting.KernelCalls()
+    result = simulate.run(tiny(mode=mode), kernels=kernels)
+    for kernel, called in expect.items():
+        assert (kernels.count(kernel) > 0) == called, (kernel, kernels.summary())
+    plan = planner.make_plan(tiny(mode=mode))
+    planned = {name for name, _, _ in plan.kernels()}
+    assert {name for (name, _) in kernels.calls} == planned
+    assert ("uniform" in result) == (mode == "uniform") and ("adaptive" in result) == (mode == "adaptive")
+
+
+def test_compare_evaluates_hessians_only_for_the_adaptive_grid():
+    kernels = lighting.KernelCalls()
+    scene = tiny(mode="none")
+    plan = planner.make_plan(scene, compare=True)
+    builder = simulate._builder(scene, plan, kernels, None)
+    builder.uniform(2)
+    assert kernels.count("sh_hessian") == 0 and kernels.count("sh_grad") > 0
+    builder.adaptive(scene.grid.tolerance, 500)
+    assert kernels.count("sh_hessian") > 0
+
+
+# ------------------------------------------------------------------ skipped lights
+
+
+def test_skipping_lights_stays_within_the_cull_tolerance():
+    """The planned grid (lights skipped by their bound) against the same grid with every light."""
+    cull = 0.02
+    scene = tiny(mode="uniform", cull=cull, lights=MANY_LIGHTS)
+    full_scene = with_grid(scene, cull_tolerance=0.0)
+    hits = render.trace(scene)
+    out = {}
+    for name, s in (("planned", scene), ("full", full_scene)):
+        kernels = lighting.KernelCalls()
+        plan = planner.make_plan(s)
+        grid = simulate._builder(s, plan, kernels, None).uniform(s.grid.uniform_depth)
+        radiance, _ = simulate.grid_radiance(grid, hits, render.Shader(s, plan, kernels))
+        out[name] = (grid, radiance)
+    planned, full = out["planned"], out["full"]
+    assert planned[0].stats.skipped_pairs > 0, "nothing was skipped: the test would be vacuous"
+    assert full[0].stats.skipped_pairs == 0
+    diff = np.abs(planned[1] - full[1]).max()
+    assert diff <= cull, diff
+    assert diff > 0
+
+
+def test_reference_is_never_culled():
+    scene = tiny(mode="none", cull=0.5, lights=MANY_LIGHTS)
+    kernels = lighting.KernelCalls()
+    simulate.run(scene, kernels=kernels)
+    n_lights = len(scene.lights)
+    shaded = len(render.trace(scene).shaded)
+    # value-level lighting points = (pixels + irradiance points) x lights: every pair evaluated
+    value_points = sum(n for (name, b), n in kernels.points.items() if name == "sh" and b == 3)
+    assert value_points >= (shaded + 1) * n_lights
+
+
+# ------------------------------------------------------------------ compare and its JSON
+
+
+def test_compare_json_has_the_documented_fields(tmp_path, capsys):
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.format(mode="adaptive", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE))
+    assert main(["scene", str(path), "--compare", "--format", "json", "--images", str(tmp_path / "img")]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert data["scene"] == "tiny" and data["reference_seconds"] > 0
+    for grid in ("uniform", "adaptive"):
+        for key in ("rmse", "psnr", "build_seconds", "vertices", "bytes"):
+            assert isinstance(data[grid][key], (int, float)), (grid, key)
+        assert data[grid]["vertices"] > 0 and data[grid]["bytes"] > 0
+        assert math.isclose(data[grid]["psnr"], 20 * math.log10(1 / data[grid]["rmse"]))
+    # equal construction time: the adaptive grid's budget is the uniform grid's measured time
+    assert data["adaptive_time_budget"] == pytest.approx(data["uniform"]["build_seconds"])
+    assert data["claim"]["holds"] == (data["adaptive"]["rmse"] < data["uniform"]["rmse"])
+    for name in ("reference", "uniform", "adaptive", "uniform_error", "adaptive_error", "adaptive_cells", "compare"):
+        assert (tmp_path / "img" / "tiny" / f"{name}.png").stat().st_size > 0
+    assert "adaptive grid [" in captured.err and "100%" in captured.err      # the progress bar
+
+
+def test_grid_images_converge_to_the_reference():
+    """A deeper uniform grid is closer to the reference; the grid image is not the reference itself."""
+    scene = tiny(mode="uniform")
+    errors = [simulate.run(with_grid(scene, uniform_depth=d, max_depth=4))["uniform"]["rmse_linear"] for d in (0, 2, 4)]
+    assert errors[0] > errors[1] > errors[2] > 0
+
+
+def test_irradiance_points_converge_to_the_exact_lighting():
+    errors = []
+    for depth in (2, 4):
+        point = simulate.run(with_grid(tiny(mode="uniform"), uniform_depth=depth))["irradiance"][0]
+        assert all(v > 0 for v in point["exact"])
+        errors.append(np.abs(np.subtract(point["uniform"], point["exact"])).max() / max(point["exact"]))
+    # O(h^2): a quarter of the cell size, about a sixteenth of the error
+    assert errors[1] < errors[0] / 8 and errors[1] < 0.01, errors
+
+
+# ------------------------------------------------------------------ CLI
+
+
+def test_explain_prints_every_decision_without_running(capsys, monkeypatch):
+    def no_kernels(*args):
+        raise AssertionError("--explain evaluated a kernel")
+    monkeypatch.setattr(lighting.KernelCalls, "__call__", no_kernels)
+    assert main(["scene", "--explain", "--compare"]) == 0
+    text = capsys.readouterr().out
+    for topic in ("bands[floor]", "level[reference]", "level[uniform grid]", "level[adaptive grid]", "lights", "cells"):
+        assert topic in text, topic
+    assert "because" in text and "sh_hessian L=" in text
+
+
+def test_bad_scene_file_names_the_key(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(TINY.format(mode="sideways", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE))
+    with pytest.raises(SystemExit) as err:
+        main(["scene", str(path), "--explain"])
+    assert "grid.mode" in str(err.value) and "sideways" in str(err.value)
+
+
+def test_packaged_scenes_are_listed_and_cover_the_issue(capsys):
+    assert main(["scene", "--list"]) == 0
+    listed = capsys.readouterr().out.split()
+    assert listed == packaged_scenes() and "default" in listed and len(listed) >= 4
+    scenes = [load_scene(name) for name in listed]
+    assert max(len(s.lights) for s in scenes) == 256
+    radii = [l.radius for s in scenes for l in s.lights]
+    assert max(radii) / min(radii) > 10
+    # a light close to a receiver: within a few radii of a plane
+    close = min(abs(np.dot(np.subtract(l.center, r.point), r.normal)) / l.radius
+                for s in scenes for l in s.lights for r in s.receivers if hasattr(r, "normal"))
+    assert close < 5
+
+
+def test_progress_bar_reaches_the_total():
+    stream = io.StringIO()
+    bar = simulate.Progress(stream=stream)
+    bar.start("grid", 10)
+    bar.advance(4)
+    bar.finish("done")
+    text = stream.getvalue()
+    assert " 40% 4 vertices" in text and "100%" in text and text.endswith("\n")
+    silent = io.StringIO()
+    quiet = simulate.Progress(stream=silent, enabled=False)
+    quiet.start("grid", 10)
+    quiet.finish()
+    assert silent.getvalue() == ""
+
+
+def test_no_image_means_no_rays_and_no_reference(capsys, tmp_path):
+    text = TINY.format(mode="uniform", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE).replace(
+        "[outputs]\n", "[outputs]\nimage = false\n")
+    path = tmp_path / "tiny.toml"
+    path.write_text(text)
+    assert main(["scene", str(path), "--images", str(tmp_path / "img"), "--quiet"]) == 0
+    report = capsys.readouterr().out
+    assert "no image" in report and "| uniform | - | - |" in report
+    assert not (tmp_path / "img" / "tiny").exists()
