@@ -66,7 +66,8 @@ class GridDomain:
 
 @dataclass
 class GridStats:
-    vertices: int
+    vertices: int                # stored (used by a leaf)
+    evaluated_vertices: int      # lit during the build (the vertex budget counts these)
     leaves: int
     depth_histogram: dict
     bytes: int
@@ -103,21 +104,26 @@ class Grid:
         """Leaf index of each point (-1 where no kept leaf contains it)."""
         dom = self.domain
         out = np.full(len(points), -1, np.int64)
+        inside = np.all((points >= dom.lo) & (points <= dom.hi), axis=1)
+        out[~inside] = -2                                   # marks "outside": never located
         for level in np.unique(self.leaf_level):
             at_level = np.flatnonzero(self.leaf_level == level)
             keys = _key(self.leaf_ijk[at_level])
             order = np.argsort(keys)
             sorted_keys = keys[order]
-            todo = np.flatnonzero(out < 0)
+            todo = np.flatnonzero(out == -1)
             if not len(todo):
                 break
             h = dom.cell_size(level)
             limit = np.array(dom.root, np.int64) << int(level)
+            # points on the domain's upper faces belong to the last cells (the clip); points
+            # outside the domain were excluded above and stay at -1
             ijk = np.clip(np.floor((points[todo] - dom.lo) / h).astype(np.int64), 0, limit - 1)
             q = _key(ijk)
             pos = np.minimum(np.searchsorted(sorted_keys, q), len(sorted_keys) - 1)
             hit = sorted_keys[pos] == q
             out[todo[hit]] = at_level[order[pos[hit]]]
+        out[out == -2] = -1
         return out
 
     def interpolate(self, points: np.ndarray, leaves: np.ndarray) -> np.ndarray:
@@ -151,6 +157,27 @@ def hessian_reducer(band_weights: np.ndarray):
     return reduce
 
 
+class _Growable:
+    """An array that grows along axis 0 by doubling its capacity (appends are amortised O(1))."""
+
+    def __init__(self, tail_shape: tuple, dtype=float):
+        self._data = np.zeros((16,) + tuple(tail_shape), dtype)
+        self.n = 0
+
+    def append(self, rows: np.ndarray) -> None:
+        need = self.n + len(rows)
+        if need > len(self._data):
+            bigger = np.zeros((max(need, 2 * len(self._data)),) + self._data.shape[1:], self._data.dtype)
+            bigger[:self.n] = self._data[:self.n]
+            self._data = bigger
+        self._data[self.n:need] = rows
+        self.n = need
+
+    @property
+    def view(self) -> np.ndarray:
+        return self._data[:self.n]
+
+
 class GridBuilder:
     """Builds grids over ``domain`` for the lighting of ``lights`` at ``bands`` bands.
 
@@ -170,13 +197,19 @@ class GridBuilder:
 
     def _reset(self):
         b = self.bands * self.bands
-        self.keys = np.zeros(0, np.int64)
-        self.positions = np.zeros((0, 3))
-        self.values = np.zeros((0, 3, b))
-        self.gradients = np.zeros((0, 3, b, 3))
-        self.hess_factor = np.zeros((0, 3, 3))
+        self._keys = _Growable((), np.int64)
+        self._positions = _Growable((3,))
+        self._values = _Growable((3, b))
+        self._gradients = _Growable((3, b, 3))
+        self._hess_factor = _Growable((3, 3))
         self.evaluated = self.skipped = 0
         self.vertex_seconds = 0.0
+
+    keys = property(lambda self: self._keys.view)
+    positions = property(lambda self: self._positions.view)
+    values = property(lambda self: self._values.view)
+    gradients = property(lambda self: self._gradients.view)
+    hess_factor = property(lambda self: self._hess_factor.view)
 
     # ---------------------------------------------------------- cells
 
@@ -240,12 +273,12 @@ class GridBuilder:
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
             self.skipped += sample.skipped_pairs
-            self.keys = np.concatenate([self.keys, unique[missing]])
-            self.positions = np.concatenate([self.positions, positions])
-            self.values = np.concatenate([self.values, sample.values])
-            self.gradients = np.concatenate([self.gradients, sample.gradients])
+            self._keys.append(unique[missing])
+            self._positions.append(positions)
+            self._values.append(sample.values)
+            self._gradients.append(sample.gradients)
             if sample.hessians is not None:
-                self.hess_factor = np.concatenate([self.hess_factor, sample.hessians])
+                self._hess_factor.append(sample.hessians)
         return self._lookup(keys.ravel()).reshape(keys.shape)
 
     def estimate(self, level: np.ndarray, corners: np.ndarray) -> np.ndarray:
@@ -257,11 +290,15 @@ class GridBuilder:
     # ---------------------------------------------------------- grids
 
     def _grid(self, level, ijk, corners, estimate, seconds, stopped_by) -> Grid:
-        grid = Grid(self.domain, self.bands, self.positions, self.values, self.gradients,
+        # keep the vertices some leaf uses: a split coarse cell's corners may serve no kept child
+        # (e.g. its upper corners above a floor); fancy indexing copies, so the grid owns its arrays
+        used, corners = np.unique(corners, return_inverse=True)
+        corners = corners.reshape(-1, 8)
+        grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], self.gradients[used],
                     level, ijk, corners, estimate)
         levels, counts = np.unique(level, return_counts=True)
         grid.stats = GridStats(
-            vertices=len(self.positions), leaves=len(level),
+            vertices=len(used), evaluated_vertices=len(self.positions), leaves=len(level),
             depth_histogram={int(a): int(b) for a, b in zip(levels, counts)},
             bytes=grid.storage_bytes(), build_seconds=seconds,
             max_estimate=float(estimate.max()) if estimate is not None and len(estimate) else float("nan"),

@@ -107,16 +107,18 @@ def band_of_coefficient(bands: int) -> np.ndarray:
 # ------------------------------------------------------------------ zonal part
 
 
-def zonal_terms(alpha: np.ndarray, bands: int, derivatives: int):
+def zonal_terms(alpha: np.ndarray, bands: int, derivatives: int, one_minus_alpha: Optional[np.ndarray] = None):
     """Ltilde_l(alpha) and, up to ``derivatives`` (0, 1, 2), its first and second
     alpha-derivatives, each of shape (M, bands).
 
     Legendre values go through q_n = 1 - P_n(alpha), whose recurrence
     q_{n+1} = ((2n+1)(1-alpha) + (2n+1) alpha q_n - n q_{n-1})/(n+1) has no cancellation
-    for small caps (alpha -> 1), where P_{l-1} - P_{l+1} = q_{l+1} - q_{l-1} is tiny.
+    for small caps (alpha -> 1), where P_{l-1} - P_{l+1} = q_{l+1} - q_{l-1} is tiny.  Pass
+    ``one_minus_alpha`` formed without cancellation (r^2/d^2 / (1 + alpha)) for far lights:
+    1 - alpha from a rounded alpha loses ~ eps d^2/r^2 relative.
     """
     alpha = np.asarray(alpha, float)
-    one_minus = 1.0 - alpha
+    one_minus = 1.0 - alpha if one_minus_alpha is None else np.asarray(one_minus_alpha, float)
     q = [np.zeros_like(alpha), one_minus]                   # q_0, q_1
     for n in range(1, bands + 1):
         q.append(((2 * n + 1) * one_minus + (2 * n + 1) * alpha * q[n] - n * q[n - 1]) / (n + 1))
@@ -138,11 +140,12 @@ def zonal_terms(alpha: np.ndarray, bands: int, derivatives: int):
 
 
 def cap_cosine(u: np.ndarray, r, derivatives: int):
-    """alpha = sqrt(1 - r^2/|u|^2) at u = y - x, with grad_x alpha (M, 3) and H_x alpha (M, 3, 3)."""
+    """[alpha, 1 - alpha, grad_x alpha (M, 3), H_x alpha (M, 3, 3)] at u = y - x, alpha =
+    sqrt(1 - r^2/|u|^2), up to ``derivatives``."""
     s = np.einsum("ij,ij->i", u, u)
     rho = r * r / s
     alpha = np.sqrt(1.0 - rho)
-    out = [alpha]
+    out = [alpha, rho / (1.0 + alpha)]                     # alpha and 1 - alpha, without cancellation
     if derivatives >= 1:
         out.append(-(rho / (s * alpha))[:, None] * u)
     if derivatives >= 2:
@@ -170,7 +173,7 @@ def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float
     w = u / d[:, None]
     ylm = kernels(KERNEL_OF_LEVEL[level], w, bands)
     alpha_terms = cap_cosine(u, radius, order)
-    zonal = zonal_terms(alpha_terms[0], bands, order)
+    zonal = zonal_terms(alpha_terms[0], bands, order, one_minus_alpha=alpha_terms[1])
     l_of_i = band_of_coefficient(bands)
     rotation = np.sqrt(4 * np.pi / (2 * l_of_i + 1))
     a = [rotation * z[:, l_of_i] for z in zonal]               # c_l Ltilde_l and its alpha-derivatives
@@ -178,12 +181,12 @@ def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float
     values = a[0] * y
     if order == 0:
         return values, None, None
-    grad_alpha = alpha_terms[1]
+    grad_alpha = alpha_terms[2]
     grad_y = -ylm[1] / d[:, None, None]                        # grad_x Y(u)
     gradients = (a[1] * y)[:, :, None] * grad_alpha[:, None, :] + a[0][:, :, None] * grad_y
     if order == 1:
         return values, gradients, None
-    hess_alpha = alpha_terms[2]
+    hess_alpha = alpha_terms[3]
     inv_d2 = 1.0 / (d * d)
     if diagonal:
         diag_alpha = np.diagonal(hess_alpha, axis1=1, axis2=2)                     # (M, 3)
@@ -278,11 +281,14 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
             starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
             at = r[starts]
             rgb = lights.radiance[j]
-            values[start:stop][at] += np.add.reduceat(rgb[:, :, None] * v[:, None, :], starts, axis=0)
+
+            def per_point(contribution):     # sum the pairs of each point (pairs are sorted by point)
+                return contribution if len(starts) == len(r) else np.add.reduceat(contribution, starts, axis=0)
+            values[start:stop][at] += per_point(rgb[:, :, None] * v[:, None, :])
             if g is not None:
-                gradients[start:stop][at] += np.add.reduceat(rgb[:, :, None, None] * g[:, None], starts, axis=0)
+                gradients[start:stop][at] += per_point(rgb[:, :, None, None] * g[:, None])
             if h is not None:
-                h_chunk[at] += np.add.reduceat(rgb.reshape((-1, 3) + (1,) * (h.ndim - 1)) * h[:, None], starts, axis=0)
+                h_chunk[at] += per_point(rgb.reshape((-1, 3) + (1,) * (h.ndim - 1)) * h[:, None])
         evaluated += len(rows)
         skipped += active.size - int(active.sum())
         if h_chunk is not None:
@@ -298,6 +304,9 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
 
 
 def kernel_bound(band_weights: np.ndarray) -> np.ndarray:
-    """K_c = sum_l W_cl (2l+1)/(4 pi) for per-channel, per-band shading weights W (3, L)."""
+    """K_c = sum_l W_cl (2l+1)/(4 pi) for per-channel, per-band shading weights W (3, L), which
+    must be magnitudes (W >= 0: the bound sums |factor|; the planner passes |D_l|, |G_l|)."""
+    if np.any(band_weights < 0):
+        raise ValueError("band weights must be >= 0 (magnitudes of the shading factors)")
     ls = np.arange(band_weights.shape[1])
     return (band_weights * (2 * ls + 1) / (4 * math.pi)).sum(axis=1)

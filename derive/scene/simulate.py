@@ -92,11 +92,11 @@ def grid_radiance(grid, hits, shader):
 def _grid_statistics(grid) -> dict:
     s = grid.stats
     return {
-        "build_seconds": s.build_seconds, "vertices": s.vertices, "leaves": s.leaves, "bytes": s.bytes,
-        "depth_histogram": s.depth_histogram, "stopped_by": s.stopped_by,
+        "build_seconds": s.build_seconds, "vertices": s.vertices, "evaluated_vertices": s.evaluated_vertices,
+        "leaves": s.leaves, "bytes": s.bytes, "depth_histogram": s.depth_histogram, "stopped_by": s.stopped_by,
         "max_estimate": None if math.isnan(s.max_estimate) else s.max_estimate,
         "light_vertex_pairs_evaluated": s.evaluated_pairs, "light_vertex_pairs_skipped": s.skipped_pairs,
-        "seconds_per_vertex": s.build_seconds / max(s.vertices, 1),
+        "seconds_per_vertex": s.build_seconds / max(s.evaluated_vertices, 1),
     }
 
 
@@ -157,7 +157,8 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         # from the cost of Hessian-level vertices
         if progress:
             progress.start("adaptive grid, equal vertices", built["uniform"].stats.vertices)
-        built["adaptive_equal_vertices"] = builder.adaptive(scene.grid.tolerance, built["uniform"].stats.vertices)
+        built["adaptive_equal_vertices"] = builder.adaptive(scene.grid.tolerance,
+                                                            built["uniform"].stats.evaluated_vertices)
         if progress:
             progress.finish(f"{built['adaptive_equal_vertices'].stats.build_seconds:.2f} s")
 
@@ -306,7 +307,9 @@ _GRID_HEADER = ["| grid | RMSE | PSNR (dB) | build (s) | vertices | leaves | mem
 def _grid_row(name: str, g: dict) -> str:
     depths = ", ".join(f"{k}: {v}" for k, v in g["depth_histogram"].items())
     error = f"{g['rmse']:.3g} | {g['psnr']:.2f}" if "rmse" in g else "- | -"
-    return (f"| {name.replace('_', ' ')} | {error} | {g['build_seconds']:.2f} | {g['vertices']} | "
+    vertices = str(g["vertices"]) if g["vertices"] == g["evaluated_vertices"] else \
+        f"{g['vertices']} ({g['evaluated_vertices']} lit)"
+    return (f"| {name.replace('_', ' ')} | {error} | {g['build_seconds']:.2f} | {vertices} | "
             f"{g['leaves']} | {_fmt_bytes(g['bytes'])} | {depths} | {g['stopped_by']} |")
 
 

@@ -1,0 +1,483 @@
+"""derive.scene.lighting: the NumPy lighting of spherical lights, its gradient and Hessian.
+
+Every expectation is independent of the code under test: the mpmath evaluator of
+derive.spherical_light (a separate derivation at 30 digits), Monte Carlo integration of
+the SH basis over the light's cap, finite differences, mpmath Legendre polynomials and
+mpmath differentiation, and hand-counted kernel calls.
+"""
+import math
+
+import mpmath
+import numpy as np
+import pytest
+
+from derive import shading
+from derive import spherical_light as SL
+from derive.scene import lighting
+
+RNG_SEED = 20240611
+
+
+@pytest.fixture(scope="module")
+def kernels():
+    return lighting.KernelCalls()
+
+
+def _as_float(values):
+    return np.array(values, dtype=object).astype(float)
+
+
+def _unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+def _light_at(x, direction, distance):
+    return np.asarray(x, float) + distance * _unit(direction)
+
+
+# (receiver x, light centre y, radius r): a generic light, far ones (r/d = 1e-3, 1e-8), a
+# near-tangent one (d = 1.01 r), and one straight above (w = +z, the kernels' pole).
+CONFIGS = {
+    "generic": ((0.1, -0.2, 0.3), (0.7, 0.4, 1.5), 0.4),
+    "far": ((0.3, 0.1, -0.2), tuple(_light_at((0.3, 0.1, -0.2), (0.3, -0.8, 0.5), 3.0)), 3e-3),
+    "very_far": ((0.3, 0.1, -0.2), tuple(_light_at((0.3, 0.1, -0.2), (-0.5, 0.4, 0.2), 2.0)), 2e-8),
+    "near_tangent": ((-0.2, 0.4, 0.1), tuple(_light_at((-0.2, 0.4, 0.1), (-0.6, 0.2, 0.7), 0.505)), 0.5),
+    "pole": ((0.25, -0.5, 0.0), (0.25, -0.5, 1.0), 0.3),
+}
+
+
+def _reference(bands, x, y, r):
+    ref = SL.evaluate(bands - 1, list(x), list(y), r, "hessian", dps=30)
+    return _as_float(ref.values), _as_float(ref.gradients), _as_float(ref.hessians)
+
+
+# ------------------------------------------------------------------ 1, 2: against mpmath
+
+
+# The far lights are where 1 - alpha must not be formed from the rounded alpha = sqrt(1 - rho):
+# that cancels to ~eps (d/r)^2 relative (6e-11 at r/d = 1e-3; at 1e-8, 1 - alpha rounds to 0
+# and L is wrong by O(1)).  lighting.cap_cosine passes rho / (1 + alpha) to zonal_terms.
+@pytest.mark.parametrize("bands", [1, 4, 9])
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_single_light_matches_mpmath_reference(kernels, name, bands):
+    x, y, r = CONFIGS[name]
+    d = np.linalg.norm(np.subtract(y, x))
+    if name == "near_tangent":
+        assert d == pytest.approx(1.01 * r, rel=1e-12)
+    if name in ("far", "very_far"):
+        assert r / d == pytest.approx(1e-3 if name == "far" else 1e-8, rel=1e-12)
+    rv, rg, rh = _reference(bands, x, y, r)
+    v, g, h = lighting.single_light(kernels, np.array([x], float), y, r, bands, "hessian")
+    assert v.shape == (1, bands**2) and g.shape == (1, bands**2, 3) and h.shape == (1, bands**2, 3, 3)
+    for got, want in ((v[0], rv), (g[0], rg), (h[0], rh)):
+        scale = np.abs(want).max()
+        assert scale > 0
+        assert np.abs(got - want).max() <= 1e-13 * scale
+    # the lower levels give the same numbers
+    v1, g1, _ = lighting.single_light(kernels, np.array([x], float), y, r, bands, "gradient")
+    v0, g0, h0 = lighting.single_light(kernels, np.array([x], float), y, r, bands, "value")
+    assert g0 is None and h0 is None
+    assert np.abs(v0[0] - rv).max() <= 1e-13 * np.abs(rv).max()
+    assert np.abs(v1[0] - rv).max() <= 1e-13 * np.abs(rv).max()
+    assert np.abs(g1[0] - rg).max() <= 1e-13 * np.abs(rg).max()
+
+
+def test_single_light_takes_one_light_per_point(kernels):
+    """centre (M, 3) and radius (M,) per point give what one call per light gives."""
+    names = ["generic", "near_tangent", "pole"]
+    pts = np.array([CONFIGS[n][0] for n in names], float)
+    centres = np.array([CONFIGS[n][1] for n in names], float)
+    radii = np.array([CONFIGS[n][2] for n in names], float)
+    v, g, h = lighting.single_light(kernels, pts, centres, radii, 4, "hessian")
+    for i, n in enumerate(names):
+        vi, gi, hi = lighting.single_light(kernels, pts[i:i + 1], centres[i], radii[i], 4, "hessian")
+        for got, want in ((v[i], vi[0]), (g[i], gi[0]), (h[i], hi[0])):
+            assert np.abs(got - want).max() <= 1e-15 * np.abs(want).max()
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_diagonal_hessian_is_the_full_hessians_diagonal(kernels, name):
+    x, y, r = CONFIGS[name]
+    rng = np.random.default_rng(RNG_SEED)
+    # a few receivers around x, all outside the light
+    pts = np.asarray(x, float) + 0.002 * r * rng.standard_normal((5, 3))
+    assert np.all(np.linalg.norm(pts - np.asarray(y), axis=1) > r)
+    _, _, full = lighting.single_light(kernels, pts, y, r, 6, "hessian")
+    v, g, diag = lighting.single_light(kernels, pts, y, r, 6, "hessian", diagonal=True)
+    assert diag.shape == (5, 36, 3)
+    want = np.diagonal(full, axis1=2, axis2=3)
+    assert np.abs(diag - want).max() <= 1e-15 * np.abs(want).max()
+
+
+# ------------------------------------------------------------------ 3: Monte Carlo over the cap
+
+
+def _cap_samples(rng, x, y, r, n):
+    """n directions uniform on the cap of the light (y, r) seen from x, and the cap's solid
+    angle.  Uniform on the sphere means d(cos theta) d(phi), so cos theta uniform on
+    [alpha, 1] about the axis w is exactly uniform on the cap."""
+    u = np.asarray(y, float) - np.asarray(x, float)
+    d = np.linalg.norm(u)
+    w = u / d
+    rho = (r / d) ** 2
+    alpha = math.sqrt(1 - rho)
+    omega = 2 * math.pi * rho / (1 + alpha)                 # 2 pi (1 - alpha)
+    helper = np.array([1.0, 0, 0]) if abs(w[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = _unit(np.cross(w, helper))
+    e2 = np.cross(w, e1)
+    cos_t = rng.uniform(alpha, 1.0, n)
+    sin_t = np.sqrt(np.maximum(0.0, 1 - cos_t**2))
+    phi = rng.uniform(0, 2 * math.pi, n)
+    dirs = (cos_t[:, None] * w + sin_t[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2))
+    return dirs, omega
+
+
+def _mc_coefficients(kernels, rng, x, y, r, bands, n=200_000):
+    """Omega mean(Y_lm) over the cap, and the sample std of Omega Y_lm."""
+    dirs, omega = _cap_samples(rng, x, y, r, n)
+    f = omega * kernels("sh", dirs, bands)[0]
+    # fsum: a plain column sum of 2e5 terms would carry ~1e-11 of rounding, more than
+    # the 1e-12 allowed for the constant Y_0^0 (whose sample std is 0)
+    mean = np.array([math.fsum(col) for col in f.T]) / n
+    return mean, f.std(axis=0, ddof=1)
+
+
+MC_LIGHTS = [
+    ((0.0, 0.0, 0.0), (0.6, -0.3, 0.8), 0.6),      # alpha ~ 0.69
+    ((0.1, 0.2, -0.1), (0.1, 0.2, 1.1), 0.5),      # straight above
+    ((0.0, 0.0, 0.0), (-0.7, 0.5, 0.2) / np.linalg.norm((-0.7, 0.5, 0.2)) * 0.505, 0.5),  # near tangent
+]
+
+
+@pytest.mark.parametrize("index", range(len(MC_LIGHTS)))
+def test_single_light_matches_monte_carlo_over_the_cap(kernels, index):
+    x, y, r = MC_LIGHTS[index]
+    n = 200_000
+    rng = np.random.default_rng(RNG_SEED + index)
+    mc, std = _mc_coefficients(kernels, rng, x, y, r, 4, n)
+    v, _, _ = lighting.single_light(kernels, np.array([x], float), y, r, 4, "value")
+    tol = 5 * std / math.sqrt(n) + 1e-12
+    assert np.all(np.abs(mc - v[0]) <= tol), np.abs(mc - v[0]) / tol
+    # not vacuous: the caps are large, so several coefficients are far from zero
+    assert np.sum(np.abs(v[0]) > 20 * tol) >= 4
+
+
+def test_many_lights_match_monte_carlo_sum(kernels):
+    x = np.array([0.2, -0.1, 0.05])
+    lights = lighting.Lights(
+        centers=np.array([[0.9, 0.3, 0.7], [-0.5, -0.6, 0.9], [0.1, 0.8, -0.4]]),
+        radii=np.array([0.45, 0.3, 0.5]),
+        radiance=np.array([[3.0, 1.0, 0.5], [0.2, 2.5, 1.0], [1.0, 0.4, 4.0]]))
+    n = 200_000
+    rng = np.random.default_rng(RNG_SEED + 100)
+    mc = np.zeros((3, 16))
+    var = np.zeros((3, 16))
+    for y, r, rgb in zip(lights.centers, lights.radii, lights.radiance):
+        mean, std = _mc_coefficients(kernels, rng, x, y, r, 4, n)
+        mc += rgb[:, None] * mean[None, :]
+        var += (rgb[:, None] * std[None, :]) ** 2 / n
+    got = lighting.evaluate(kernels, lights, x[None, :], 4, "value")
+    assert got.values.shape == (1, 3, 16)
+    assert got.evaluated_pairs == 3 and got.skipped_pairs == 0
+    tol = 5 * np.sqrt(var) + 1e-12
+    assert np.all(np.abs(mc - got.values[0]) <= tol), np.abs(mc - got.values[0]) / tol
+    assert np.sum(np.abs(got.values[0]) > 20 * tol) >= 10
+
+
+# ------------------------------------------------------------------ 4: finite differences
+
+
+FD_LIGHTS = lighting.Lights(
+    centers=np.array([[0.8, 0.2, 1.0], [-0.6, 0.5, 0.7], [0.1, -0.9, 0.6]]),
+    radii=np.array([0.3, 0.2, 0.4]),
+    radiance=np.array([[2.0, 1.0, 0.5], [0.3, 1.5, 2.0], [1.0, 1.0, 1.0]]))
+FD_POINTS = np.array([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1], [-0.4, 0.1, -0.2]])
+
+# Central differences: error = truncation h^2/6 |f'''| + rounding ~ eps |f| / h.  The
+# lights are 0.6 .. 1.4 away (length scale ~1, derivatives grow like (l+k)^k / d^k), so
+# h = 1e-5 balances the two near eps^(1/3) ~ 6e-6: measured 5e-10 relative to the
+# largest derivative (truncation: it is 5e-6 at h = 1e-3, 5e-8 at 1e-4, falling as h^2),
+# with rounding ~1e-11.  1e-7 of the largest magnitude leaves
+# three orders of margin and is still far below any real error (a wrong term of the
+# product rule is an O(1) relative error).
+FD_STEP = 1e-5
+FD_TOL = 1e-7
+
+
+def _central_differences(fn, points, h):
+    """d fn / d x_a at each point, (M, ..., 3) from 6 evaluations per point."""
+    offsets = np.concatenate([np.eye(3), -np.eye(3)]) * h                # (6, 3)
+    shifted = (points[:, None, :] + offsets[None]).reshape(-1, 3)
+    f = fn(shifted)
+    f = f.reshape((len(points), 6) + f.shape[1:])
+    return np.moveaxis((f[:, :3] - f[:, 3:]) / (2 * h), 1, -1)
+
+
+def test_gradient_matches_finite_differences_of_values(kernels):
+    fd = _central_differences(lambda p: lighting.evaluate(kernels, FD_LIGHTS, p, 5, "value").values,
+                              FD_POINTS, FD_STEP)
+    got = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, "gradient").gradients
+    assert got.shape == fd.shape == (3, 3, 25, 3)
+    assert np.abs(got - fd).max() <= FD_TOL * np.abs(got).max()
+
+
+def test_hessian_matches_finite_differences_of_gradients(kernels):
+    fd = _central_differences(lambda p: lighting.evaluate(kernels, FD_LIGHTS, p, 5, "gradient").gradients,
+                              FD_POINTS, FD_STEP)
+    got = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, "hessian")
+    assert got.hessians.shape == fd.shape == (3, 3, 25, 3, 3)
+    assert np.abs(got.hessians - fd).max() <= FD_TOL * np.abs(got.hessians).max()
+    assert np.abs(got.hessians - np.swapaxes(got.hessians, -1, -2)).max() <= 1e-15 * np.abs(got.hessians).max()
+    diag = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, "hessian", diagonal=True).hessians
+    assert diag.shape == (3, 3, 25, 3)
+    assert np.abs(diag - np.diagonal(got.hessians, axis1=-2, axis2=-1)).max() <= 1e-15 * np.abs(diag).max()
+
+
+# ------------------------------------------------------------------ 5: skipping lights
+
+
+def _kernel_bound(weights):
+    """K_c = sum_l W_cl (2l+1)/(4 pi), written out."""
+    return np.array([sum(w[l] * (2 * l + 1) / (4 * math.pi) for l in range(len(w))) for w in weights])
+
+
+def _mp_solid_angle(r, d):
+    with mpmath.workdps(40):
+        r, d = mpmath.mpf(r), mpmath.mpf(d)
+        return 2 * mpmath.pi * (1 - mpmath.sqrt(1 - r * r / (d * d)))
+
+
+def _band_weights(bands, albedo):
+    """W_cl = albedo_c |D_l| (the planner's form: weights are magnitudes)."""
+    return np.outer(albedo, np.abs(shading.diffuse_factors(bands)))
+
+
+SKIP_LIGHTS = lighting.Lights(
+    centers=np.array([[1.5, 0.2, 0.3], [-1.2, -1.0, 0.8], [0.3, 1.4, -1.1], [-0.2, -0.3, 1.6]]),
+    radii=np.array([0.05, 0.3, 0.02, 0.1]),
+    radiance=np.array([[5.0, 3.0, 1.0], [0.5, 0.8, 2.0], [10.0, 10.0, 10.0], [1.0, 4.0, 0.2]]))
+
+
+def test_kernel_bound_is_the_weighted_band_sum():
+    w = _band_weights(5, [0.8, 0.5, 0.3])
+    assert np.allclose(lighting.kernel_bound(w), _kernel_bound(w), rtol=1e-15, atol=0)
+
+
+@pytest.mark.parametrize("threshold", [1e-4, 3e-3, 0.5])
+def test_skip_radius_is_where_the_bound_meets_the_threshold(threshold):
+    w = _band_weights(5, [0.8, 0.5, 0.3])
+    k = _kernel_bound(w)
+    radii = lighting.skip_radii(SKIP_LIGHTS, lighting.kernel_bound(w), threshold)
+    for j in range(len(SKIP_LIGHTS)):
+        peak = max(SKIP_LIGHTS.radiance[j, c] * k[c] for c in range(3))
+        if 2 * math.pi * peak <= threshold:          # below the threshold at every distance
+            assert radii[j] == 0
+            continue
+        assert SKIP_LIGHTS.radii[j] < radii[j] < np.inf
+        bound = peak * _mp_solid_angle(SKIP_LIGHTS.radii[j], radii[j])
+        assert abs(bound - threshold) <= 1e-12 * threshold
+        # and the bound decreases through it: above the threshold just inside, below outside
+        assert peak * _mp_solid_angle(SKIP_LIGHTS.radii[j], radii[j] * (1 - 1e-6)) > threshold
+        assert peak * _mp_solid_angle(SKIP_LIGHTS.radii[j], radii[j] * (1 + 1e-6)) < threshold
+
+
+def test_skip_radii_edge_cases():
+    w = _band_weights(3, [1.0, 1.0, 1.0])
+    k = lighting.kernel_bound(w)
+    assert np.all(lighting.skip_radii(SKIP_LIGHTS, k, 0.0) == np.inf)
+    # largest possible bound of each light: the hemisphere limit Omega -> 2 pi
+    peak = (SKIP_LIGHTS.radiance * _kernel_bound(w)[None, :]).max(axis=1)
+    above_all = 2 * math.pi * peak.max() * 1.01
+    assert np.all(lighting.skip_radii(SKIP_LIGHTS, k, above_all) == 0)
+    # one faint light among bright ones, a threshold between them
+    faint = lighting.Lights(SKIP_LIGHTS.centers, SKIP_LIGHTS.radii,
+                            np.vstack([SKIP_LIGHTS.radiance[:3], [[1e-6, 2e-6, 0.0]]]))
+    radii = lighting.skip_radii(faint, k, 1e-3)
+    assert radii[3] == 0 and np.all(np.isfinite(radii[:3])) and np.all(radii[:3] > faint.radii[:3])
+    dark = lighting.Lights(SKIP_LIGHTS.centers[:1], SKIP_LIGHTS.radii[:1], np.zeros((1, 3)))
+    assert lighting.skip_radii(dark, k, 1e-9)[0] == 0
+
+
+def test_skipped_lights_stay_below_the_cull_tolerance(kernels):
+    bands = 5
+    weights = _band_weights(bands, [0.8, 0.6, 0.9])
+    n_lights = len(SKIP_LIGHTS)
+    tol = 1e-2
+    skip = lighting.skip_radii(SKIP_LIGHTS, lighting.kernel_bound(weights), tol / n_lights)
+    rng = np.random.default_rng(RNG_SEED + 5)
+    pts = rng.uniform(-2.5, 2.5, (400, 3))
+    dist = np.linalg.norm(pts[:, None, :] - SKIP_LIGHTS.centers[None], axis=2)
+    pts = pts[np.all(dist > SKIP_LIGHTS.radii[None] * 1.05, axis=1)]
+    dist = np.linalg.norm(pts[:, None, :] - SKIP_LIGHTS.centers[None], axis=2)
+    full = lighting.evaluate(kernels, SKIP_LIGHTS, pts, bands, "value")
+    culled = lighting.evaluate(kernels, SKIP_LIGHTS, pts, bands, "value", skip_radius=skip, chunk=64)
+    expected_skips = int((dist >= skip[None, :]).sum())
+    assert culled.skipped_pairs == expected_skips > 0          # not vacuous
+    assert np.sum((dist >= skip[None, :]).any(axis=0)) >= 3      # several lights are skipped somewhere
+    assert culled.evaluated_pairs + culled.skipped_pairs == len(pts) * n_lights
+    assert full.skipped_pairs == 0
+    # shaded difference for random normals: sum_l W_cl |sum_m dL_lm,c Y_lm(n)|
+    normals = rng.standard_normal((len(pts), 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    y = lighting.KernelCalls()("sh", normals, bands)[0]                   # (P, B)
+    l_of_i = np.concatenate([[l] * (2 * l + 1) for l in range(bands)])
+    delta = full.values - culled.values                                    # (P, 3, B)
+    per_band = np.zeros((len(pts), 3, bands))
+    np.add.at(per_band, (slice(None), slice(None), l_of_i), delta * y[:, None, :])
+    shaded = np.einsum("cl,pcl->pc", weights, np.abs(per_band))
+    assert shaded.max() <= tol
+    assert shaded.max() > 0
+    # and per pair: each skipped light alone shades at most tol / N
+    for j in range(n_lights):
+        rows = np.flatnonzero(dist[:, j] >= skip[j])
+        if not len(rows):
+            continue
+        v, _, _ = lighting.single_light(kernels, pts[rows], SKIP_LIGHTS.centers[j], SKIP_LIGHTS.radii[j], bands, "value")
+        one = SKIP_LIGHTS.radiance[j][None, :, None] * v[:, None, :]
+        band_sums = np.zeros((len(rows), 3, bands))
+        np.add.at(band_sums, (slice(None), slice(None), l_of_i), one * y[rows, None, :])
+        assert np.einsum("cl,pcl->pc", weights, np.abs(band_sums)).max() <= tol / n_lights
+    # where nothing was skipped, the two evaluations agree
+    untouched = np.all(dist < skip[None, :], axis=1)
+    assert untouched.any() and np.array_equal(full.values[untouched], culled.values[untouched])
+
+
+# ------------------------------------------------------------------ 6: errors and kernel calls
+
+
+def test_point_inside_or_on_a_light_raises(kernels):
+    lights = lighting.Lights(np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 0.0]]), np.array([0.5, 1.0]),
+                             np.ones((2, 3)))
+    inside = [0.125, 0.25, 1.0]
+    with pytest.raises(ValueError, match=r"inside") as info:
+        lighting.evaluate(kernels, lights, np.array([[0.0, 0.0, 0.0], inside]), 3, "value")
+    assert str(inside) in str(info.value)
+    on_surface = [1.0, 0.0, 0.0]                               # d = r = 1 exactly
+    with pytest.raises(ValueError) as info:
+        lighting.evaluate(kernels, lights, np.array([on_surface]), 3, "gradient")
+    assert str(on_surface) in str(info.value)
+    with pytest.raises(ValueError, match="level"):
+        lighting.evaluate(kernels, lights, np.zeros((1, 3)), 3, "curvature")
+
+
+def test_kernel_calls_count_calls_and_points():
+    k = lighting.KernelCalls()
+    rng = np.random.default_rng(RNG_SEED + 6)
+    dirs = rng.standard_normal((12, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    out = k("sh", dirs[:5], 3)
+    assert isinstance(out, tuple) and len(out) == 1 and out[0].shape == (5, 9)
+    k("sh", dirs[:7], 3)
+    g = k("sh_grad", dirs[:4], 2)
+    assert len(g) == 2 and g[1].shape == (4, 4, 3)
+    h = k("sh", dirs, 4)
+    assert h[0].shape == (12, 16)
+    assert k.calls[("sh", 3)] == 2 and k.points[("sh", 3)] == 12
+    assert k.calls[("sh_grad", 2)] == 1 and k.points[("sh_grad", 2)] == 4
+    assert k.calls[("sh", 4)] == 1 and k.points[("sh", 4)] == 12
+    assert k.count("sh") == 3 and k.count("sh_grad") == 1 and k.count("sh_hessian") == 0
+    assert k.summary() == {"sh/L3": {"calls": 2, "points": 12}, "sh/L4": {"calls": 1, "points": 12},
+                           "sh_grad/L2": {"calls": 1, "points": 4}}
+    with pytest.raises(ValueError, match="unknown kernel"):
+        k("sh_laplacian", dirs, 3)
+    assert sum(k.calls.values()) == 4
+
+
+@pytest.mark.parametrize("level, kernel", [("value", "sh"), ("gradient", "sh_grad"), ("hessian", "sh_hessian")])
+def test_each_level_calls_only_its_kernel(level, kernel):
+    """Points go in chunks; a chunk's (point, light) pairs that are not skipped go to the
+    kernel pair_batch at a time.  10 points in chunks of 4 (4, 4, 2) with 3 lights: 12, 12
+    and 6 pairs, so 3 + 3 + 2 calls of at most 5 pairs, and 30 points in all."""
+    k = lighting.KernelCalls()
+    m = 10
+    pts = np.random.default_rng(RNG_SEED + 7).uniform(-0.3, 0.3, (m, 3))
+    sample = lighting.evaluate(k, FD_LIGHTS, pts, 4, level, chunk=4, pair_batch=5)
+    n_lights = len(FD_LIGHTS)
+    assert dict(k.calls) == {(kernel, 4): 8}
+    assert dict(k.points) == {(kernel, 4): m * n_lights}
+    assert sample.evaluated_pairs == m * n_lights and sample.skipped_pairs == 0
+    for other in {"sh", "sh_grad", "sh_hessian"} - {kernel}:
+        assert k.count(other) == 0
+    # the default batching: one call per chunk here; and the numbers do not depend on it
+    k2 = lighting.KernelCalls()
+    whole = lighting.evaluate(k2, FD_LIGHTS, pts, 4, level)
+    assert dict(k2.calls) == {(kernel, 4): 1}
+    assert np.abs(sample.values - whole.values).max() <= 1e-15 * np.abs(whole.values).max()
+    if level != "value":
+        assert np.abs(sample.gradients - whole.gradients).max() <= 1e-15 * np.abs(whole.gradients).max()
+    if level == "hessian":
+        assert np.abs(sample.hessians - whole.hessians).max() <= 1e-15 * np.abs(whole.hessians).max()
+    # skipping: only the pairs not skipped reach the kernel
+    k3 = lighting.KernelCalls()
+    skip = np.array([np.inf, 0.0, np.inf])                     # light 1 skipped everywhere
+    part = lighting.evaluate(k3, FD_LIGHTS, pts, 4, level, skip_radius=skip)
+    assert dict(k3.points) == {(kernel, 4): 2 * m}
+    assert part.evaluated_pairs == 2 * m and part.skipped_pairs == m
+
+
+# ------------------------------------------------------------------ 7: zonal terms for small caps
+
+
+def _mp_ltilde(l, alpha):
+    lower = mpmath.legendre(max(l - 1, 0), alpha)
+    return mpmath.sqrt(mpmath.pi / (2 * l + 1)) * (lower - mpmath.legendre(l + 1, alpha))
+
+
+SMALL_CAPS = [1 - 1e-10, 1 - 1e-12, 1 - 1e-7, 1 - 1e-4]
+ZONAL_BANDS = 12
+
+
+def _mp_zonal(alpha):
+    with mpmath.workdps(50):
+        a = mpmath.mpf(alpha)                                   # the float, exactly
+        return [[float(fn(l)) for l in range(ZONAL_BANDS)] for fn in (
+            lambda l: _mp_ltilde(l, a),
+            lambda l: mpmath.diff(lambda s: _mp_ltilde(l, s), a),
+            lambda l: mpmath.diff(lambda s: _mp_ltilde(l, s), a, 2))]
+
+
+@pytest.mark.parametrize("alpha", SMALL_CAPS)
+def test_zonal_terms_for_small_caps_match_mpmath(alpha):
+    value, first, second = lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 2)
+    want_v, want_1, want_2 = (np.array(w) for w in _mp_zonal(alpha))
+    assert np.all(want_v > 0)
+    assert np.all(np.abs(value[0] - want_v) <= 1e-10 * want_v)         # elementwise relative
+    assert np.abs(first[0] - want_1).max() <= 1e-10 * np.abs(want_1).max()
+    assert np.abs(second[0] - want_2).max() <= 1e-10 * np.abs(want_2).max()
+    # the check discriminates: P_{l-1} - P_{l+1} formed from float Legendre values cancels
+    p = [1.0, alpha]
+    for n in range(1, ZONAL_BANDS + 1):
+        p.append(((2 * n + 1) * alpha * p[n] - n * p[n - 1]) / (n + 1))
+    naive = np.array([math.sqrt(math.pi / (2 * l + 1)) * (p[max(l - 1, 0)] - p[l + 1]) for l in range(ZONAL_BANDS)])
+    if alpha > 1 - 1e-9:
+        assert np.abs(naive - want_v).max() > 1e-8 * want_v.max()
+
+
+@pytest.mark.parametrize("t", [1e-17, 3e-20])
+def test_zonal_terms_take_one_minus_alpha_when_alpha_rounds_to_one(t):
+    """alpha = 1 - t with t below float64 resolution at 1: alpha is 1.0 and only the
+    separately passed 1 - alpha carries the cap (the far-light case, r/d ~ 1e-8)."""
+    alpha = 1.0 - t
+    assert alpha == 1.0
+    value, first, second = lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 2, one_minus_alpha=np.array([t]))
+    with mpmath.workdps(60):
+        exact = mpmath.mpf(1) - mpmath.mpf(t)
+        want_v = np.array([float(_mp_ltilde(l, exact)) for l in range(ZONAL_BANDS)])
+        want_1 = np.array([float(mpmath.diff(lambda s, l=l: _mp_ltilde(l, s), exact)) for l in range(ZONAL_BANDS)])
+    assert np.all(want_v > 0)
+    assert np.all(np.abs(value[0] - want_v) <= 1e-10 * want_v)
+    assert np.abs(first[0] - want_1).max() <= 1e-10 * np.abs(want_1).max()
+    # without it, the cap is lost entirely
+    assert np.all(lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 0)[0] == 0)
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.3, 0.75, 0.99])
+def test_zonal_terms_for_large_caps_match_mpmath(alpha):
+    terms = lighting.zonal_terms(np.array([alpha, alpha]), ZONAL_BANDS, 2)
+    for got, want in zip(terms, _mp_zonal(alpha)):
+        want = np.array(want)
+        assert got.shape == (2, ZONAL_BANDS)
+        assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+    only_values = lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 0)
+    assert len(only_values) == 1 and np.array_equal(only_values[0][0], terms[0][0])
