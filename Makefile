@@ -45,7 +45,7 @@ audit: $(STAMP)
 SCENES := default few_large_lights many_small_lights close_light
 scenes: $(STAMP)
 	rm -rf paper_checks/scenes
-	$(BIN)/shh scene $(SCENES) --compare --images paper_checks/scenes --image-link scenes \
+	$(BIN)/shh scene $(SCENES) --compare --sweep=-1,1 --images paper_checks/scenes --image-link scenes \
 		--out paper_checks/scenes.md --json paper_checks/scenes.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 20 minutes, most of it compiling)

@@ -150,6 +150,17 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def depth_offsets(text: str) -> tuple[int, ...]:
+    """argparse type for --sweep: comma-separated integer offsets such as -1,1."""
+    try:
+        offsets = tuple(int(part, 10) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--sweep takes integer offsets like -1,1, got {text!r}") from None
+    if any(abs(k) > 10 for k in offsets):
+        raise argparse.ArgumentTypeError(f"--sweep offsets must lie within -10..10, got {text!r}")
+    return offsets
+
+
 def cmd_scene(args) -> int:
     from .scene import planner, simulate
     from .scene.schema import SceneError, load_scene, packaged_scenes
@@ -163,6 +174,8 @@ def cmd_scene(args) -> int:
         scenes = [load_scene(spec) for spec in specs]
     except SceneError as exc:
         raise SystemExit(f"shh: error: {exc}") from None
+    if args.sweep is not None and not args.compare:
+        raise SystemExit("shh: error: --sweep needs --compare (it repeats the equal-time comparison)")
     names = [s.name for s in scenes]
     if len(set(names)) != len(names):
         raise SystemExit(f"shh: error: scene names repeat ({', '.join(names)}); their images would overwrite each other")
@@ -177,7 +190,10 @@ def cmd_scene(args) -> int:
         progress = simulate.Progress(enabled=not args.quiet)
         print(f"shh scene: {scene.name} ({len(scene.lights)} lights)", file=sys.stderr, flush=True)
         images = None if args.images == "" else os.path.join(args.images, scene.name)
-        results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress))
+        depth = scene.grid.uniform_depth
+        sweep = () if args.sweep is None else \
+            tuple(depth + k for k in args.sweep if 0 <= depth + k <= scene.grid.max_depth)
+        results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep))
         if images is not None:
             print(f"shh scene: wrote images under {images}", file=sys.stderr)
     payload = results[0] if len(results) == 1 else results
@@ -276,6 +292,9 @@ def build_parser() -> argparse.ArgumentParser:
     scene.add_argument("--explain", action="store_true", help="print the plan (what is computed and why) without running")
     scene.add_argument("--compare", action="store_true",
                        help="uniform vs adaptive grid at equal construction time, measured in the same run")
+    scene.add_argument("--sweep", type=depth_offsets, default=None, metavar="OFFSETS",
+                       help="with --compare, also compare at these offsets from each scene's grid.uniform_depth, "
+                            "e.g. -1,1 (depths outside 0..grid.max_depth are left out)")
     scene.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
     scene.add_argument("--out", metavar="PATH", default=None, help="write the report to PATH instead of standard output")
     scene.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")

@@ -264,39 +264,58 @@ def test_kernel_bound_is_the_weighted_band_sum():
     assert np.allclose(lighting.kernel_bound(w), _kernel_bound(w), rtol=1e-15, atol=0)
 
 
-@pytest.mark.parametrize("threshold", [1e-4, 3e-3, 0.5])
-def test_skip_radius_is_where_the_bound_meets_the_threshold(threshold):
+def _bounds(pts, support, lights, peaks):
+    """Each light's bound peaks_j Omega(d - support) at each point, by mpmath (inf inside reach)."""
+    out = np.full((len(pts), len(lights)), np.inf)
+    for p in range(len(pts)):
+        for j in range(len(lights)):
+            reach = float(np.linalg.norm(pts[p] - lights.centers[j])) - support[p]
+            if reach > lights.radii[j]:
+                out[p, j] = peaks[j] * _mp_solid_angle(lights.radii[j], reach)
+    return out
+
+
+@pytest.mark.parametrize("tolerance", [1e-4, 3e-3, 0.5])
+def test_skipped_lights_are_the_faintest_within_the_tolerance(tolerance):
+    """Brute force per point: the skipped set is the longest prefix of lights sorted by bound
+    whose bounds sum to at most the tolerance."""
     w = _band_weights(5, [0.8, 0.5, 0.3])
-    k = _kernel_bound(w)
-    radii = lighting.skip_radii(SKIP_LIGHTS, lighting.kernel_bound(w), threshold)
-    for j in range(len(SKIP_LIGHTS)):
-        peak = max(SKIP_LIGHTS.radiance[j, c] * k[c] for c in range(3))
-        if 2 * math.pi * peak <= threshold:          # below the threshold at every distance
-            assert radii[j] == 0
-            continue
-        assert SKIP_LIGHTS.radii[j] < radii[j] < np.inf
-        bound = peak * _mp_solid_angle(SKIP_LIGHTS.radii[j], radii[j])
-        assert abs(bound - threshold) <= 1e-12 * threshold
-        # and the bound decreases through it: above the threshold just inside, below outside
-        assert peak * _mp_solid_angle(SKIP_LIGHTS.radii[j], radii[j] * (1 - 1e-6)) > threshold
-        assert peak * _mp_solid_angle(SKIP_LIGHTS.radii[j], radii[j] * (1 + 1e-6)) < threshold
+    peaks = lighting.light_peaks(SKIP_LIGHTS, lighting.kernel_bound(w))
+    assert np.allclose(peaks, (SKIP_LIGHTS.radiance * _kernel_bound(w)[None, :]).max(axis=1), rtol=1e-15)
+    rng = np.random.default_rng(RNG_SEED + 4)
+    pts = rng.uniform(-3, 3, (60, 3))
+    support = rng.uniform(0, 0.4, len(pts))
+    dist = np.linalg.norm(pts[:, None, :] - SKIP_LIGHTS.centers[None], axis=2)
+    skip = lighting.skipped_lights(dist, support, SKIP_LIGHTS.radii, peaks, tolerance)
+    bounds = _bounds(pts, support, SKIP_LIGHTS, peaks)
+    for p in range(len(pts)):
+        total, expected = 0.0, set()
+        for j in sorted(range(len(SKIP_LIGHTS)), key=lambda j: bounds[p, j]):
+            if total + bounds[p, j] > tolerance * (1 + 1e-12):
+                break
+            total += bounds[p, j]
+            expected.add(j)
+        assert set(np.flatnonzero(skip[p])) == expected, p
+        assert bounds[p, skip[p]].sum() <= tolerance * (1 + 1e-12)
+    if tolerance == 3e-3:                 # between the extremes: some lights skipped, not all
+        assert skip.any() and not skip.all()
 
 
-def test_skip_radii_edge_cases():
+def test_skipped_lights_edge_cases():
     w = _band_weights(3, [1.0, 1.0, 1.0])
-    k = lighting.kernel_bound(w)
-    assert np.all(lighting.skip_radii(SKIP_LIGHTS, k, 0.0) == np.inf)
-    # largest possible bound of each light: the hemisphere limit Omega -> 2 pi
-    peak = (SKIP_LIGHTS.radiance * _kernel_bound(w)[None, :]).max(axis=1)
-    above_all = 2 * math.pi * peak.max() * 1.01
-    assert np.all(lighting.skip_radii(SKIP_LIGHTS, k, above_all) == 0)
-    # one faint light among bright ones, a threshold between them
-    faint = lighting.Lights(SKIP_LIGHTS.centers, SKIP_LIGHTS.radii,
-                            np.vstack([SKIP_LIGHTS.radiance[:3], [[1e-6, 2e-6, 0.0]]]))
-    radii = lighting.skip_radii(faint, k, 1e-3)
-    assert radii[3] == 0 and np.all(np.isfinite(radii[:3])) and np.all(radii[:3] > faint.radii[:3])
-    dark = lighting.Lights(SKIP_LIGHTS.centers[:1], SKIP_LIGHTS.radii[:1], np.zeros((1, 3)))
-    assert lighting.skip_radii(dark, k, 1e-9)[0] == 0
+    peaks = lighting.light_peaks(SKIP_LIGHTS, lighting.kernel_bound(w))
+    dist = np.full((2, len(SKIP_LIGHTS)), 50.0)
+    none = np.zeros(2)
+    assert not lighting.skipped_lights(dist, none, SKIP_LIGHTS.radii, peaks, 0.0).any()
+    # the largest possible bound of each light is the hemisphere limit Omega -> 2 pi
+    assert lighting.skipped_lights(dist, none, SKIP_LIGHTS.radii, peaks, 2 * np.pi * peaks.sum() * 1.01).all()
+    # a region that reaches into a light never skips it, whatever the tolerance
+    near = dist.copy()
+    near[:, 0] = SKIP_LIGHTS.radii[0] + 0.05
+    assert not lighting.skipped_lights(near, np.full(2, 0.1), SKIP_LIGHTS.radii, peaks, 1e9)[:, 0].any()
+    # a dark light costs nothing and is always skipped
+    dark = np.r_[peaks[:3], 0.0]
+    assert lighting.skipped_lights(near, none, SKIP_LIGHTS.radii, dark, 1e-12)[:, 3].all()
 
 
 def test_skipped_lights_stay_below_the_cull_tolerance(kernels):
@@ -304,20 +323,20 @@ def test_skipped_lights_stay_below_the_cull_tolerance(kernels):
     weights = _band_weights(bands, [0.8, 0.6, 0.9])
     n_lights = len(SKIP_LIGHTS)
     tol = 1e-2
-    skip = lighting.skip_radii(SKIP_LIGHTS, lighting.kernel_bound(weights), tol / n_lights)
+    peaks = lighting.light_peaks(SKIP_LIGHTS, lighting.kernel_bound(weights))
     rng = np.random.default_rng(RNG_SEED + 5)
     pts = rng.uniform(-2.5, 2.5, (400, 3))
     dist = np.linalg.norm(pts[:, None, :] - SKIP_LIGHTS.centers[None], axis=2)
     pts = pts[np.all(dist > SKIP_LIGHTS.radii[None] * 1.05, axis=1)]
     dist = np.linalg.norm(pts[:, None, :] - SKIP_LIGHTS.centers[None], axis=2)
     full = lighting.evaluate(kernels, SKIP_LIGHTS, pts, bands, "value")
-    culled = lighting.evaluate(kernels, SKIP_LIGHTS, pts, bands, "value", skip_radius=skip, chunk=64)
-    expected_skips = int((dist >= skip[None, :]).sum())
-    assert culled.skipped_pairs == expected_skips > 0          # not vacuous
-    assert np.sum((dist >= skip[None, :]).any(axis=0)) >= 3      # several lights are skipped somewhere
+    culled = lighting.evaluate(kernels, SKIP_LIGHTS, pts, bands, "value", cull=(peaks, tol), chunk=64)
+    skip = lighting.skipped_lights(dist, np.zeros(len(pts)), SKIP_LIGHTS.radii, peaks, tol)
+    assert culled.skipped_pairs == int(skip.sum()) > 0           # not vacuous
+    assert np.sum(skip.any(axis=0)) >= 3                          # several lights are skipped somewhere
     assert culled.evaluated_pairs + culled.skipped_pairs == len(pts) * n_lights
     assert full.skipped_pairs == 0
-    # shaded difference for random normals: sum_l W_cl |sum_m dL_lm,c Y_lm(n)|
+    # shaded difference for random normals: sum_l W_cl |sum_m dL_lm,c Y_lm(n)| <= tol (rigorous)
     normals = rng.standard_normal((len(pts), 3))
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     y = lighting.KernelCalls()("sh", normals, bands)[0]                   # (P, B)
@@ -326,21 +345,14 @@ def test_skipped_lights_stay_below_the_cull_tolerance(kernels):
     per_band = np.zeros((len(pts), 3, bands))
     np.add.at(per_band, (slice(None), slice(None), l_of_i), delta * y[:, None, :])
     shaded = np.einsum("cl,pcl->pc", weights, np.abs(per_band))
-    assert shaded.max() <= tol
-    assert shaded.max() > 0
-    # and per pair: each skipped light alone shades at most tol / N
+    assert 0 < shaded.max() <= tol
+    # the culled sum is exactly the sum over the lights that were not skipped
+    kept = np.zeros_like(full.values)
     for j in range(n_lights):
-        rows = np.flatnonzero(dist[:, j] >= skip[j])
-        if not len(rows):
-            continue
+        rows = np.flatnonzero(~skip[:, j])
         v, _, _ = lighting.single_light(kernels, pts[rows], SKIP_LIGHTS.centers[j], SKIP_LIGHTS.radii[j], bands, "value")
-        one = SKIP_LIGHTS.radiance[j][None, :, None] * v[:, None, :]
-        band_sums = np.zeros((len(rows), 3, bands))
-        np.add.at(band_sums, (slice(None), slice(None), l_of_i), one * y[rows, None, :])
-        assert np.einsum("cl,pcl->pc", weights, np.abs(band_sums)).max() <= tol / n_lights
-    # where nothing was skipped, the two evaluations agree
-    untouched = np.all(dist < skip[None, :], axis=1)
-    assert untouched.any() and np.array_equal(full.values[untouched], culled.values[untouched])
+        kept[rows] += SKIP_LIGHTS.radiance[j][None, :, None] * v[:, None, :]
+    assert np.abs(kept - culled.values).max() <= 1e-14 * np.abs(full.values).max()
 
 
 # ------------------------------------------------------------------ 6: errors and kernel calls
@@ -410,8 +422,8 @@ def test_each_level_calls_only_its_kernel(level, kernel):
         assert np.abs(sample.hessians - whole.hessians).max() <= 1e-15 * np.abs(whole.hessians).max()
     # skipping: only the pairs not skipped reach the kernel
     k3 = lighting.KernelCalls()
-    skip = np.array([np.inf, 0.0, np.inf])                     # light 1 skipped everywhere
-    part = lighting.evaluate(k3, FD_LIGHTS, pts, 4, level, skip_radius=skip)
+    peaks = np.array([1.0, 0.0, 1.0])                          # light 1 is dark: skipped everywhere
+    part = lighting.evaluate(k3, FD_LIGHTS, pts, 4, level, cull=(peaks, 1e-12))
     assert dict(k3.points) == {(kernel, 4): 2 * m}
     assert part.evaluated_pairs == 2 * m and part.skipped_pairs == m
 

@@ -182,15 +182,16 @@ class GridBuilder:
     """Builds grids over ``domain`` for the lighting of ``lights`` at ``bands`` bands.
 
     ``keep(lo, hi)`` says which cells (boxes, (n, 3) each) meet a receiver;
-    ``skip_radius`` per light and the vertex support decide which lights are skipped.
+    ``cull`` = (light peaks, tolerance) and the vertex support decide which lights are skipped
+    (:func:`lighting.skipped_lights`); None evaluates every light everywhere.
     """
 
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
-                 bands: int, band_weights: np.ndarray, keep: Callable, skip_radius: Optional[np.ndarray],
+                 bands: int, band_weights: np.ndarray, keep: Callable, cull: Optional[tuple],
                  progress=None):
         domain.check()
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
-        self.band_weights, self.keep, self.skip_radius = band_weights, keep, skip_radius
+        self.band_weights, self.keep, self.cull = band_weights, keep, cull
         self.progress = progress
         self._reduce = hessian_reducer(band_weights)
         self._reset()
@@ -268,7 +269,7 @@ class GridBuilder:
             positions = self.domain.lo + new_lattice * self.domain.cell_size(self.domain.max_depth)
             start = time.perf_counter()
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
-                                       support=self._support(new_lattice), skip_radius=self.skip_radius,
+                                       support=self._support(new_lattice), cull=self.cull,
                                        reduce_hessian=self._reduce, diagonal=True, progress=self.progress)
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs

@@ -29,8 +29,8 @@ Skipping lights: a light contributes at most  B(d) = max_c(radiance_c K_c) Omega
 shaded radiance at distance d, where Omega(d) = 2 pi (1 - sqrt(1 - r^2/d^2)) is its solid
 angle and K_c = sum_l W_cl (2l+1)/(4 pi) bounds the shading kernel (|sum_m L_l^m Y_l^m(n)|
 <= Omega (2l+1)/(4 pi) per unit radiance, by the addition theorem and |Ltilde_l| <=
-Omega sqrt((2l+1)/(4 pi))).  :func:`skip_radii` turns a per-light threshold into the
-distance beyond which B is below it.
+Omega sqrt((2l+1)/(4 pi))).  :func:`skipped_lights` skips at a point the lights of smallest
+bound while the skipped bounds sum to at most the tolerance.
 """
 from __future__ import annotations
 
@@ -212,20 +212,30 @@ def solid_angle(radius: np.ndarray, distance: np.ndarray) -> np.ndarray:
     return 2 * np.pi * rho / (1 + np.sqrt(1 - rho))
 
 
-def skip_radii(lights: Lights, kernel_bound: np.ndarray, threshold: float) -> np.ndarray:
-    """Per light, the distance from its centre beyond which its shaded contribution bound
-    max_c(radiance_c K_c) Omega(d) is at most ``threshold``; inf when the light may never
-    be skipped (threshold 0), 0 when it is below the threshold everywhere."""
-    peak = (lights.radiance * kernel_bound[None, :]).max(axis=1)
-    radii = np.full(len(lights), np.inf)
-    if threshold <= 0:
-        return radii
-    q = np.divide(threshold, 2 * np.pi * peak, out=np.full(len(lights), np.inf), where=peak > 0)
-    # 1 - sqrt(1 - r^2/R^2) = q  <=>  R = r / sqrt(q (2 - q))
-    small = q < 1
-    radii[small] = lights.radii[small] / np.sqrt(q[small] * (2 - q[small]))
-    radii[~small] = 0.0
-    return radii
+def light_peaks(lights: Lights, kernel_bound: np.ndarray) -> np.ndarray:
+    """max_c radiance_c K_c per light: its shaded contribution is at most this times its solid angle."""
+    return (lights.radiance * kernel_bound[None, :]).max(axis=1)
+
+
+def skipped_lights(distance: np.ndarray, support: np.ndarray, radii: np.ndarray, peaks: np.ndarray,
+                   tolerance: float) -> np.ndarray:
+    """Which lights (n, N) may be skipped at each of n points: the lights of smallest bound,
+    as many as keep the sum of their bounds at most ``tolerance``.
+
+    The bound of light j at a point is peaks[j] Omega(d_j - support): the most it shades
+    anywhere within ``support`` of the point (inf when that region reaches the light).
+    """
+    n, n_lights = distance.shape
+    if tolerance <= 0 or n_lights == 0:
+        return np.zeros((n, n_lights), bool)
+    reach = distance - support[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(reach > radii[None, :], peaks[None, :] * solid_angle(radii[None, :], reach), np.inf)
+    order = np.argsort(bound, axis=1, kind="stable")
+    running = np.cumsum(np.take_along_axis(bound, order, axis=1), axis=1)
+    skip = np.zeros((n, n_lights), bool)
+    np.put_along_axis(skip, order, running <= tolerance, axis=1)
+    return skip
 
 
 # ------------------------------------------------------------------ many lights
@@ -243,14 +253,14 @@ class LightingSample:
 
 
 def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: int, level: str,
-             support: Optional[np.ndarray] = None, skip_radius: Optional[np.ndarray] = None,
+             support: Optional[np.ndarray] = None, cull: Optional[tuple] = None,
              reduce_hessian: Optional[Callable[[np.ndarray], np.ndarray]] = None, diagonal: bool = False,
              chunk: int = 1024, pair_batch: int = 2048,
              progress: Optional[Callable[[int], None]] = None) -> LightingSample:
     """Sum of all lights at ``points`` (M, 3), at ``level`` (value, gradient, hessian).
 
-    A light is skipped at a point when it is farther than ``skip_radius[j]`` from every
-    point within ``support[i]`` of it (the region a grid vertex's value is used for).
+    ``cull`` = (peaks, tolerance) skips at each point the lights that :func:`skipped_lights`
+    allows over the region within ``support[i]`` of it (where a grid vertex's value is used).
     ``diagonal`` keeps only the Hessians' diagonals (m, 3, B, 3); ``reduce_hessian`` maps a
     chunk's Hessians (or diagonals) to what is kept.  Points go in chunks of ``chunk``; the
     (point, light) pairs of a chunk that are not skipped go to the kernels ``pair_batch`` at a
@@ -261,7 +271,6 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
     points = np.asarray(points, float).reshape(-1, 3)
     m, size = len(points), bands * bands
     support = np.zeros(m) if support is None else np.asarray(support, float)
-    skip_radius = np.full(len(lights), np.inf) if skip_radius is None else skip_radius
     values = np.zeros((m, 3, size))
     gradients = np.zeros((m, 3, size, 3)) if level != "value" else None
     hessians = None
@@ -272,7 +281,10 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
         h_shape = (stop - start, 3, size, 3) if diagonal else (stop - start, 3, size, 3, 3)
         h_chunk = np.zeros(h_shape) if level == "hessian" else None
         distance = np.linalg.norm(pts[:, None, :] - lights.centers[None, :, :], axis=2)
-        active = distance - support[start:stop, None] < skip_radius[None, :]
+        if cull is None:
+            active = np.ones(distance.shape, bool)
+        else:
+            active = ~skipped_lights(distance, support[start:stop], lights.radii, cull[0], cull[1])
         rows, cols = np.nonzero(active)                 # row-major: sorted by point
         for first in range(0, len(rows), pair_batch):
             r, j = rows[first:first + pair_batch], cols[first:first + pair_batch]

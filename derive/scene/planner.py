@@ -8,10 +8,10 @@
 * **Levels.**  The reference image needs values only.  A uniform grid interpolates with
   gradients, so its vertices need the gradient level; only the adaptive grid's error estimate
   needs Hessians.  Each level maps to the generated kernel of exactly that level and L.
-* **Lights.**  With N lights and grid.cull_tolerance t, a light is skipped at a grid vertex
-  when its bound on the shaded contribution (:mod:`derive.scene.lighting`) is below t/N
-  everywhere the vertex's value is used, so all skipped lights together stay below t.  The
-  reference is never culled: it is the full computation the culling is checked against.
+* **Lights.**  With grid.cull_tolerance t, a grid vertex skips the lights of smallest bound
+  on their shaded contribution (:mod:`derive.scene.lighting`) over the region where the
+  vertex's value is used, as many as keep the skipped bounds' sum at most t.  The reference
+  is never culled: it is the full computation the culling is checked against.
 * **Cells.**  Only cells that meet a receiver surface are built.
 """
 from __future__ import annotations
@@ -51,7 +51,7 @@ class Plan:
     kernel_bound: np.ndarray              # (3,): K_c
     grids: tuple                          # which grids to build: "uniform", "adaptive"
     levels: dict                          # what -> lighting level
-    skip_radius: np.ndarray               # (N,) per light; inf = never skipped
+    cull: object                          # (light peaks (N,), tolerance) or None: every light
     decisions: list = field(default_factory=list)
 
     def kernels(self) -> list:
@@ -142,24 +142,26 @@ def make_plan(scene, compare: bool = False) -> Plan:
     n = len(scene.lights)
     tol = scene.grid.cull_tolerance
     lights = lighting.Lights.from_scene(scene.lights)
-    skip = lighting.skip_radii(lights, bound, tol / n)
-    lo, hi = np.array(scene.grid.min), np.array(scene.grid.max)
-    nearest = np.linalg.norm(np.clip(lights.centers, lo, hi) - lights.centers, axis=1)
-    farthest = np.linalg.norm(np.maximum(np.abs(lo - lights.centers), np.abs(hi - lights.centers)), axis=1)
-    somewhere = int(np.sum(skip < farthest))
-    if tol == 0:
+    peaks = lighting.light_peaks(lights, bound)
+    cull = (peaks, tol) if tol > 0 else None
+    if cull is None:
         decisions.append(Decision("lights", f"all {n} lights at every vertex", "grid.cull_tolerance = 0"))
     elif grids:
+        # what that means before any vertex exists: at the domain's corners and centre
+        lo, hi = np.array(scene.grid.min), np.array(scene.grid.max)
+        probes = np.vstack([np.array([[lo, hi][(k >> a) & 1][a] for a in range(3)]) for k in range(8)] + [(lo + hi) / 2])
+        distance = np.linalg.norm(probes[:, None, :] - lights.centers[None], axis=2)
+        skips = lighting.skipped_lights(distance, np.zeros(len(probes)), lights.radii, peaks, tol).sum(axis=1)
         decisions.append(Decision(
-            "lights", f"{somewhere} of {n} lights skipped in part of the grid",
-            f"a light is skipped at a vertex when its bound max_c(radiance_c K_c) Omega(d) is below "
-            f"cull_tolerance/N = {tol / n:.3g} over the vertex's cells; skip distances "
-            f"{np.min(skip):.3g} .. {np.max(skip):.3g} (K = {', '.join(f'{k:.3g}' for k in bound)}); "
-            f"{int(np.sum(skip < nearest))} lights are skipped in the whole grid domain"))
+            "lights", f"per vertex, skip the faintest lights up to cull_tolerance = {tol:g}",
+            f"a light's shaded contribution is at most max_c(radiance_c K_c) Omega(d) (K = "
+            f"{', '.join(f'{k:.3g}' for k in bound)}); a vertex skips the lights of smallest bound over its cells "
+            f"while their sum stays <= {tol:g}; at the domain's corners {int(skips[:8].min())}..{int(skips[:8].max())} "
+            f"and at its centre {int(skips[8])} of {n} lights would be skipped"))
     if grids:
         decisions.append(Decision("cells", "only cells that meet a receiver surface",
                                   "no other cell is ever shaded"))
-    return Plan(scene, bands, materials, weights, bound, grids, levels, skip, decisions)
+    return Plan(scene, bands, materials, weights, bound, grids, levels, cull, decisions)
 
 
 def explain(plan: Plan) -> str:

@@ -64,7 +64,7 @@ def _builder(scene, plan: Plan, kernels, progress: Optional[Progress]) -> GridBu
                         scene.grid.max_depth)
     return GridBuilder(domain, kernels, lighting.Lights.from_scene(scene.lights), plan.bands,
                        plan.band_weights, render.cells_meeting_receivers(scene.receivers),
-                       plan.skip_radius, progress=None if progress is None else progress.advance)
+                       plan.cull, progress=None if progress is None else progress.advance)
 
 
 def reference_radiance(scene, plan: Plan, hits, kernels, shader) -> np.ndarray:
@@ -113,9 +113,12 @@ def _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, shading_
 
 
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[Progress] = None,
-        kernels: Optional[lighting.KernelCalls] = None, time_budget: Optional[float] = None) -> dict:
+        kernels: Optional[lighting.KernelCalls] = None, time_budget: Optional[float] = None,
+        sweep: tuple = ()) -> dict:
     """Simulate ``scene`` as planned; returns the figures (JSON-ready) and writes images to
-    ``images`` when given.  ``time_budget`` overrides the adaptive grid's time budget."""
+    ``images`` when given.  ``time_budget`` overrides the adaptive grid's time budget.
+    ``sweep`` (with ``compare``): further uniform depths, each compared with an adaptive grid
+    of the same construction time."""
     plan = make_plan(scene, compare=compare)
     kernels = lighting.KernelCalls() if kernels is None else kernels
     shader = render.Shader(scene, plan, kernels)
@@ -147,7 +150,8 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         if budget is None and "uniform" in built:
             budget = built["uniform"].stats.build_seconds
         if progress:   # with a time budget, against the uniform grid's vertex count
-            progress.start("adaptive grid", built["uniform"].stats.vertices if budget else scene.grid.max_vertices)
+            progress.start("adaptive grid", built["uniform"].stats.vertices if "uniform" in built else
+                           scene.grid.max_vertices)
         built["adaptive"] = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
         if progress:
             progress.finish(f"{built['adaptive'].stats.build_seconds:.2f} s, stopped by {built['adaptive'].stats.stopped_by}")
@@ -175,20 +179,77 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         leaves_of[name] = leaves
     if compare:
         result["claim"] = claim(result)
+        if sweep:
+            result["sweep"] = _sweep(scene, builder, sweep, hits, shader, reference, ref_radiance, result, progress)
     if scene.outputs.irradiance:
         result["irradiance"] = irradiance_points(scene, plan, kernels, built)
     result["kernel_calls"] = kernels.summary()
     result["plan"] = [{"topic": d.topic, "choice": d.choice, "reason": d.reason} for d in plan.decisions]
     if images is not None and render_image:
         result["images"] = write_images(Path(images), pictures, built, leaves_of, hits, scene)
+        if result.get("sweep"):
+            _sweep_plot(Path(images) / "sweep.png", result)
+            result["images"]["sweep"] = "sweep.png"
     return result
 
 
-def _uniform_vertex_estimate(builder: GridBuilder, scene) -> int:
+def _sweep_plot(path: Path, result: dict) -> None:
+    """PSNR against construction time, uniform and adaptive, one point per budget."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), dpi=100)
+    for name, marker in (("uniform", "o-"), ("adaptive", "s-")):
+        t = [row[name]["build_seconds"] for row in result["sweep"]]
+        q = [row[name]["psnr"] for row in result["sweep"]]
+        ax.plot(t, q, marker, label=f"{name} grid")
+    for row in result["sweep"]:
+        ax.annotate(f"d={row['uniform_depth']}", (row["uniform"]["build_seconds"], row["uniform"]["psnr"]),
+                    textcoords="offset points", xytext=(4, -10), fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlabel("grid construction time (s)")
+    ax.set_ylabel("PSNR against the reference (dB)")
+    ax.set_title(f"{result['scene']}: equal-time budgets", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, metadata={"Software": None})
+    plt.close(fig)
+
+
+def _sweep(scene, builder, depths, hits, shader, reference, ref_radiance, result, progress) -> list:
+    """Uniform vs adaptive at equal construction time for each uniform depth in ``depths``
+    (the scene's own depth reuses the main comparison)."""
+    rows = []
+    for depth in sorted(set(depths) | {scene.grid.uniform_depth}):
+        if depth == scene.grid.uniform_depth:
+            pair = {"uniform": result["uniform"], "adaptive": result["adaptive"]}
+        else:
+            pair = {}
+            if progress:
+                progress.start(f"sweep: uniform grid (depth {depth})", _uniform_vertex_estimate(builder, scene, depth))
+            uniform = builder.uniform(depth)
+            if progress:
+                progress.finish(f"{uniform.stats.build_seconds:.2f} s")
+                progress.start(f"sweep: adaptive grid ({uniform.stats.build_seconds:.2f} s)", uniform.stats.vertices)
+            adaptive = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, uniform.stats.build_seconds)
+            if progress:
+                progress.finish(f"stopped by {adaptive.stats.stopped_by}")
+            for name, grid in (("uniform", uniform), ("adaptive", adaptive)):
+                start = time.perf_counter()
+                radiance, _ = grid_radiance(grid, hits, shader)
+                pair[name] = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene,
+                                           time.perf_counter() - start)[0]
+        rows.append({"uniform_depth": depth, **pair, "claim": claim(pair)})
+    return rows
+
+
+def _uniform_vertex_estimate(builder: GridBuilder, scene, depth: Optional[int] = None) -> int:
+    depth = scene.grid.uniform_depth if depth is None else depth
     ijk = builder.root_cells()
-    for level in range(scene.grid.uniform_depth):
+    for level in range(depth):
         ijk = builder.children(level, ijk)
-    return builder.new_vertex_count(np.full(len(ijk), scene.grid.uniform_depth), ijk)
+    return builder.new_vertex_count(np.full(len(ijk), depth), ijk)
 
 
 def irradiance_points(scene, plan: Plan, kernels, built) -> list:
@@ -339,6 +400,15 @@ def _scene_markdown(r: dict, image_root: Optional[str]) -> list:
                     f"{'does' if e['rmse'] < u['rmse'] else 'does not'} place vertices better than the uniform grid; "
                     f"a vertex of the adaptive grid costs {per:.2f}x one of the uniform grid "
                     f"(Hessian level, coarse vertices that see more lights, refinement passes).", ""]
+        if r.get("sweep"):
+            out += ["Equal construction time at other budgets (uniform depth; PSNR in dB):", "",
+                    "| uniform depth | build (s) | uniform vertices | uniform PSNR | adaptive vertices | adaptive PSNR | gain (dB) |",
+                    "|---|---|---|---|---|---|---|"]
+            for row in r["sweep"]:
+                ru, ra = row["uniform"], row["adaptive"]
+                out.append(f"| {row['uniform_depth']} | {ru['build_seconds']:.2f} | {ru['vertices']} | {ru['psnr']:.2f} | "
+                           f"{ra['vertices']} | {ra['psnr']:.2f} | {row['claim']['psnr_gain_db']:+.2f} |")
+            out.append("")
         if image_root is not None and "images" in r:
             out += [f"![{r['scene']}: reference, grids, cells and errors]({image_root}/{r['scene']}/compare.png)", ""]
     calls = ", ".join(f"{k} x{v['calls']} ({v['points']} points)" for k, v in r["kernel_calls"].items())
