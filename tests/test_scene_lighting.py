@@ -493,3 +493,22 @@ def test_zonal_terms_for_large_caps_match_mpmath(alpha):
         assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
     only_values = lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 0)
     assert len(only_values) == 1 and np.array_equal(only_values[0][0], terms[0][0])
+
+
+def test_cap_cosine_derivatives_are_the_symbolic_cores():
+    """lighting.cap_cosine's closed forms against derive.spherical_light's sympy.diff of
+    alpha = sqrt(1 - r^2/d^2) (Eqs. 2, 8), lambdified, at random receivers."""
+    import sympy as sp
+    from derive import spherical_light as S
+    args = (*S.X, *S.Y_CENTRE, S.RADIUS)
+    gradient = sp.lambdify(args, sp.Matrix(S.cap_cosine_gradient()), "numpy")
+    hessian = sp.lambdify(args, sp.Matrix(S.cap_cosine_hessian()), "numpy")
+    rng = np.random.default_rng(RNG_SEED + 11)
+    centre, radius = np.array([0.4, -0.3, 1.2]), 0.35
+    for x in rng.uniform(-1, 1, (5, 3)):
+        alpha, one_minus, grad, hess = lighting.cap_cosine((centre - x)[None, :], radius, 2)
+        g = np.array(gradient(*x, *centre, radius), float).ravel()
+        h = np.array(hessian(*x, *centre, radius), float)
+        assert np.allclose(grad[0], g, rtol=1e-13, atol=1e-15)
+        assert np.allclose(hess[0], h, rtol=1e-12, atol=1e-14)
+        assert np.isclose(alpha[0] + one_minus[0], 1.0, rtol=1e-15)

@@ -271,3 +271,34 @@ def test_no_image_means_no_rays_and_no_reference(capsys, tmp_path):
     report = capsys.readouterr().out
     assert "no image" in report and "| uniform | - | - |" in report
     assert not (tmp_path / "img" / "tiny").exists()
+
+
+def test_planned_bands_stay_within_the_truncation_bound():
+    """The planner's 3 bands for a diffuse floor against 9 bands, on the reference image: the
+    difference is bounded by the dropped bands, sum_{l=3}^{8} albedo |D_l| sum_j rad_j Omega_j
+    (2l+1)/(4 pi), since |sum_m L_lm Y_lm(n)| <= Omega (2l+1)/(4 pi) per unit radiance."""
+    from derive import shading
+    scene = tiny(mode="none", lights=MANY_LIGHTS)
+    full_scene = dataclasses.replace(scene, sh=dataclasses.replace(scene.sh, bands=9))
+    hits = render.trace(scene)
+    images = {}
+    for name, s in (("planned", scene), ("full", full_scene)):
+        kernels = lighting.KernelCalls()
+        plan = planner.make_plan(s)
+        images[name] = simulate.reference_radiance(s, plan, hits, kernels, render.Shader(s, plan, kernels))
+    assert planner.make_plan(scene).bands == 3
+    lights = lighting.Lights.from_scene(scene.lights)
+    distance = np.linalg.norm(hits.position[:, None, :] - lights.centers[None], axis=2)
+    flux = (lights.radiance[None, :, :] * lighting.solid_angle(lights.radii, distance)[:, :, None]).sum(axis=1)
+    dropped = sum(abs(shading.diffuse_factors(9)[l]) * (2 * l + 1) / (4 * np.pi) for l in range(3, 9))
+    bound = 0.8 * dropped * flux                                   # albedo 0.8
+    diff = np.abs(images["planned"] - images["full"])
+    assert np.all(diff <= bound * (1 + 1e-9)) and diff.max() > 0
+
+
+def test_a_vertex_budget_run_is_reproducible():
+    """Without a time budget, two runs give the same grids and images (timings aside)."""
+    runs = [simulate.run(tiny(mode="adaptive")) for _ in range(2)]
+    for key in ("rmse", "psnr", "vertices", "leaves", "bytes", "depth_histogram", "max_estimate"):
+        assert runs[0]["adaptive"][key] == runs[1]["adaptive"][key], key
+    assert runs[0]["irradiance"] == runs[1]["irradiance"]
