@@ -194,7 +194,7 @@ def cmd_scene(args) -> int:
         sweep = () if args.sweep is None else \
             tuple(depth + k for k in args.sweep if 0 <= depth + k <= scene.grid.max_depth)
         results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep))
-        if images is not None:
+        if "images" in results[-1]:
             print(f"shh scene: wrote images under {images}", file=sys.stderr)
     payload = results[0] if len(results) == 1 else results
     text = simulate.to_json(payload) if args.format == "json" else \

@@ -1,3 +1,14 @@
-"""Scene description for rendering with spherical lights: TOML scene files
-(:mod:`derive.scene.schema`, reference in ``scenes/schema.md``) and the
-packaged example scenes in ``scenes/``."""
+"""Spherical-light scenes: the application the SH Hessian exists for.
+
+From a scene file to the report, in the order the data flows:
+
+* :mod:`.schema`   TOML scene files, validated (reference: ``scenes/schema.md``; packaged
+  scenes in ``scenes/``);
+* :mod:`.planner`  what the scene needs computed, with a reason each (bands, levels, lights,
+  cells); ``shh scene --explain`` prints it;
+* :mod:`.lighting` SH lighting of many spherical lights with gradients and Hessians, through
+  the generated NumPy kernels (counted);
+* :mod:`.grid`     uniform and Hessian-driven adaptive (octree) lighting grids;
+* :mod:`.render`   camera rays, receivers, diffuse and glossy shading, images;
+* :mod:`.simulate` the run, the equal-time comparison and the reports (``shh scene``).
+"""
