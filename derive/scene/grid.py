@@ -347,7 +347,8 @@ class GridBuilder:
             per_vertex = self.vertex_seconds / max(len(self.positions), 1)
             if time_budget is not None:
                 left = time_budget - (time.perf_counter() - start)
-                # a split adds at most 19 vertices; keep the predicted batch inside the budget
+                # a split adds at most 19 vertices, about half of them shared with a neighbour's
+                # split: keep the predicted batch inside the budget
                 take = min(take, int(left / max(per_vertex * 19 * 0.5, 1e-9)))
                 if take < 1:
                     stopped_by = "time"
