@@ -193,7 +193,8 @@ def cmd_scene(args) -> int:
         depth = scene.grid.uniform_depth
         sweep = () if args.sweep is None else \
             tuple(depth + k for k in args.sweep if 0 <= depth + k <= scene.grid.max_depth)
-        results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep))
+        results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep,
+                                    repeats=args.repeats))
         if "images" in results[-1]:
             print(f"shh scene: wrote images under {images}", file=sys.stderr)
     payload = results[0] if len(results) == 1 else results
@@ -295,6 +296,9 @@ def build_parser() -> argparse.ArgumentParser:
     scene.add_argument("--sweep", type=depth_offsets, default=None, metavar="OFFSETS",
                        help="with --compare, also compare at these offsets from each scene's grid.uniform_depth, "
                             "e.g. -1,1 (depths outside 0..grid.max_depth are left out)")
+    scene.add_argument("--repeats", type=positive_int("--repeats"), default=3,
+                       help="with --compare: the uniform grid's time is the median of N builds and the adaptive grid "
+                            "reported is the median of N builds with that budget (default 3)")
     scene.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
     scene.add_argument("--out", metavar="PATH", default=None, help="write the report to PATH instead of standard output")
     scene.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")

@@ -186,8 +186,12 @@ def test_compare_json_has_the_documented_fields(tmp_path, capsys):
             assert isinstance(data[grid][key], (int, float)), (grid, key)
         assert data[grid]["vertices"] > 0 and data[grid]["bytes"] > 0
         assert math.isclose(data[grid]["psnr"], 20 * math.log10(1 / data[grid]["rmse"]))
-    # equal construction time: the adaptive grid's budget is the uniform grid's measured time
+    # equal construction time: the adaptive grid's budget is the uniform grid's measured time,
+    # the median of the repeated builds (3 by default), and the median adaptive run is reported
     assert data["adaptive_time_budget"] == pytest.approx(data["uniform"]["build_seconds"])
+    assert data["uniform"]["build_seconds"] == pytest.approx(float(np.median(data["uniform"]["build_seconds_runs"])))
+    runs = data["adaptive"]["psnr_runs"]
+    assert len(runs) == 3 and data["adaptive"]["psnr"] == pytest.approx(sorted(runs)[1])
     assert data["claim"]["holds"] == (data["adaptive"]["rmse"] < data["uniform"]["rmse"])
     for name in ("reference", "uniform", "adaptive", "uniform_error", "adaptive_error", "adaptive_cells", "compare"):
         assert (tmp_path / "img" / "tiny" / f"{name}.png").stat().st_size > 0

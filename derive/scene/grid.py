@@ -91,6 +91,7 @@ class Grid:
     leaf_corners: np.ndarray             # (n, 8) vertex indices
     leaf_estimate: Optional[np.ndarray]  # (n,) or None (uniform)
     stats: GridStats = field(default=None)
+    runs: dict = field(default_factory=dict)  # figures of repeated builds (simulate's medians)
 
     def storage_bytes(self) -> int:
         """What rendering from the grid needs: vertex lighting, gradients and the leaf table."""

@@ -114,11 +114,13 @@ def _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, shading_
 
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[Progress] = None,
         kernels: Optional[lighting.KernelCalls] = None, time_budget: Optional[float] = None,
-        sweep: tuple = ()) -> dict:
+        sweep: tuple = (), repeats: int = 1) -> dict:
     """Simulate ``scene`` as planned; returns the figures (JSON-ready) and writes images to
     ``images`` when given.  ``time_budget`` overrides the adaptive grid's time budget.
     ``sweep`` (with ``compare``): further uniform depths, each compared with an adaptive grid
-    of the same construction time."""
+    of the same construction time.  ``repeats`` (with ``compare``): the uniform grid's time is
+    the median of that many builds, and the adaptive grid reported is the median (by error)
+    of that many builds with that budget; the runs' figures are kept, to show the noise."""
     plan = make_plan(scene, compare=compare)
     kernels = lighting.KernelCalls() if kernels is None else kernels
     shader = render.Shader(scene, plan, kernels)
@@ -141,8 +143,9 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
     built = {}
     if "uniform" in plan.grids:
         if progress:
-            progress.start(f"uniform grid (depth {scene.grid.uniform_depth})", _uniform_vertex_estimate(builder, scene))
-        built["uniform"] = builder.uniform(scene.grid.uniform_depth)
+            progress.start(f"uniform grid (depth {scene.grid.uniform_depth})",
+                           _uniform_vertex_estimate(builder, scene) * (repeats if compare else 1))
+        built["uniform"] = _median_uniform(builder, scene.grid.uniform_depth, repeats if compare else 1)
         if progress:
             progress.finish(f"{built['uniform'].stats.build_seconds:.2f} s")
     if "adaptive" in plan.grids:
@@ -150,9 +153,12 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         if budget is None and "uniform" in built:
             budget = built["uniform"].stats.build_seconds
         if progress:   # with a time budget, against the uniform grid's vertex count
-            progress.start("adaptive grid", built["uniform"].stats.vertices if "uniform" in built else
-                           scene.grid.max_vertices)
-        built["adaptive"] = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
+            progress.start("adaptive grid", built["uniform"].stats.vertices * (repeats if compare else 1)
+                           if "uniform" in built else scene.grid.max_vertices)
+        if compare:
+            built["adaptive"] = _median_adaptive(builder, scene, budget, repeats, hits, shader, reference, ref_radiance)
+        else:
+            built["adaptive"] = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
         if progress:
             progress.finish(f"{built['adaptive'].stats.build_seconds:.2f} s, stopped by {built['adaptive'].stats.stopped_by}")
         result["adaptive_time_budget"] = budget
@@ -174,13 +180,15 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         start = time.perf_counter()
         radiance, leaves = grid_radiance(grid, hits, shader)
         figures, display = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, time.perf_counter() - start)
+        figures.update(grid.runs)
         result[name] = figures
         pictures[name] = display
         leaves_of[name] = leaves
     if compare:
         result["claim"] = claim(result)
         if sweep:
-            result["sweep"] = _sweep(scene, builder, sweep, hits, shader, reference, ref_radiance, result, progress)
+            result["sweep"] = _sweep(scene, builder, sweep, hits, shader, reference, ref_radiance, result, progress,
+                                     repeats)
     if scene.outputs.irradiance:
         result["irradiance"] = irradiance_points(scene, plan, kernels, built)
     result["kernel_calls"] = kernels.summary()
@@ -217,7 +225,32 @@ def _sweep_plot(path: Path, result: dict) -> None:
     plt.close(fig)
 
 
-def _sweep(scene, builder, depths, hits, shader, reference, ref_radiance, result, progress) -> list:
+def _median_uniform(builder: GridBuilder, depth: int, repeats: int):
+    """The uniform grid (deterministic), timed as the median of ``repeats`` builds."""
+    grids = [builder.uniform(depth) for _ in range(max(repeats, 1))]
+    times = [g.stats.build_seconds for g in grids]
+    grid = grids[-1]
+    grid.stats.build_seconds = float(np.median(times))
+    grid.runs = {"build_seconds_runs": times}
+    return grid
+
+
+def _median_adaptive(builder: GridBuilder, scene, budget, repeats: int, hits, shader, reference, ref_radiance):
+    """Of ``repeats`` adaptive builds with the same time budget, the one of median error."""
+    runs = []
+    for _ in range(max(repeats, 1)):
+        grid = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
+        radiance, _ = grid_radiance(grid, hits, shader)
+        runs.append((_grid_figures(grid, radiance, reference, ref_radiance, hits, scene, 0.0)[0]["rmse"], grid))
+    order = sorted(range(len(runs)), key=lambda k: runs[k][0])
+    grid = runs[order[len(order) // 2]][1]
+    grid.runs = {"psnr_runs": [20 * math.log10(1 / r) if r > 0 else float("inf") for r, _ in runs],
+                 "build_seconds_runs": [g.stats.build_seconds for _, g in runs],
+                 "vertices_runs": [g.stats.vertices for _, g in runs]}
+    return grid
+
+
+def _sweep(scene, builder, depths, hits, shader, reference, ref_radiance, result, progress, repeats=1) -> list:
     """Uniform vs adaptive at equal construction time for each uniform depth in ``depths``
     (the scene's own depth reuses the main comparison)."""
     rows = []
@@ -227,12 +260,15 @@ def _sweep(scene, builder, depths, hits, shader, reference, ref_radiance, result
         else:
             pair = {}
             if progress:
-                progress.start(f"sweep: uniform grid (depth {depth})", _uniform_vertex_estimate(builder, scene, depth))
-            uniform = builder.uniform(depth)
+                progress.start(f"sweep: uniform grid (depth {depth})",
+                               _uniform_vertex_estimate(builder, scene, depth) * max(repeats, 1))
+            uniform = _median_uniform(builder, depth, repeats)
             if progress:
                 progress.finish(f"{uniform.stats.build_seconds:.2f} s")
-                progress.start(f"sweep: adaptive grid ({uniform.stats.build_seconds:.2f} s)", uniform.stats.vertices)
-            adaptive = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, uniform.stats.build_seconds)
+                progress.start(f"sweep: adaptive grid ({uniform.stats.build_seconds:.2f} s)",
+                               uniform.stats.vertices * max(repeats, 1))
+            adaptive = _median_adaptive(builder, scene, uniform.stats.build_seconds, repeats, hits, shader,
+                                        reference, ref_radiance)
             if progress:
                 progress.finish(f"stopped by {adaptive.stats.stopped_by}")
             for name, grid in (("uniform", uniform), ("adaptive", adaptive)):
@@ -240,6 +276,7 @@ def _sweep(scene, builder, depths, hits, shader, reference, ref_radiance, result
                 radiance, _ = grid_radiance(grid, hits, shader)
                 pair[name] = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene,
                                            time.perf_counter() - start)[0]
+                pair[name].update(grid.runs)
         rows.append({"uniform_depth": depth, **pair, "claim": claim(pair)})
     return rows
 
@@ -392,6 +429,11 @@ def _scene_markdown(r: dict, image_root: Optional[str]) -> list:
         out += [f"The paper's claim {verdict} here: in {c['build_time_ratio_adaptive_over_uniform']:.2f}x the uniform "
                 f"grid's construction time, the adaptive grid's RMSE is {ratio:.2f}x {better} "
                 f"({c['psnr_gain_db']:+.2f} dB PSNR), with {a['vertices']} vertices against {u['vertices']}.", ""]
+        if "psnr_runs" in a and len(a["psnr_runs"]) > 1:
+            times = u["build_seconds_runs"]
+            out += [f"Noise: {len(times)} uniform builds took {min(times):.3g}-{max(times):.3g} s (the budget is their "
+                    f"median); {len(a['psnr_runs'])} adaptive builds with that budget reached "
+                    f"{min(a['psnr_runs']):.2f}-{max(a['psnr_runs']):.2f} dB (the median one is reported).", ""]
         if "adaptive_equal_vertices" in r:
             e = r["adaptive_equal_vertices"]
             per = a["seconds_per_vertex"] / u["seconds_per_vertex"]
