@@ -306,3 +306,12 @@ def test_a_vertex_budget_run_is_reproducible():
     for key in ("rmse", "psnr", "vertices", "leaves", "bytes", "depth_histogram", "max_estimate"):
         assert runs[0]["adaptive"][key] == runs[1]["adaptive"][key], key
     assert runs[0]["irradiance"] == runs[1]["irradiance"]
+
+
+def test_grid_statistics_only_when_asked_for():
+    scene = tiny(mode="uniform")
+    full = simulate.run(scene)["uniform"]
+    terse = simulate.run(dataclasses.replace(scene, outputs=dataclasses.replace(scene.outputs, grid_stats=False)))
+    assert {"depth_histogram", "leaves", "stopped_by"} <= set(full)
+    assert set(terse["uniform"]) == {"rmse", "psnr", "build_seconds", "vertices", "bytes"}
+    assert "| uniform |" in simulate.to_markdown([terse], compare=False)

@@ -89,6 +89,10 @@ def grid_radiance(grid, hits, shader):
     return out, leaves
 
 
+# what a plain run reports of a grid when the scene asks for no grid statistics
+_ESSENTIAL = ("rmse", "psnr", "build_seconds", "vertices", "bytes")
+
+
 def _grid_statistics(grid) -> dict:
     s = grid.stats
     return {
@@ -184,6 +188,9 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         result[name] = figures
         pictures[name] = display
         leaves_of[name] = leaves
+    if not compare and not scene.outputs.grid_stats:       # outputs.grid_stats = false
+        for name in built:
+            result[name] = {k: v for k, v in result[name].items() if k in _ESSENTIAL}
     if compare:
         result["claim"] = claim(result)
         if sweep:
@@ -403,12 +410,13 @@ _GRID_HEADER = ["| grid | RMSE | PSNR (dB) | build (s) | vertices | leaves | mem
 
 
 def _grid_row(name: str, g: dict) -> str:
-    depths = ", ".join(f"{k}: {v}" for k, v in g["depth_histogram"].items())
+    """One table row; figures a scene did not ask for (outputs.grid_stats = false) show as -."""
+    depths = ", ".join(f"{k}: {v}" for k, v in g["depth_histogram"].items()) if "depth_histogram" in g else "-"
     error = f"{g['rmse']:.3g} | {g['psnr']:.2f}" if "rmse" in g else "- | -"
-    vertices = str(g["vertices"]) if g["vertices"] == g["evaluated_vertices"] else \
-        f"{g['vertices']} ({g['evaluated_vertices']} lit)"
+    lit = g.get("evaluated_vertices", g["vertices"])
+    vertices = str(g["vertices"]) if g["vertices"] == lit else f"{g['vertices']} ({lit} lit)"
     return (f"| {name.replace('_', ' ')} | {error} | {g['build_seconds']:.2f} | {vertices} | "
-            f"{g['leaves']} | {_fmt_bytes(g['bytes'])} | {depths} | {g['stopped_by']} |")
+            f"{g.get('leaves', '-')} | {_fmt_bytes(g['bytes'])} | {depths} | {g.get('stopped_by', '-')} |")
 
 
 def _scene_markdown(r: dict, image_root: Optional[str]) -> list:
