@@ -147,13 +147,12 @@ def hessian_reducer(band_weights: np.ndarray):
     """Map Hessian diagonals (m, 3, B, 3) to (m, 3 channels, 3 axes):
     sum_l W_cl sqrt((2l+1)/(4 pi)) |H_aa,l.,c|_2, the per-vertex factor of the estimate."""
     bands = band_weights.shape[1]
-    l_of_i = lighting.band_of_coefficient(bands)
     scale = band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :]
 
-    def reduce(h: np.ndarray) -> np.ndarray:
-        diag = h                                                # (m, 3, B, 3)
-        per_band = np.zeros(diag.shape[:2] + (bands, 3))
-        np.add.at(per_band, (slice(None), slice(None), l_of_i), diag**2)
+    starts = np.arange(bands) ** 2                              # band l holds i = l^2 .. (l+1)^2 - 1
+
+    def reduce(diag: np.ndarray) -> np.ndarray:                 # (m, 3, B, 3)
+        per_band = np.add.reduceat(diag * diag, starts, axis=2)
         return np.einsum("cl,mcla->mca", scale, np.sqrt(per_band))
     return reduce
 

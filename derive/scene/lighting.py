@@ -34,6 +34,7 @@ bound while the skipped bounds sum to at most the tolerance.
 """
 from __future__ import annotations
 
+import importlib
 import math
 import sys
 from collections import Counter
@@ -73,6 +74,18 @@ class KernelCalls:
         result = getattr(self._kernels, kernel)(directions, bands)
         return result if isinstance(result, tuple) else (result,)
 
+    def hessian_diagonal(self, directions: np.ndarray, bands: int):
+        """Y, grad Y and the diagonal of H Y (N, B, 3) at unit ``directions``, from the generated
+        ``sh_hessian`` kernel of ``bands`` (counted as such) with a sink that keeps only the
+        diagonal entries: the grid's error estimate reads nothing else."""
+        self.calls[("sh_hessian", bands)] += 1
+        self.points[("sh_hessian", bands)] += len(directions)
+        n, size = len(directions), bands * bands
+        sink = _DiagonalSink(np.empty((n, size)), np.empty((n, size, 3)), np.empty((n, size, 3)))
+        module = importlib.import_module(f"{self._kernels.__name__}.l{bands:02d}")
+        module.sh_hessian(directions[:, 0], directions[:, 1], directions[:, 2], sink)
+        return sink.ylm, sink.grad, sink.diag
+
     def count(self, kernel: str) -> int:
         """Calls of ``kernel`` at any band count."""
         return sum(n for (name, _), n in self.calls.items() if name == kernel)
@@ -80,6 +93,23 @@ class KernelCalls:
     def summary(self) -> dict:
         return {f"{name}/L{bands}": {"calls": n, "points": self.points[(name, bands)]}
                 for (name, bands), n in sorted(self.calls.items())}
+
+
+class _DiagonalSink:
+    """Kernel sink (see generated/python/shh_kernels): values, gradients, Hessian diagonals."""
+
+    def __init__(self, ylm, grad, diag):
+        self.ylm, self.grad, self.diag = ylm, grad, diag
+
+    def y(self, i, v):
+        self.ylm[:, i] = v
+
+    def g(self, i, a, v):
+        self.grad[:, i, a] = v
+
+    def h(self, i, a, b, v):
+        if a == b:
+            self.diag[:, i, a] = v
 
 
 @dataclass(frozen=True)
@@ -171,7 +201,10 @@ def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float
         raise ValueError(f"point {points[bad].tolist()} is inside or on the light at {center[bad].tolist()} "
                          f"(radius {radius[bad]}); the lighting is defined outside the lights only")
     w = u / d[:, None]
-    ylm = kernels(KERNEL_OF_LEVEL[level], w, bands)
+    if diagonal and level == "hessian":
+        ylm = kernels.hessian_diagonal(w, bands)
+    else:
+        ylm = kernels(KERNEL_OF_LEVEL[level], w, bands)
     alpha_terms = cap_cosine(u, radius, order)
     zonal = zonal_terms(alpha_terms[0], bands, order, one_minus_alpha=alpha_terms[1])
     l_of_i = band_of_coefficient(bands)
@@ -190,10 +223,11 @@ def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float
     inv_d2 = 1.0 / (d * d)
     if diagonal:
         diag_alpha = np.diagonal(hess_alpha, axis1=1, axis2=2)                     # (M, 3)
-        diag_y = np.diagonal(ylm[2], axis1=2, axis2=3) * inv_d2[:, None, None]       # (M, B, 3)
-        return values, gradients, (
-            (y * a[2])[:, :, None] * (grad_alpha**2)[:, None, :] + (y * a[1])[:, :, None] * diag_alpha[:, None, :]
-            + (2 * a[1])[:, :, None] * grad_alpha[:, None, :] * grad_y + a[0][:, :, None] * diag_y)
+        diag_y = ylm[2] * inv_d2[:, None, None]                                      # (M, B, 3)
+        # Y (Ltilde'' (d_a alpha)^2 + Ltilde' H_aa alpha) as one batched (B x 2) @ (2 x 3) product
+        zonal_part = np.matmul(np.stack([y * a[2], y * a[1]], axis=-1), np.stack([grad_alpha**2, diag_alpha], axis=1))
+        return values, gradients, (zonal_part + (2 * a[1])[:, :, None] * grad_alpha[:, None, :] * grad_y
+                                   + a[0][:, :, None] * diag_y)
     hess_y = ylm[2] * inv_d2[:, None, None, None]              # H_x Y(u)
     outer_aa = grad_alpha[:, :, None] * grad_alpha[:, None, :]
     cross = grad_alpha[:, None, :, None] * grad_y[:, :, None, :]
@@ -285,22 +319,19 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
             active = np.ones(distance.shape, bool)
         else:
             active = ~skipped_lights(distance, support[start:stop], lights.radii, cull[0], cull[1])
-        rows, cols = np.nonzero(active)                 # row-major: sorted by point
+        cols, rows = np.nonzero(active.T)               # sorted by light: a light's rows are distinct
         for first in range(0, len(rows), pair_batch):
             r, j = rows[first:first + pair_batch], cols[first:first + pair_batch]
             # every (point, light) pair of the batch in one kernel call
             v, g, h = single_light(kernels, pts[r], lights.centers[j], lights.radii[j], bands, level, diagonal)
-            starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
-            at = r[starts]
-            rgb = lights.radiance[j]
-
-            def per_point(contribution):     # sum the pairs of each point (pairs are sorted by point)
-                return contribution if len(starts) == len(r) else np.add.reduceat(contribution, starts, axis=0)
-            values[start:stop][at] += per_point(rgb[:, :, None] * v[:, None, :])
-            if g is not None:
-                gradients[start:stop][at] += per_point(rgb[:, :, None, None] * g[:, None])
-            if h is not None:
-                h_chunk[at] += per_point(rgb.reshape((-1, 3) + (1,) * (h.ndim - 1)) * h[:, None])
+            bounds = np.r_[np.flatnonzero(np.r_[True, j[1:] != j[:-1]]), len(j)]
+            for a, b in zip(bounds[:-1], bounds[1:]):   # one light: add its pairs by fancy indexing
+                rgb, at = lights.radiance[j[a]], r[a:b]
+                values[start:stop][at] += rgb[None, :, None] * v[a:b, None, :]
+                if g is not None:
+                    gradients[start:stop][at] += rgb[None, :, None, None] * g[a:b, None]
+                if h is not None:
+                    h_chunk[at] += rgb.reshape((1, 3) + (1,) * (h.ndim - 1)) * h[a:b, None]
         evaluated += len(rows)
         skipped += active.size - int(active.sum())
         if h_chunk is not None:
