@@ -361,7 +361,7 @@ def _panel(path, pictures, errors, vmax, hits, leaves_of, built, scene) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.4), dpi=100)
+    fig, axes = plt.subplots(2, 3, figsize=(12, 7.0), dpi=100)
     tiles = [("reference (per pixel)", pictures["reference"]),
              ("uniform grid", pictures["uniform"]), ("adaptive grid", pictures["adaptive"]),
              ("adaptive cells (colour = depth)", render.cell_picture(hits, leaves_of["adaptive"],
@@ -373,7 +373,7 @@ def _panel(path, pictures, errors, vmax, hits, leaves_of, built, scene) -> None:
         ax.set_title(title, fontsize=10)
         ax.axis("off")
     fig.suptitle(f"scene {scene.name}: {len(scene.lights)} lights", fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(h_pad=2.0)
     fig.savefig(path, metadata={"Software": None})
     plt.close(fig)
 
