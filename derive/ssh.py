@@ -153,7 +153,7 @@ def Q_gradient(T: TermProvider, l, m):
 
 def Q_hessian(T: TermProvider, l, m):
     """Eq. (10) applied twice (the factors x, y differentiate too)."""
-    X, Y, Z = T.x, T.y, T.z
+    X, Y = T.x, T.y
     Q2, Q1 = T.Q(l - 2, m + 2), T.Q(l - 1, m + 1)
     xx = Q1 + X**2 * Q2
     yy = Q1 + Y**2 * Q2

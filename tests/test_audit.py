@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import pytest
-import sympy as sp
 
 from derive.audit import run_audit
 from derive.audit.framework import AuditError, Formula, Item, run_item

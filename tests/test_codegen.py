@@ -2,7 +2,6 @@
 banners, literals and the structure of the kernel specs."""
 import difflib
 import os
-import pathlib
 import subprocess
 import sys
 

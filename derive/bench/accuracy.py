@@ -164,7 +164,6 @@ def errors(got, ref, level: str) -> dict:
         raise ValueError(f"level {level!r} needs {n_kinds} arrays, got {len(got)} and {len(ref)}")
     bands = _bands_of(np.asarray(got[0]))
     ref = slice_bands(tuple(np.asarray(r, dtype=np.float64) for r in ref[:n_kinds]), bands)
-    starts = np.arange(bands) ** 2
     band_of_i = np.repeat(np.arange(bands), 2 * np.arange(bands) + 1)
 
     out: dict = {}

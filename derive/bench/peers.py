@@ -38,14 +38,14 @@ import functools
 import importlib.util
 import pathlib
 import statistics
-import sys
 import time
 
 import numpy as np
 
+from ..numpy_kernels import shh_kernels
+
 LEVELS = ("value", "grad", "hessian")
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-GENERATED_PYTHON = ROOT / "generated" / "python"
 
 
 def _check(xyz, bands, level):
@@ -72,12 +72,7 @@ def _cs_sign(bands: int) -> np.ndarray:
 
 # --- the project's NumPy backend ---------------------------------------------------
 
-@functools.lru_cache(maxsize=None)
-def _shh_kernels():
-    if str(GENERATED_PYTHON) not in sys.path:
-        sys.path.insert(0, str(GENERATED_PYTHON))
-    import shh_kernels
-    return shh_kernels
+_shh_kernels = shh_kernels
 
 
 def numpy_shh(xyz, bands, level):

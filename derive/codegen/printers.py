@@ -9,7 +9,6 @@ undefined for negative bases).
 """
 from __future__ import annotations
 
-import math
 
 import mpmath
 import numpy as np

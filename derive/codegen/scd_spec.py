@@ -13,7 +13,6 @@ from __future__ import annotations
 import sympy as sp
 
 from .. import harmonics as H
-from .. import scd
 from .. import ssh
 from .spec import X, Y, Z, Step, Store, grad_local, hess_local, value_local
 

@@ -199,6 +199,7 @@ class GridBuilder:
     def _reset(self):
         b = self.bands * self.bands
         self._keys = _Growable((), np.int64)
+        self._sorted = None
         self._positions = _Growable((3,))
         self._values = _Growable((3, b))
         self._gradients = _Growable((3, b, 3))
@@ -243,9 +244,15 @@ class GridBuilder:
         level = depth - zeros.min(axis=1)
         return np.linalg.norm(self.domain.cell_size(level), axis=1)
 
+    def _sorted_keys(self):
+        """(order, sorted keys) of the vertices, re-sorted only after vertices were added."""
+        if self._sorted is None or len(self._sorted[0]) != len(self.keys):
+            order = np.argsort(self.keys)
+            self._sorted = (order, self.keys[order])
+        return self._sorted
+
     def _lookup(self, keys: np.ndarray) -> np.ndarray:
-        order = np.argsort(self.keys)
-        sorted_keys = self.keys[order]
+        order, sorted_keys = self._sorted_keys()
         pos = np.minimum(np.searchsorted(sorted_keys, keys), max(len(sorted_keys) - 1, 0))
         found = len(sorted_keys) > 0
         idx = np.full(len(keys), -1, np.int64)
@@ -326,10 +333,10 @@ class GridBuilder:
         corners = self.ensure_vertices(level, ijk, "gradient")
         return self._grid(level, ijk, corners, None, time.perf_counter() - start, f"depth {depth}")
 
-    def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None,
-                 batch_fraction: float = 1.0) -> Grid:
+    def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:
         """Split the leaves of largest estimate until all are below ``tolerance``, or a budget
-        (vertices, seconds) is spent, or the maximum depth is reached."""
+        (vertices, seconds) is spent, or the maximum depth is reached.  Each pass splits every
+        leaf above the tolerance, largest estimate first, cut to what the budgets allow."""
         self._reset()
         start = time.perf_counter()
         ijk = self.root_cells()
@@ -343,7 +350,7 @@ class GridBuilder:
                 stopped_by = "tolerance" if not np.any(estimate > tolerance) else "max depth"
                 break
             ranked = splittable[np.argsort(-estimate[splittable], kind="stable")]
-            take = max(1, int(math.ceil(batch_fraction * len(ranked))))
+            take = len(ranked)
             per_vertex = self.vertex_seconds / max(len(self.positions), 1)
             if time_budget is not None:
                 left = time_budget - (time.perf_counter() - start)

@@ -36,26 +36,18 @@ from __future__ import annotations
 
 import importlib
 import math
-import sys
 from collections import Counter
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
-GENERATED_PYTHON = Path(__file__).resolve().parents[2] / "generated" / "python"
+from ..numpy_kernels import shh_kernels
+from ..shading import per_coefficient
 
 #: level of the lighting -> the generated kernel that provides it
 KERNEL_OF_LEVEL = {"value": "sh", "gradient": "sh_grad", "hessian": "sh_hessian"}
 LEVELS = tuple(KERNEL_OF_LEVEL)
-
-
-def _shh_kernels():
-    if str(GENERATED_PYTHON) not in sys.path:
-        sys.path.insert(0, str(GENERATED_PYTHON))
-    import shh_kernels
-    return shh_kernels
 
 
 class KernelCalls:
@@ -64,7 +56,7 @@ class KernelCalls:
     def __init__(self) -> None:
         self.calls: Counter = Counter()
         self.points: Counter = Counter()
-        self._kernels = _shh_kernels()
+        self._kernels = shh_kernels()
 
     def __call__(self, kernel: str, directions: np.ndarray, bands: int):
         if kernel not in KERNEL_OF_LEVEL.values():
@@ -127,11 +119,6 @@ class Lights:
 
     def __len__(self) -> int:
         return len(self.radii)
-
-
-def band_of_coefficient(bands: int) -> np.ndarray:
-    """l for every flat index i = l(l+1) + m < bands^2."""
-    return np.concatenate([np.full(2 * l + 1, l) for l in range(bands)])
 
 
 # ------------------------------------------------------------------ zonal part
@@ -207,7 +194,7 @@ def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float
         ylm = kernels(KERNEL_OF_LEVEL[level], w, bands)
     alpha_terms = cap_cosine(u, radius, order)
     zonal = zonal_terms(alpha_terms[0], bands, order, one_minus_alpha=alpha_terms[1])
-    l_of_i = band_of_coefficient(bands)
+    l_of_i = per_coefficient(np.arange(bands)).astype(int)    # l of every index i = l(l+1) + m
     rotation = np.sqrt(4 * np.pi / (2 * l_of_i + 1))
     a = [rotation * z[:, l_of_i] for z in zonal]               # c_l Ltilde_l and its alpha-derivatives
     y = ylm[0]

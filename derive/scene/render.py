@@ -188,11 +188,16 @@ def image_error(display: np.ndarray, reference: np.ndarray, hits: Hits) -> dict:
     return {"rmse": rmse, "psnr": psnr}
 
 
-def write_png(path, rgb: np.ndarray) -> None:
+def pyplot():
+    """matplotlib.pyplot on the headless Agg backend (imported only when images are made)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    plt.imsave(path, np.clip(rgb, 0, 1), metadata={"Software": None})
+    return plt
+
+
+def write_png(path, rgb: np.ndarray) -> None:
+    pyplot().imsave(path, np.clip(rgb, 0, 1), metadata={"Software": None})
 
 
 def heat_map(error: np.ndarray, vmax: float) -> np.ndarray:

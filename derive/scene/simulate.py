@@ -93,6 +93,13 @@ def grid_radiance(grid, hits, shader):
 _ESSENTIAL = ("rmse", "psnr", "build_seconds", "vertices", "bytes")
 
 
+def _timed_shading(grid, hits, shader):
+    """(radiance, leaves, seconds) of shading every pixel from ``grid``."""
+    start = time.perf_counter()
+    radiance, leaves = grid_radiance(grid, hits, shader)
+    return radiance, leaves, time.perf_counter() - start
+
+
 def _grid_statistics(grid) -> dict:
     s = grid.stats
     return {
@@ -117,10 +124,10 @@ def _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, shading_
 
 
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[Progress] = None,
-        kernels: Optional[lighting.KernelCalls] = None, time_budget: Optional[float] = None,
+        kernels: Optional[lighting.KernelCalls] = None,
         sweep: tuple = (), repeats: int = 1) -> dict:
     """Simulate ``scene`` as planned; returns the figures (JSON-ready) and writes images to
-    ``images`` when given.  ``time_budget`` overrides the adaptive grid's time budget.
+    ``images`` when given.
     ``sweep`` (with ``compare``): further uniform depths, each compared with an adaptive grid
     of the same construction time.  ``repeats`` (with ``compare``): the uniform grid's time is
     the median of that many builds, and the adaptive grid reported is the median (by error)
@@ -145,22 +152,24 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
 
     builder = _builder(scene, plan, kernels, progress)
     built = {}
+    shaded = {}                       # grid name -> (radiance, leaves, seconds), once computed
+    builds = repeats if compare else 1  # repeated builds only for the comparison
     if "uniform" in plan.grids:
         if progress:
             progress.start(f"uniform grid (depth {scene.grid.uniform_depth})",
-                           _uniform_vertex_estimate(builder, scene) * (repeats if compare else 1))
-        built["uniform"] = _median_uniform(builder, scene.grid.uniform_depth, repeats if compare else 1)
+                           _uniform_vertex_estimate(builder, scene) * builds)
+        built["uniform"] = _median_uniform(builder, scene.grid.uniform_depth, builds)
         if progress:
             progress.finish(f"{built['uniform'].stats.build_seconds:.2f} s")
     if "adaptive" in plan.grids:
-        budget = time_budget
-        if budget is None and "uniform" in built:
-            budget = built["uniform"].stats.build_seconds
+        # equal construction time with the uniform grid when both are built; otherwise no limit
+        budget = built["uniform"].stats.build_seconds if "uniform" in built else None
         if progress:   # with a time budget, against the uniform grid's vertex count
-            progress.start("adaptive grid", built["uniform"].stats.vertices * (repeats if compare else 1)
+            progress.start("adaptive grid", built["uniform"].stats.vertices * builds
                            if "uniform" in built else scene.grid.max_vertices)
         if compare:
-            built["adaptive"] = _median_adaptive(builder, scene, budget, repeats, hits, shader, reference, ref_radiance)
+            built["adaptive"], shaded["adaptive"] = _median_adaptive(builder, scene, budget, repeats, hits, shader,
+                                                                     reference, ref_radiance)
         else:
             built["adaptive"] = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
         if progress:
@@ -181,9 +190,10 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         if not render_image:
             result[name] = _grid_statistics(grid)
             continue
-        start = time.perf_counter()
-        radiance, leaves = grid_radiance(grid, hits, shader)
-        figures, display = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, time.perf_counter() - start)
+        if name not in shaded:
+            shaded[name] = _timed_shading(grid, hits, shader)
+        radiance, leaves, seconds = shaded[name]
+        figures, display = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, seconds)
         figures.update(grid.runs)
         result[name] = figures
         pictures[name] = display
@@ -210,9 +220,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
 
 def _sweep_plot(path: Path, result: dict) -> None:
     """PSNR against construction time, uniform and adaptive, one point per budget."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = render.pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 3.6), dpi=100)
     for name, marker in (("uniform", "o-"), ("adaptive", "s-")):
         t = [row[name]["build_seconds"] for row in result["sweep"]]
@@ -243,18 +251,20 @@ def _median_uniform(builder: GridBuilder, depth: int, repeats: int):
 
 
 def _median_adaptive(builder: GridBuilder, scene, budget, repeats: int, hits, shader, reference, ref_radiance):
-    """Of ``repeats`` adaptive builds with the same time budget, the one of median error."""
+    """Of ``repeats`` adaptive builds with the same time budget, the one of median error, with
+    its shading (radiance, leaves, seconds)."""
     runs = []
     for _ in range(max(repeats, 1)):
         grid = builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget)
-        radiance, _ = grid_radiance(grid, hits, shader)
-        runs.append((_grid_figures(grid, radiance, reference, ref_radiance, hits, scene, 0.0)[0]["rmse"], grid))
+        shading = _timed_shading(grid, hits, shader)
+        rmse = _grid_figures(grid, shading[0], reference, ref_radiance, hits, scene, 0.0)[0]["rmse"]
+        runs.append((rmse, grid, shading))
     order = sorted(range(len(runs)), key=lambda k: runs[k][0])
-    grid = runs[order[len(order) // 2]][1]
-    grid.runs = {"psnr_runs": [20 * math.log10(1 / r) if r > 0 else float("inf") for r, _ in runs],
-                 "build_seconds_runs": [g.stats.build_seconds for _, g in runs],
-                 "vertices_runs": [g.stats.vertices for _, g in runs]}
-    return grid
+    _, grid, shading = runs[order[len(order) // 2]]
+    grid.runs = {"psnr_runs": [20 * math.log10(1 / r) if r > 0 else float("inf") for r, _, _ in runs],
+                 "build_seconds_runs": [g.stats.build_seconds for _, g, _ in runs],
+                 "vertices_runs": [g.stats.vertices for _, g, _ in runs]}
+    return grid, shading
 
 
 def _sweep(scene, builder, depths, hits, shader, reference, ref_radiance, result, progress, repeats=1) -> list:
@@ -274,15 +284,14 @@ def _sweep(scene, builder, depths, hits, shader, reference, ref_radiance, result
                 progress.finish(f"{uniform.stats.build_seconds:.2f} s")
                 progress.start(f"sweep: adaptive grid ({uniform.stats.build_seconds:.2f} s)",
                                uniform.stats.vertices * max(repeats, 1))
-            adaptive = _median_adaptive(builder, scene, uniform.stats.build_seconds, repeats, hits, shader,
-                                        reference, ref_radiance)
+            adaptive, adaptive_shading = _median_adaptive(builder, scene, uniform.stats.build_seconds, repeats,
+                                                          hits, shader, reference, ref_radiance)
             if progress:
                 progress.finish(f"stopped by {adaptive.stats.stopped_by}")
-            for name, grid in (("uniform", uniform), ("adaptive", adaptive)):
-                start = time.perf_counter()
-                radiance, _ = grid_radiance(grid, hits, shader)
-                pair[name] = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene,
-                                           time.perf_counter() - start)[0]
+            for name, grid, shading in (("uniform", uniform, _timed_shading(uniform, hits, shader)),
+                                        ("adaptive", adaptive, adaptive_shading)):
+                radiance, _, seconds = shading
+                pair[name] = _grid_figures(grid, radiance, reference, ref_radiance, hits, scene, seconds)[0]
                 pair[name].update(grid.runs)
         rows.append({"uniform_depth": depth, **pair, "claim": claim(pair)})
     return rows
@@ -358,9 +367,7 @@ def write_images(folder: Path, pictures: dict, built: dict, leaves_of: dict, hit
 
 
 def _panel(path, pictures, errors, vmax, hits, leaves_of, built, scene) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = render.pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(12, 7.0), dpi=100)
     tiles = [("reference (per pixel)", pictures["reference"]),
              ("uniform grid", pictures["uniform"]), ("adaptive grid", pictures["adaptive"]),
