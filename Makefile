@@ -10,7 +10,7 @@ LMAX ?= 8
 
 # Debian packages the tests use: g++ (C++ backend), glslang-tools (GLSL validation),
 # EGL + Mesa llvmpipe (headless GLSL execution), libglm-dev (the GLM drop-in overload).
-DEBIAN_PACKAGES := g++ glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev
+DEBIAN_PACKAGES := g++ glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev mesa-vulkan-drivers libvulkan-dev
 DEBIAN_STAMP := $(VENV)/.shh-debian
 
 $(DEBIAN_STAMP): | $(STAMP)

@@ -46,32 +46,33 @@ def write_output(text: str, out: str | None) -> None:
         raise SystemExit(f"shh: error: cannot write --out {out!r}: {exc.strerror}") from None
 
 
-def _progress(done, total, item):
-    if not sys.stderr.isatty():
-        return
-    width = 30
-    filled = width * done // max(total, 1)
-    label = "" if item is None else f"Eq. {item.equation} {item.item}"[:40]
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:40}")
-    if item is None:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+def _progress(bar):
+    """``run_audit``'s ``progress(done, total, item)`` callback, drawn on ``bar`` (a
+    :func:`derive.progress.bar`): the count, and the item being checked as its note."""
+    def progress(done, total, item):
+        bar.total = total
+        bar.set_postfix_str("" if item is None else f"Eq. {item.equation} {item.item}"[:40], refresh=False)
+        bar.update(done - bar.n)
+    return progress
 
 
 def cmd_audit(args) -> int:
     from .audit import run_audit
     from .audit.report import to_json, to_markdown
+    from .progress import bar
 
     if args.out is not None:
         check_writable(args.out)
-    results = run_audit(args.lmax, progress=_progress)
+    with bar(None, "shh audit", unit="items") as items:     # drawn only on a terminal
+        results = run_audit(args.lmax, progress=_progress(items))
     text = to_json(results) if args.format == "json" else to_markdown(results, args.lmax)
     write_output(text, args.out)
     return 0
 
 
 def band_list(text: str) -> tuple[int, ...]:
-    """argparse type for --bands: '1-16', '4', '2,4,8' or '1-4,8'; each in 1..16."""
+    """argparse type for --bands: '1-16', '4', '2,4,8' or '1-4,8'; each in 1..MAX_BANDS."""
+    from .conventions import MAX_BANDS
     bands = set()
     for part in text.split(","):
         part = part.strip()
@@ -79,9 +80,9 @@ def band_list(text: str) -> tuple[int, ...]:
         try:
             a, b = int(lo), int(hi) if sep else int(lo)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{part!r} is not a number or a range like 1-16") from None
-        if not (1 <= a <= b <= 16):
-            raise argparse.ArgumentTypeError(f"{part!r} must lie within 1-16 (L bands = L*L coefficients)")
+            raise argparse.ArgumentTypeError(f"{part!r} is not a number or a range like 1-{MAX_BANDS}") from None
+        if not (1 <= a <= b <= MAX_BANDS):
+            raise argparse.ArgumentTypeError(f"{part!r} must lie within 1-{MAX_BANDS} (L bands = L*L coefficients)")
         bands.update(range(a, b + 1))
     return tuple(sorted(bands))
 
@@ -98,8 +99,14 @@ def choice_list(name: str, allowed: tuple[str, ...]):
     return parse
 
 
+def level_list(text: str):
+    """argparse type for --levels: a comma-separated subset of value, grad, hessian (as Levels)."""
+    from .conventions import LEVELS, Level
+    return tuple(Level(name) for name in choice_list("levels", tuple(l.value for l in LEVELS))(text))
+
+
 def cmd_generate(args) -> int:
-    from .codegen.emit import GenerateOptions, progress_bar, render_all, write_all
+    from .codegen.emit import GenerateOptions, OutputFolderError, render_all, write_all
 
     out = args.out
     if os.path.exists(out) and not os.path.isdir(out):
@@ -110,21 +117,23 @@ def cmd_generate(args) -> int:
     options = GenerateOptions(bands=args.bands, levels=args.levels, backends=args.backends,
                               precisions=args.precision, condon_shortley=not args.no_condon_shortley,
                               methods=args.methods)
-    files = render_all(options, progress=progress_bar)
-    written = write_all(files, out)
+    files = render_all(options, progress=True)
+    try:
+        written = write_all(files, out)
+    except OutputFolderError as exc:
+        raise SystemExit(f"shh: error: {exc}") from None
     print(f"shh generate: wrote {len(written)} files under {out}", file=sys.stderr)
     return 0
 
 
 def cmd_opcount(args) -> int:
-    from .codegen.emit import progress_bar
     from .figures import opcount_json, opcount_markdown, opcount_table, plot_opcount
 
     if args.out is not None:
         check_writable(args.out)
     if args.plot is not None:
         check_writable(args.plot)
-    rows = opcount_table(args.bands, progress=progress_bar, source=args.source)
+    rows = opcount_table(args.bands, progress=True, source=args.source)
     write_output(opcount_json(rows) if args.format == "json" else opcount_markdown(rows), args.out)
     if args.plot is not None:
         for path in plot_opcount(rows, args.plot):
@@ -162,7 +171,7 @@ def depth_offsets(text: str) -> tuple[int, ...]:
 
 
 def cmd_scene(args) -> int:
-    from .scene import planner, simulate
+    from .scene import planner, report, simulate
     from .scene.schema import SceneError, load_scene, packaged_scenes
 
     if args.list:
@@ -187,7 +196,7 @@ def cmd_scene(args) -> int:
             check_writable(path)
     results = []
     for scene in scenes:
-        progress = simulate.Progress(enabled=not args.quiet)
+        progress = simulate.BuildProgress(enabled=False if args.quiet else None)   # None: on a terminal only
         print(f"shh scene: {scene.name} ({len(scene.lights)} lights)", file=sys.stderr, flush=True)
         images = None if args.images == "" else os.path.join(args.images, scene.name)
         depth = scene.grid.uniform_depth
@@ -195,14 +204,14 @@ def cmd_scene(args) -> int:
             tuple(depth + k for k in args.sweep if 0 <= depth + k <= scene.grid.max_depth)
         results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep,
                                     repeats=args.repeats))
-        if "images" in results[-1]:
+        if results[-1].images is not None:
             print(f"shh scene: wrote images under {images}", file=sys.stderr)
     payload = results[0] if len(results) == 1 else results
-    text = simulate.to_json(payload) if args.format == "json" else \
-        simulate.to_markdown(results, image_root=args.image_link, compare=args.compare)
+    text = report.to_json(payload) if args.format == "json" else \
+        report.to_markdown(results, image_root=args.image_link, compare=args.compare)
     write_output(text, args.out)
     if args.json is not None:
-        write_output(simulate.to_json(payload), args.json)
+        write_output(report.to_json(payload), args.json)
     return 0
 
 
@@ -222,25 +231,28 @@ def build_parser() -> argparse.ArgumentParser:
     audit.add_argument("--out", metavar="PATH", default=None, help="write to PATH instead of standard output")
     audit.set_defaults(func=cmd_audit)
 
-    from .codegen.backends import BACKENDS, PRECISIONS
-    from .codegen.spec import LEVELS, METHODS
+    from .codegen.backends import BACKENDS
+    from .codegen.methods import METHODS
+    from .conventions import LEVELS, MAX_BANDS, PRECISIONS
+    all_bands = tuple(range(1, MAX_BANDS + 1))
     gen = sub.add_parser(
         "generate", help="emit C++, GLSL and Python kernels from the Jinja templates",
         description="Emit SH value, gradient and Hessian kernels for the chosen band counts, levels, "
-                    "backends and precisions into DIR/cpp, DIR/glsl and DIR/python.")
-    gen.add_argument("--bands", type=band_list, default=tuple(range(1, 17)),
-                     help="band counts L (L*L coefficients): a list or ranges within 1-16 (default 1-16)")
-    gen.add_argument("--levels", type=choice_list("levels", LEVELS), default=LEVELS,
+                    "backends and precisions into DIR/<backend>, replacing DIR as a whole (atomically).")
+    gen.add_argument("--bands", type=band_list, default=all_bands,
+                     help=f"band counts L (L*L coefficients): a list or ranges within 1-{MAX_BANDS} (default 1-{MAX_BANDS})")
+    gen.add_argument("--levels", type=level_list, default=LEVELS,
                      help="derivative levels, comma-separated (default value,grad,hessian)")
     gen.add_argument("--backends", type=choice_list("backends", tuple(BACKENDS)), default=tuple(BACKENDS),
-                     help="backends, comma-separated (default cpp,glsl,python)")
+                     help=f"backends, comma-separated (default {','.join(BACKENDS)}): "
+                          + "; ".join(f"{b.name}: {b.title}" for b in BACKENDS.values()))
     gen.add_argument("--precision", type=choice_list("precision", PRECISIONS), default=PRECISIONS,
                      help="precisions, comma-separated (default float,double; NumPy kernels follow their input)")
     gen.add_argument("--no-condon-shortley", action="store_true",
                      help="drop the Condon-Shortley phase (sphericart's convention)")
-    gen.add_argument("--methods", type=choice_list("methods", METHODS), default=("ssh",),
-                     help="ssh (the supplement's, default), scd and closed_form (comparison paths, C++ and "
-                          "Python only; closed_form up to L = 8)")
+    gen.add_argument("--methods", type=choice_list("methods", tuple(METHODS)), default=("ssh",),
+                     help="; ".join(f"{m.name}: {m.title} ({', '.join(m.backends)}; L <= {m.max_bands})"
+                                    for m in METHODS.values()) + " (default ssh)")
     gen.add_argument("--out", metavar="DIR", default="generated", help="output folder (default generated)")
     gen.set_defaults(func=cmd_generate)
 
@@ -248,8 +260,8 @@ def build_parser() -> argparse.ArgumentParser:
         "opcount", help="count the operations of the emitted kernels (the supplement's Fig. 2)",
         description="Count multiplications, additions, divisions, square roots and trigonometric calls of "
                     "the SSH, SCD and closed-form kernels per band count and level; optionally plot Fig. 2.")
-    op.add_argument("--bands", type=band_list, default=tuple(range(1, 17)),
-                    help="band counts L within 1-16 (default 1-16; the closed form stops at 8)")
+    op.add_argument("--bands", type=band_list, default=all_bands,
+                    help=f"band counts L within 1-{MAX_BANDS} (default 1-{MAX_BANDS}; each method stops at its own limit)")
     op.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
     op.add_argument("--out", metavar="PATH", default=None, help="write the table to PATH instead of standard output")
     op.add_argument("--from", dest="source", metavar="DIR", default=None,
@@ -265,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "sphericart (C++ and Python), scipy and finite differences on the same directions, against "
                     "a 50-digit mpmath reference; in cache and streaming; with compute and memory bounds.")
     bench.add_argument("--bands", type=band_list, default=(2, 4, 8, 16), help="band counts (default 2,4,8,16)")
-    bench.add_argument("--levels", type=choice_list("levels", LEVELS), default=LEVELS,
+    bench.add_argument("--levels", type=level_list, default=LEVELS,
                        help="levels, comma-separated (default value,grad,hessian)")
     bench.add_argument("--points", type=positive_int("--points"), default=1000,
                        help="directions in the in-cache batch (default 1000)")

@@ -9,48 +9,43 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .codegen.emit import CLOSED_FORM_MAX_BANDS
-from .codegen.spec import LEVELS, METHODS, KernelOptions, build
-from .opcount import count_cpp, count_spec
+from .codegen.ir import KernelOptions
+from .codegen.methods import METHODS, build_kernel
+from .conventions import LEVELS
+from .opcount import count_spec, emitted_counts
+from .progress import bar
 
 LABELS = {"ssh": "SSH (ours)", "scd": "SCD", "closed_form": "closed form + CSE"}
 
 
-NAMES = {"sh": "value", "sh_grad": "grad", "sh_hessian": "hessian"}
-
-
-def opcount_table(bands, progress=None, source=None) -> list[dict]:
+def opcount_table(bands, progress: bool = False, source=None) -> list[dict]:
     """Rows {method, bands, level, mul, add, div, sqrt, trig} for every method, L and level.
 
     With ``source`` (a generated/ folder) the counts are read from the emitted C++ (route 2 of
-    ``derive.opcount``); otherwise they are counted on freshly built specs (route 1).  Tests
-    assert the two routes agree on every emitted kernel."""
-    jobs = [(method, b, level) for method in METHODS for b in bands for level in LEVELS
-            if method != "closed_form" or b <= CLOSED_FORM_MAX_BANDS]
+    ``derive.opcount``); otherwise they are counted on freshly built specs (route 1), each
+    method's kernels cut from the program of its largest L, as ``shh generate --bands`` emits
+    them.  Tests assert the two routes agree on every emitted kernel."""
+    jobs = [(m.name, b, level) for m in METHODS.values() for b in m.bands(bands) for level in LEVELS]
+    horizon = {m.name: max(m.bands(bands), default=0) for m in METHODS.values()}
     emitted = _emitted_counts(Path(source)) if source is not None else None
     rows = []
-    for n, (method, b, level) in enumerate(jobs):
-        if emitted is not None:
-            if (method, b, level) not in emitted:
-                raise ValueError(f"{source} has no {method} {level} kernel for L = {b}: run `shh generate`")
-            counts = emitted[(method, b, level)]
-        else:
-            counts = count_spec(build(KernelOptions(b, level, method=method)))
-        rows.append({"method": method, "bands": b, "level": level, **counts.as_dict()})
-        if progress:
-            progress(n + 1, len(jobs))
+    with bar(len(jobs), "shh opcount", unit="kernel", enabled=None if progress else False) as meter:
+        for method, b, level in jobs:
+            if emitted is not None:
+                if (method, b, level) not in emitted:
+                    raise ValueError(f"{source} has no {method} {level} kernel for L = {b}: run `shh generate`")
+                counts = emitted[(method, b, level)]
+            else:
+                counts = count_spec(build_kernel(KernelOptions(b, level, method=method), horizon[method]))
+            rows.append({"method": method, "bands": b, "level": str(level), **counts.as_dict()})
+            meter.update(1)
     return rows
 
 
 def _emitted_counts(generated: Path) -> dict:
-    out = {}
-    for method in METHODS:
-        folder = generated / "cpp" / ("" if method == "ssh" else method)
-        for path in sorted(folder.glob("shh_l*.hpp")):
-            for (name, b, scalar), counts in count_cpp(path.read_text()).items():
-                if scalar == "double":
-                    out[(method, b, NAMES[name])] = counts
-    return out
+    """{(method, L, level): counts} of the double kernels emitted as C++ under ``generated``."""
+    return {(method, b, level): counts for (method, b, level, scalar), counts in emitted_counts(generated / "cpp").items()
+            if scalar == "double"}
 
 
 def opcount_json(rows) -> str:

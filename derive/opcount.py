@@ -11,10 +11,11 @@ Counting rules (the same for every method, level and backend):
 * FMA candidates are not fused: a*b + c counts one ``mul`` and one ``add``.
 * Copies (``Q_1_0 = z``), literals, loads and stores cost nothing.
 
-Route 1 (``count_spec``) walks the SymPy expression of every step of a kernel spec, the
-tree the printer prints.  Route 2 (``count_cpp``) tokenises the emitted C++ text.  Tests
-assert that both give the same numbers for every emitted kernel, so a figure drawn from
-the counts cannot drift from the code.
+Route 1 (``count_spec``) walks the SymPy expression of every step of a kernel spec (or of
+one degree block), the tree the printer prints.  Route 2 (``count_cpp``) tokenises the
+emitted C++ degree blocks; ``kernel_counts`` sums them into kernels (L bands = degrees
+0 .. L-1).  Tests assert that both routes give the same numbers for every emitted block and
+kernel, so a figure drawn from the counts cannot drift from the code.
 """
 from __future__ import annotations
 
@@ -86,6 +87,7 @@ def _walk(e, c: OpCount) -> None:
 
 
 def count_spec(spec) -> OpCount:
+    """Route 1 for a kernel spec or a block: every step's expression."""
     total = OpCount()
     for step in spec.steps:
         total += count_expr(step.expr)
@@ -94,10 +96,10 @@ def count_spec(spec) -> OpCount:
 
 # --- route 2: the emitted C++ text ---------------------------------------------------
 
-_TOKEN = re.compile(r"\s*(?:(\d+\.\d*(?:e[-+]?\d+)?f?)|([A-Za-z_][\w:]*)|(.))")
-_KERNEL = re.compile(r"^inline SHH_ALWAYS_INLINE void (\w+)_kernel\(Band<(\d+)>, Scalar<(\w+)>, .*?\) \{$(.*?)^\}$",
-                     re.M | re.S)
-_ASSIGN = re.compile(r"^\s*const \w+ \w+ = (.*);$")
+_TOKEN = re.compile(r"\s*(?:(\d+\.\d*(?:e[-+]?\d+)?f?)|([A-Za-z_][\w:.]*)|(.))")
+_BLOCK = re.compile(r"^inline SHH_ALWAYS_INLINE void degree\(shh::detail::Degree<(\d+)>, shh::detail::Scalar<(\w+)>,"
+                    r"\s*shh::detail::At<Level::(\w+)>.*?\) \{$(.*?)^\}$", re.M | re.S)
+_ASSIGN = re.compile(r"^\s*(?:const \w+ )?[\w.]+ = (.*);$")
 
 
 def count_cpp_expression(text: str) -> OpCount:
@@ -122,13 +124,42 @@ def count_cpp_expression(text: str) -> OpCount:
 
 
 def count_cpp(source: str) -> dict[tuple[str, int, str], OpCount]:
-    """Route 2: {(kernel name, L, scalar type): counts} for every kernel body in a generated header."""
+    """Route 2: {(level, degree, scalar type): counts} for every degree block in a generated C++ band file."""
     out = {}
-    for name, bands, scalar, body in _KERNEL.findall(source):
+    for degree, scalar, level, body in _BLOCK.findall(source):
         total = OpCount()
         for line in body.splitlines():
             m = _ASSIGN.match(line)
             if m:
                 total += count_cpp_expression(m.group(1))
-        out[(name, int(bands), scalar)] = total
+        out[(level, int(degree), scalar)] = total
+    return out
+
+
+def kernel_counts(blocks: dict) -> dict[tuple[str, int, str], OpCount]:
+    """{(level, L, scalar): counts} of every kernel the blocks make: a kernel of L bands runs the
+    blocks of degrees 0 .. L-1, so its count is their sum."""
+    out = {}
+    for level, scalar in sorted({(lv, t) for lv, _, t in blocks}):
+        total, degree = OpCount(), 0
+        while (level, degree, scalar) in blocks:
+            total += blocks[(level, degree, scalar)]
+            degree += 1
+            out[(level, degree, scalar)] = OpCount(**total.as_dict())
+    return out
+
+
+def emitted_counts(cpp_folder) -> dict[tuple[str, int, str, str], OpCount]:
+    """{(method, L, level, scalar): counts} of every kernel emitted as C++ under ``cpp_folder``
+    (generated/cpp, or the headers an installed wheel carries), by route 2."""
+    from pathlib import Path
+
+    from .codegen.methods import METHODS
+    out = {}
+    for method in METHODS.values():
+        blocks = {}
+        for path in sorted((Path(cpp_folder) / method.subfolder).glob("shh_l*.hpp")):
+            blocks.update(count_cpp(path.read_text()))
+        for (level, bands, scalar), counts in kernel_counts(blocks).items():
+            out[(method.name, bands, level, scalar)] = counts
     return out

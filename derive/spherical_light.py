@@ -34,7 +34,7 @@ Hard cases (numeric :func:`evaluate`; tests/test_hard_cases_lights.py):
   gradient and Hessian 0 (constant in x);
 * on the surface, d = r exactly (decided exactly): level "value" gives the
   hemisphere (the limit from outside, alpha = 0, L_0^0 = sqrt(pi)); levels
-  "gradient" / "hessian" raise ValueError (unbounded, ~1/sqrt(d - r));
+  "grad" / "hessian" raise ValueError (unbounded, ~1/sqrt(d - r));
 * hence a jump at d = r (L_0^0: sqrt(pi) -> 2 sqrt(pi));
 * r <= 0, non-finite or non-real inputs: ValueError naming the argument.
 Nothing returns NaN.
@@ -48,6 +48,7 @@ import mpmath
 import sympy as sp
 
 from . import harmonics as H
+from .conventions import Level
 
 X = sp.symbols("x0 x1 x2", real=True)           # receiver point x
 Y_CENTRE = sp.symbols("y0 y1 y2", real=True)    # centre y of the light
@@ -226,8 +227,6 @@ def sh_coefficient_hessian(l: int, m: int) -> Matrix:
 
 # ------------------------------------------------------ numeric evaluation
 
-LEVELS = ("value", "gradient", "hessian")
-
 #: Decimal digits that :func:`evaluate` carries beyond ``dps``.  Its formulas
 #: have no catastrophic cancellation (see "Hard cases" in the module
 #: docstring); the guard only absorbs the mild, l-dependent losses of the
@@ -245,12 +244,8 @@ class LightCoefficients(NamedTuple):
     hessians: list | None
 
 
-def _block_size(level: str) -> int:
-    return {"value": 1, "gradient": 4, "hessian": 13}[level]
-
-
 @lru_cache(maxsize=None)
-def _compiled_direction(l: int, level: str):
+def _compiled_direction(l: int, level: Level):
     """One mpmath function per (l, level), returning for m = -l..l the solid
     harmonic S_l^m = r^l Y_l^m (a homogeneous polynomial of degree l, from
     :func:`derive.harmonics.solid_harmonic`), then by level its gradient, then
@@ -263,15 +258,15 @@ def _compiled_direction(l: int, level: str):
     for m in range(-l, l + 1):
         p = sp.Poly(H.solid_harmonic(l, m), *H.XYZ)
         exprs.append(p.as_expr())
-        if level != "value":
+        if level.includes(Level.GRAD):
             grad = [p.diff(v) for v in H.XYZ]
             exprs.extend(g.as_expr() for g in grad)
-            if level == "hessian":
+            if level is Level.HESSIAN:
                 exprs.extend(g.diff(v).as_expr() for g in grad for v in H.XYZ)
     return sp.lambdify(H.XYZ, exprs, modules="mpmath", cse=True)
 
 
-def _direction(l: int, level: str, w, d):
+def _direction(l: int, level: Level, w, d):
     """Y_l^m(u), grad_x Y_l^m(u), H_x Y_l^m(u) for m = -l..l at u = d w, |w| = 1.
 
     With Y(u) = S(u) |u|^-l and S homogeneous of degree l:
@@ -279,7 +274,7 @@ def _direction(l: int, level: str, w, d):
     H_u Y = (H S(w) - l (w grad S^T + grad S w^T) - l S I + l (l+2) S w w^T)/d^2;
     grad_x = -grad_u and H_x = H_u since du/dx = -I (:func:`direction_gradient`,
     :func:`direction_hessian`)."""
-    size = _block_size(level)
+    size = level.per_coefficient
     flat = _compiled_direction(l, level)(*w)
     out = []
     for b in range(0, len(flat), size):
@@ -417,19 +412,23 @@ def _exact_sum_of_squares(values) -> mpmath.mpf:
     return total
 
 
-def _inside(lmax: int, level: str) -> LightCoefficients:
+def _inside(lmax: int, level: Level) -> LightCoefficients:
     """The receiver inside the light: the whole sphere is covered, L_0^0 =
     int_S2 Y_0^0 = sqrt(4 pi), every other L_l^m = 0 (Eq. 1 at alpha = -1),
     and nothing depends on x."""
     n = (lmax + 1) ** 2
     values = [mpmath.sqrt(4 * mpmath.pi)] + [mpmath.mpf(0)] * (n - 1)
-    gradients = [[mpmath.mpf(0)] * 3 for _ in range(n)] if level != "value" else None
-    hessians = [[[mpmath.mpf(0)] * 3 for _ in range(3)] for _ in range(n)] if level == "hessian" else None
+    gradients = [[mpmath.mpf(0)] * 3 for _ in range(n)] if level.includes(Level.GRAD) else None
+    hessians = [[[mpmath.mpf(0)] * 3 for _ in range(3)] for _ in range(n)] if level is Level.HESSIAN else None
     return LightCoefficients(values, gradients, hessians)
 
 
-def evaluate(lmax: int, x: Sequence, y: Sequence, r, level: str = "hessian", dps: int = 30) -> LightCoefficients:
+def evaluate(lmax: int, x: Sequence, y: Sequence, r, level: Level | str = Level.HESSIAN,
+             dps: int = 30) -> LightCoefficients:
     """L_l^m, and by level its gradient and Hessian in x, for all l <= lmax.
+
+    ``level`` is a :class:`~derive.conventions.Level` or its name ("value",
+    "grad", "hessian"); any other raises ValueError naming the choices.
 
     Inputs are converted with mpmath.mpf at dps digits (pass strings or mpf
     to keep more precision than a float holds; a float is converted exactly).
@@ -471,15 +470,14 @@ def evaluate(lmax: int, x: Sequence, y: Sequence, r, level: str = "hessian", dps
       L_l^m = 0, and the gradient and Hessian are exactly zero (the
       coefficients are constant inside).
     * d = r (on the surface): level "value" returns the limit from outside,
-      the hemisphere alpha = 0 (L_0^0 = sqrt(pi)); levels "gradient" and
+      the hemisphere alpha = 0 (L_0^0 = sqrt(pi)); levels "grad" and
       "hessian" raise ValueError, since grad alpha ~ 1/sqrt(d - r) is
       unbounded there (and zero inside: no one-sided value is the derivative).
     * Hence L is discontinuous at d = r: it jumps from the hemisphere
       (d -> r+) to the full sphere (d < r); L_0^0 jumps by sqrt(pi).  Near
       tangency from outside, L = hemisphere + O(sqrt(d - r))."""
     _check_l(lmax)
-    if level not in LEVELS:
-        raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
+    level = Level.parse(level)
     if not isinstance(dps, int) or dps < 1:
         raise ValueError(f"dps must be a positive integer, got dps={dps!r}")
     with mpmath.workdps(dps):
@@ -494,13 +492,13 @@ def evaluate(lmax: int, x: Sequence, y: Sequence, r, level: str = "hessian", dps
     if q < 0:
         with mpmath.workdps(dps):
             return _inside(lmax, level)
-    if q == 0 and level != "value":
+    if q == 0 and level is not Level.VALUE:
         raise ValueError(
             f"receiver x is on the surface of the light: d = |y - x| = r = {rr}; the gradient and "
             f"Hessian of L_l^m are unbounded there (grad alpha grows like 1/sqrt(d - r)), so only "
             f"level='value' is defined on the surface (the hemisphere, alpha = 0)"
         )
-    size = _block_size(level)
+    size = level.per_coefficient
     values, gradients, hessians = [], [], []
     with mpmath.workdps(dps + GUARD_DIGITS):
         u, d2, r2, q = [+c for c in u], +d2, +r2, +q  # round the exact values

@@ -3,19 +3,18 @@ from __future__ import annotations
 
 import concurrent.futures
 import ctypes
-import hashlib
 import os
 import pathlib
-import subprocess
 
 import numpy as np
 
-from derive import reference
+from derive import compile_cache, reference
+from derive.codegen.methods import METHODS
+from derive.conventions import LEVELS, Level
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
 BUILD = ROOT / "build" / "tests"
-LEVELS = ("value", "grad", "hessian")
 EPS = {"double": np.finfo(np.float64).eps, "float": np.finfo(np.float32).eps}
 
 
@@ -75,7 +74,7 @@ def tolerance(kind: str, precision: str, bands: int) -> np.ndarray:
     linearly in l: we allow 8 (l + 1) ulps of the scaled size.  The worst measured error is
     about 2 (l + 1) ulps (double values at L = 16, C++ kernels)."""
     s, l = band_scale(bands)
-    order = {"value": 0, "grad": 1, "hessian": 2}[kind]
+    order = Level(kind).order
     return 8.0 * (l + 1) * EPS[precision] * s * (l + 1.0) ** order
 
 
@@ -96,20 +95,10 @@ def assert_close(kind, got, want, precision, bands, what=""):
 CXXFLAGS = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 
 
-def _digest(*parts) -> str:
-    h = hashlib.sha256()
-    for p in parts:
-        h.update(p if isinstance(p, bytes) else str(p).encode())
-    return h.hexdigest()[:16]
-
-
-def generated_digest() -> str:
-    files = sorted((GENERATED / "cpp").rglob("*.hpp"))
-    return _digest(*(f.read_bytes() for f in files), (ROOT / "tests" / "cpp" / "harness.cpp").read_bytes())
-
-
-METHOD_FLAGS = {"ssh": [], "scd": ['-DSHH_HEADER="shh_scd.hpp"', "-DSHH_NS=shh::scd"],
-                "closed_form": ['-DSHH_HEADER="shh_closed_form.hpp"', "-DSHH_NS=shh::closed_form"]}
+def method_flags(method: str) -> list[str]:
+    """How tests/cpp/harness.cpp picks a method: its header and namespace (SHH_HEADER, SHH_NS)."""
+    m = METHODS[method]
+    return [f'-DSHH_HEADER="{m.cpp_header}"', f"-DSHH_NS={m.cpp_namespace}"]
 
 
 # The entries harness (normalising, blocked and contracted entry points) instantiates many more
@@ -124,17 +113,19 @@ def entries_flags(bands: int) -> tuple:
 
 
 def build_harness(bands: int, extra_flags=(), tag="o2", method="ssh") -> pathlib.Path:
-    """Compile tests/cpp/harness.cpp for one band count into a shared library (cached by content)."""
-    extra_flags = tuple(METHOD_FLAGS[method]) + tuple(extra_flags)
-    out = BUILD / f"harness-{method}-{tag}-L{bands:02d}-{_digest(generated_digest(), extra_flags)}.so"
-    if not out.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        cmd = (["g++"] + CXXFLAGS + list(extra_flags) +
-               ["-shared", "-fPIC", f"-I{GENERATED / 'cpp'}", f"-DSHH_HARNESS_LMIN={bands}",
-                f"-DSHH_HARNESS_LMAX={bands}", str(ROOT / "tests" / "cpp" / "harness.cpp"), "-o", str(out) + ".tmp"])
-        subprocess.run(cmd, check=True, capture_output=True, text=True)
-        os.replace(str(out) + ".tmp", out)
-    return out
+    """Compile tests/cpp/harness.cpp for one band count into a shared library (cached by content);
+    SHH_MAX_BANDS keeps the bands above it out of the translation unit."""
+    flags = (CXXFLAGS + method_flags(method) + list(extra_flags) +
+             [f"-I{GENERATED / 'cpp'}", f"-DSHH_MAX_BANDS={bands}", f"-DSHH_HARNESS_LMIN={bands}",
+              f"-DSHH_HARNESS_LMAX={bands}"])
+    return compile_cache.build([ROOT / "tests" / "cpp" / "harness.cpp"], flags, kind="shared", cache_dir=BUILD,
+                               name=f"harness-{method}-{tag}-L{bands:02d}")
+
+
+def build_program(source, extra_flags=(), name=None) -> pathlib.Path:
+    """Compile one C++ program against the generated headers (cached by content)."""
+    flags = CXXFLAGS + list(extra_flags) + [f"-I{GENERATED / 'cpp'}"]
+    return compile_cache.build([source], flags, cache_dir=BUILD, name=name)
 
 
 def build_all(bands_list, extra_flags=(), tag="o2", method="ssh", entries=False) -> dict[int, pathlib.Path]:
@@ -164,7 +155,7 @@ class CppKernels:
         ptr = lambda a: a.ctypes.data_as(ctypes.POINTER(ctype))
         rc = fn(bands, LEVELS.index(level), ptr(xyz), ctypes.c_size_t(n), ptr(ylm), ptr(grad), ptr(hess))
         assert rc == 0, f"harness has no kernel for L = {bands}"
-        return {"value": (ylm,), "grad": (ylm, grad), "hessian": (ylm, grad, hess)}[level]
+        return (ylm, grad, hess)[:Level(level).order + 1]
 
     ENTRIES = {"normalized": 0, "block": 1, "normalized_block": 2, "contract": 3, "contract_normalized_block": 4}
     CHANNELS = 3

@@ -44,16 +44,13 @@ def test_cpp_unit_sphere_invariants(libs, bands):
     assert (np.abs(np.trace(h, axis1=-2, axis2=-1) + l * (l + 1) * y) <= tol).all()
 
 
-def _compile_and_run(tmp_path, source, flags, name):
-    exe = tmp_path / name
-    cmd = ["g++"] + S.CXXFLAGS + flags + [f"-I{S.GENERATED / 'cpp'}", str(S.ROOT / "tests" / "cpp" / source),
-                                         "-o", str(exe)]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+def _compile_and_run(source, flags, name):
+    exe = S.build_program(S.ROOT / "tests" / "cpp" / source, flags, name)
     return subprocess.run([str(exe)], capture_output=True, text=True)
 
 
-def test_cpp_under_address_and_undefined_sanitizers(tmp_path):
-    r = _compile_and_run(tmp_path, "sanitize_main.cpp",
+def test_cpp_under_address_and_undefined_sanitizers():
+    r = _compile_and_run("sanitize_main.cpp",
                          ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"],
                          "sanitize")
     assert r.returncode == 0, r.stdout + r.stderr
@@ -61,8 +58,8 @@ def test_cpp_under_address_and_undefined_sanitizers(tmp_path):
     assert r.stdout.count("0 violations") == 6, r.stdout
 
 
-def test_glm_overload_with_the_supplement_signature(tmp_path):
-    r = _compile_and_run(tmp_path, "glm_main.cpp", [], "glm")
+def test_glm_overload_with_the_supplement_signature():
+    r = _compile_and_run("glm_main.cpp", [], "glm")
     assert r.returncode == 0, r.stderr
     rows = np.array([[float(v) for v in line.split()] for line in r.stdout.splitlines()])
     xyz = S.unit(np.array([[0.36, 0.48, 0.8]], dtype=np.float32).astype(np.float64))

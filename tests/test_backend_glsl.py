@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import support as S
-from derive.codegen.glsl_harness import STRIDE, compute_shader, kernel_file
+from derive.codegen.glsl_harness import compute_shader, kernel_file, stride
 
 moderngl = pytest.importorskip("moderngl")
 EXECUTED_BANDS = range(1, 9)
@@ -77,14 +77,14 @@ def run_variant(ctx, bands, level, precision, xyz, variant, coeffs=None):
     pts = np.ascontiguousarray(xyz, dtype=dtype)
     n, size = len(pts), bands * bands
     k = 1 if "contract" in variant else size
-    buffers = [ctx.buffer(pts.tobytes()), ctx.buffer(reserve=n * STRIDE[level] * k * pts.itemsize)]
+    buffers = [ctx.buffer(pts.tobytes()), ctx.buffer(reserve=n * stride(level) * k * pts.itemsize)]
     if coeffs is not None:
         buffers.append(ctx.buffer(np.ascontiguousarray(coeffs, dtype=dtype).tobytes()))
     for binding, buf in enumerate(buffers):
         buf.bind_to_storage_buffer(binding)
     program["count"].value = n
     program.run(group_x=(n + 31) // 32)
-    res = np.frombuffer(buffers[1].read(), dtype=dtype).reshape(n, STRIDE[level] * k)
+    res = np.frombuffer(buffers[1].read(), dtype=dtype).reshape(n, stride(level) * k)
     for obj in buffers + [program]:
         obj.release()
     parts = [res[:, :k]]

@@ -1,13 +1,10 @@
 """Python (NumPy) backend: every L to 16, every level, float64 and float32, against the reference."""
-import sys
-
 import numpy as np
 import pytest
 
 import support as S
 
-sys.path.insert(0, str(S.GENERATED / "python"))
-import shh_kernels  # noqa: E402  (the generated package)
+import shh_kernels
 
 FUNCS = {"value": shh_kernels.sh, "grad": shh_kernels.sh_grad, "hessian": shh_kernels.sh_hessian}
 

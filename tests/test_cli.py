@@ -42,6 +42,7 @@ def test_json_to_file(tmp_path):
     out = tmp_path / "a.json"
     r = run("audit", "--lmax", "2", "--format", "json", "--out", str(out))
     assert r.returncode == 0, r.stderr
+    assert "\r" not in r.stderr              # stderr is a pipe: no progress bar
     rows = json.loads(out.read_text())
     assert {row["equation"] for row in rows} >= {str(n) for n in range(1, 38)}
 

@@ -1,16 +1,13 @@
 """The comparison paths of Fig. 2 run and are right: SCD (C++ and Python, L to 16, away from the
 poles, where it divides by sin theta) and the closed form (C++ and Python, L to 8)."""
-import sys
-
 import numpy as np
 import pytest
 
 import support as S
 
-sys.path.insert(0, str(S.GENERATED / "python"))
-import shh_kernels  # noqa: E402
-import shh_kernels.closed_form as closed_form  # noqa: E402
-import shh_kernels.scd as scd  # noqa: E402
+import shh_kernels
+import shh_kernels.closed_form as closed_form
+import shh_kernels.scd as scd
 
 LIMIT = {"scd": 16, "closed_form": 8}
 # C++ SCD kernels compile about twice as slowly as SSH ones (55 s for L = 16): the C++ test covers

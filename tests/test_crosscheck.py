@@ -4,16 +4,13 @@ Conventions, written out: scipy's sph_harm_y(l, m, theta, phi) is the complex SH
 Condon-Shortley phase, so Y_l^m = sqrt2 Re (m > 0), Re (m = 0), sqrt2 Im of m = |m| (m < 0).
 sphericart's real SH omit the Condon-Shortley phase: Y_sphericart = (-1)^|m| Y_ours; its
 arrays are (N, L*L), (N, 3, L*L), (N, 3, 3, L*L) with the same index i = l(l+1)+m."""
-import sys
-
 import numpy as np
 import pytest
 import scipy.special
 
 import support as S
 
-sys.path.insert(0, str(S.GENERATED / "python"))
-import shh_kernels  # noqa: E402
+import shh_kernels
 
 sphericart = pytest.importorskip("sphericart")
 

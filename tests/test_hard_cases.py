@@ -26,16 +26,13 @@ normalising block entry errs by up to 134 ulps of s_l near the pole (l = 15), wi
 8 (l + 1) + l (l + 1) = 368.  The worst measured
 error is about 2 (l + 1) ulps of s_l, a quarter of the bound.
 """
-import sys
-
 import numpy as np
 import pytest
 
 import support as S
 from derive.bench import accuracy
 
-sys.path.insert(0, str(S.GENERATED / "python"))
-import shh_kernels  # noqa: E402
+import shh_kernels
 
 DOUBLE_BANDS = list(range(1, 17))
 FLOAT_BANDS = list(range(1, 9))

@@ -30,6 +30,7 @@ import sympy as sp
 
 from derive import harmonics as H
 from derive import spherical_light as S
+from derive.conventions import Level
 
 LMAX = 8
 REF_DPS = 150
@@ -113,9 +114,9 @@ def _entries(values, gradients, hessians):
     """(kind, l, value) for every number of a result, in a fixed order."""
     out = []
     for i, (l, m) in enumerate(_lm(LMAX)):
-        out.append(("value", l, values[i]))
-        out += [("gradient", l, g) for g in gradients[i]]
-        out += [("hessian", l, hessians[i][a][b]) for a in range(3) for b in range(3)]
+        out.append((Level.VALUE, l, values[i]))
+        out += [(Level.GRAD, l, g) for g in gradients[i]]
+        out += [(Level.HESSIAN, l, hessians[i][a][b]) for a in range(3) for b in range(3)]
     return out
 
 
@@ -182,7 +183,7 @@ def test_far_field_default_dps_is_float64_accurate_vs_dps150(s):
     high = S.evaluate(LMAX, x, y, r, dps=REF_DPS)
     worst, bad = _float64_errors(_entries(*got), _entries(*high))
     assert not bad, (worst, bad[:5])
-    assert set(worst) == {"value", "gradient", "hessian"}
+    assert set(worst) == set(Level)
     # and the dps=30 numbers themselves agree with dps=150 to ~29 digits (their
     # own rounding to 30 digits is ~1e-31): the 10 guard digits are not used up
     assert not _mp_failures(_entries(*got), _entries(*high), "1e-29")
@@ -300,9 +301,9 @@ def test_near_tangency_derivatives_grow_like_the_cap():
 def _entries_small(res):
     out = []
     for i in range(len(res.values)):
-        out.append(("value", i, res.values[i]))
-        out += [("gradient", i, g) for g in res.gradients[i]]
-        out += [("hessian", i, v) for row in res.hessians[i] for v in row]
+        out.append((Level.VALUE, i, res.values[i]))
+        out += [(Level.GRAD, i, g) for g in res.gradients[i]]
+        out += [(Level.HESSIAN, i, v) for row in res.hessians[i] for v in row]
     return out
 
 
@@ -340,7 +341,7 @@ def test_on_the_surface_value_is_the_hemisphere(x, y, r):
             assert abs(g - e) < 1e-25, (l, m, g, e)
 
 
-@pytest.mark.parametrize("level", ["gradient", "hessian"])
+@pytest.mark.parametrize("level", [Level.GRAD, Level.HESSIAN])
 @pytest.mark.parametrize("x, y, r", SURFACE[:2])
 def test_on_the_surface_derivatives_raise(x, y, r, level):
     with pytest.raises(ValueError, match=r"on the surface of the light.*unbounded.*1/sqrt\(d - r\)"):
@@ -359,7 +360,7 @@ def _inside_points():
     ]
 
 
-@pytest.mark.parametrize("level", ["value", "gradient", "hessian"])
+@pytest.mark.parametrize("level", list(Level))
 def test_inside_the_light_is_the_whole_sphere(level):
     # Inside, the light is seen in every direction: int_S2 Y_l^m = 4 pi Y_0^0 delta_l0
     # = sqrt(4 pi) delta_l0 (orthogonality to Y_0^0 = 1/(2 sqrt(pi))), constant in x.
@@ -372,15 +373,15 @@ def test_inside_the_light_is_the_whole_sphere(level):
         with mpmath.workdps(40):
             assert abs(got.values[0] - 2 * mpmath.sqrt(mpmath.pi)) < 1e-28
         assert all(v == 0 for v in got.values[1:])
-        if level == "value":
+        if level is Level.VALUE:
             assert got.gradients is None and got.hessians is None
         else:
             assert all(c == 0 for g in got.gradients for c in g)
             assert len(got.gradients) == len(got.values)
-        if level == "hessian":
+        if level is Level.HESSIAN:
             assert all(c == 0 for h in got.hessians for row in h for c in row)
             assert len(got.hessians) == len(got.values)
-        elif level == "gradient":
+        elif level is Level.GRAD:
             assert got.hessians is None
 
 

@@ -6,8 +6,10 @@ import pytest
 import sympy as sp
 
 import support as S
+from derive.codegen.methods import METHODS
 from derive.codegen.printers import CppPrinter
-from derive.opcount import OpCount, count_cpp, count_cpp_expression, count_expr
+from derive.conventions import LEVELS, Level
+from derive.opcount import OpCount, count_cpp, count_cpp_expression, count_expr, kernel_counts
 
 x, y, z, a, b, c = sp.symbols("x y z a b c", real=True)
 K = sp.Symbol("K0", real=True)  # a placeholder constant, as the kernel specs carry them
@@ -44,24 +46,42 @@ def test_the_cpp_route_reads_the_same_from_the_printed_text(expr, want, precisio
     assert count_cpp_expression(CppPrinter(precision, CONSTANTS).doprint(expr)) == want
 
 
-def _comment_counts(text):
-    """The route-1 counts that the emitter wrote above each kernel."""
-    found = re.findall(r"^// Operations \(derive\.opcount\): (\d+) mul, (\d+) add, (\d+) div, (\d+) sqrt, "
-                       r"(\d+) trig\.\ntemplate <class V, class Out>\ninline SHH_ALWAYS_INLINE void (\w+)_kernel\(Band<(\d+)>, "
-                       r"Scalar<(\w+)>", text, re.M)
-    return {(n, int(L), t): OpCount(*map(int, nums)) for *nums, n, L, t in found}
+def _block_comments(text):
+    """The route-1 counts that the emitter wrote above each degree block of a band file."""
+    found = re.findall(r"^// (\w+), degree (\d+), (\w+)\. Operations \(derive\.opcount\): (\d+) mul, (\d+) add, "
+                       r"(\d+) div, (\d+) sqrt, (\d+) trig\.$", text, re.M)
+    return {(Level.parse({"sh": "value", "sh_grad": "grad", "sh_hessian": "hessian"}[name]), int(d), t):
+            OpCount(*map(int, nums)) for name, d, t, *nums in found}
 
 
-def test_both_routes_agree_on_every_emitted_cpp_kernel():
-    checked = 0
-    for path in sorted((S.GENERATED / "cpp").rglob("shh_l*.hpp")):
-        text = path.read_text()
-        route1, route2 = _comment_counts(text), count_cpp(text)
-        assert route1 and route1.keys() == route2.keys(), path
-        for key in route1:
-            assert route1[key] == route2[key], (path, key, route1[key], route2[key])
-            checked += 1
-    assert checked == 16 * 6 * 2 + 8 * 6  # ssh and scd for L = 1..16, closed form to 8; 3 levels x 2 types
+def _kernel_comments(text):
+    """The route-1 counts of the kernels of L bands that a band file's banner lists."""
+    found = re.findall(r"^//   (\w+)<(\d+), (\w+)>: (\d+) mul, (\d+) add, (\d+) div, (\d+) sqrt, (\d+) trig$",
+                       text, re.M)
+    names = {l.kernel: l for l in LEVELS}
+    return {(names[name], int(L), t): OpCount(*map(int, nums)) for name, L, t, *nums in found}
+
+
+def test_both_routes_agree_on_every_emitted_cpp_block_and_kernel():
+    blocks = kernels = 0
+    for method in METHODS.values():
+        route2_blocks, route1_kernels = {}, {}
+        for path in sorted((S.GENERATED / "cpp" / method.subfolder).glob("shh_l*.hpp")):
+            text = path.read_text()
+            route1, route2 = _block_comments(text), count_cpp(text)
+            assert route1 and route1.keys() == route2.keys(), path
+            for key in route1:
+                assert route1[key] == route2[key], (path, key, route1[key], route2[key])
+                blocks += 1
+            route2_blocks.update(route2)
+            route1_kernels.update(_kernel_comments(text))
+        route2_kernels = kernel_counts(route2_blocks)
+        assert route1_kernels.keys() == route2_kernels.keys(), method.name
+        for key in route1_kernels:
+            assert route1_kernels[key] == route2_kernels[key], (method.name, key)
+            kernels += 1
+    # ssh and scd for L = 1..16, closed form to 8; 3 levels x 2 types; a kernel per block
+    assert blocks == kernels == (16 + 16 + 8) * 6
 
 
 def test_committed_figure_and_tables_are_reproduced(tmp_path):

@@ -1,4 +1,5 @@
 """The README's examples run as printed."""
+import os
 import re
 import subprocess
 import sys
@@ -19,18 +20,22 @@ def test_readme_starts_with_the_two_commands():
     assert [line.split("#")[0].strip() for line in first] == ["make reproduce", "make test"]
 
 
-def test_cpp_example(tmp_path):
-    src = tmp_path / "example.cpp"
-    src.write_text(block("cpp"))
-    exe = tmp_path / "example"
-    subprocess.run(["g++"] + S.CXXFLAGS + [f"-I{S.GENERATED / 'cpp'}", str(src), "-o", str(exe)], check=True)
+def test_cpp_example():
+    # A fixed path, as the cache key names the source; written atomically, as another run may read it.
+    src = S.BUILD / "readme_example.cpp"
+    src.parent.mkdir(parents=True, exist_ok=True)
+    tmp = src.with_name(f".readme_example.{os.getpid()}.cpp")
+    tmp.write_text(block("cpp"))
+    os.replace(tmp, src)
+    exe = S.build_program(src)
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
     assert out.startswith("Y_2^1 = ")
 
 
-def test_python_example():
-    r = subprocess.run([sys.executable, "-c", block("python")], capture_output=True, text=True,
-                       env={"PYTHONPATH": str(S.GENERATED / "python")})
+def test_python_example(tmp_path):
+    # as a user runs it: shh_kernels is installed with the package, nothing is put on the path
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([sys.executable, "-c", block("python")], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert r.returncode == 0 and not r.stderr, r.stderr
     ratios = r.stdout.split("] [")[1].strip(" []\n").split()
     assert [round(float(v), 12) for v in ratios] == [-6.0, -6.0]

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from derive import shading
+from derive.conventions import Level, sh_index
 from derive.scene import lighting, render
 from derive.scene.grid import CORNERS, Grid, GridBuilder, GridDomain, hessian_reducer
 from derive.scene.schema import Material, Plane
@@ -244,7 +245,7 @@ def test_uniform_grid_keeps_the_cells_on_the_plane(depth):
     assert np.abs(grid.positions[grid.leaf_corners] - (lo[:, None] + CORNERS[None] * (hi - lo)[:, None])).max() <= 1e-12
     assert np.array_equal(np.unique(grid.leaf_corners), np.arange(len(grid.positions)))
     # vertex lighting is the lighting there
-    ref = _reference_sample(grid.positions, "gradient")
+    ref = _reference_sample(grid.positions, Level.GRAD)
     assert np.abs(grid.values - ref.values).max() <= 1e-13 * np.abs(ref.values).max()
     assert np.abs(grid.gradients - ref.gradients).max() <= 1e-13 * np.abs(ref.gradients).max()
     # no Hessian anywhere, gradients at exactly these bands
@@ -257,7 +258,7 @@ def test_uniform_grid_keeps_the_cells_on_the_plane(depth):
 def _independent_estimates(grid):
     """Per leaf: max_c 1/8 sum_a h_a^2 max_v sum_l W_cl sqrt((2l+1)/(4 pi)) |H_aa,l.,c|_2, from
     full Hessians evaluated afresh and reduced here by explicit loops over the bands."""
-    full = _reference_sample(grid.positions, "hessian").hessians                 # (V, 3, B, 3, 3)
+    full = _reference_sample(grid.positions, Level.HESSIAN).hessians                 # (V, 3, B, 3, 3)
     diag = np.diagonal(full, axis1=-2, axis2=-1)                                # (V, 3, B, 3)
     factor = np.zeros((len(grid.positions), 3, 3))
     for l in range(BANDS):
@@ -294,7 +295,7 @@ def test_adaptive_grid_with_a_loose_tolerance_stops_by_tolerance():
     _check_partition(grid)
     lo, hi = _leaf_boxes(grid)
     assert np.all(lo[:, 2] <= 1e-12) and np.all(hi[:, 2] >= -1e-12)
-    ref = _reference_sample(grid.positions, "gradient")
+    ref = _reference_sample(grid.positions, Level.GRAD)
     assert np.abs(grid.values - ref.values).max() <= 1e-13 * np.abs(ref.values).max()
     assert np.abs(grid.gradients - ref.gradients).max() <= 1e-13 * np.abs(ref.gradients).max()
     assert set(builder.kernels.calls) == {("sh_hessian", BANDS)}
@@ -356,7 +357,7 @@ def test_hessian_reducer_matches_a_direct_computation():
     want = np.zeros((6, 3, 3))
     for m, c, a in product(range(6), range(3), range(3)):
         for l in range(bands):
-            entries = [h[m, c, l * (l + 1) + k, a] for k in range(-l, l + 1)]
+            entries = [h[m, c, sh_index(l, k), a] for k in range(-l, l + 1)]
             want[m, c, a] += weights[c, l] * math.sqrt((2 * l + 1) / (4 * math.pi)) * math.sqrt(sum(e * e for e in entries))
     assert got.shape == (6, 3, 3)
     assert np.abs(got - want).max() <= 1e-14 * np.abs(want).max()

@@ -13,6 +13,7 @@ import pytest
 
 from derive import shading
 from derive import spherical_light as SL
+from derive.conventions import Level
 from derive.scene import lighting
 
 RNG_SEED = 20240611
@@ -75,7 +76,7 @@ def test_single_light_matches_mpmath_reference(kernels, name, bands):
         assert scale > 0
         assert np.abs(got - want).max() <= 1e-13 * scale
     # the lower levels give the same numbers
-    v1, g1, _ = lighting.single_light(kernels, np.array([x], float), y, r, bands, "gradient")
+    v1, g1, _ = lighting.single_light(kernels, np.array([x], float), y, r, bands, Level.GRAD)
     v0, g0, h0 = lighting.single_light(kernels, np.array([x], float), y, r, bands, "value")
     assert g0 is None and h0 is None
     assert np.abs(v0[0] - rv).max() <= 1e-13 * np.abs(rv).max()
@@ -217,13 +218,13 @@ def _central_differences(fn, points, h):
 def test_gradient_matches_finite_differences_of_values(kernels):
     fd = _central_differences(lambda p: lighting.evaluate(kernels, FD_LIGHTS, p, 5, "value").values,
                               FD_POINTS, FD_STEP)
-    got = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, "gradient").gradients
+    got = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, Level.GRAD).gradients
     assert got.shape == fd.shape == (3, 3, 25, 3)
     assert np.abs(got - fd).max() <= FD_TOL * np.abs(got).max()
 
 
 def test_hessian_matches_finite_differences_of_gradients(kernels):
-    fd = _central_differences(lambda p: lighting.evaluate(kernels, FD_LIGHTS, p, 5, "gradient").gradients,
+    fd = _central_differences(lambda p: lighting.evaluate(kernels, FD_LIGHTS, p, 5, Level.GRAD).gradients,
                               FD_POINTS, FD_STEP)
     got = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, "hessian")
     assert got.hessians.shape == fd.shape == (3, 3, 25, 3, 3)
@@ -367,10 +368,12 @@ def test_point_inside_or_on_a_light_raises(kernels):
     assert str(inside) in str(info.value)
     on_surface = [1.0, 0.0, 0.0]                               # d = r = 1 exactly
     with pytest.raises(ValueError) as info:
-        lighting.evaluate(kernels, lights, np.array([on_surface]), 3, "gradient")
+        lighting.evaluate(kernels, lights, np.array([on_surface]), 3, "grad")
     assert str(on_surface) in str(info.value)
-    with pytest.raises(ValueError, match="level"):
+    with pytest.raises(ValueError, match="level must be one of value, grad, hessian, got 'curvature'"):
         lighting.evaluate(kernels, lights, np.zeros((1, 3)), 3, "curvature")
+    with pytest.raises(ValueError, match="got 'gradient'"):             # one spelling: grad
+        lighting.evaluate(kernels, lights, np.zeros((1, 3)), 3, "gradient")
 
 
 def test_kernel_calls_count_calls_and_points():
@@ -396,7 +399,7 @@ def test_kernel_calls_count_calls_and_points():
     assert sum(k.calls.values()) == 4
 
 
-@pytest.mark.parametrize("level, kernel", [("value", "sh"), ("gradient", "sh_grad"), ("hessian", "sh_hessian")])
+@pytest.mark.parametrize("level, kernel", [(Level.VALUE, "sh"), ("grad", "sh_grad"), (Level.HESSIAN, "sh_hessian")])
 def test_each_level_calls_only_its_kernel(level, kernel):
     """Points go in chunks; a chunk's (point, light) pairs that are not skipped go to the
     kernel pair_batch at a time.  10 points in chunks of 4 (4, 4, 2) with 3 lights: 12, 12

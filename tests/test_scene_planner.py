@@ -1,4 +1,4 @@
-"""The planner (derive/scene/planner.py), the simulation (simulate.py) and `shh scene`.
+"""The planner (derive/scene/planner.py), the simulation (simulate.py), its results and report, and `shh scene`.
 
 Small scenes (tiny images, shallow grids) keep this file to a few seconds.  Kernel calls are
 counted by lighting.KernelCalls, the only way the scene code reaches the generated kernels.
@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from derive.cli import main
-from derive.scene import lighting, planner, render, simulate
+from derive.conventions import MAX_BANDS, Level
+from derive.scene import lighting, planner, render, report, simulate
 from derive.scene.schema import load_scene, packaged_scenes, parse_scene
 
 TINY = """
@@ -94,7 +95,7 @@ def test_sharper_glossy_lobes_need_more_bands():
         assert plan.bands == max(3, bands[-1])
     assert bands == sorted(bands) and bands[0] < bands[-1]
     # the lobe exp(-l^2/(2n)) of n = 128 needs about sqrt(2 n ln 20) = 39 bands: capped
-    assert bands[-1] == planner.MAX_BANDS
+    assert bands[-1] == MAX_BANDS
     assert any("capped at 16" in d.reason for d in planner.make_plan(tiny(material=material)).decisions)
 
 
@@ -122,7 +123,8 @@ def test_only_the_planned_levels_are_evaluated(mode, expect):
     plan = planner.make_plan(tiny(mode=mode))
     planned = {name for name, _, _ in plan.kernels()}
     assert {name for (name, _) in kernels.calls} == planned
-    assert ("uniform" in result) == (mode == "uniform") and ("adaptive" in result) == (mode == "adaptive")
+    assert (result.uniform is not None) == (mode == "uniform") and (result.adaptive is not None) == (mode == "adaptive")
+    assert set(plan.levels.values()) <= set(Level)
 
 
 def test_compare_evaluates_hessians_only_for_the_adaptive_grid():
@@ -195,22 +197,23 @@ def test_compare_json_has_the_documented_fields(tmp_path, capsys):
     assert data["claim"]["holds"] == (data["adaptive"]["rmse"] < data["uniform"]["rmse"])
     for name in ("reference", "uniform", "adaptive", "uniform_error", "adaptive_error", "adaptive_cells", "compare"):
         assert (tmp_path / "img" / "tiny" / f"{name}.png").stat().st_size > 0
-    assert "adaptive grid [" in captured.err and "100%" in captured.err      # the progress bar
+    # stderr is not a terminal here: no progress bar, no carriage returns
+    assert "\r" not in captured.err and "adaptive grid" not in captured.err
 
 
 def test_grid_images_converge_to_the_reference():
     """A deeper uniform grid is closer to the reference; the grid image is not the reference itself."""
     scene = tiny(mode="uniform")
-    errors = [simulate.run(with_grid(scene, uniform_depth=d, max_depth=4))["uniform"]["rmse_linear"] for d in (0, 2, 4)]
+    errors = [simulate.run(with_grid(scene, uniform_depth=d, max_depth=4)).uniform.error.rmse_linear for d in (0, 2, 4)]
     assert errors[0] > errors[1] > errors[2] > 0
 
 
 def test_irradiance_points_converge_to_the_exact_lighting():
     errors = []
     for depth in (2, 4):
-        point = simulate.run(with_grid(tiny(mode="uniform"), uniform_depth=depth))["irradiance"][0]
-        assert all(v > 0 for v in point["exact"])
-        errors.append(np.abs(np.subtract(point["uniform"], point["exact"])).max() / max(point["exact"]))
+        point = simulate.run(with_grid(tiny(mode="uniform"), uniform_depth=depth)).irradiance[0]
+        assert all(v > 0 for v in point.exact)
+        errors.append(np.abs(np.subtract(point.grids["uniform"], point.exact)).max() / max(point.exact))
     # O(h^2): a quarter of the cell size, about a sixteenth of the error
     assert errors[1] < errors[0] / 8 and errors[1] < 0.01, errors
 
@@ -227,6 +230,7 @@ def test_explain_prints_every_decision_without_running(capsys, monkeypatch):
     for topic in ("bands[floor]", "level[reference]", "level[uniform grid]", "level[adaptive grid]", "lights", "cells"):
         assert topic in text, topic
     assert "because" in text and "sh_hessian L=" in text
+    assert "grad (sh_grad)" in text and "gradient (" not in text       # one spelling of the levels
 
 
 def test_bad_scene_file_names_the_key(tmp_path):
@@ -253,17 +257,45 @@ def test_packaged_scenes_are_listed_and_cover_the_issue(capsys):
 
 def test_progress_bar_reaches_the_total():
     stream = io.StringIO()
-    bar = simulate.Progress(stream=stream)
-    bar.start("grid", 10)
-    bar.advance(4)
-    bar.finish("done")
+    progress = simulate.BuildProgress(enabled=True, stream=stream)
+    with progress.phase("grid", lambda: 10) as bar:
+        progress.advance(4)                                 # the grid builder's callback
+        bar.set_postfix_str("done")
     text = stream.getvalue()
-    assert " 40% 4 vertices" in text and "100%" in text and text.endswith("\n")
-    silent = io.StringIO()
-    quiet = simulate.Progress(stream=silent, enabled=False)
-    quiet.start("grid", 10)
-    quiet.finish()
-    assert silent.getvalue() == ""
+    # the estimate (10) was the total while building; the finished build is 100% of what it lit
+    assert "grid:  40%" in text and "4/10 [" in text and "grid: 100%" in text and "4/4 [" in text
+    assert "vertices/s" in text and "grid: 0" not in text          # the total is known from the start
+    assert "done" in text and text.endswith("\n")
+    progress.advance(3)                                     # between phases: nothing drawn
+    assert stream.getvalue() == text
+
+
+def test_progress_bar_is_quiet_off_a_terminal_and_when_disabled():
+    def no_estimate():
+        raise AssertionError("a bar that does not draw needs no estimate")
+    for enabled in (None, False):                           # a StringIO is not a terminal
+        stream = io.StringIO()
+        progress = simulate.BuildProgress(enabled=enabled, stream=stream)
+        with progress.phase("grid", no_estimate) as bar:
+            progress.advance(4)
+            bar.set_postfix_str("done")
+        assert stream.getvalue() == ""
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+    terminal = Terminal()
+    with simulate.BuildProgress(stream=terminal).phase("grid", lambda: 10):   # enabled=None, on a terminal
+        pass
+    assert "grid:   0%" in terminal.getvalue()
+
+
+def test_a_run_draws_one_bar_per_build():
+    stream = io.StringIO()
+    simulate.run(tiny(mode="adaptive"), progress=simulate.BuildProgress(enabled=True, stream=stream))
+    final = stream.getvalue().rstrip("\n").split("\r")[-1]
+    assert final.startswith("adaptive grid: 100%") and "vertices/s" in final and "stopped by" in final
+    assert stream.getvalue().count("\n") == 1
 
 
 def test_no_image_means_no_rays_and_no_reference(capsys, tmp_path):
@@ -303,15 +335,32 @@ def test_planned_bands_stay_within_the_truncation_bound():
 def test_a_vertex_budget_run_is_reproducible():
     """Without a time budget, two runs give the same grids and images (timings aside)."""
     runs = [simulate.run(tiny(mode="adaptive")) for _ in range(2)]
-    for key in ("rmse", "psnr", "vertices", "leaves", "bytes", "depth_histogram", "max_estimate"):
-        assert runs[0]["adaptive"][key] == runs[1]["adaptive"][key], key
-    assert runs[0]["irradiance"] == runs[1]["irradiance"]
+    assert runs[0].adaptive.error == runs[1].adaptive.error
+    for key in ("vertices", "leaves", "bytes", "depth_histogram", "max_estimate"):
+        assert getattr(runs[0].adaptive.statistics, key) == getattr(runs[1].adaptive.statistics, key), key
+    assert runs[0].irradiance == runs[1].irradiance
 
 
 def test_grid_statistics_only_when_asked_for():
     scene = tiny(mode="uniform")
-    full = simulate.run(scene)["uniform"]
+    full = simulate.run(scene).uniform
     terse = simulate.run(dataclasses.replace(scene, outputs=dataclasses.replace(scene.outputs, grid_stats=False)))
-    assert {"depth_histogram", "leaves", "stopped_by"} <= set(full)
-    assert set(terse["uniform"]) == {"rmse", "psnr", "build_seconds", "vertices", "bytes"}
-    assert "| uniform |" in simulate.to_markdown([terse], compare=False)
+    assert {"depth_histogram", "leaves", "stopped_by"} <= set(full.to_dict())
+    assert set(terse.uniform.to_dict()) == {"rmse", "psnr", "build_seconds", "vertices", "bytes"}
+    assert "| uniform |" in report.to_markdown([terse], compare=False)
+
+
+def test_json_has_the_readme_schema():
+    """The keys README.md and derive/scene/results.py document, from the dataclasses."""
+    result = simulate.run(tiny(mode="adaptive"), compare=True, sweep=(1, 3))
+    data = json.loads(report.to_json(result))
+    assert list(data)[:8] == ["scene", "source", "bands", "lights", "receivers", "image", "shaded_pixels",
+                              "reference_seconds"]
+    assert {"adaptive_time_budget", "uniform", "adaptive", "adaptive_equal_vertices", "claim", "sweep",
+            "irradiance", "kernel_calls", "plan"} <= set(data) and "images" not in data
+    assert [row["uniform_depth"] for row in data["sweep"]] == [1, 2, 3]
+    assert data["sweep"][1]["uniform"] == data["uniform"] and data["sweep"][1]["claim"] == data["claim"]
+    assert set(data["irradiance"][0]) == {"position", "normal", "exact", "uniform", "adaptive",
+                                          "adaptive_equal_vertices"}
+    assert data["plan"][0] == dataclasses.asdict(result.plan[0])
+    assert json.loads(report.to_json([result, result])) == [data, data]

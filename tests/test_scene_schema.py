@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from derive.conventions import MAX_BANDS
 from derive.scene import schema
 from derive.scene.schema import (
     Camera, GridSettings, Light, Material, Outputs, Plane, SceneError, SHSettings, Sphere,
@@ -237,14 +238,14 @@ def test_light_arrays_alone_are_enough_lights():
 
 def test_boundaries_that_are_allowed():
     camera = CAMERA.replace("fov = 40", "fov = 179.9").replace("width = 32", "width = 4096")
-    sh = "[sh]\nbands = 16\n"
+    sh = f"[sh]\nbands = {MAX_BANDS}\n"
     receivers = PLANE + 'material = { albedo = [0.7, 0.35, 0], specular = [0.3, 0.65, 1], ' \
                         'exponent = 1 }\n'
     # A light near a box corner: clear of it in distance although every
     # coordinate is within one radius of the box.
     lights = LIGHT.replace("center = [0, 0, 3]", "center = [1.3, 1.3, 1.3]")
     scene = parse(scene_text(camera=camera, extra=sh, lights=lights, receivers=receivers))
-    assert scene.camera.fov == 179.9 and scene.sh.bands == 16
+    assert scene.camera.fov == 179.9 and scene.sh.bands == MAX_BANDS
     assert scene.receivers[0].material.exponent == 1.0
     assert parse(scene_text(extra='[sh]\nbands = "auto"\n')).sh.bands is None
 
@@ -324,8 +325,8 @@ BAD_SCENES = [
     ("dark-light", light("[1, 1, 1]", "[0, 0, 0]"),
      ["lights[0].radiance: must have at least one component > 0", "got [0.0, 0.0, 0.0]"]),
     ("bands-zero", scene_text(extra="[sh]\nbands = 0\n"),
-     ['sh.bands: must be "auto" or an integer in 1..16, got 0']),
-    ("bands-17", scene_text(extra="[sh]\nbands = 17\n"), ["sh.bands", "got 17"]),
+     [f'sh.bands: must be "auto" or an integer in 1..{MAX_BANDS}, got 0']),
+    ("bands-too-many", scene_text(extra=f"[sh]\nbands = {MAX_BANDS + 1}\n"), ["sh.bands", f"got {MAX_BANDS + 1}"]),
     ("bands-many", scene_text(extra='[sh]\nbands = "many"\n'), ["sh.bands", 'got "many"']),
     ("band-tolerance-one", scene_text(extra="[sh]\nband_tolerance = 1\n"),
      ["sh.band_tolerance: must be in (0, 1), got 1"]),

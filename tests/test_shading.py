@@ -11,6 +11,7 @@ import sympy as sp
 
 from derive import harmonics as H
 from derive import shading as S
+from derive.conventions import sh_index
 
 pi = sp.pi
 
@@ -206,7 +207,7 @@ def test_per_coefficient_layout():
     assert expanded.shape == (16,)
     for l in range(4):
         for m in range(-l, l + 1):
-            assert expanded[H.sh_index(l, m)] == factors[l]
+            assert expanded[sh_index(l, m)] == factors[l]
 
 
 # ---------------------------------------------------------------- bands_needed

@@ -13,6 +13,7 @@ import sympy as sp
 
 from derive import harmonics as H
 from derive import spherical_light as S
+from derive.conventions import Level
 from derive.points import UNIT_POINTS
 
 R = sp.Rational
@@ -201,8 +202,8 @@ def test_sh_derivatives_match_finite_differences(x, y, r):
         plus, minus = [], []
         for k in range(3):
             step = [h if i == k else 0 for i in range(3)]
-            plus.append(S.evaluate(lmax, [a + s for a, s in zip(x0, step)], y, r, level="gradient", dps=dps))
-            minus.append(S.evaluate(lmax, [a - s for a, s in zip(x0, step)], y, r, level="gradient", dps=dps))
+            plus.append(S.evaluate(lmax, [a + s for a, s in zip(x0, step)], y, r, level=Level.GRAD, dps=dps))
+            minus.append(S.evaluate(lmax, [a - s for a, s in zip(x0, step)], y, r, level=Level.GRAD, dps=dps))
 
         def close(fd, exact):
             return abs(fd - exact) <= mpmath.mpf("1e-12") * abs(exact) + mpmath.mpf("1e-14")
@@ -228,8 +229,9 @@ def test_evaluate_levels_and_indexing():
     # d = 3, r = 1: L_0^0 = sqrt(pi) (1 - alpha), alpha = sqrt(8)/3
     with mpmath.workdps(30):
         assert abs(full.values[0] - mpmath.sqrt(mpmath.pi) * (1 - mpmath.sqrt(8) / 3)) < 1e-28
-    with pytest.raises(ValueError, match="level"):
-        S.evaluate(2, (0, 0, 0), (1, 2, 2), 1, level="jerk")
+    for bad in ("jerk", "gradient"):                    # one spelling of the levels: grad
+        with pytest.raises(ValueError, match=f"level must be one of value, grad, hessian, got '{bad}'"):
+            S.evaluate(2, (0, 0, 0), (1, 2, 2), 1, level=bad)
 
 
 # -------------------------------------------------------- 5. bad input

@@ -24,9 +24,9 @@ import math
 import numpy as np
 
 from .. import reference as _reference
+from ..conventions import LEVELS
 
-LEVELS = ("value", "grad", "hessian")
-KINDS = ("value", "grad", "hessian")
+KINDS = tuple(LEVELS)
 SCALE_FLOOR = 1e-300
 POLE_OFFSETS = (1e-15, 1e-12, 1e-9, 1e-6, 1e-3)
 

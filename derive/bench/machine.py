@@ -2,8 +2,9 @@
 bandwidth, for the roofline-style model the benchmark compares kernels against.
 
 ``measure(build_dir)`` compiles ``cpp/machine.cpp`` (``g++ -std=c++17 -O3 -march=native
--fopenmp``) into ``build_dir`` once per source/flags hash, runs it and returns its JSON plus
-a few facts about the build.  Takes about 5 s (plus about 2 s for the first compile).
+-fopenmp``) into ``build_dir`` through ``derive.compile_cache`` (once per compiler, flags and
+source), runs it and returns its JSON plus a few facts about the build.  Takes about 5 s (plus
+about 2 s for the first compile).
 
 What is reported (all rates are medians over ``reps`` repetitions):
 
@@ -39,16 +40,15 @@ What is reported (all rates are medians over ``reps`` repetitions):
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import pathlib
-import shutil
 import subprocess
 import time
 
+from .. import compile_cache
+
 SOURCE = pathlib.Path(__file__).resolve().parent / "cpp" / "machine.cpp"
-CXX = "g++"
 FLAGS = ("-std=c++17", "-O3", "-march=native", "-fopenmp")
 DEFAULT_CACHE_BYTES = 256 << 10
 DEFAULT_STREAM_BYTES = 1 << 30
@@ -72,37 +72,19 @@ def _loadavg() -> float | None:
         return None
 
 
-def _compiler_version(cxx: str) -> str:
-    out = subprocess.run([cxx, "--version"], capture_output=True, text=True, check=True).stdout
-    return out.splitlines()[0].strip() if out else cxx
-
-
-def build(build_dir, cxx: str = CXX) -> pathlib.Path:
-    """Compile machine.cpp into ``build_dir`` (cached by a hash of source, flags and compiler)."""
-    if shutil.which(cxx) is None:
-        raise RuntimeError(f"{cxx} not found: the machine probe needs a C++17 compiler with OpenMP")
-    build_dir = pathlib.Path(build_dir)
-    h = hashlib.sha256(SOURCE.read_bytes())
-    h.update(" ".join((cxx,) + FLAGS).encode())
-    h.update(_compiler_version(cxx).encode())
-    exe = build_dir / f"machine-{h.hexdigest()[:16]}"
-    if not exe.exists():
-        build_dir.mkdir(parents=True, exist_ok=True)
-        tmp = exe.with_name(exe.name + f".tmp{os.getpid()}")
-        proc = subprocess.run([cxx, *FLAGS, str(SOURCE), "-o", str(tmp)], capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling {SOURCE} failed:\n{proc.stderr}")
-        os.replace(tmp, exe)
-    return exe
+def build(build_dir, cxx: str | None = None) -> pathlib.Path:
+    """Compile machine.cpp into ``build_dir`` (``cxx`` defaults to ``$CXX``, else g++)."""
+    return compile_cache.build([SOURCE], FLAGS, cache_dir=build_dir, cxx=cxx)
 
 
 def measure(build_dir, cache_bytes: int = DEFAULT_CACHE_BYTES, stream_bytes: int = DEFAULT_STREAM_BYTES,
-            reps: int = 5, threads: int | None = None, cxx: str = CXX) -> dict:
+            reps: int = 5, threads: int | None = None, cxx: str | None = None) -> dict:
     """Build (if needed) and run the probe; returns the dict described in the module docstring.
 
     ``threads`` sets OMP_NUM_THREADS for the all-threads measurements (default: the OpenMP
     default, normally one per logical CPU)."""
     exe = build(build_dir, cxx)
+    compiler = compile_cache.compiler(cxx).version.splitlines()[0].strip()
     env = dict(os.environ)
     if threads is not None:
         env["OMP_NUM_THREADS"] = str(int(threads))
@@ -115,9 +97,8 @@ def measure(build_dir, cache_bytes: int = DEFAULT_CACHE_BYTES, stream_bytes: int
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
     result = json.loads(proc.stdout)
     result.pop("sink", None)
-    result.update(cpu_model=_cpu_model(), compiler=_compiler_version(cxx), flags=" ".join(FLAGS),
-                  binary=str(exe), seconds=round(time.perf_counter() - t0, 3),
-                  loadavg_before=load_before, loadavg_after=_loadavg())
+    result.update(cpu_model=_cpu_model(), compiler=compiler, flags=" ".join(FLAGS), binary=str(exe),
+                  seconds=round(time.perf_counter() - t0, 3), loadavg_before=load_before, loadavg_after=_loadavg())
     return result
 
 

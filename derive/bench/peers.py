@@ -41,11 +41,10 @@ import statistics
 import time
 
 import numpy as np
+import shh_kernels
 
-from ..numpy_kernels import shh_kernels
+from ..conventions import LEVELS
 
-LEVELS = ("value", "grad", "hessian")
-ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def _check(xyz, bands, level):
@@ -72,13 +71,10 @@ def _cs_sign(bands: int) -> np.ndarray:
 
 # --- the project's NumPy backend ---------------------------------------------------
 
-_shh_kernels = shh_kernels
-
-
 def numpy_shh(xyz, bands, level):
     """The generated NumPy kernels (public functions sh, sh_grad, sh_hessian only)."""
     xyz, bands = _check(xyz, bands, level)
-    k = _shh_kernels()
+    k = shh_kernels
     if level == "value":
         return (k.sh(xyz, bands),)
     if level == "grad":

@@ -13,21 +13,20 @@ ns_per_point.  sphericart and the Python methods have no op count: their bound i
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 import pathlib
 import tempfile
 
 import numpy as np
+import shh_kernels
 
-from .. import opcount
-from ..codegen.spec import KernelOptions, build as build_spec
+from .. import compile_cache, opcount
+from ..conventions import LEVELS, Level
 from . import accuracy, machine, native, peers
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-GENERATED = ROOT / "generated"
-LEVELS = ("value", "grad", "hessian")
-PER_COEFF = {"value": 1, "grad": 4, "hessian": 13}
+CPP_HEADERS = pathlib.Path(shh_kernels.get_include())  # the generated C++ the drivers include
 CHANNELS = 3
 RANDOM_ACCURACY_POINTS = 200
 STREAM_BYTES = 1 << 30
@@ -35,8 +34,14 @@ CPP_METHOD = {"shh-ssh": "ssh", "shh-scd": "scd", "shh-closed-form": "closed_for
 
 
 def _kernel_flops(method: str, bands: int, level: str) -> int:
-    c = opcount.count_spec(build_spec(KernelOptions(bands, level, True, method)))
+    """The op counter's count of the emitted double kernel that the bench runs (route 2)."""
+    c = _emitted()[(method, bands, level, "double")]
     return c.mul + c.add + c.div + c.sqrt
+
+
+@functools.lru_cache(maxsize=None)
+def _emitted() -> dict:
+    return opcount.emitted_counts(CPP_HEADERS)
 
 
 # flops of detail::to_unit (2 max, 3 div, 5 for |v|^2, 4 start, 4 x 4 Newton, 4 products)
@@ -100,7 +105,7 @@ def _contract_errors(got, want):
 def _read_cpp_outputs(path, points, bands, level, method):
     data = np.fromfile(path, dtype=np.float64)
     k = CHANNELS if method == "shh-contract-rgb" else bands * bands
-    per = PER_COEFF[level] * k
+    per = Level(level).per_coefficient * k
     data = data.reshape(points, per)
     parts = [data[:, :k]]
     if level != "value":
@@ -155,7 +160,7 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
     # sphericart's Python module runs OpenMP threads: same thread count as the C++ methods
     # (takes effect if sphericart is not loaded yet, as in `shh bench`)
     os.environ["OMP_NUM_THREADS"] = str(threads)
-    build_dir = pathlib.Path(build_dir or ROOT / "build" / "bench")
+    build_dir = pathlib.Path(build_dir) if build_dir else compile_cache.default_cache_dir() / "bench"
     mask = sum(1 << LEVELS.index(l) for l in levels)
 
     random_acc = accuracy.random_directions(RANDOM_ACCURACY_POINTS, seed=20251212)
@@ -179,7 +184,7 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
         return mach["write_bytes_per_ns"]["stream"]["one_thread" if threads == 1 else "all_threads"]
 
     say(f"building the C++ drivers for L = {', '.join(map(str, bands))}")
-    exes = native.build_all(bands, build_dir, GENERATED)
+    exes = native.build_all(bands, build_dir, CPP_HEADERS)
     rows, hard_rows = [], []
     with tempfile.TemporaryDirectory() as tmp:
         pts_file = pathlib.Path(tmp) / "points.bin"
@@ -207,7 +212,7 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
                     extra = {"convert": False} if name == "sphericart-python" else {}
                     ns = peers.time_python(fn, timing, b, level, repeats=max(3, samples // 2), **extra)
                     row = dict(method=name, precision="double", bands=b, level=level, regime="cache",
-                               ns_per_point=ns, points=points, bytes_per_point=8 * PER_COEFF[level] * b * b)
+                               ns_per_point=ns, points=points, bytes_per_point=8 * Level(level).per_coefficient * b * b)
                     rows.append(_row(row, _score(name, got, ref, b, level, len(random_acc)), write_bw, threads, mach))
                     hard_rows += _hard_rows((name, "double", level), got, ref, b, len(random_acc), hard_names)
     return {"rows": rows, "hard_cases": hard_rows, "machine": mach, "threads": threads, "points": points,

@@ -1,31 +1,102 @@
-"""Backend configs: what differs between C++, GLSL and Python lives here, not in the core.
+"""The backends, as self-describing objects in one registry: what differs between languages lives here.
 
-Each backend names its template folder, its printer and its scalar types per precision.
-How a result is stored (or contracted) is the templates' business: kernels hand each
-result to a sink as ``emit.Output`` records (value i, gradient (i, a), Hessian (i, a, b)).
+A :class:`Backend` names its printer (``derive.codegen.printers``), its type names per
+precision, and the files it renders (:class:`FileRule`): per band count, once per method, and
+once per generation.  Kernels reach a backend in one of two shapes:
+
+* ``composes_degrees`` (C++): one file per degree, each adding that degree's block to the
+  lower ones; the compiler composes the kernel of L bands from the blocks 0 .. L-1;
+* flat (GLSL, NumPy): one self-contained function per band count, the blocks printed one
+  after the other.
+
+Adding a language is one ``Backend`` here, one printer and one template folder.  The
+emitter, the tests and the bench loop over ``BACKENDS``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Callable
 
+from ..conventions import Level
 from .printers import CppPrinter, GlslPrinter, NumpyPrinter
 
-PRECISIONS = ("float", "double")
+
+def always(options, method) -> bool:
+    return True
+
+
+@dataclass(frozen=True)
+class FileRule:
+    """One file a backend renders.  ``path`` is formatted with ``sub`` (the method's folder with
+    a slash, or ""), ``tag`` (band tag, lNN), ``suffix`` (the precision's file suffix) and
+    ``method`` (the Method)."""
+    path: str
+    template: str
+    when: Callable = always    # (GenerateOptions, Method) -> bool
+
+    def target(self, method, tag: str = "", suffix: str = "") -> str:
+        return self.path.format(sub=method.subfolder + "/" if method.subfolder else "", tag=tag, suffix=suffix,
+                                method=method)
 
 
 @dataclass(frozen=True)
 class Backend:
     name: str
-    templates: str                  # folder under templates/
-    printer: Callable               # printer class: printer(precision, constants)
-    scalar: dict                    # precision -> scalar type name
-    precisions: tuple = PRECISIONS  # precisions that get their own kernel bodies
+    title: str
+    printer: type                      # printer(precision, constants, state)
+    types: dict                        # precision -> type names the templates use (scalar, vec3, mat3, ...)
+    band_files: tuple[FileRule, ...]   # per band count (per degree when composes_degrees)
+    method_files: tuple[FileRule, ...] = ()   # once per method
+    shared_files: tuple[FileRule, ...] = ()   # once per generation
+    composes_degrees: bool = False
+    per_precision_files: bool = False  # one band file per precision (else every precision in one file)
+    precisions: tuple[str, ...] = ("float", "double")  # precisions that get their own bodies
+    extension: str = ""                # of its band files, for tests that read them
+    comment: str = "//"
+
+    def precisions_for(self, requested) -> tuple[str, ...]:
+        """The precisions emitted: the requested ones, or the backend's single body (NumPy)."""
+        if len(self.precisions) == 1:
+            return self.precisions
+        return tuple(p for p in self.precisions if p in requested)
 
 
-CPP = Backend("cpp", "cpp", CppPrinter, {"float": "float", "double": "double"})
-GLSL = Backend("glsl", "glsl", GlslPrinter, {"float": "float", "double": "double"})
+def _glm_wanted(options, method) -> bool:
+    return Level.HESSIAN in options.levels and "float" in options.precisions
+
+
+CPP = Backend(
+    "cpp", "C++17, header-only", CppPrinter,
+    {"float": {"scalar": "float", "suffix": ""}, "double": {"scalar": "double", "suffix": ""}},
+    band_files=(FileRule("cpp/{sub}shh_{tag}.hpp", "cpp/band.hpp.jinja"),),
+    method_files=(FileRule("cpp/{sub}shh_entries.hpp", "cpp/entries.hpp.jinja"),
+                  FileRule("cpp/{method.cpp_header}", "cpp/umbrella.hpp.jinja")),
+    shared_files=(FileRule("cpp/shh_runtime.hpp", "cpp/shh_runtime.hpp.jinja"),
+                  FileRule("cpp/shh_glm.hpp", "cpp/glm.hpp.jinja", when=_glm_wanted),
+                  FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
+                  FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja")),
+    composes_degrees=True, extension=".hpp")
+
+GLSL = Backend(
+    "glsl", "GLSL 4.00+ (double: 4.00 or GL_ARB_gpu_shader_fp64)", GlslPrinter,
+    {"float": {"scalar": "float", "vec3": "vec3", "mat3": "mat3", "suffix": "", "fn": ""},
+     "double": {"scalar": "double", "vec3": "dvec3", "mat3": "dmat3", "suffix": "_double", "fn": "_d"}},
+    band_files=(FileRule("glsl/shh_{tag}{suffix}.glsl", "glsl/kernels.glsl.jinja"),),
+    per_precision_files=True, extension=".glsl")
+
 # NumPy kernels take the dtype of their input; one body, constants at double precision.
-PYTHON = Backend("python", "python", NumpyPrinter, {"double": "float64"}, ("double",))
+PYTHON = Backend(
+    "python", "NumPy, vectorised over points", NumpyPrinter, {"double": {"scalar": "float64", "suffix": ""}},
+    band_files=(FileRule("python/shh_kernels/{sub}{tag}.py", "python/kernels.py.jinja"),),
+    method_files=(FileRule("python/shh_kernels/{sub}__init__.py", "python/__init__.py.jinja"),),
+    precisions=("double",), extension=".py", comment="#")
 
-BACKENDS = {b.name: b for b in (CPP, GLSL, PYTHON)}
+BACKENDS: dict[str, Backend] = {b.name: b for b in (CPP, GLSL, PYTHON)}
+
+
+def backend(name: str) -> Backend:
+    """The backend called ``name``; ValueError names the choices."""
+    try:
+        return BACKENDS[name]
+    except KeyError:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {name!r}") from None

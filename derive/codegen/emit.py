@@ -1,50 +1,81 @@
-"""Render kernel specs through each backend's printer and templates; write files.
+"""Render kernel specs through each backend's printer and templates; write the tree atomically.
 
-The same ``GenerateOptions`` always give the same bytes: no timestamps, paths or
-host names; every collection is iterated in a fixed order; specs are
-deterministic (see ``spec``).  ``render_all`` returns {relative path: text}
-so tests can compare a fresh generation with the committed ``generated/``.
+Pipeline: ``methods.build_block`` (one degree, SymPy) -> ``print_block`` (one backend and
+precision: lines of text) -> templates.  Composing backends (C++) render one file per degree;
+flat backends render one function per band count, the blocks of degrees 0 .. L-1 one after
+the other (``flatten``).  The jobs (method, degree) run in parallel processes; every result
+is assembled by key, so the bytes do not depend on which job finishes first.
+
+The same ``GenerateOptions`` always give the same bytes: no timestamps, paths or host names;
+every collection is iterated in a fixed order; blocks are deterministic (``ir``).
+``render_all`` returns {relative path: text} so tests can compare a fresh generation with the
+committed ``generated/``; ``write_all`` replaces the output folder as a whole (see there).
 """
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import fcntl
+import hashlib
+import importlib.resources
 import os
-import sys
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import jinja2
 import sympy as sp
 
-from ..opcount import count_spec
+from ..conventions import LEVELS, MAX_BANDS, PRECISIONS, Level, band_tag, condon_shortley_text
+from ..opcount import OpCount, count_spec
 from .backends import BACKENDS, Backend
-from .spec import LEVELS, KernelOptions, KernelSpec, build
+from .ir import Block, Output, coefficient_of
+from .methods import METHODS, build_program
 
-TEMPLATES = Path(__file__).resolve().parents[2] / "templates"
-ALL_BANDS = tuple(range(1, 17))
-# The comparison paths (SCD, closed form) are emitted for C++ and Python only; the closed form
-# only up to L = 8, since SymPy's CSE of the expanded closed forms takes minutes beyond that.
-COMPARISON_BACKENDS = ("cpp", "python")
-CLOSED_FORM_MAX_BANDS = 8
-NAMESPACE = {"ssh": "shh", "scd": "shh::scd", "closed_form": "shh::closed_form"}
+MANIFEST = "MANIFEST"
+"""The file that marks a folder as written by ``shh generate``: every file with its SHA-256."""
+
+
+def templates_folder() -> Path:
+    """The Jinja templates: the top-level templates/ folder, installed as the package derive.templates."""
+    return Path(str(importlib.resources.files("derive.templates")))
 
 
 @dataclass(frozen=True)
 class GenerateOptions:
-    bands: tuple = ALL_BANDS
+    bands: tuple = tuple(range(1, MAX_BANDS + 1))
     levels: tuple = LEVELS
     backends: tuple = tuple(BACKENDS)
-    precisions: tuple = ("float", "double")
+    precisions: tuple = PRECISIONS
     condon_shortley: bool = True
     methods: tuple = ("ssh",)
 
+    def __post_init__(self):
+        object.__setattr__(self, "levels", tuple(Level.parse(l) for l in self.levels))
+        for name, registry, what in ((self.backends, BACKENDS, "backend"), (self.methods, METHODS, "method")):
+            bad = [n for n in name if n not in registry]
+            if bad:
+                raise ValueError(f"{what} must be among {', '.join(registry)}, got {', '.join(bad)}")
+        bad = [p for p in self.precisions if p not in PRECISIONS]
+        if bad:
+            raise ValueError(f"precision must be among {', '.join(PRECISIONS)}, got {', '.join(bad)}")
+
     def bands_for(self, method: str, backend: str) -> tuple:
-        """The band counts emitted for ``method`` on ``backend`` (see COMPARISON_BACKENDS)."""
-        if method == "ssh":
-            return self.bands
-        if backend not in COMPARISON_BACKENDS:
+        """The band counts emitted for ``method`` on ``backend``.  A composing backend (C++)
+        emits every band count up to the largest requested: L needs the degrees below it."""
+        m, b = METHODS[method], BACKENDS[backend]
+        if backend not in m.backends:
             return ()
-        limit = CLOSED_FORM_MAX_BANDS if method == "closed_form" else 16
-        return tuple(b for b in self.bands if b <= limit)
+        wanted = m.bands(self.bands)
+        if b.composes_degrees and wanted:
+            return tuple(range(1, max(wanted) + 1))
+        return wanted
+
+    def horizon(self, method: str) -> int:
+        """The largest L any backend emits for ``method`` (0 for none): every kernel of the method
+        is cut from the program of that many degrees."""
+        return max((max(self.bands_for(method, b), default=0) for b in self.backends), default=0)
 
     def command(self) -> str:
         """The command line that regenerates exactly these files (without --out)."""
@@ -58,8 +89,7 @@ class GenerateOptions:
 
     @property
     def convention(self) -> str:
-        return ("Condon-Shortley phase included (Y_1^1 = -0.4886 x)" if self.condon_shortley
-                else "no Condon-Shortley phase (Y_1^1 = +0.4886 x, as sphericart)")
+        return condon_shortley_text(self.condon_shortley)
 
 
 def format_bands(bands) -> str:
@@ -73,210 +103,315 @@ def format_bands(bands) -> str:
     return ",".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
 
 
-@dataclass(frozen=True)
-class Output:
-    """One result handed to the kernel's sink: kind "y" (value i), "g" (gradient i, component a)
-    or "h" (Hessian i, entry (a, b) with a <= b; the sink fills the symmetric entry)."""
-    kind: str
-    i: int
-    a: int = 0
-    b: int = 0
-
-
-def _output(store) -> Output | None:
-    if store.array == "ylm":
-        return Output("y", store.index)
-    if store.array == "grad":
-        return Output("g", *divmod(store.index, 3))
-    i, ab = divmod(store.index, 9)
-    a, b = divmod(ab, 3)
-    return Output("h", i, a, b) if a <= b else None
-
+# --- printing ---------------------------------------------------------------------
 
 @dataclass
 class Line:
     target: str
     code: str
-    section: str
+    section: str                                  # "state", "shared" or "output"
+    member: bool = False                          # a member of the kernel's state (read by later degrees)
     comment: str = ""
-    stores: list = field(default_factory=list)   # the Outputs this line's local is
-    dead: list = field(default_factory=list)     # locals read for the last time here (NumPy frees them)
-    constant: bool = False                       # no dependence on x, y, z (C++ keeps it a scalar)
+    stores: list = field(default_factory=list)    # the Outputs this line's local is
+    reads: tuple = ()                             # names of the locals and state it reads
+    constant: bool = False                        # no dependence on x, y, z (C++ keeps it a scalar)
+    dead: list = field(default_factory=list)      # locals read for the last time here (NumPy frees them)
+
+
+@dataclass
+class PrintedBlock:
+    """One degree's program printed for one backend and precision."""
+    method: str
+    degree: int
+    level: Level
+    precision: str
+    types: dict
+    lines: list
+    operations: OpCount
+    uses_sqrt: bool
+    state: tuple           # names of the state members this degree defines (read by later degrees)
+
+    @property
+    def name(self) -> str:
+        return self.level.kernel
+
+    @property
+    def scalar(self) -> str:
+        return self.types["scalar"]
 
 
 @dataclass
 class PrintedKernel:
+    """A kernel of L bands as one function (flat backends), or its summary (composing ones)."""
     name: str
-    level: str
+    level: Level
     bands: int
     size: int
     precision: str
-    scalar: str
+    types: dict
     lines: list
-    method: str = "ssh"
-    uses_sqrt: bool = False
-    operations: str = ""       # derive.opcount's count of this kernel, for its comment
+    method: str
+    uses_sqrt: bool
+    operations: str        # derive.opcount's count, for its comment
+
+    @property
+    def scalar(self) -> str:
+        return self.types["scalar"]
 
 
-def print_kernel(spec: KernelSpec, backend: Backend, precision: str) -> PrintedKernel:
-    printer = backend.printer(precision, spec.constants)
+def print_block(block: Block, backend: Backend, precision: str) -> PrintedBlock:
+    members = set(block.state_defined)
+    printer = backend.printer(precision, block.constants, members | set(block.state_read))
     stores: dict = {}
-    for st in spec.stores:
-        out = _output(st)
+    for st in block.stores:
+        out = Output.of(st)
         if out is not None:
             stores.setdefault(st.local, []).append(out)
-    last_use = {}
-    for n, step in enumerate(spec.steps):
-        last_use[step.target.name] = n
-        for sym in step.expr.free_symbols:
-            last_use[sym.name] = n
-    locals_ = {step.target.name for step in spec.steps}
-    dead_at: dict = {}
-    for name, n in last_use.items():
-        if name in locals_:
-            dead_at.setdefault(n, []).append(name)
-    constant_locals = set()
-    for step in spec.steps:
-        if all(sym in spec.constants or sym in constant_locals for sym in step.expr.free_symbols):
-            constant_locals.add(step.target)
+    constant = set()
     lines = []
-    for n, step in enumerate(spec.steps):
-        comment = ""
-        name = step.target.name
-        if name.startswith("Y_"):
-            i = int(name[2:])
-            l = int(i**0.5)
-            comment = f"Y_{l}^{i - l * (l + 1)}"
-        lines.append(Line(name, printer.doprint(step.expr), step.section, comment, stores.get(step.target, []),
-                          sorted(dead_at.get(n, [])), step.target in constant_locals))
-    uses_sqrt = any(p.exp == sp.S.Half for step in spec.steps for p in step.expr.atoms(sp.Pow))
-    return PrintedKernel(spec.name, spec.options.level, spec.options.bands, spec.size, precision,
-                         backend.scalar[precision], lines, spec.options.method, uses_sqrt,
-                         count_spec(spec).comment())
+    for step in block.steps:
+        free = step.expr.free_symbols
+        if all(s in block.constants or s in constant for s in free):
+            if step.target in members:
+                raise ValueError(f"{step.target} is a constant read by later degrees: the state holds vectors only")
+            constant.add(step.target)
+        reads = tuple(sorted(s.name for s in free if s not in block.constants))
+        lines.append(Line(printer.doprint(step.target), printer.doprint(step.expr), step.section,
+                          step.target in members, coefficient_of(step.target), stores.get(step.target, []), reads,
+                          step.target in constant))
+    uses_sqrt = any(p.exp == sp.S.Half for step in block.steps for p in step.expr.atoms(sp.Pow))
+    o = block.options
+    return PrintedBlock(o.method, o.degree, o.level, precision, backend.types[precision], lines,
+                        count_spec(block), uses_sqrt, tuple(s.name for s in block.state_defined))
 
+
+def total_operations(blocks) -> OpCount:
+    total = OpCount()
+    for b in blocks:
+        total += b.operations
+    return total
+
+
+def flatten(blocks: list[PrintedBlock]) -> PrintedKernel:
+    """The blocks of degrees 0 .. L-1 as one function body; ``dead`` marks each local's last use."""
+    lines = [Line(**dict(vars(line), dead=[])) for b in blocks for line in b.lines]  # copies: dead differs per L
+    last_use: dict = {}
+    for n, line in enumerate(lines):
+        last_use[line.target] = n
+        for name in line.reads:
+            last_use[name] = n
+    defined = {line.target for line in lines}
+    for name, n in sorted(last_use.items()):
+        if name in defined:
+            lines[n].dead.append(name)
+    first = blocks[0]
+    bands = len(blocks)
+    return PrintedKernel(first.name, first.level, bands, bands * bands, first.precision, first.types, lines,
+                         first.method, any(b.uses_sqrt for b in blocks), total_operations(blocks).comment())
+
+
+def _print_program(options: GenerateOptions, method: str, level: Level) -> dict:
+    """One job: the blocks of one method and level, printed for every backend and precision that
+    needs them.  Returns {(backend, degree, precision): PrintedBlock}."""
+    out = {}
+    for block in build_program(method, level, options.condon_shortley, options.horizon(method)):
+        for name in options.backends:
+            bands = options.bands_for(method, name)
+            if not bands or block.options.degree >= max(bands):
+                continue
+            backend = BACKENDS[name]
+            for precision in backend.precisions_for(options.precisions):
+                out[(name, block.options.degree, precision)] = print_block(block, backend, precision)
+    return out
+
+
+# --- rendering ----------------------------------------------------------------------
 
 def environment() -> jinja2.Environment:
     return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+        loader=jinja2.FileSystemLoader(str(templates_folder())),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
         autoescape=False)
 
 
-def _kernels(options: GenerateOptions, backend: Backend, bands: int, method="ssh") -> list[PrintedKernel]:
-    # A backend with one body for every dtype (NumPy) ignores --precision.
-    wanted = ([p for p in options.precisions if p in backend.precisions] if len(backend.precisions) > 1
-              else list(backend.precisions))
-    out = []
-    for level in options.levels:
-        spec = build(KernelOptions(bands, level, options.condon_shortley, method))
-        out += [print_kernel(spec, backend, p) for p in wanted]
-    return out
-
-
-def _render_band(options: GenerateOptions, method: str, bands: int):
-    """All files of one (method, L) for every backend: one job, so its specs are built once."""
-    env = environment()
-    where = dict(method=method, namespace=NAMESPACE[method], command=options.command(),
-                 convention=options.convention, options=options)
-    files, kernels_by_backend = {}, {}
-    for name in options.backends:
-        if bands not in options.bands_for(method, name):
-            continue
-        backend = BACKENDS[name]
-        kernels = _kernels(options, backend, bands, method)
-        # the index templates need only each kernel's name and level
-        kernels_by_backend[name] = [PrintedKernel(k.name, k.level, k.bands, k.size, k.precision, k.scalar, [],
-                                                  k.method) for k in kernels]
-        for path, template, kw in _files_for_band(backend, bands, kernels, method):
-            files[path] = env.get_template(template).render(bands=bands, kernels=kw, **where)
-    return files, kernels_by_backend
-
-
-def render_all(options: GenerateOptions, progress=None, workers: int | None = None) -> dict[str, str]:
-    """Every file of the generation as {path relative to the output folder: text}.
-
-    Jobs (method, L) run in parallel processes; the result is assembled by path, so it does
-    not depend on which job finishes first."""
-    jobs = sorted({(method, b) for method in options.methods for name in options.backends
-                   for b in options.bands_for(method, name)}, key=lambda j: (-j[1], j[0]))
+def _printed_blocks(options: GenerateOptions, progress: bool, workers: int | None) -> dict:
+    """{(method, level): {(backend, degree, precision): PrintedBlock}} for every block needed."""
+    from ..progress import bar
+    # Hessian programs first: they take the longest, and the slowest job should not start last
+    jobs = sorted(((m, level) for m in options.methods if options.horizon(m) for level in options.levels),
+                  key=lambda j: (-j[1].order, j[0]))
     workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
     results = {}
-    if workers > 1:
-        import concurrent.futures
-        import multiprocessing
-        ctx = multiprocessing.get_context("spawn")  # no inherited state: same bytes as a serial run
-        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            futures = {pool.submit(_render_band, options, *job): job for job in jobs}
-            for n, future in enumerate(concurrent.futures.as_completed(futures)):
-                results[futures[future]] = future.result()
-                if progress:
-                    progress(n + 1, len(jobs))
-    else:
-        for n, job in enumerate(jobs):
-            results[job] = _render_band(options, *job)
-            if progress:
-                progress(n + 1, len(jobs))
+    with bar(len(jobs), "shh generate", unit="program", enabled=None if progress else False) as meter:
+        if workers > 1:
+            import concurrent.futures
+            import multiprocessing
+            ctx = multiprocessing.get_context("spawn")  # no inherited state: same bytes as a serial run
+            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                futures = {pool.submit(_print_program, options, *job): job for job in jobs}
+                for future in concurrent.futures.as_completed(futures):
+                    results[futures[future]] = future.result()
+                    meter.update(1)
+        else:
+            for job in jobs:
+                results[job] = _print_program(options, *job)
+                meter.update(1)
+    return results
+
+
+def render_all(options: GenerateOptions, progress: bool = False, workers: int | None = None) -> dict[str, str]:
+    """Every file of the generation as {path relative to the output folder: text}."""
+    printed = _printed_blocks(options, progress, workers)
     env = environment()
+    common = dict(command=options.command(), convention=options.convention, options=options,
+                  levels=options.levels, all_levels=LEVELS)
     files: dict[str, str] = {}
-    for (method, b), (band_files, _) in results.items():
-        files.update(band_files)
-    for method in options.methods:
-        for name in options.backends:
-            band_list = options.bands_for(method, name)
+    for name in options.backends:
+        backend = BACKENDS[name]
+        for method_name in options.methods:
+            method = METHODS[method_name]
+            band_list = options.bands_for(method_name, name)
             if not band_list:
                 continue
-            per_band = [(b, results[(method, b)][1][name]) for b in band_list]
-            where = dict(method=method, namespace=NAMESPACE[method], command=options.command(),
-                         convention=options.convention, options=options)
-            for path, template in _index_files(BACKENDS[name], options, method):
-                files[path] = env.get_template(template).render(per_band=per_band, **where)
+            where = dict(common, method=method, backend=backend, band_list=band_list)
+
+            def blocks(level, precision, bands):
+                return [printed[(method_name, level)][(name, d, precision)] for d in range(bands)]
+
+            precisions = backend.precisions_for(options.precisions)
+            per_band = []
+            for bands in band_list:
+                kernels = [flatten(blocks(level, p, bands)) for level in options.levels for p in precisions]
+                per_band.append((bands, kernels))
+                groups = [[k for k in kernels if k.precision == p] for p in precisions] \
+                    if backend.per_precision_files else [kernels]
+                for group in groups:
+                    types = group[0].types
+                    context = dict(where, bands=bands, kernels=group, types=types)
+                    if backend.composes_degrees:
+                        degree_blocks = [printed[(method_name, level)][(name, bands - 1, p)]
+                                         for level in options.levels for p in precisions]
+                        context.update(degree=bands - 1, blocks=degree_blocks,
+                                       state=_state_members(degree_blocks))
+                    for rule in backend.band_files:
+                        if rule.when(options, method):
+                            files[rule.target(method, band_tag(bands), types["suffix"])] = \
+                                env.get_template(rule.template).render(**context)
+            for rule in backend.method_files:
+                if rule.when(options, method):
+                    files[rule.target(method)] = env.get_template(rule.template).render(per_band=per_band, **where)
+        if any(options.bands_for(m, name) for m in options.methods):
+            for rule in backend.shared_files:
+                first = next(METHODS[m] for m in options.methods if options.bands_for(m, name))
+                if rule.when(options, first):
+                    files[rule.target(first)] = env.get_template(rule.template).render(
+                        backend=backend, methods=[METHODS[m] for m in options.methods if options.bands_for(m, name)],
+                        **common)
+    files[MANIFEST] = manifest(files, options)
     return dict(sorted(files.items()))
 
 
-def _subdir(method: str) -> str:
-    return "" if method == "ssh" else method + "/"
+def _state_members(blocks) -> list[str]:
+    """The state members a degree defines, over every level's block, in order of first definition."""
+    seen: dict = {}
+    for b in blocks:
+        for name in b.state:
+            seen.setdefault(name, None)
+    return list(seen)
 
 
-def _files_for_band(backend: Backend, bands: int, kernels: list[PrintedKernel], method: str):
-    sub = _subdir(method)
-    if backend.name == "cpp":
-        yield f"cpp/{sub}shh_l{bands:02d}.hpp", "cpp/kernels.hpp.jinja", kernels
-    elif backend.name == "glsl":
-        for precision, suffix in (("float", ""), ("double", "_double")):
-            chosen = [k for k in kernels if k.precision == precision]
-            if chosen:
-                yield f"glsl/shh_l{bands:02d}{suffix}.glsl", "glsl/kernels.glsl.jinja", chosen
-    else:
-        yield f"python/shh_kernels/{sub}l{bands:02d}.py", "python/kernels.py.jinja", kernels
+def manifest(files: dict[str, str], options: GenerateOptions) -> str:
+    lines = ["# Written by shh generate (derive.codegen) -- DO NOT EDIT BY HAND.",
+             f"# Regenerate with: {options.command()}",
+             f"# Convention: orthonormal real SH, {options.convention}; index i = l*(l+1) + m.",
+             "# Every file of this folder with its SHA-256; `shh generate --out` replaces only folders that have one.",
+             ""]
+    for path in sorted(files):
+        lines.append(f"{hashlib.sha256(files[path].encode()).hexdigest()}  {path}")
+    return "\n".join(lines) + "\n"
 
 
-def _index_files(backend: Backend, options: GenerateOptions, method: str):
-    if backend.name == "cpp":
-        yield ("cpp/shh.hpp" if method == "ssh" else f"cpp/shh_{method}.hpp"), "cpp/shh.hpp.jinja"
-        if method == "ssh" and "hessian" in options.levels and "float" in options.precisions:
-            yield "cpp/shh_glm.hpp", "cpp/glm.hpp.jinja"
-    elif backend.name == "python":
-        yield f"python/shh_kernels/{_subdir(method)}__init__.py", "python/__init__.py.jinja"
+# --- writing ------------------------------------------------------------------------
+
+class OutputFolderError(Exception):
+    """The output folder cannot be replaced (it is a file, or not a folder shh generate wrote)."""
 
 
-def write_all(files: dict[str, str], out: str) -> list[str]:
-    """Write the files under ``out``; returns the paths written."""
-    written = []
-    for rel, text in files.items():
-        path = Path(out) / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        written.append(str(path))
+def write_all(files: dict[str, str], out) -> list[str]:
+    """Replace the folder ``out`` by exactly ``files``, atomically; returns the paths written.
+
+    The new tree is written into a temporary sibling folder, then swapped in with one rename
+    (Linux ``renameat2(RENAME_EXCHANGE)``; elsewhere two renames, the old tree kept aside until
+    the new one is in place and restored by the next run if a crash fell between them).  So an
+    interrupted run leaves the old tree, a finished one exactly the new files, with nothing
+    stale from earlier options.  Runs into the same ``out`` hold a lock on a sibling file and
+    take turns.  A non-empty ``out`` without a MANIFEST is refused: it is not ours to replace."""
+    out = Path(out).absolute()
+    parent = out.parent
+    if out.exists() and not out.is_dir():
+        raise OutputFolderError(f"--out {str(out)!r} exists and is not a directory")
+    with _locked(parent / f".{out.name}.lock"):
+        _recover(out)
+        if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+            raise OutputFolderError(f"--out {str(out)!r} is not empty and has no {MANIFEST}: it was not written by "
+                                    "shh generate, so it is not replaced (choose an empty or new folder)")
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=parent))
+        try:
+            written = []
+            for rel, text in files.items():
+                path = staging / rel
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with open(path, "w", encoding="utf-8", newline="\n") as fh:
+                    fh.write(text)
+                written.append(str(out / rel))
+            _swap_in(staging, out)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
     return written
 
 
-def progress_bar(done: int, total: int) -> None:
-    if not sys.stderr.isatty():
+@contextlib.contextmanager
+def _locked(path: Path):
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _aside(out: Path) -> Path:
+    return out.parent / f".{out.name}.old"
+
+
+def _recover(out: Path) -> None:
+    """Undo a swap that a crash cut between its two renames; drop leftovers of killed runs."""
+    aside = _aside(out)
+    if aside.exists():
+        if not out.exists():
+            os.rename(aside, out)
+        else:
+            shutil.rmtree(aside)
+    for stale in out.parent.glob(f".{out.name}.new-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _swap_in(staging: Path, out: Path) -> None:
+    """Put ``staging`` at ``out``; the old tree ends up at ``staging`` (removed by the caller)."""
+    if not out.exists():
+        os.rename(staging, out)
         return
-    width = 30
-    filled = width * done // max(total, 1)
-    sys.stderr.write(f"\rgenerating [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.renameat2(_AT_FDCWD, os.fsencode(staging), _AT_FDCWD, os.fsencode(out), _RENAME_EXCHANGE) == 0:
+            return
+    except (AttributeError, OSError):
+        pass
+    aside = _aside(out)
+    os.rename(out, aside)
+    os.rename(staging, out)
+    os.rename(aside, staging)

@@ -43,6 +43,11 @@ class LiteralRules:
 
     precision = "double"
     constants: dict = {}
+    state: frozenset = frozenset()  # symbols that live in the kernel's state (C++: members of r)
+    state_prefix = ""
+
+    def configure(self, precision, constants=None, state=()):
+        self.precision, self.constants, self.state = precision, constants or {}, frozenset(state)
 
     def literal(self, value) -> str:
         raise NotImplementedError
@@ -77,6 +82,8 @@ class LiteralRules:
     def _print_Symbol(self, expr):
         if expr in self.constants:  # exact constant from the kernel spec
             return self.literal(self.constants[expr])
+        if expr in self.state:  # a recurrence term of this or an earlier degree
+            return self.state_prefix + expr.name
         return expr.name
 
     sqrt_function = "sqrt"
@@ -97,19 +104,20 @@ class LiteralRules:
 
 class CppPrinter(LiteralRules, CXX17CodePrinter):
     sqrt_function = "std::sqrt"
+    state_prefix = "r."  # C++ degree blocks share the recurrence terms through the state r
 
-    def __init__(self, precision="double", constants=None):
+    def __init__(self, precision="double", constants=None, state=()):
         super().__init__({"strict": False})
-        self.precision, self.constants = precision, constants or {}
+        self.configure(precision, constants, state)
 
     def literal(self, value):
         return decimal_digits(value, self.precision) + ("f" if self.precision == "float" else "")
 
 
 class GlslPrinter(LiteralRules, GLSLPrinter):
-    def __init__(self, precision="float", constants=None):
+    def __init__(self, precision="float", constants=None, state=()):
         super().__init__()
-        self.precision, self.constants = precision, constants or {}
+        self.configure(precision, constants, state)
 
     def literal(self, value):
         # GLSL: an unsuffixed literal is a float; doubles need "lf" or they lose precision.
@@ -121,9 +129,9 @@ class NumpyPrinter(LiteralRules, PythonCodePrinter):
 
     sqrt_function = "np.sqrt"
 
-    def __init__(self, precision="double", constants=None):
+    def __init__(self, precision="double", constants=None, state=()):
         super().__init__({"strict": False})
-        self.precision, self.constants = precision, constants or {}
+        self.configure(precision, constants, state)
 
     def literal(self, value):
         return decimal_digits(value, self.precision)

@@ -10,5 +10,9 @@ From a scene file to the report, in the order the data flows:
   the generated NumPy kernels (counted);
 * :mod:`.grid`     uniform and Hessian-driven adaptive (octree) lighting grids;
 * :mod:`.render`   camera rays, receivers, diffuse and glossy shading, images;
-* :mod:`.simulate` the run, the equal-time comparison and the reports (``shh scene``).
+* :mod:`.simulate` the run: the grids, timings, the equal-time comparison and the sweep
+  (``shh scene``);
+* :mod:`.results`  what a run measured, as dataclasses (``to_dict()``: the JSON);
+* :mod:`.report`   the Markdown and JSON reports;
+* :mod:`.figures`  the images, the comparison panel and the sweep plot.
 """

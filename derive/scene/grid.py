@@ -34,6 +34,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ..conventions import Level
 from . import lighting
 
 # the 8 corners of a cell, x fastest
@@ -91,7 +92,6 @@ class Grid:
     leaf_corners: np.ndarray             # (n, 8) vertex indices
     leaf_estimate: Optional[np.ndarray]  # (n,) or None (uniform)
     stats: GridStats = field(default=None)
-    runs: dict = field(default_factory=dict)  # figures of repeated builds (simulate's medians)
 
     def storage_bytes(self) -> int:
         """What rendering from the grid needs: vertex lighting, gradients and the leaf table."""
@@ -265,7 +265,7 @@ class GridBuilder:
         keys = np.unique(_key(self._lattice_corners(level, ijk)).ravel())
         return int((self._lookup(keys) < 0).sum())
 
-    def ensure_vertices(self, level: np.ndarray, ijk: np.ndarray, lighting_level: str) -> np.ndarray:
+    def ensure_vertices(self, level: np.ndarray, ijk: np.ndarray, lighting_level: Level) -> np.ndarray:
         """Evaluate the corners of the cells that are new; return the (n, 8) corner indices."""
         lattice = self._lattice_corners(level, ijk)
         keys = _key(lattice)
@@ -330,7 +330,7 @@ class GridBuilder:
         for level in range(depth):
             ijk = self.children(level, ijk)
         level = np.full(len(ijk), depth)
-        corners = self.ensure_vertices(level, ijk, "gradient")
+        corners = self.ensure_vertices(level, ijk, Level.GRAD)
         return self._grid(level, ijk, corners, None, time.perf_counter() - start, f"depth {depth}")
 
     def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:
@@ -341,7 +341,7 @@ class GridBuilder:
         start = time.perf_counter()
         ijk = self.root_cells()
         level = np.zeros(len(ijk), np.int64)
-        corners = self.ensure_vertices(level, ijk, "hessian")
+        corners = self.ensure_vertices(level, ijk, Level.HESSIAN)
         estimate = self.estimate(level, corners)
         stopped_by = "tolerance"
         while True:
@@ -373,7 +373,7 @@ class GridBuilder:
             if not len(chosen):
                 stopped_by = "vertex budget"
                 break
-            kid_corners = self.ensure_vertices(kid_level, kid_ijk, "hessian")
+            kid_corners = self.ensure_vertices(kid_level, kid_ijk, Level.HESSIAN)
             keep = np.ones(len(level), bool)
             keep[chosen] = False
             level = np.concatenate([level[keep], kid_level])

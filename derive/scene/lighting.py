@@ -42,12 +42,12 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..numpy_kernels import shh_kernels
+from ..conventions import Level
+import shh_kernels
 from ..shading import per_coefficient
 
-#: level of the lighting -> the generated kernel that provides it
-KERNEL_OF_LEVEL = {"value": "sh", "gradient": "sh_grad", "hessian": "sh_hessian"}
-LEVELS = tuple(KERNEL_OF_LEVEL)
+#: the generated kernels, one per level (``Level.kernel``)
+KERNELS = tuple(level.kernel for level in Level)
 
 
 class KernelCalls:
@@ -56,11 +56,11 @@ class KernelCalls:
     def __init__(self) -> None:
         self.calls: Counter = Counter()
         self.points: Counter = Counter()
-        self._kernels = shh_kernels()
+        self._kernels = shh_kernels
 
     def __call__(self, kernel: str, directions: np.ndarray, bands: int):
-        if kernel not in KERNEL_OF_LEVEL.values():
-            raise ValueError(f"unknown kernel {kernel!r}; expected one of {sorted(KERNEL_OF_LEVEL.values())}")
+        if kernel not in KERNELS:
+            raise ValueError(f"unknown kernel {kernel!r}; expected one of {sorted(KERNELS)}")
         self.calls[(kernel, bands)] += 1
         self.points[(kernel, bands)] += len(directions)
         result = getattr(self._kernels, kernel)(directions, bands)
@@ -70,8 +70,8 @@ class KernelCalls:
         """Y, grad Y and the diagonal of H Y (N, B, 3) at unit ``directions``, from the generated
         ``sh_hessian`` kernel of ``bands`` (counted as such) with a sink that keeps only the
         diagonal entries: the grid's error estimate reads nothing else."""
-        self.calls[("sh_hessian", bands)] += 1
-        self.points[("sh_hessian", bands)] += len(directions)
+        self.calls[(Level.HESSIAN.kernel, bands)] += 1
+        self.points[(Level.HESSIAN.kernel, bands)] += len(directions)
         n, size = len(directions), bands * bands
         sink = _DiagonalSink(np.empty((n, size)), np.empty((n, size, 3)), np.empty((n, size, 3)))
         module = importlib.import_module(f"{self._kernels.__name__}.l{bands:02d}")
@@ -172,13 +172,15 @@ def cap_cosine(u: np.ndarray, r, derivatives: int):
     return out
 
 
-def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float, bands: int, level: str,
+def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float, bands: int, level: Level | str,
                  diagonal: bool = False):
     """L_l^m of a light of unit radiance at ``points`` (M, 3) (``center`` (3,) or one per
     point (M, 3), ``radius`` scalar or (M,)): (values (M, B), gradients
     (M, B, 3) or None, Hessians (M, B, 3, 3) or None), B = bands^2.  With ``diagonal`` the
-    Hessians are only their diagonals (M, B, 3): all the grid's error estimate reads."""
-    order = LEVELS.index(level)
+    Hessians are only their diagonals (M, B, 3): all the grid's error estimate reads.
+    ``level``: a :class:`~derive.conventions.Level` or its name."""
+    level = Level.parse(level)
+    order = level.order
     center = np.broadcast_to(np.asarray(center, float), points.shape)
     radius = np.broadcast_to(np.asarray(radius, float), points.shape[:1])
     u = center - points
@@ -188,10 +190,10 @@ def single_light(kernels: KernelCalls, points: np.ndarray, center, radius: float
         raise ValueError(f"point {points[bad].tolist()} is inside or on the light at {center[bad].tolist()} "
                          f"(radius {radius[bad]}); the lighting is defined outside the lights only")
     w = u / d[:, None]
-    if diagonal and level == "hessian":
+    if diagonal and level is Level.HESSIAN:
         ylm = kernels.hessian_diagonal(w, bands)
     else:
-        ylm = kernels(KERNEL_OF_LEVEL[level], w, bands)
+        ylm = kernels(level.kernel, w, bands)
     alpha_terms = cap_cosine(u, radius, order)
     zonal = zonal_terms(alpha_terms[0], bands, order, one_minus_alpha=alpha_terms[1])
     l_of_i = per_coefficient(np.arange(bands)).astype(int)    # l of every index i = l(l+1) + m
@@ -273,12 +275,12 @@ class LightingSample:
     skipped_pairs: int
 
 
-def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: int, level: str,
+def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: int, level: Level | str,
              support: Optional[np.ndarray] = None, cull: Optional[tuple] = None,
              reduce_hessian: Optional[Callable[[np.ndarray], np.ndarray]] = None, diagonal: bool = False,
              chunk: int = 1024, pair_batch: int = 2048,
              progress: Optional[Callable[[int], None]] = None) -> LightingSample:
-    """Sum of all lights at ``points`` (M, 3), at ``level`` (value, gradient, hessian).
+    """Sum of all lights at ``points`` (M, 3), at ``level`` (a Level or its name: value, grad, hessian).
 
     ``cull`` = (peaks, tolerance) skips at each point the lights that :func:`skipped_lights`
     allows over the region within ``support[i]`` of it (where a grid vertex's value is used).
@@ -287,20 +289,19 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
     (point, light) pairs of a chunk that are not skipped go to the kernels ``pair_batch`` at a
     time, so the number of kernel calls does not grow with the number of lights.
     """
-    if level not in LEVELS:
-        raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
+    level = Level.parse(level)
     points = np.asarray(points, float).reshape(-1, 3)
     m, size = len(points), bands * bands
     support = np.zeros(m) if support is None else np.asarray(support, float)
     values = np.zeros((m, 3, size))
-    gradients = np.zeros((m, 3, size, 3)) if level != "value" else None
+    gradients = np.zeros((m, 3, size, 3)) if level.includes(Level.GRAD) else None
     hessians = None
     evaluated = skipped = 0
     for start in range(0, m, chunk):
         stop = min(start + chunk, m)
         pts = points[start:stop]
         h_shape = (stop - start, 3, size, 3) if diagonal else (stop - start, 3, size, 3, 3)
-        h_chunk = np.zeros(h_shape) if level == "hessian" else None
+        h_chunk = np.zeros(h_shape) if level is Level.HESSIAN else None
         distance = np.linalg.norm(pts[:, None, :] - lights.centers[None, :, :], axis=2)
         if cull is None:
             active = np.ones(distance.shape, bool)
@@ -328,7 +329,7 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
             hessians[start:stop] = kept
         if progress is not None:
             progress(stop - start)
-    if level == "hessian" and hessians is None:        # no points
+    if level is Level.HESSIAN and hessians is None:    # no points
         hessians = np.zeros((0, 3, size, 3) if diagonal else (0, 3, size, 3, 3))
     return LightingSample(values, gradients, hessians, evaluated, skipped)
 

@@ -21,9 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import shading
+from ..conventions import MAX_BANDS, Level
 from . import lighting
-
-MAX_BANDS = 16
 
 
 @dataclass(frozen=True)
@@ -50,13 +49,13 @@ class Plan:
     band_weights: np.ndarray              # (3, bands): W_cl, the largest over receivers
     kernel_bound: np.ndarray              # (3,): K_c
     grids: tuple                          # which grids to build: "uniform", "adaptive"
-    levels: dict                          # what -> lighting level
+    levels: dict                          # what -> lighting Level
     cull: object                          # (light peaks (N,), tolerance) or None: every light
     decisions: list = field(default_factory=list)
 
     def kernels(self) -> list:
         """The generated kernels this plan calls: (kernel name, bands, what for)."""
-        out = [(lighting.KERNEL_OF_LEVEL[level], self.bands, what) for what, level in self.levels.items()]
+        out = [(level.kernel, self.bands, what) for what, level in self.levels.items()]
         shading_bands = sorted({b for m in self.materials.values() for b in (m.diffuse_bands, m.glossy_bands) if b})
         out += [("sh", b, "shading (normal / reflected direction)") for b in shading_bands]
         return out
@@ -108,6 +107,11 @@ def band_weights(scene, materials: dict, bands: int) -> np.ndarray:
     return w
 
 
+def _level_choice(level: Level) -> str:
+    """A level decision as --explain prints it: the level and its kernel, e.g. "grad (sh_grad)"."""
+    return f"{level} ({level.kernel})"
+
+
 def make_plan(scene, compare: bool = False) -> Plan:
     decisions: list[Decision] = []
     materials = {rec.name: _material_plan(rec.material, scene.sh.bands, scene.sh.band_tolerance, decisions, rec.name)
@@ -123,17 +127,17 @@ def make_plan(scene, compare: bool = False) -> Plan:
     why_grids = "--compare builds both at equal construction time" if compare else f"grid.mode = {mode!r}"
     levels = {}
     if scene.outputs.image or scene.outputs.irradiance:
-        levels["reference"] = "value"
-        decisions.append(Decision("level[reference]", "value (sh)",
+        levels["reference"] = Level.VALUE
+        decisions.append(Decision("level[reference]", _level_choice(Level.VALUE),
                                   "exact per-pixel lighting needs no derivatives"))
     if "uniform" in grids:
-        levels["uniform grid"] = "gradient"
-        decisions.append(Decision("level[uniform grid]", "gradient (sh_grad)",
+        levels["uniform grid"] = Level.GRAD
+        decisions.append(Decision("level[uniform grid]", _level_choice(Level.GRAD),
                                   f"{why_grids}; interpolation needs gradients at vertices, and a uniform grid is "
                                   "never refined, so no Hessian"))
     if "adaptive" in grids:
-        levels["adaptive grid"] = "hessian"
-        decisions.append(Decision("level[adaptive grid]", "hessian (sh_hessian)",
+        levels["adaptive grid"] = Level.HESSIAN
+        decisions.append(Decision("level[adaptive grid]", _level_choice(Level.HESSIAN),
                                   f"{why_grids}; the error estimate 1/8 sum_a |H_aa| h_a^2 needs the Hessian "
                                   "diagonal (the kernel also forms the off-diagonal entries, unused)"))
     if not grids:

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path, PurePath
 from typing import Any, Final, Union
 
+from ..conventions import MAX_BANDS
+
 try:
     import tomllib
 except ImportError:  # Python 3.10
@@ -44,7 +46,6 @@ Int3 = tuple[int, int, int]
 
 SCENES_DIR: Final = Path(__file__).parent / "scenes"
 MAX_LIGHTS: Final = 4096
-MAX_BANDS: Final = 16
 MAX_DEPTH: Final = 10
 MAX_IMAGE_SIZE: Final = 4096
 GRID_MODES: Final = ("adaptive", "uniform", "none")

@@ -1,0 +1,81 @@
+"""The methods a kernel can be computed by, as self-describing objects in one registry.
+
+A :class:`Method` knows how to write the block of one degree (``degree_steps``: state steps,
+output steps, stores; see ``derive.codegen.ir``), where its code goes (C++ namespace and
+header, the folder or Python subpackage of its files), how many bands it supports and which
+backends emit it.  The emitter, the op counter, the bench and the tests loop over ``METHODS``.
+
+``build_program`` (cached) builds the degree blocks of one method, level and convention from
+one program; ``build_kernel`` takes a kernel's blocks from it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Callable
+
+from ...conventions import MAX_BANDS, Level, check_bands
+from ..ir import Block, KernelOptions, KernelSpec, finish_program
+from . import closed_form, scd, ssh
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    title: str                 # one line, for banners and reports
+    degree_steps: Callable     # (degree, level, condon_shortley) -> (state, outputs, stores)
+    cpp_namespace: str         # namespace of the C++ entry points
+    cpp_header: str            # the header that includes every band of the method
+    subfolder: str             # "" or the folder (C++) and subpackage (Python) of its files
+    max_bands: int
+    backends: tuple[str, ...]  # names in derive.codegen.backends.BACKENDS
+    simd: bool                 # C++ block loops may run it on SIMD vectors (no sqrt, no division)
+
+    def bands(self, requested) -> tuple[int, ...]:
+        """The requested band counts this method supports."""
+        return tuple(b for b in requested if b <= self.max_bands)
+
+
+SSH = Method("ssh", "the supplement's solid-harmonics recurrences (SSH)", ssh.degree_steps,
+             cpp_namespace="shh", cpp_header="shh.hpp", subfolder="", max_bands=MAX_BANDS,
+             backends=("cpp", "glsl", "python"), simd=True)
+SCD = Method("scd", "spherical-coordinate derivatives (SCD, Mezieres et al.), for comparison", scd.degree_steps,
+             cpp_namespace="shh::scd", cpp_header="shh_scd.hpp", subfolder="scd", max_bands=MAX_BANDS,
+             backends=("cpp", "python"), simd=False)
+# SymPy's CSE of the expanded closed forms takes minutes per degree beyond L = 8.
+CLOSED_FORM = Method("closed_form", "SymPy's closed-form derivatives with CSE, no recurrence, for comparison",
+                     closed_form.degree_steps, cpp_namespace="shh::closed_form", cpp_header="shh_closed_form.hpp",
+                     subfolder="closed_form", max_bands=8, backends=("cpp", "python"), simd=False)
+
+METHODS: dict[str, Method] = {m.name: m for m in (SSH, SCD, CLOSED_FORM)}
+
+
+def method(name: str) -> Method:
+    """The method called ``name``; ValueError names the choices."""
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {name!r}") from None
+
+
+@lru_cache(maxsize=None)
+def build_program(name: str, level: Level, condon_shortley: bool, horizon: int) -> tuple[Block, ...]:
+    """The blocks of degrees 0 .. horizon-1 of one method, level and convention, cut from one
+    program (``ir.finish_program``); cached."""
+    m = method(name)
+    check_bands(horizon, m.max_bands)
+    level = Level.parse(level)
+    degrees = [m.degree_steps(l, level, condon_shortley) for l in range(horizon)]
+    return tuple(finish_program(m.name, level, condon_shortley, degrees))
+
+
+def build_kernel(options: KernelOptions, horizon: int | None = None) -> KernelSpec:
+    """The kernel of L bands: the first L blocks of the program of ``horizon`` degrees (default L,
+    the program of exactly this kernel).  ``shh generate`` cuts every kernel of a method from the
+    program of the largest L it emits, so each band file adds one degree."""
+    check_bands(options.bands, method(options.method).max_bands)
+    horizon = options.bands if horizon is None else horizon
+    if horizon < options.bands:
+        raise ValueError(f"horizon {horizon} is below the kernel's {options.bands} bands")
+    blocks = build_program(options.method, options.level, options.condon_shortley, horizon)
+    return KernelSpec(options, list(blocks[:options.bands]))

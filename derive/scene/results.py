@@ -1,0 +1,201 @@
+"""The figures of a scene run, as dataclasses; ``to_dict()`` is the JSON of ``shh scene``.
+
+:func:`derive.scene.simulate.run` returns one :class:`SceneResult` per scene; its
+``to_dict()`` (``shh scene --format json``, ``paper_checks/scenes.json``) is
+
+    {"scene", "source", "bands", "lights", "receivers", "image": [width, height],
+     "shaded_pixels", "reference_seconds",          # with an image
+     "adaptive_time_budget",                        # with an adaptive grid (null: no time limit)
+     "uniform", "adaptive", "adaptive_equal_vertices": {...},   # the grids built (GridResult)
+     "claim": {...},                                # with --compare (Claim)
+     "sweep": [{"uniform_depth", "uniform", "adaptive", "claim"}, ...],   # with --sweep
+     "irradiance": [{"position", "normal", "exact", <grid>: RGB or null}, ...],
+     "kernel_calls": {"<kernel>/L<bands>": {"calls", "points"}}, "plan": [{"topic", "choice", "reason"}],
+     "images": {<picture>: file name, "error_scale_max": ...}}     # when images are written
+
+A key whose entry is absent (None, or an empty sweep) is left out; numbers are as measured.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Optional
+
+ESSENTIAL = ("rmse", "psnr", "build_seconds", "vertices", "bytes")
+"""What a plain run reports of a grid when the scene asks for no grid statistics."""
+
+GRID_NAMES = ("uniform", "adaptive", "adaptive_equal_vertices")
+"""The grids a run may build, in the order they are built and reported."""
+
+
+def _fields(obj) -> dict:
+    """The dataclass's fields in declaration order (no deep copy, unlike dataclasses.asdict)."""
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+@dataclass(frozen=True)
+class ImageError:
+    """A grid's image against the reference, over the shaded pixels."""
+    rmse: float                      # tone-mapped display values in [0, 1]
+    psnr: float                      # dB, peak 1
+    rmse_linear: float               # linear shaded radiance
+    max_abs_error_linear: float
+
+    def to_dict(self) -> dict:
+        return _fields(self)
+
+
+@dataclass(frozen=True)
+class GridStatistics:
+    """What building a grid cost and made (from :class:`derive.scene.grid.GridStats`)."""
+    build_seconds: float
+    vertices: int                    # stored (used by a leaf)
+    evaluated_vertices: int          # lit during the build
+    leaves: int
+    bytes: int
+    depth_histogram: dict            # depth -> leaves
+    stopped_by: str
+    max_estimate: Optional[float]    # None without an estimate (uniform grid)
+    light_vertex_pairs_evaluated: int
+    light_vertex_pairs_skipped: int
+    seconds_per_vertex: float        # build seconds per lit vertex
+
+    @classmethod
+    def of(cls, stats) -> "GridStatistics":
+        return cls(build_seconds=stats.build_seconds, vertices=stats.vertices,
+                   evaluated_vertices=stats.evaluated_vertices, leaves=stats.leaves, bytes=stats.bytes,
+                   depth_histogram=stats.depth_histogram, stopped_by=stats.stopped_by,
+                   max_estimate=None if math.isnan(stats.max_estimate) else stats.max_estimate,
+                   light_vertex_pairs_evaluated=stats.evaluated_pairs,
+                   light_vertex_pairs_skipped=stats.skipped_pairs,
+                   seconds_per_vertex=stats.build_seconds / max(stats.evaluated_vertices, 1))
+
+    def to_dict(self) -> dict:
+        return _fields(self)
+
+
+@dataclass(frozen=True)
+class Runs:
+    """The repeated builds behind a reported grid (``--repeats``): one entry per build."""
+    psnr: Optional[list] = None
+    build_seconds: Optional[list] = None
+    vertices: Optional[list] = None
+
+    def to_dict(self) -> dict:
+        return {f"{name}_runs": value for name, value in _fields(self).items() if value is not None}
+
+
+@dataclass(frozen=True)
+class GridResult:
+    """One built grid: its statistics, its image error and the runs behind it."""
+    statistics: GridStatistics
+    error: Optional[ImageError] = None       # None: no image (outputs.image = false)
+    shading_seconds: Optional[float] = None  # shading the image from the grid
+    runs: Runs = Runs()
+    detailed: bool = True                    # False: only ESSENTIAL is reported (outputs.grid_stats = false)
+
+    def to_dict(self) -> dict:
+        out = {} if self.error is None else self.error.to_dict()
+        out.update(self.statistics.to_dict())
+        if self.shading_seconds is not None:
+            out["shading_seconds"] = self.shading_seconds
+        out.update(self.runs.to_dict())
+        return out if self.detailed else {k: v for k, v in out.items() if k in ESSENTIAL}
+
+
+@dataclass(frozen=True)
+class Claim:
+    """Does the adaptive grid beat the uniform grid at equal construction time, by how much."""
+    holds: bool
+    psnr_gain_db: float
+    rmse_ratio_uniform_over_adaptive: float
+    build_time_ratio_adaptive_over_uniform: Optional[float]    # None when the uniform grid took no time
+
+    @classmethod
+    def of(cls, uniform: GridResult, adaptive: GridResult) -> "Claim":
+        u, a = uniform, adaptive
+        ut, at = u.statistics.build_seconds, a.statistics.build_seconds
+        return cls(holds=a.error.rmse < u.error.rmse,
+                   psnr_gain_db=a.error.psnr - u.error.psnr,
+                   rmse_ratio_uniform_over_adaptive=u.error.rmse / a.error.rmse if a.error.rmse > 0 else float("inf"),
+                   build_time_ratio_adaptive_over_uniform=at / ut if ut else None)
+
+    def to_dict(self) -> dict:
+        return _fields(self)
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """The equal-time comparison at one uniform depth."""
+    uniform_depth: int
+    uniform: GridResult
+    adaptive: GridResult
+    claim: Claim
+
+    def to_dict(self) -> dict:
+        return {"uniform_depth": self.uniform_depth, "uniform": self.uniform.to_dict(),
+                "adaptive": self.adaptive.to_dict(), "claim": self.claim.to_dict()}
+
+
+@dataclass(frozen=True)
+class IrradianceResult:
+    """Irradiance (RGB) at one of the scene's points: exact, and from each grid (None: the
+    point is in no kept cell of that grid)."""
+    position: list
+    normal: list
+    exact: list
+    grids: dict = field(default_factory=dict)   # grid name -> RGB list or None, in GRID_NAMES order
+
+    def to_dict(self) -> dict:
+        return {"position": self.position, "normal": self.normal, "exact": self.exact, **self.grids}
+
+
+@dataclass(frozen=True)
+class SceneResult:
+    """Everything one scene's run measured (see the module docstring for its JSON)."""
+    scene: str
+    source: str
+    bands: int
+    lights: int
+    receivers: int
+    image: list                                   # [width, height]
+    kernel_calls: dict                            # lighting.KernelCalls.summary()
+    plan: tuple                                   # planner.Decision, in order
+    shaded_pixels: Optional[int] = None           # with an image
+    reference_seconds: Optional[float] = None     # with an image
+    adaptive_time_budget: Optional[float] = None  # with an adaptive grid; None: no time limit
+    uniform: Optional[GridResult] = None
+    adaptive: Optional[GridResult] = None
+    adaptive_equal_vertices: Optional[GridResult] = None
+    claim: Optional[Claim] = None                 # with --compare
+    sweep: tuple = ()                             # SweepPoint per uniform depth, with --sweep
+    irradiance: Optional[list] = None             # IrradianceResult, with outputs.irradiance
+    images: Optional[dict] = None                 # picture -> file name, and error_scale_max
+
+    @property
+    def has_image(self) -> bool:
+        return self.reference_seconds is not None
+
+    def grids(self) -> list:
+        """(name, GridResult) of the grids built, in GRID_NAMES order."""
+        return [(name, getattr(self, name)) for name in GRID_NAMES if getattr(self, name) is not None]
+
+    def to_dict(self) -> dict:
+        out = {"scene": self.scene, "source": self.source, "bands": self.bands, "lights": self.lights,
+               "receivers": self.receivers, "image": self.image}
+        if self.has_image:
+            out.update(shaded_pixels=self.shaded_pixels, reference_seconds=self.reference_seconds)
+        if self.adaptive is not None:
+            out["adaptive_time_budget"] = self.adaptive_time_budget
+        out.update((name, grid.to_dict()) for name, grid in self.grids())
+        if self.claim is not None:
+            out["claim"] = self.claim.to_dict()
+        if self.sweep:
+            out["sweep"] = [point.to_dict() for point in self.sweep]
+        if self.irradiance is not None:
+            out["irradiance"] = [point.to_dict() for point in self.irradiance]
+        out["kernel_calls"] = self.kernel_calls
+        out["plan"] = [{"topic": d.topic, "choice": d.choice, "reason": d.reason} for d in self.plan]
+        if self.images is not None:
+            out["images"] = self.images
+        return out

@@ -1,0 +1,140 @@
+"""The package as a user gets it: build the wheel (`pip wheel .`), install it into a fresh virtual
+environment, and from a folder outside the checkout run `shh generate`, `shh audit`, a small
+`shh scene`, and a Hessian through `import shh_kernels`; the C++ headers it carries compile.
+
+The fresh environment installs the wheel's dependencies from the package index (pip's cache
+makes a second run quick); nothing of the checkout is on its path."""
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+import support as S
+
+SCENE = """
+name = "wheel_check"
+[camera]
+position = [0.0, -2.5, 1.6]
+target = [0.0, 0.0, 0.0]
+fov = 50
+width = 16
+height = 12
+[sh]
+bands = "auto"
+[grid]
+min = [-1.0, -1.0, -0.05]
+max = [1.0, 1.0, 0.05]
+root = [2, 2, 1]
+mode = "adaptive"
+uniform_depth = 1
+max_depth = 2
+tolerance = 0.05
+max_vertices = 500
+cull_tolerance = 0.001
+[[lights]]
+center = [0.2, 0.1, 0.4]
+radius = 0.1
+radiance = [4.0, 3.0, 2.0]
+[[receivers]]
+type = "plane"
+name = "floor"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = { albedo = [0.5, 0.5, 0.5] }
+"""
+
+HESSIAN = textwrap.dedent("""
+    import json, pathlib
+    import numpy as np
+    import derive, shh_kernels
+    xyz = np.array([[0.36, 0.48, 0.8], [0.0, 0.0, 1.0]])
+    ylm, grad, hess = shh_kernels.sh_hessian(xyz, 4)
+    l = np.floor(np.sqrt(np.arange(16)))
+    laplacian = np.trace(hess, axis1=-2, axis2=-1)
+    print(json.dumps({"shapes": [ylm.shape, grad.shape, hess.shape],
+                      "trace_error": float(np.abs(laplacian + l * (l + 1) * ylm).max()),
+                      "kernels": shh_kernels.__file__, "derive": derive.__file__,
+                      "include": shh_kernels.get_include(),
+                      "scd": float(np.abs(shh_kernels.scd.sh(xyz[:1], 3) - shh_kernels.sh(xyz[:1], 3)).max())}))
+""")
+
+
+def run(cmd, cwd, env, timeout=900):
+    r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    return r
+
+
+@pytest.fixture(scope="module")
+def fresh(tmp_path_factory):
+    """(the fresh environment's bin folder, a work folder outside the checkout, its environment)."""
+    base = tmp_path_factory.mktemp("wheel")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
+    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(base / "dist"),
+         str(S.ROOT)], base, env)
+    wheels = sorted((base / "dist").glob("shh-*.whl"))
+    assert len(wheels) == 1, wheels
+    run([sys.executable, "-m", "venv", str(base / "venv")], base, env)
+    bin_ = base / "venv" / "bin"
+    run([str(bin_ / "pip"), "install", "-q", str(wheels[0])], base, env)
+    work = base / "work"
+    work.mkdir()
+    env = dict(env, PATH=f"{bin_}{os.pathsep}{env.get('PATH', '')}")
+    return bin_, work, env
+
+
+def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
+    import zipfile
+    wheel = next((fresh[1].parent / "dist").glob("shh-*.whl"))
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for path in ("derive/templates/cpp/band.hpp.jinja", "derive/templates/glsl/kernels.glsl.jinja",
+                 "shh_kernels/__init__.py", "shh_kernels/l16.py", "shh_kernels/scd/l16.py",
+                 "shh_kernels/include/shh.hpp", "shh_kernels/include/shh_l16.hpp",
+                 "shh_kernels/include/scd/shh_l16.hpp", "shh_kernels/include/shhConfig.cmake",
+                 "derive/scene/scenes/default.toml", "derive/scene/scenes/schema.md"):
+        assert path in names, path
+
+
+def test_generate_from_the_wheel(fresh):
+    bin_, work, env = fresh
+    run([str(bin_ / "shh"), "generate", "--bands", "1-3", "--out", "out"], work, env)
+    files = {str(p.relative_to(work / "out")) for p in (work / "out").rglob("*") if p.is_file()}
+    assert {"cpp/shh.hpp", "cpp/shh_l03.hpp", "glsl/shh_l03.glsl", "python/shh_kernels/l03.py", "MANIFEST"} <= files
+    src = work / "use.cpp"
+    src.write_text('#include "shh.hpp"\nint main() { double y[9]; shh::sh<3, double>(0.0, 0.0, 1.0, y); '
+                   'return y[0] > 0 ? 0 : 1; }\n')
+    run(["g++", "-std=c++17", "-I", str(work / "out" / "cpp"), str(src), "-o", str(work / "use")], work, env)
+    run([str(work / "use")], work, env)
+
+
+def test_audit_from_the_wheel(fresh):
+    bin_, work, env = fresh
+    r = run([str(bin_ / "shh"), "audit", "--lmax", "2", "--format", "json"], work, env)
+    verdicts = json.loads(r.stdout)
+    assert verdicts and all(v["status"] for v in verdicts) and {v["equation"] for v in verdicts} >= {"12", "21"}
+
+
+def test_a_small_scene_from_the_wheel(fresh):
+    bin_, work, env = fresh
+    (work / "wheel_check.toml").write_text(SCENE)
+    r = run([str(bin_ / "shh"), "scene", "wheel_check.toml", "--images", "", "--quiet", "--format", "json"], work, env)
+    result = json.loads(r.stdout)
+    assert result["scene"] == "wheel_check" and result["adaptive"]["vertices"] > 0
+    r = run([str(bin_ / "shh"), "scene", "--list"], work, env)
+    assert "close_light" in r.stdout.split()
+
+
+def test_shh_kernels_from_the_wheel(fresh):
+    bin_, work, env = fresh
+    r = run([str(bin_ / "python"), "-c", HESSIAN], work, env)
+    got = json.loads(r.stdout)
+    assert got["shapes"] == [[2, 16], [2, 16, 3], [2, 16, 3, 3]]
+    assert got["trace_error"] < 1e-12 and got["scd"] < 1e-14
+    venv = str(bin_.parent)
+    for key in ("kernels", "derive", "include"):  # the installed copies, not the checkout's
+        assert got[key].startswith(venv) and not got[key].startswith(str(S.ROOT)), (key, got[key])
+    assert pathlib.Path(got["include"], "shh.hpp").is_file()
