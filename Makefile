@@ -8,9 +8,10 @@ LMAX ?= 8
 
 .PHONY: reproduce test test-exhaustive generate opcount audit scenes bench clean
 
-# Debian packages the tests use: g++ (C++ backend), glslang-tools (GLSL validation),
-# EGL + Mesa llvmpipe (headless GLSL execution), libglm-dev (the GLM drop-in overload).
-DEBIAN_PACKAGES := g++ glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev mesa-vulkan-drivers libvulkan-dev
+# Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
+# (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
+# + the Vulkan loader (HLSL compute shaders run as SPIR-V), libglm-dev (the GLM drop-in overload).
+DEBIAN_PACKAGES := g++ cmake glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev mesa-vulkan-drivers libvulkan-dev
 DEBIAN_STAMP := $(VENV)/.shh-debian
 
 $(DEBIAN_STAMP): | $(STAMP)
@@ -29,8 +30,8 @@ $(STAMP): pyproject.toml
 ## regenerate everything committed under generated/ and paper_checks/
 reproduce: generate opcount audit scenes bench
 
+# `shh generate` replaces generated/ as a whole, atomically (nothing stale survives)
 generate: $(STAMP)
-	rm -rf generated/cpp generated/glsl generated/python
 	$(BIN)/shh generate --methods ssh,scd,closed_form --out generated
 
 opcount: $(STAMP)

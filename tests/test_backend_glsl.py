@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import support as S
-from derive.codegen.glsl_harness import compute_shader, kernel_file, stride
+from derive.codegen.shader_harness import compute_shader, kernel_file, stride
 
 moderngl = pytest.importorskip("moderngl")
 EXECUTED_BANDS = range(1, 9)
@@ -22,7 +22,7 @@ def test_glslang_validates_every_kernel(tmp_path):
     assert shutil.which("glslangValidator"), "glslang-tools missing: `make test` installs it"
     for bands in range(1, 17):
         for precision in ("float", "double"):
-            src = compute_shader(S.GENERATED, bands, "hessian", precision)
+            src = compute_shader("glsl", S.GENERATED, bands, "hessian", precision)
             # each file's value and grad functions are included too; the harness calls the Hessian one
             path = tmp_path / f"l{bands}_{precision}.comp"
             path.write_text(src)
@@ -33,7 +33,7 @@ def test_glslang_validates_every_kernel(tmp_path):
 def test_no_pow_and_typed_literals():
     for bands in range(1, 17):
         for precision in ("float", "double"):
-            text = kernel_file(S.GENERATED, bands, precision).read_text()
+            text = kernel_file("glsl", S.GENERATED, bands, precision).read_text()
             assert "pow(" not in text
             if precision == "double":
                 # every literal in a double kernel carries lf (an unsuffixed one is a float)
@@ -73,7 +73,7 @@ def run_variant(ctx, bands, level, precision, xyz, variant, coeffs=None):
     """Run one kernel variant ("", "_normalized", "_contract", "_contract_normalized") per point:
     (ylm, grad, hess) up to the level, for the contracted variants with one channel."""
     dtype = np.float64 if precision == "double" else np.float32
-    program = ctx.compute_shader(compute_shader(S.GENERATED, bands, level, precision, variant=variant))
+    program = ctx.compute_shader(compute_shader("glsl", S.GENERATED, bands, level, precision, variant=variant))
     pts = np.ascontiguousarray(xyz, dtype=dtype)
     n, size = len(pts), bands * bands
     k = 1 if "contract" in variant else size

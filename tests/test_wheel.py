@@ -74,7 +74,7 @@ def fresh(tmp_path_factory):
     """(the fresh environment's bin folder, a work folder outside the checkout, its environment)."""
     base = tmp_path_factory.mktemp("wheel")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
-    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(base / "dist"),
+    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(base / "dist"),
          str(S.ROOT)], base, env)
     wheels = sorted((base / "dist").glob("shh-*.whl"))
     assert len(wheels) == 1, wheels

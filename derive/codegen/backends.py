@@ -6,8 +6,8 @@ once per generation.  Kernels reach a backend in one of two shapes:
 
 * ``composes_degrees`` (C++): one file per degree, each adding that degree's block to the
   lower ones; the compiler composes the kernel of L bands from the blocks 0 .. L-1;
-* flat (GLSL, NumPy): one self-contained function per band count, the blocks printed one
-  after the other.
+* flat (GLSL, HLSL, NumPy): one self-contained function per band count, the blocks printed
+  one after the other.
 
 Adding a language is one ``Backend`` here, one printer and one template folder.  The
 emitter, the tests and the bench loop over ``BACKENDS``.
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..conventions import Level
-from .printers import CppPrinter, GlslPrinter, NumpyPrinter
+from .printers import CppPrinter, GlslPrinter, HlslPrinter, NumpyPrinter
 
 
 def always(options, method) -> bool:
@@ -53,6 +53,7 @@ class Backend:
     precisions: tuple[str, ...] = ("float", "double")  # precisions that get their own bodies
     extension: str = ""                # of its band files, for tests that read them
     comment: str = "//"
+    harness: str = ""                  # shading languages: the compute-shader template that runs one kernel
 
     def precisions_for(self, requested) -> tuple[str, ...]:
         """The precisions emitted: the requested ones, or the backend's single body (NumPy)."""
@@ -82,7 +83,14 @@ GLSL = Backend(
     {"float": {"scalar": "float", "vec3": "vec3", "mat3": "mat3", "suffix": "", "fn": ""},
      "double": {"scalar": "double", "vec3": "dvec3", "mat3": "dmat3", "suffix": "_double", "fn": "_d"}},
     band_files=(FileRule("glsl/shh_{tag}{suffix}.glsl", "glsl/kernels.glsl.jinja"),),
-    per_precision_files=True, extension=".glsl")
+    per_precision_files=True, extension=".glsl", harness="glsl/harness.comp.jinja")
+
+HLSL = Backend(
+    "hlsl", "HLSL (DXC, or glslang -D to SPIR-V; double: a device with double support)", HlslPrinter,
+    {"float": {"scalar": "float", "vec3": "float3", "mat3": "float3x3", "suffix": "", "fn": ""},
+     "double": {"scalar": "double", "vec3": "double3", "mat3": "double3x3", "suffix": "_double", "fn": "_d"}},
+    band_files=(FileRule("hlsl/shh_{tag}{suffix}.hlsl", "hlsl/kernels.hlsl.jinja"),),
+    per_precision_files=True, extension=".hlsl", harness="hlsl/harness.hlsl.jinja")
 
 # NumPy kernels take the dtype of their input; one body, constants at double precision.
 PYTHON = Backend(
@@ -91,7 +99,7 @@ PYTHON = Backend(
     method_files=(FileRule("python/shh_kernels/{sub}__init__.py", "python/__init__.py.jinja"),),
     precisions=("double",), extension=".py", comment="#")
 
-BACKENDS: dict[str, Backend] = {b.name: b for b in (CPP, GLSL, PYTHON)}
+BACKENDS: dict[str, Backend] = {b.name: b for b in (CPP, GLSL, HLSL, PYTHON)}
 
 
 def backend(name: str) -> Backend:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import mpmath
 import numpy as np
 import sympy as sp
+from sympy.printing.c import C99CodePrinter
 from sympy.printing.cxx import CXX17CodePrinter
 from sympy.printing.glsl import GLSLPrinter
 from sympy.printing.pycode import PythonCodePrinter
@@ -122,6 +123,18 @@ class GlslPrinter(LiteralRules, GLSLPrinter):
     def literal(self, value):
         # GLSL: an unsuffixed literal is a float; doubles need "lf" or they lose precision.
         return decimal_digits(value, self.precision) + ("lf" if self.precision == "double" else "")
+
+
+class HlslPrinter(LiteralRules, C99CodePrinter):
+    """HLSL expressions are C expressions; only the literals differ."""
+
+    def __init__(self, precision="float", constants=None, state=()):
+        super().__init__({"strict": False})
+        self.configure(precision, constants, state)
+
+    def literal(self, value):
+        # "f" for float; "L" for double (glslang and DXC both read it as double; "lf" is a GLSL-only suffix)
+        return decimal_digits(value, self.precision) + ("L" if self.precision == "double" else "f")
 
 
 class NumpyPrinter(LiteralRules, PythonCodePrinter):

@@ -41,9 +41,9 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
+import shh_kernels
 
 from ..conventions import Level
-import shh_kernels
 from ..shading import per_coefficient
 
 #: the generated kernels, one per level (``Level.kernel``)

@@ -77,7 +77,9 @@ ShaderInfo inspect(const std::vector<std::uint32_t>& words, const std::string& e
     if (words.size() < 5 || words[0] != kMagic) fail("not a SPIR-V module (bad magic number)");
     ShaderInfo info;
     std::uint32_t entry_id = UINT32_MAX;
-    std::set<std::uint32_t> blocks, uniform_block_pointers;  // in SPIR-V 1.0 a storage buffer is a BufferBlock
+    // A uniform buffer is a Block-decorated struct in Uniform storage (a storage buffer there is a
+    // BufferBlock; from SPIR-V 1.3 it may be a Block in StorageBuffer storage instead).
+    std::set<std::uint32_t> blocks, uniform_block_pointers;
     for (std::size_t i = 5; i < words.size();) {
         const std::uint32_t length = words[i] >> 16, opcode = words[i] & 0xFFFF;
         if (length == 0 || i + length > words.size()) fail("truncated SPIR-V module");

@@ -38,7 +38,7 @@ class Method:
 
 SSH = Method("ssh", "the supplement's solid-harmonics recurrences (SSH)", ssh.degree_steps,
              cpp_namespace="shh", cpp_header="shh.hpp", subfolder="", max_bands=MAX_BANDS,
-             backends=("cpp", "glsl", "python"), simd=True)
+             backends=("cpp", "glsl", "hlsl", "python"), simd=True)
 SCD = Method("scd", "spherical-coordinate derivatives (SCD, Mezieres et al.), for comparison", scd.degree_steps,
              cpp_namespace="shh::scd", cpp_header="shh_scd.hpp", subfolder="scd", max_bands=MAX_BANDS,
              backends=("cpp", "python"), simd=False)

@@ -1,0 +1,53 @@
+"""A compute-shader harness around one generated shading-language kernel, for tests and GPU runs.
+
+For any backend with a ``harness`` template (GLSL, HLSL): a compute shader that runs one kernel
+per point of a buffer and writes its outputs as scalars (``stride`` per coefficient).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..conventions import Level, band_tag
+from .backends import Backend, backend as backend_named
+from .emit import environment
+from .methods import SSH
+
+VARIANTS = ("", "_normalized", "_contract", "_contract_normalized")
+
+
+def stride(level) -> int:
+    """Scalars per coefficient in the results buffer: value, gradient (3), Hessian (9)."""
+    return Level.parse(level).per_coefficient
+
+
+def _backend(backend) -> Backend:
+    b = backend_named(backend) if isinstance(backend, str) else backend
+    if not b.harness:
+        raise ValueError(f"the {b.name} backend has no compute-shader harness")
+    return b
+
+
+def kernel_name(backend, bands: int, level, precision: str, variant: str = "") -> str:
+    return f"shh_{Level.parse(level).kernel}{variant}_{bands}{_backend(backend).types[precision]['fn']}"
+
+
+def kernel_file(backend, generated: Path, bands: int, precision: str) -> Path:
+    b = _backend(backend)
+    return Path(generated) / b.band_files[0].target(SSH, band_tag(bands), b.types[precision]["suffix"])
+
+
+def compute_shader(backend, generated: Path, bands: int, level, precision: str, variant: str = "",
+                   version: int = 450) -> str:
+    """A compute shader running one kernel per point. Results per point: the kernel's outputs
+    (stride(level) scalars per coefficient; for the contracted variants stride(level) in all,
+    one channel whose coefficients come from the binding after the points)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    b, level = _backend(backend), Level.parse(level)
+    types = b.types[precision]
+    size = bands * bands
+    per_point = stride(level) * (1 if "contract" in variant else size)
+    return environment().get_template(b.harness).render(
+        source=kernel_file(b, generated, bands, precision).read_text(),
+        fname=kernel_name(b, bands, level, precision, variant), level=level, scalar=types["scalar"],
+        vec=types["vec3"], mat=types["mat3"], size=size, stride=per_point, version=version, variant=variant)
