@@ -90,6 +90,21 @@ def assert_close(kind, got, want, precision, bands, what=""):
                              f"want {want[tuple(idx)]})")
 
 
+def contracted_reference(xyz, coeffs, bands):
+    """f = sum_i coeffs[i] Y_i, its gradient and Hessian from the reference, for one channel."""
+    y, g, h = reference_for(xyz, bands)
+    return y @ coeffs, np.einsum("pia,i->pa", g, coeffs), np.einsum("piab,i->pab", h, coeffs)
+
+
+def assert_contracted(got, want, coeffs, precision, bands, length=1.0, what=""):
+    """A contracted kernel's outputs (one channel) at inputs of ``length`` against the reference:
+    each derivative order k scaled back by length**k; bound: 2 sum_i |c_i| tolerance_i."""
+    for k, (kind, g, w) in enumerate(zip(LEVELS, got, want)):
+        tol = 2 * np.abs(coeffs) @ tolerance(kind, precision, bands)
+        err = np.abs(g[:, 0] * length ** k - w)
+        assert (err <= tol).all(), (what, kind, err.max(), tol)
+
+
 # --- the C++ harness -----------------------------------------------------------
 
 CXXFLAGS = ["-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]

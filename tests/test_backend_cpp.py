@@ -73,4 +73,4 @@ def test_a_missing_band_count_is_a_compile_error(tmp_path):
     cmd = ["g++", "-std=c++17", "-fsyntax-only", f"-I{S.GENERATED / 'cpp'}",
            str(S.ROOT / "tests" / "cpp" / "missing_kernel.cpp")]
     r = subprocess.run(cmd, capture_output=True, text=True)
-    assert r.returncode != 0 and "no sh kernel was generated" in r.stderr
+    assert r.returncode != 0 and "L must be 1 .. 16 for the ssh method" in r.stderr

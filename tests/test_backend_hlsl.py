@@ -97,12 +97,8 @@ def test_hlsl_contracted_equals_the_contracted_reference(bands, precision):
     coeffs = np.random.default_rng(bands).normal(size=bands * bands)
     if precision == "float":
         coeffs = coeffs.astype(np.float32).astype(np.float64)
-    y, g, h = S.reference_for(xyz, bands)
-    want = (y @ coeffs, np.einsum("pia,i->pa", g, coeffs), np.einsum("piab,i->pab", h, coeffs))
+    want = S.contracted_reference(xyz, coeffs, bands)
     for variant, length in (("_contract", 1.0), ("_contract_normalized", 3.5)):
         for level in S.LEVELS if variant == "_contract" else ("hessian",):
             got = run_variant(bands, level, precision, xyz * length, variant, coeffs)
-            for k, (kind, gk, w) in enumerate(zip(S.LEVELS, got, want)):
-                tol = 2 * np.abs(coeffs) @ S.tolerance(kind, precision, bands)
-                err = np.abs(gk[:, 0] * length ** k - w)
-                assert (err <= tol).all(), (variant, level, kind, err.max(), tol)
+            S.assert_contracted(got, want, coeffs, precision, bands, length, what=f"HLSL {variant} {level}")

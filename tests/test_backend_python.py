@@ -1,10 +1,9 @@
 """Python (NumPy) backend: every L to 16, every level, float64 and float32, against the reference."""
 import numpy as np
 import pytest
+import shh_kernels
 
 import support as S
-
-import shh_kernels
 
 FUNCS = {"value": shh_kernels.sh, "grad": shh_kernels.sh_grad, "hessian": shh_kernels.sh_hessian}
 

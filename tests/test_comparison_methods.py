@@ -2,14 +2,14 @@
 poles, where it divides by sin theta) and the closed form (C++ and Python, L to 8)."""
 import numpy as np
 import pytest
-
-import support as S
-
 import shh_kernels
 import shh_kernels.closed_form as closed_form
 import shh_kernels.scd as scd
 
-LIMIT = {"scd": 16, "closed_form": 8}
+import support as S
+from derive.codegen.methods import METHODS
+
+LIMIT = {name: METHODS[name].max_bands for name in ("scd", "closed_form")}
 # C++ SCD kernels compile about twice as slowly as SSH ones (55 s for L = 16): the C++ test covers
 # L <= 8 and 16; the NumPy test, printed from the same specs, covers every L to 16.
 CPP_BANDS = {"scd": list(range(1, 9)) + [16], "closed_form": list(range(1, 9))}
@@ -71,16 +71,16 @@ def test_scd_angle_derivatives_on_the_sphere_are_eqs_36_37():
     import sympy as sp
 
     from derive import scd as scd_core
-    from derive.codegen import scd_spec
+    from derive.codegen.methods import scd as scd_method
     from derive.points import UNIT_POINTS
 
-    mine = scd_spec.angle_derivatives_on_sphere()
+    mine = scd_method.angle_derivatives_on_sphere()
     d = scd_core.angle_derivatives()
     theirs = (d.theta, d.phi, d.theta2, d.phi2)
     flat = lambda t: [e for row in t for e in (row if isinstance(row, tuple) else (row,))]
     for p in UNIT_POINTS:
-        angles = {scd_spec.st: p.sin_theta, scd_spec.inv_st: 1 / p.sin_theta, scd_spec.cp: p.cos_phi,
-                  scd_spec.sp_: p.sin_phi, scd_spec.ct: p.cos_theta}
+        angles = {scd_method.st: p.sin_theta, scd_method.inv_st: 1 / p.sin_theta, scd_method.cp: p.cos_phi,
+                  scd_method.sp_: p.sin_phi, scd_method.ct: p.cos_theta}
         cart = dict(zip((scd_core.x, scd_core.y, scd_core.z), p.xyz))
         for a, b in zip(mine, theirs):
             for e_mine, e_theirs in zip(flat(a), flat(b)):

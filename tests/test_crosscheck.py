@@ -7,10 +7,9 @@ arrays are (N, L*L), (N, 3, L*L), (N, 3, 3, L*L) with the same index i = l(l+1)+
 import numpy as np
 import pytest
 import scipy.special
+import shh_kernels
 
 import support as S
-
-import shh_kernels
 
 sphericart = pytest.importorskip("sphericart")
 

@@ -28,11 +28,10 @@ error is about 2 (l + 1) ulps of s_l, a quarter of the bound.
 """
 import numpy as np
 import pytest
+import shh_kernels
 
 import support as S
 from derive.bench import accuracy
-
-import shh_kernels
 
 DOUBLE_BANDS = list(range(1, 17))
 FLOAT_BANDS = list(range(1, 9))

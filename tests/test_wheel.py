@@ -14,43 +14,15 @@ import textwrap
 import pytest
 
 import support as S
+from test_scene_planner import DIFFUSE, ONE_LIGHT, TINY
 
-SCENE = """
-name = "wheel_check"
-[camera]
-position = [0.0, -2.5, 1.6]
-target = [0.0, 0.0, 0.0]
-fov = 50
-width = 16
-height = 12
-[sh]
-bands = "auto"
-[grid]
-min = [-1.0, -1.0, -0.05]
-max = [1.0, 1.0, 0.05]
-root = [2, 2, 1]
-mode = "adaptive"
-uniform_depth = 1
-max_depth = 2
-tolerance = 0.05
-max_vertices = 500
-cull_tolerance = 0.001
-[[lights]]
-center = [0.2, 0.1, 0.4]
-radius = 0.1
-radiance = [4.0, 3.0, 2.0]
-[[receivers]]
-type = "plane"
-name = "floor"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = { albedo = [0.5, 0.5, 0.5] }
-"""
+# the planner tests' small scene (24 x 18 pixels, one light), with an adaptive grid
+SCENE = TINY.format(mode="adaptive", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE)
 
 HESSIAN = textwrap.dedent("""
     import json, pathlib
     import numpy as np
-    import derive, shh_kernels
+    import derive, shh_kernels, shh_kernels.scd
     xyz = np.array([[0.36, 0.48, 0.8], [0.0, 0.0, 1.0]])
     ylm, grad, hess = shh_kernels.sh_hessian(xyz, 4)
     l = np.floor(np.sqrt(np.arange(16)))
@@ -120,10 +92,10 @@ def test_audit_from_the_wheel(fresh):
 
 def test_a_small_scene_from_the_wheel(fresh):
     bin_, work, env = fresh
-    (work / "wheel_check.toml").write_text(SCENE)
-    r = run([str(bin_ / "shh"), "scene", "wheel_check.toml", "--images", "", "--quiet", "--format", "json"], work, env)
+    (work / "tiny.toml").write_text(SCENE)
+    r = run([str(bin_ / "shh"), "scene", "tiny.toml", "--images", "", "--quiet", "--format", "json"], work, env)
     result = json.loads(r.stdout)
-    assert result["scene"] == "wheel_check" and result["adaptive"]["vertices"] > 0
+    assert result["scene"] == "tiny" and result["adaptive"]["vertices"] > 0
     r = run([str(bin_ / "shh"), "scene", "--list"], work, env)
     assert "close_light" in r.stdout.split()
 

@@ -23,6 +23,7 @@ import numpy as np
 import shh_kernels
 
 from .. import compile_cache, opcount
+from ..codegen.methods import METHODS
 from ..conventions import LEVELS, Level
 from . import accuracy, machine, native, peers
 
@@ -30,7 +31,8 @@ CPP_HEADERS = pathlib.Path(shh_kernels.get_include())  # the generated C++ the d
 CHANNELS = 3
 RANDOM_ACCURACY_POINTS = 200
 STREAM_BYTES = 1 << 30
-CPP_METHOD = {"shh-ssh": "ssh", "shh-scd": "scd", "shh-closed-form": "closed_form"}
+# the C++ driver's label of each method of the registry (bench.cpp names them so)
+CPP_METHOD = {"shh-" + m.name.replace("_", "-"): m.name for m in METHODS.values()}
 
 
 def _kernel_flops(method: str, bands: int, level: str) -> int:

@@ -1,4 +1,4 @@
-// Must not compile: no kernel is generated for L = 17 (tests/test_backend_cpp.py).
+// Must not compile: L = 17 is beyond the 16 bands generated (tests/test_backend_cpp.py).
 #include "shh.hpp"
 
 int main() {
