@@ -1,4 +1,5 @@
-"""One compile cache for every C++ build in shh (benchmark drivers, the machine probe, test harnesses).
+"""One compile cache for every build in shh: benchmark drivers, the machine probe, test harnesses
+(and, through ``stored``, the tests' shader compiles).
 
 ``build(sources, flags)`` compiles into ``<cache_dir>/<name>-<key>[.so]`` and returns that path;
 when the file already exists it only returns it.  The key is a SHA-256 of everything that can
@@ -97,14 +98,22 @@ def build(sources, flags=(), *, kind: str = "exe", ldflags=(), cache_dir=None, n
     flags = [*map(str, flags), *KIND_FLAGS[kind]]
     ldflags = [str(f) for f in ldflags]
     cc = compiler(cxx)
+    return stored(f"{name or pathlib.Path(sources[0]).stem}-{_key(cc, kind, flags, sources, ldflags)}{SUFFIX[kind]}",
+                  lambda tmp: _run([cc.command, *flags, *sources, *ldflags, "-o", str(tmp)]), cache_dir)
+
+
+def stored(file_name: str, produce, cache_dir=None) -> pathlib.Path:
+    """``cache_dir/file_name``, made by ``produce(temporary path)`` if it is not there yet, then
+    renamed into place: the store every build of this module (and the tests' shader compiles)
+    goes through.  ``file_name`` carries the content key."""
     cache_dir = pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    out = cache_dir / f"{name or pathlib.Path(sources[0]).stem}-{_key(cc, kind, flags, sources, ldflags)}{SUFFIX[kind]}"
+    out = cache_dir / file_name
     if out.exists():
         return out
-    cache_dir.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
     try:
-        _run([cc.command, *flags, *sources, *ldflags, "-o", str(tmp)])
+        produce(tmp)
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)

@@ -90,6 +90,11 @@ def degree_order(i: int) -> tuple[int, int]:
     return l, i - l * (l + 1)
 
 
+def degrees_of_coefficients(bands: int) -> list[int]:
+    """l of every flat index i < L*L: 0, 1, 1, 1, 2, ..."""
+    return [math.isqrt(i) for i in range(bands * bands)]
+
+
 def coefficients(bands: int) -> int:
     """L*L: the number of coefficients of L bands."""
     return bands * bands

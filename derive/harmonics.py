@@ -1,8 +1,9 @@
 """Ground truth: real spherical harmonics from their definition.
 
-Conventions (the supplement's, stated once here and nowhere else):
+Conventions (the supplement's, stated once here and nowhere else; the flat index
+``i = l*(l+1) + m``, the levels and the band limit are in ``derive.conventions``):
 
-* orthonormal real SH, index ``i = l*(l+1) + m``;
+* orthonormal real SH;
 * ``Y_l^m = sqrt(2) K_l^m P_l^m(cos theta) cos(m phi)`` for m > 0,
   ``Y_l^0 = K_l^0 P_l(cos theta)``,
   ``Y_l^-m = sqrt(2) K_l^m P_l^m(cos theta) sin(m phi)`` for m > 0;
@@ -31,11 +32,6 @@ x, y, z = sp.symbols("x y z", real=True)
 XYZ = (x, y, z)
 t = sp.Symbol("t", real=True)  # cos(theta)
 r_squared = x**2 + y**2 + z**2
-
-
-def sh_index(l: int, m: int) -> int:
-    """Flat index of Y_l^m: ``l*(l+1) + m``."""
-    return l * (l + 1) + m
 
 
 def check_lm(l: int, m: int) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import harmonics as H
 from . import ssh
+from .conventions import sh_index
 
 
 @lru_cache(maxsize=None)
@@ -76,7 +77,7 @@ def evaluate(xyz, bands: int, dps: int = 40, condon_shortley: bool = True):
             T = MpmathTerms([c / norm for c in v], bands, dps, condon_shortley)
             for l in range(bands):
                 for m in range(-l, l + 1):
-                    i = H.sh_index(l, m)
+                    i = sh_index(l, m)
                     value, grad, hess = ssh.sh_value_gradient_hessian(T, l, m)
                     values[p, i] = float(value)
                     grads[p, i] = [float(g) for g in grad]

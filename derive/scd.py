@@ -31,6 +31,7 @@ import numpy as np
 import sympy as sp
 
 from . import harmonics as H
+from .conventions import sh_index
 from .harmonics import x, y, z, XYZ
 from .points import UnitPoint
 
@@ -338,7 +339,7 @@ def scd_evaluate(lmax: int, xyz, level: int = 2):
     ang = np.zeros((5, n, L * L))  # th, ph, thth, thph, phph
     for l in range(L):
         for m in range(-l, l + 1):
-            am, i = abs(m), H.sh_index(l, m)
+            am, i = abs(m), sh_index(l, m)
             kk = float(H.k(l, m))
             trig = cos_m[am] if m >= 0 else sin_m[am]
             trig_swap = sin_m[am] if m >= 0 else cos_m[am]  # azimuthal factor of Y_l^-m

@@ -10,7 +10,7 @@ import numpy as np
 
 from derive import compile_cache, reference
 from derive.codegen.methods import METHODS
-from derive.conventions import LEVELS, Level
+from derive.conventions import LEVELS, Level, degrees_of_coefficients
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
@@ -61,7 +61,7 @@ def reference_for(xyz: np.ndarray, bands: int, condon_shortley=True):
 
 def band_scale(bands: int) -> np.ndarray:
     """Per coefficient, sqrt((2l+1)/(4 pi)): the size of band l (max |Y_l^0| on the sphere)."""
-    l = np.floor(np.sqrt(np.arange(bands * bands))).astype(int)
+    l = np.array(degrees_of_coefficients(bands))
     return np.sqrt((2 * l + 1) / (4 * np.pi)), l
 
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import support as S
+from derive.conventions import MAX_BANDS
 
-BANDS = range(1, 17)
+BANDS = range(1, MAX_BANDS + 1)
 
 
 @pytest.fixture(scope="module")

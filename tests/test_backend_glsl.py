@@ -13,6 +13,7 @@ import pytest
 
 import support as S
 from derive.codegen.shader_harness import compute_shader, kernel_file, stride
+from derive.conventions import MAX_BANDS
 
 moderngl = pytest.importorskip("moderngl")
 EXECUTED_BANDS = range(1, 9)
@@ -20,7 +21,7 @@ EXECUTED_BANDS = range(1, 9)
 
 def test_glslang_validates_every_kernel(tmp_path):
     assert shutil.which("glslangValidator"), "glslang-tools missing: `make test` installs it"
-    for bands in range(1, 17):
+    for bands in range(1, MAX_BANDS + 1):
         for precision in ("float", "double"):
             src = compute_shader("glsl", S.GENERATED, bands, "hessian", precision)
             # each file's value and grad functions are included too; the harness calls the Hessian one
@@ -31,7 +32,7 @@ def test_glslang_validates_every_kernel(tmp_path):
 
 
 def test_no_pow_and_typed_literals():
-    for bands in range(1, 17):
+    for bands in range(1, MAX_BANDS + 1):
         for precision in ("float", "double"):
             text = kernel_file("glsl", S.GENERATED, bands, precision).read_text()
             assert "pow(" not in text

@@ -13,6 +13,7 @@ import pytest
 import support as S
 import vulkan_support as V
 from derive.codegen.shader_harness import compute_shader, kernel_file, stride
+from derive.conventions import MAX_BANDS
 
 EXECUTED_BANDS = range(1, 5)
 LOCAL_SIZE = 32
@@ -24,12 +25,12 @@ def spirv(bands, level, precision, variant=""):
 
 @pytest.mark.parametrize("precision", ["float", "double"])
 def test_glslang_compiles_every_kernel_to_spirv(precision):
-    for bands in range(1, 17):
+    for bands in range(1, MAX_BANDS + 1):
         assert spirv(bands, "hessian", precision).stat().st_size > 0  # raises with glslang's message
 
 
 def test_literals_are_typed_for_the_precision():
-    for bands in range(1, 17):
+    for bands in range(1, MAX_BANDS + 1):
         for precision, suffix in (("float", "f"), ("double", "L")):
             text = kernel_file("hlsl", S.GENERATED, bands, precision).read_text()
             body = "\n".join(l for l in text.splitlines() if not l.lstrip().startswith("//"))

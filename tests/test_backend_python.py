@@ -4,11 +4,12 @@ import pytest
 import shh_kernels
 
 import support as S
+from derive.conventions import MAX_BANDS
 
 FUNCS = {"value": shh_kernels.sh, "grad": shh_kernels.sh_grad, "hessian": shh_kernels.sh_hessian}
 
 
-@pytest.mark.parametrize("bands", range(1, 17))
+@pytest.mark.parametrize("bands", range(1, MAX_BANDS + 1))
 def test_python_matches_reference(bands):
     xyz = S.all_directions()
     ref = S.reference_for(xyz, bands)
@@ -43,4 +44,4 @@ def test_python_bad_input_is_named():
     with pytest.raises(ValueError, match=r"rows \[0\] are not unit vectors .*normalize=True"):
         shh_kernels.sh(np.array([[0, 0, 2.0], [0, 0, 1.0]]), 2)
     with pytest.raises(ValueError, match="bands must be one of"):
-        shh_kernels.sh(np.array([[0, 0, 1.0]]), 17)
+        shh_kernels.sh(np.array([[0, 0, 1.0]]), MAX_BANDS + 1)

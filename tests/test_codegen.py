@@ -173,6 +173,10 @@ def test_options_name_what_is_wrong():
         GenerateOptions(methods=("magic",))
     with pytest.raises(ValueError, match="level must be one of value, grad, hessian, got 'jerk'"):
         GenerateOptions(levels=("jerk",))
+    with pytest.raises(ValueError, match="bands must be an integer in 1..16, got 17"):
+        GenerateOptions(bands=(4, 17))
+    with pytest.raises(ValueError, match="precision must be among float, double, got half"):
+        GenerateOptions(precisions=("half",))
 
 
 @pytest.mark.parametrize("args, message", [

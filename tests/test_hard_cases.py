@@ -32,8 +32,9 @@ import shh_kernels
 
 import support as S
 from derive.bench import accuracy
+from derive.conventions import MAX_BANDS
 
-DOUBLE_BANDS = list(range(1, 17))
+DOUBLE_BANDS = list(range(1, MAX_BANDS + 1))
 FLOAT_BANDS = list(range(1, 9))
 # The other entry points share the kernels the AoS batch runs at every L; they are checked at
 # L <= 8 (every entry, every level) and at L = 16 (the double Hessian of the normalising block

@@ -5,6 +5,7 @@ import scipy.special
 import sympy as sp
 
 from derive import harmonics as H
+from derive.conventions import sh_index
 
 th, ph = sp.symbols("theta phi", real=True)
 ANGLES = [(0.3, 1.1), (1.2, -2.5), (2.7, 0.4), (1.5707963, 3.0)]
@@ -76,7 +77,7 @@ def test_condon_shortley_convention():
 
 
 def test_index_and_bad_arguments():
-    assert [H.sh_index(l, m) for l in range(3) for m in range(-l, l + 1)] == list(range(9))
+    assert [sh_index(l, m) for l in range(3) for m in range(-l, l + 1)] == list(range(9))
     with pytest.raises(ValueError, match="0 <= |m| <= l"):
         H.sphere_polynomial(2, 3)
     with pytest.raises(ValueError):

@@ -8,7 +8,7 @@ import sympy as sp
 import support as S
 from derive.codegen.methods import METHODS
 from derive.codegen.printers import CppPrinter
-from derive.conventions import LEVELS, Level
+from derive.conventions import LEVELS, Level, MAX_BANDS
 from derive.opcount import OpCount, count_cpp, count_cpp_expression, count_expr, kernel_counts
 
 x, y, z, a, b, c = sp.symbols("x y z a b c", real=True)
@@ -86,7 +86,7 @@ def test_both_routes_agree_on_every_emitted_cpp_block_and_kernel():
 
 def test_committed_figure_and_tables_are_reproduced(tmp_path):
     from derive.figures import opcount_json, opcount_markdown, opcount_table, plot_opcount
-    rows = opcount_table(range(1, 17), source=S.GENERATED)
+    rows = opcount_table(range(1, MAX_BANDS + 1), source=S.GENERATED)
     assert (S.ROOT / "paper_checks" / "opcount_table.md").read_text() == opcount_markdown(rows)
     assert (S.ROOT / "paper_checks" / "opcount.json").read_text() == opcount_json(rows)
     for path in plot_opcount(rows, tmp_path / "fig2_opcount"):

@@ -7,6 +7,7 @@ import pytest
 import sympy as sp
 
 from derive import harmonics as H
+from derive.conventions import sh_index
 from derive import scd as S
 from derive.points import OFF_SPHERE_POINTS, UNIT_POINTS
 from derive.scd import cp, ct, sp_, st
@@ -121,7 +122,7 @@ def _ground_truth_mp(lmax, pts, dps=30):
         mp_pts = [[mpmath.mpf(float(c)) for c in v] for v in pts]
         for l in range(lmax + 1):
             for m in range(-l, l + 1):
-                i = H.sh_index(l, m)
+                i = sh_index(l, m)
                 exprs = ([H.zero_homogeneous(l, m)] + list(H.zero_homogeneous_gradient(l, m))
                          + [e for row in H.zero_homogeneous_hessian(l, m) for e in row])
                 f = sp.lambdify(H.XYZ, exprs, "mpmath")

@@ -17,11 +17,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import os
 import pathlib
 import subprocess
 import tempfile
-import uuid
 
 import numpy as np
 
@@ -43,27 +41,21 @@ def _glslang_version() -> str:
 
 
 def compile_hlsl(source: str, entry: str, flags=()) -> pathlib.Path:
-    """SPIR-V for the compute shader ``entry`` of an HLSL source (cached by content and flags)."""
+    """SPIR-V for the compute shader ``entry`` of an HLSL source, through the compile cache
+    (``derive.compile_cache.stored``), keyed on the source, every flag and glslang's version."""
     cmd = ["glslangValidator", *GLSLANG_FLAGS, "-e", entry, *flags]
     key = hashlib.sha256("\0".join([source, *cmd, _glslang_version()]).encode()).hexdigest()[:16]
-    out = S.BUILD / "hlsl" / f"{entry}-{key}.spv"
-    if out.exists():
-        return out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    # The source stays next to the SPIR-V, for reading glslang's line numbers; unique temporary
-    # names let processes compile the same shader at once.
-    unique = uuid.uuid4().hex
-    src, src_tmp = out.with_suffix(".hlsl"), out.with_suffix(f".hlsl.{unique}.tmp")
-    tmp = out.with_suffix(f".spv.{unique}.tmp")
-    src_tmp.write_text(source)
-    os.replace(src_tmp, src)
-    r = subprocess.run(cmd + [str(src), "-o", str(tmp)], capture_output=True, text=True)
-    if r.returncode != 0:
-        tmp.unlink(missing_ok=True)
-        # glslang writes its diagnostics to stdout, after a line naming the file.
-        raise HlslError(f"glslangValidator failed on {src}:\n{r.stdout}{r.stderr}")
-    os.replace(tmp, out)
-    return out
+    folder = S.BUILD / "hlsl"
+
+    def produce(tmp):
+        # the source stays next to the SPIR-V, for reading glslang's line numbers
+        src = compile_cache.stored(f"{entry}-{key}.hlsl", lambda t: t.write_text(source), folder)
+        r = subprocess.run(cmd + [str(src), "-o", str(tmp)], capture_output=True, text=True)
+        if r.returncode != 0:
+            # glslang writes its diagnostics to stdout, after a line naming the file
+            raise HlslError(f"glslangValidator failed on {src}:\n{r.stdout}{r.stderr}")
+
+    return compile_cache.stored(f"{entry}-{key}.spv", produce, folder)
 
 
 @functools.lru_cache(maxsize=None)

@@ -1,8 +1,12 @@
-"""Code emission: symbolic core -> kernel spec -> printer + template -> generated/ files.
+"""Code emission: symbolic core -> method program -> printer + template -> generated/ files.
 
-``spec``      builds a typed, straight-line kernel description (inputs, steps, outputs)
-              from the SSH recurrences of ``derive.ssh`` (Q_l^m computed once, reused);
-``printers``  one SymPy printer subclass per backend (literals typed for the precision);
-``backends``  one small config object per backend (template folder, printer, types);
-``emit``      renders the Jinja templates and writes files deterministically.
+``methods``         the registry of methods (ssh, scd, closed_form): each writes the steps of
+                    one degree from the formulas it proves (``derive.ssh``, ``derive.scd``, ...);
+``ir``              the shared intermediate form: steps, stores, constants; a method's degrees
+                    become one program (one CSE) cut into per-degree blocks;
+``printers``        one SymPy printer subclass per backend (literals typed for the precision);
+``backends``        the registry of backends (cpp, glsl, hlsl, python): printer, type names and
+                    the files each renders;
+``emit``            renders the Jinja templates and writes the tree, atomically and deterministically;
+``shader_harness``  a compute shader around one shading-language kernel, for the tests.
 """

@@ -29,14 +29,14 @@ def always(options, method) -> bool:
 class FileRule:
     """One file a backend renders.  ``path`` is formatted with ``sub`` (the method's folder with
     a slash, or ""), ``tag`` (band tag, lNN), ``suffix`` (the precision's file suffix) and
-    ``method`` (the Method)."""
+    ``method`` (the Method; None for the files shared by every method)."""
     path: str
     template: str
-    when: Callable = always    # (GenerateOptions, Method) -> bool
+    when: Callable = always    # (GenerateOptions, Method or None) -> bool
 
-    def target(self, method, tag: str = "", suffix: str = "") -> str:
-        return self.path.format(sub=method.subfolder + "/" if method.subfolder else "", tag=tag, suffix=suffix,
-                                method=method)
+    def target(self, method=None, tag: str = "", suffix: str = "") -> str:
+        sub = method.subfolder + "/" if method is not None and method.subfolder else ""
+        return self.path.format(sub=sub, tag=tag, suffix=suffix, method=method)
 
 
 @dataclass(frozen=True)

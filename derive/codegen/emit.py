@@ -1,10 +1,11 @@
 """Render kernel specs through each backend's printer and templates; write the tree atomically.
 
-Pipeline: ``methods.build_block`` (one degree, SymPy) -> ``print_block`` (one backend and
-precision: lines of text) -> templates.  Composing backends (C++) render one file per degree;
-flat backends render one function per band count, the blocks of degrees 0 .. L-1 one after
-the other (``flatten``).  The jobs (method, degree) run in parallel processes; every result
-is assembled by key, so the bytes do not depend on which job finishes first.
+Pipeline: ``methods.build_program`` (one method and level: SymPy, cut into degree blocks) ->
+``print_block`` (one block for one backend and precision: lines of text) -> templates.
+Composing backends (C++) render one file per degree; flat backends render one function per
+band count, the blocks of degrees 0 .. L-1 one after the other (``flatten``).  The jobs
+(method, level) run in parallel processes; every result is assembled by key, so the bytes do
+not depend on which job finishes first.
 
 The same ``GenerateOptions`` always give the same bytes: no timestamps, paths or host names;
 every collection is iterated in a fixed order; blocks are deterministic (``ir``).
@@ -27,8 +28,9 @@ from pathlib import Path
 import jinja2
 import sympy as sp
 
-from ..conventions import LEVELS, MAX_BANDS, PRECISIONS, Level, band_tag, condon_shortley_text
+from ..conventions import LEVELS, MAX_BANDS, PRECISIONS, Level, band_tag, check_bands, condon_shortley_text
 from ..opcount import OpCount, count_spec
+from ..progress import bar
 from .backends import BACKENDS, Backend
 from .ir import Block, Output, coefficient_of
 from .methods import METHODS, build_program
@@ -52,6 +54,8 @@ class GenerateOptions:
     methods: tuple = ("ssh",)
 
     def __post_init__(self):
+        for b in self.bands:
+            check_bands(b)
         object.__setattr__(self, "levels", tuple(Level.parse(l) for l in self.levels))
         for name, registry, what in ((self.backends, BACKENDS, "backend"), (self.methods, METHODS, "method")):
             bad = [n for n in name if n not in registry]
@@ -236,7 +240,6 @@ def environment() -> jinja2.Environment:
 
 def _printed_blocks(options: GenerateOptions, progress: bool, workers: int | None) -> dict:
     """{(method, level): {(backend, degree, precision): PrintedBlock}} for every block needed."""
-    from ..progress import bar
     # Hessian programs first: they take the longest, and the slowest job should not start last
     jobs = sorted(((m, level) for m in options.methods if options.horizon(m) for level in options.levels),
                   key=lambda j: (-j[1].order, j[0]))
@@ -266,49 +269,47 @@ def render_all(options: GenerateOptions, progress: bool = False, workers: int | 
     common = dict(command=options.command(), convention=options.convention, options=options,
                   levels=options.levels, all_levels=LEVELS)
     files: dict[str, str] = {}
-    for name in options.backends:
-        backend = BACKENDS[name]
-        for method_name in options.methods:
-            method = METHODS[method_name]
-            band_list = options.bands_for(method_name, name)
-            if not band_list:
-                continue
-            where = dict(common, method=method, backend=backend, band_list=band_list)
-
-            def blocks(level, precision, bands):
-                return [printed[(method_name, level)][(name, d, precision)] for d in range(bands)]
-
-            precisions = backend.precisions_for(options.precisions)
-            per_band = []
-            for bands in band_list:
-                kernels = [flatten(blocks(level, p, bands)) for level in options.levels for p in precisions]
-                per_band.append((bands, kernels))
-                groups = [[k for k in kernels if k.precision == p] for p in precisions] \
-                    if backend.per_precision_files else [kernels]
-                for group in groups:
-                    types = group[0].types
-                    context = dict(where, bands=bands, kernels=group, types=types)
-                    if backend.composes_degrees:
-                        degree_blocks = [printed[(method_name, level)][(name, bands - 1, p)]
-                                         for level in options.levels for p in precisions]
-                        context.update(degree=bands - 1, blocks=degree_blocks,
-                                       state=_state_members(degree_blocks))
-                    for rule in backend.band_files:
-                        if rule.when(options, method):
-                            files[rule.target(method, band_tag(bands), types["suffix"])] = \
-                                env.get_template(rule.template).render(**context)
-            for rule in backend.method_files:
-                if rule.when(options, method):
-                    files[rule.target(method)] = env.get_template(rule.template).render(per_band=per_band, **where)
-        if any(options.bands_for(m, name) for m in options.methods):
-            for rule in backend.shared_files:
-                first = next(METHODS[m] for m in options.methods if options.bands_for(m, name))
-                if rule.when(options, first):
-                    files[rule.target(first)] = env.get_template(rule.template).render(
-                        backend=backend, methods=[METHODS[m] for m in options.methods if options.bands_for(m, name)],
-                        **common)
+    for backend in (BACKENDS[name] for name in options.backends):
+        methods = [METHODS[m] for m in options.methods if options.bands_for(m, backend.name)]
+        for method in methods:
+            files.update(_render_method(env, common, options, printed, backend, method))
+        for rule in backend.shared_files if methods else ():
+            if rule.when(options, None):
+                files[rule.target()] = env.get_template(rule.template).render(backend=backend, methods=methods,
+                                                                              **common)
     files[MANIFEST] = manifest(files, options)
     return dict(sorted(files.items()))
+
+
+def _render_method(env, common: dict, options: GenerateOptions, printed: dict, backend: Backend, method) -> dict:
+    """The band files and method files of one method on one backend."""
+    files = {}
+    band_list = options.bands_for(method.name, backend.name)
+    where = dict(common, method=method, backend=backend, band_list=band_list)
+    precisions = backend.precisions_for(options.precisions)
+
+    def block(level, degree, precision):
+        return printed[(method.name, level)][(backend.name, degree, precision)]
+
+    per_band = []
+    for bands in band_list:
+        kernels = [flatten([block(level, d, p) for d in range(bands)]) for level in options.levels for p in precisions]
+        per_band.append((bands, kernels))
+        groups = [[k for k in kernels if k.precision == p] for p in precisions] \
+            if backend.per_precision_files else [kernels]
+        for group in groups:
+            context = dict(where, bands=bands, kernels=group, types=group[0].types)
+            if backend.composes_degrees:  # the file of degree L-1: its blocks and the state they add
+                blocks = [block(level, bands - 1, p) for level in options.levels for p in precisions]
+                context.update(degree=bands - 1, blocks=blocks, state=_state_members(blocks))
+            for rule in backend.band_files:
+                if rule.when(options, method):
+                    path = rule.target(method, band_tag(bands), group[0].types["suffix"])
+                    files[path] = env.get_template(rule.template).render(**context)
+    for rule in backend.method_files:
+        if rule.when(options, method):
+            files[rule.target(method)] = env.get_template(rule.template).render(per_band=per_band, **where)
+    return files
 
 
 def _state_members(blocks) -> list[str]:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from ..conventions import Level, degree_order
+from ..conventions import Level, degree_order, sh_index
 
 X, Y, Z = sp.symbols("x y z", real=True)
 COORDINATES = (X, Y, Z)
@@ -48,9 +48,6 @@ class KernelOptions:
 
     def __post_init__(self):
         object.__setattr__(self, "level", Level.parse(self.level))
-
-    def block(self, degree: int) -> BlockOptions:
-        return BlockOptions(self.method, degree, self.level, self.condon_shortley)
 
 
 @dataclass(frozen=True)
@@ -160,7 +157,6 @@ def outputs_of_degree(level: Level, degree: int, value, gradient=None, hessian=N
     value(m) -> expr; gradient(m, Yi) -> (3 exprs); hessian(m, Yi, Gi) -> 3x3 (upper triangle used).
 
     Shared by the methods so the locals, their order and the store layout are the same in all."""
-    from ..conventions import sh_index
     steps, stores = [], []
     for m in range(-degree, degree + 1):
         i = sh_index(degree, m)
