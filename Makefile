@@ -54,13 +54,15 @@ bench: $(STAMP) $(DEBIAN_STAMP)
 	$(BIN)/shh bench --bands 2,4,8,16 --format md --out paper_checks/bench.md --json paper_checks/bench.json \
 		--plot paper_checks/bench_pareto
 
-## the test suite; exhaustive checks run at a smaller bound (SHH_EXHAUSTIVE_LMAX)
+## the test suite; exhaustive checks run at a smaller bound (SHH_EXHAUSTIVE_LMAX). Test files run
+## in parallel, one worker per core (pytest-xdist; a file stays in one worker, so its fixtures are built once)
+PYTEST := $(BIN)/python -m pytest -q -n auto --dist loadfile
 test: $(STAMP) $(DEBIAN_STAMP)
-	SHH_EXHAUSTIVE_LMAX=$${SHH_EXHAUSTIVE_LMAX:-6} $(BIN)/python -m pytest -q
+	SHH_EXHAUSTIVE_LMAX=$${SHH_EXHAUSTIVE_LMAX:-6} $(PYTEST)
 
 ## the exhaustive checks at the full bound
 test-exhaustive: $(STAMP) $(DEBIAN_STAMP)
-	SHH_EXHAUSTIVE_LMAX=10 $(BIN)/python -m pytest -q -m exhaustive
+	SHH_EXHAUSTIVE_LMAX=10 $(PYTEST) -m exhaustive
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

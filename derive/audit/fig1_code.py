@@ -141,7 +141,7 @@ def _code_value(kind, i, a=None, b=None):
 
 
 def items():
-    from ..harmonics import sh_index
+    from ..conventions import sh_index
     out = []
     for l in range(4):
         for m in range(-l, l + 1):
