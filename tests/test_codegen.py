@@ -251,6 +251,9 @@ def test_shh_max_bands_selects_the_bands_included(tmp_path):
     src.write_text(USE.format(include=ok, n=25, ns="shh", L=5))  # L = 5 was left out
     r = subprocess.run(["g++", *flags], capture_output=True, text=True)
     assert r.returncode != 0 and "no sh_hessian kernel was generated" in r.stderr and "SHH_MAX_BANDS" in r.stderr
+    # the default of one umbrella header does not leak into the next one
+    src.write_text(USE.format(include="#include \"shh_closed_form.hpp\"\n#include \"shh.hpp\"\n", n=256, ns="shh", L=16))
+    assert subprocess.run(["g++", *flags], capture_output=True, text=True).returncode == 0
     src.write_text(USE.format(include="#define SHH_MAX_BANDS 0\n#include \"shh.hpp\"\n", n=1, ns="shh", L=1))
     r = subprocess.run(["g++", *flags], capture_output=True, text=True)
     assert r.returncode != 0 and "SHH_MAX_BANDS must be an integer from 1 to 16" in r.stderr

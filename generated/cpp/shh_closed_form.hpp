@@ -15,11 +15,7 @@
 //   #include "shh_closed_form.hpp"
 #pragma once
 
-#ifndef SHH_MAX_BANDS
-#define SHH_MAX_BANDS 8
-#endif
-
-#if SHH_MAX_BANDS >= 8
+#if !defined(SHH_MAX_BANDS) || SHH_MAX_BANDS >= 8
 #include "closed_form/shh_l08.hpp"
 #elif SHH_MAX_BANDS == 7
 #include "closed_form/shh_l07.hpp"

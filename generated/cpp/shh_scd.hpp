@@ -15,11 +15,7 @@
 //   #include "shh_scd.hpp"
 #pragma once
 
-#ifndef SHH_MAX_BANDS
-#define SHH_MAX_BANDS 16
-#endif
-
-#if SHH_MAX_BANDS >= 16
+#if !defined(SHH_MAX_BANDS) || SHH_MAX_BANDS >= 16
 #include "scd/shh_l16.hpp"
 #elif SHH_MAX_BANDS == 15
 #include "scd/shh_l15.hpp"
