@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import support as S
-from derive.codegen.shader_harness import compute_shader, kernel_file, stride
+from derive.codegen.shader_harness import compute_shader, kernel_file, stride, unpack
 from derive.conventions import MAX_BANDS
 
 moderngl = pytest.importorskip("moderngl")
@@ -85,15 +85,10 @@ def run_variant(ctx, bands, level, precision, xyz, variant, coeffs=None):
         buf.bind_to_storage_buffer(binding)
     program["count"].value = n
     program.run(group_x=(n + 31) // 32)
-    res = np.frombuffer(buffers[1].read(), dtype=dtype).reshape(n, stride(level) * k)
+    res = np.frombuffer(buffers[1].read(), dtype=dtype).copy()
     for obj in buffers + [program]:
         obj.release()
-    parts = [res[:, :k]]
-    if level != "value":
-        parts.append(res[:, k:4 * k].reshape(n, k, 3))
-    if level == "hessian":
-        parts.append(res[:, 4 * k:].reshape(n, k, 3, 3))
-    return parts
+    return unpack(res, n, bands, level, variant)
 
 
 @pytest.mark.parametrize("bands", [1, 4])

@@ -12,7 +12,7 @@ import pytest
 
 import support as S
 import vulkan_support as V
-from derive.codegen.shader_harness import compute_shader, kernel_file, stride
+from derive.codegen.shader_harness import compute_shader, kernel_file, stride, unpack
 from derive.conventions import MAX_BANDS
 
 EXECUTED_BANDS = range(1, 5)
@@ -48,13 +48,7 @@ def run_variant(bands, level, precision, xyz, variant="", coeffs=None):
     inputs = [pts.ravel()] + ([np.ascontiguousarray(coeffs, dtype=dtype)] if coeffs is not None else [])
     out = V.run(spirv(bands, level, precision, variant), "main", inputs, n * stride(level) * k * pts.itemsize, n,
                 LOCAL_SIZE)
-    res = out.view(dtype).reshape(n, stride(level) * k).astype(np.float64)
-    parts = [res[:, :k]]
-    if level != "value":
-        parts.append(res[:, k:4 * k].reshape(n, k, 3))
-    if level == "hessian":
-        parts.append(res[:, 4 * k:].reshape(n, k, 3, 3))
-    return parts
+    return unpack(out.view(dtype).astype(np.float64), n, bands, level, variant)
 
 
 def directions(precision):

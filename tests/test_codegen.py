@@ -112,7 +112,7 @@ def test_a_kernel_computes_each_Q_once_and_stores_each_output_once(bands):
 @pytest.mark.parametrize("method", list(METHODS))
 def test_blocks_are_cut_by_degree_with_no_dead_code(method):
     """Block l stores exactly the outputs of degree l; each block reads only what earlier blocks
-    define (their state); nothing a block computes goes unused by it or by a later block."""
+    define (their state); no kernel of L bands computes what it does not use."""
     horizon = min(6, METHODS[method].max_bands)
     blocks = build_program(method, Level.HESSIAN, True, horizon)
     defined: dict = {}
@@ -126,9 +126,11 @@ def test_blocks_are_cut_by_degree_with_no_dead_code(method):
                     assert defined.get(sym, l) < l, (method, l, sym)
         assert set(block.state_read) == {s for st in block.steps for s in st.expr.free_symbols if s in defined}
         defined.update({t: l for t in mine})
-    read = {s for b in blocks for st in b.steps for s in st.expr.free_symbols}
-    stored = {s.local for b in blocks for s in b.stores}
-    assert all(st.target in read | stored for b in blocks for st in b.steps), method
+    for bands in range(1, horizon + 1):  # every kernel cut from the program uses all it computes
+        kernel = blocks[:bands]
+        read = {s for b in kernel for st in b.steps for s in st.expr.free_symbols}
+        stored = {s.local for b in kernel for s in b.stores}
+        assert all(st.target in read | stored for b in kernel for st in b.steps), (method, bands)
 
 
 def test_the_top_kernel_of_a_program_is_the_kernel_of_its_own_program():

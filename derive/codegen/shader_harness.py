@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..conventions import Level, band_tag
 from .backends import Backend, backend as backend_named
 from .emit import environment
@@ -51,3 +53,17 @@ def compute_shader(backend, generated: Path, bands: int, level, precision: str, 
         source=kernel_file(b, generated, bands, precision).read_text(),
         fname=kernel_name(b, bands, level, precision, variant), level=level, scalar=types["scalar"],
         vec=types["vec3"], mat=types["mat3"], size=size, stride=per_point, version=version, variant=variant)
+
+
+def unpack(results, n: int, bands: int, level, variant: str = "") -> list:
+    """The results buffer of ``n`` points as [ylm, grad, hess] up to the level: shapes (n, K),
+    (n, K, 3), (n, K, 3, 3), K = L*L (one channel for the contracted variants)."""
+    level = Level.parse(level)
+    k = 1 if "contract" in variant else bands * bands
+    res = np.asarray(results).reshape(n, stride(level) * k)
+    parts = [res[:, :k]]
+    if level.includes(Level.GRAD):
+        parts.append(res[:, k:4 * k].reshape(n, k, 3))
+    if level.includes(Level.HESSIAN):
+        parts.append(res[:, 4 * k:].reshape(n, k, 3, 3))
+    return parts
