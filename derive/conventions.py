@@ -7,6 +7,9 @@
 * **Bands**: L bands are the degrees l = 0 .. L-1, L*L coefficients; at most ``MAX_BANDS``.
 * **Flat index** of Y_l^m: ``i = l*(l+1) + m``; per point, gradients at ``3*i + a`` and
   Hessians at ``9*i + 3*a + b`` (a, b in x, y, z).
+* **Packed Hessians** (an option of every backend): the six distinct entries of the symmetric
+  3x3 Hessian per harmonic, at ``6*i + k`` in the order xx, xy, xz, yy, yz, zz
+  (``PACKED_HESSIAN``, ``packed_index``): a third less memory than the full nine.
 * **Kernel names**: ``sh``, ``sh_grad``, ``sh_hessian`` (``Level.kernel``), in every backend;
   band files are tagged ``lNN`` (``band_tag``).
 * **Precisions**: ``float`` and ``double``.
@@ -77,6 +80,14 @@ _ORDER = {Level.VALUE: 0, Level.GRAD: 1, Level.HESSIAN: 2}
 _KERNEL = {Level.VALUE: "sh", Level.GRAD: "sh_grad", Level.HESSIAN: "sh_hessian"}
 ARRAY_WIDTH = {"ylm": 1, "grad": 3, "hess": 9}
 """Scalars per coefficient in each output array."""
+
+PACKED_HESSIAN = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+"""The (a, b) of packed Hessian entry k = 0..5: xx, xy, xz, yy, yz, zz (upper triangle, row by row)."""
+
+
+def packed_index(a: int, b: int) -> int:
+    """k of entry (a, b) (either order) of a packed symmetric Hessian."""
+    return PACKED_HESSIAN.index((min(a, b), max(a, b)))
 
 
 def sh_index(l: int, m: int) -> int:
