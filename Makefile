@@ -21,7 +21,8 @@ $(DEBIAN_STAMP): | $(STAMP)
 	fi
 	touch $@
 
-$(STAMP): pyproject.toml
+# pip install builds the extension shh_native from generated/native (setup.py): reinstall when they change
+$(STAMP): pyproject.toml setup.py $(wildcard generated/native/*)
 	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[test]'

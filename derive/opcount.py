@@ -158,7 +158,7 @@ def emitted_counts(cpp_folder) -> dict[tuple[str, int, str, str], OpCount]:
     out = {}
     for method in METHODS.values():
         blocks = {}
-        for path in sorted((Path(cpp_folder) / method.subfolder).glob("shh_l*.hpp")):
+        for path in sorted((Path(cpp_folder) / method.subfolder).glob("shh_l[0-9][0-9].hpp")):
             blocks.update(count_cpp(path.read_text()))
         for (level, bands, scalar), counts in kernel_counts(blocks).items():
             out[(method.name, bands, level, scalar)] = counts

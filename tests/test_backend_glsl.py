@@ -13,10 +13,11 @@ import pytest
 
 import support as S
 from derive.codegen.shader_harness import compute_shader, kernel_file, stride, unpack
-from derive.conventions import MAX_BANDS
+from derive.conventions import MAX_BANDS, PACKED_HESSIAN
 
 moderngl = pytest.importorskip("moderngl")
 EXECUTED_BANDS = range(1, 9)
+PACKED_BANDS = range(1, 5)  # the packed entry points print the same kernel text: small L suffices
 
 
 def test_glslang_validates_every_kernel(tmp_path):
@@ -71,14 +72,15 @@ def test_glsl_executes_and_matches_reference(ctx, bands, precision):
 
 
 def run_variant(ctx, bands, level, precision, xyz, variant, coeffs=None):
-    """Run one kernel variant ("", "_normalized", "_contract", "_contract_normalized") per point:
-    (ylm, grad, hess) up to the level, for the contracted variants with one channel."""
+    """Run one kernel variant (shader_harness.VARIANTS: "", "_normalized", "_contract",
+    "_contract_normalized", each also after "_packed") per point: (ylm, grad, hess) up to the
+    level, for the contracted variants with one channel; packed, hess is (n, K, 6)."""
     dtype = np.float64 if precision == "double" else np.float32
     program = ctx.compute_shader(compute_shader("glsl", S.GENERATED, bands, level, precision, variant=variant))
     pts = np.ascontiguousarray(xyz, dtype=dtype)
     n, size = len(pts), bands * bands
     k = 1 if "contract" in variant else size
-    buffers = [ctx.buffer(pts.tobytes()), ctx.buffer(reserve=n * stride(level) * k * pts.itemsize)]
+    buffers = [ctx.buffer(pts.tobytes()), ctx.buffer(reserve=n * stride(level, variant) * k * pts.itemsize)]
     if coeffs is not None:
         buffers.append(ctx.buffer(np.ascontiguousarray(coeffs, dtype=dtype).tobytes()))
     for binding, buf in enumerate(buffers):
@@ -123,3 +125,64 @@ def test_glsl_contracted_equals_the_contracted_reference(ctx, bands, precision):
         for level in S.LEVELS if variant == "_contract" else ("hessian",):
             got = run_variant(ctx, bands, level, precision, xyz * length, variant, coeffs)
             S.assert_contracted(got, want, coeffs, precision, bands, length, what=f"GLSL {variant} {level}")
+
+
+# --- packed Hessians: shh_sh_hessian_packed[_normalized|_contract|_contract_normalized]_<L> ---
+
+def upper_triangle(hess):
+    """Full Hessians (..., 3, 3) in the packed layout (..., 6) of derive.conventions.PACKED_HESSIAN."""
+    rows, cols = zip(*PACKED_HESSIAN)
+    return hess[..., rows, cols]
+
+
+def assert_same_bits(full, packed, what):
+    """The packed kernel does the full one's arithmetic: every output identical, NaN where it has NaN."""
+    for kind, f, p in zip(S.LEVELS, full[:2] + [upper_triangle(full[2])], packed):
+        np.testing.assert_array_equal(p, f, err_msg=f"{what} {kind}")
+
+
+@pytest.mark.parametrize("bands", PACKED_BANDS)
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_glsl_packed_hessian_is_the_full_upper_triangle(ctx, bands, precision):
+    xyz = S.all_directions()
+    if precision == "float":
+        xyz = S.unit(xyz.astype(np.float32).astype(np.float64))
+    packed = run_variant(ctx, bands, "hessian", precision, xyz, "_packed")
+    assert packed[2].shape == (len(xyz), bands * bands, 6)
+    assert_same_bits(run_kernel(ctx, bands, "hessian", precision, xyz), packed, f"GLSL packed L={bands}")
+    ref = S.reference_for(xyz, bands)
+    for kind, g, r in zip(S.LEVELS, packed, ref[:2] + (upper_triangle(ref[2]),)):
+        S.assert_close(kind, g, r, precision, bands, what="GLSL packed")
+
+
+@pytest.mark.parametrize("bands", [1, 4])
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_glsl_packed_normalized_is_the_full_upper_triangle(ctx, bands, precision):
+    dirs = S.all_directions()
+    if precision == "float":
+        dirs = S.unit(dirs.astype(np.float32).astype(np.float64))
+    bad = np.array([[0.0, 0.0, 0.0], [np.nan, 0, 1], [np.inf, 0, 0]])
+    xyz = np.concatenate([dirs * 7.25, dirs * 1e-3, bad])
+    packed = run_variant(ctx, bands, "hessian", precision, xyz, "_packed_normalized")
+    assert_same_bits(run_variant(ctx, bands, "hessian", precision, xyz, "_normalized"), packed,
+                     f"GLSL packed normalized L={bands}")
+    assert all(np.isnan(arr[-3:]).all() and np.isfinite(arr[:-3]).all() for arr in packed)
+
+
+@pytest.mark.parametrize("bands", [2, 4])
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_glsl_packed_contracted_is_the_full_upper_triangle(ctx, bands, precision):
+    xyz = S.all_directions()
+    if precision == "float":
+        xyz = S.unit(xyz.astype(np.float32).astype(np.float64))
+    coeffs = np.random.default_rng(bands).normal(size=bands * bands)
+    if precision == "float":
+        coeffs = coeffs.astype(np.float32).astype(np.float64)
+    f, g, h = S.contracted_reference(xyz, coeffs, bands)
+    want = (f, g, upper_triangle(h))
+    for variant, length in (("_contract", 1.0), ("_contract_normalized", 3.5)):
+        packed = run_variant(ctx, bands, "hessian", precision, xyz * length, "_packed" + variant, coeffs)
+        assert packed[2].shape == (len(xyz), 1, 6)
+        full = run_variant(ctx, bands, "hessian", precision, xyz * length, variant, coeffs)
+        assert_same_bits(full, packed, f"GLSL packed{variant} L={bands}")
+        S.assert_contracted(packed, want, coeffs, precision, bands, length, what=f"GLSL packed{variant}")

@@ -14,14 +14,23 @@ KEYS = {"method", "precision", "bands", "level", "regime", "ns_per_point", "max_
 @pytest.fixture(scope="module")
 def result():
     return run.bench(bands=(2, 3), levels=("value", "hessian"), points=64, samples=1, stream=False,
-                     probe_sizes=(256 << 10,))
+                     probe_sizes=(256 << 10,), large_points=500)
 
 
 def test_every_method_is_scored_and_accurate(result):
     rows = result["rows"]
     methods = {r["method"] for r in rows}
-    assert methods == {"shh-ssh", "shh-contract-rgb", "shh-scd", "shh-closed-form", "finite-differences",
-                       "sphericart-cpp", "numpy", "sphericart-python", "scipy"}
+    assert methods == {"shh-ssh", "shh-ssh-batch", "shh-ssh-batch-packed", "shh-contract-rgb", "shh-scd",
+                       "shh-closed-form", "finite-differences", "sphericart-cpp", "numpy", "sphericart-python",
+                       "scipy", "shh-native", "shh-native-out", "shh-native-packed"}
+    # the compiled Python path: both precisions, both sizes, packed Hessians only at the Hessian level
+    native = {(r["method"], r["precision"], r["level"], r["regime"], r["points"]) for r in rows
+              if r["method"].startswith("shh-native")}
+    for precision in ("double", "float"):
+        for regime, n in (("cache", 64), ("large", 500)):
+            assert ("shh-native", precision, "value", regime, n) in native
+            assert ("shh-native-packed", precision, "hessian", regime, n) in native
+    assert not any(m == "shh-native-packed" and level == "value" for m, _, level, _, _ in native)
     for r in rows:
         assert KEYS <= r.keys(), r
         assert r["ns_per_point"] > 0 and r["bound_ns"] > 0
@@ -41,10 +50,19 @@ def test_every_method_is_scored_and_accurate(result):
 def test_report_and_json(result, tmp_path):
     text = report.to_markdown(result)
     assert "## Speed targets" in text and "| 3 | hessian |" in text
+    assert "### shh-native vs sphericart's Python API" in text and "### Packed-Hessian AoS batch" in text
     payload = json.loads(report.to_json(result))
     assert {s["level"] for s in payload["speed_targets"]} == {"value", "hessian"}
     for s in payload["speed_targets"]:
         assert math.isclose(s["speedup"], s["sphericart_ns"] / s["shh_ns"])
+    python = payload["python_targets"]
+    assert {(r["bands"], r["level"], r["regime"]) for r in python["native_vs_sphericart"]} == \
+        {(b, l, g) for b in (2, 3) for l in ("value", "hessian") for g in ("cache", "large")}
+    for r in python["native_vs_sphericart"]:
+        assert math.isclose(r["ratio"], r["peer_ns"] / r["native_ns"])
+    assert {(r["bands"], r["precision"]) for r in python["batch_vs_block"] if r["level"] == "hessian"} == \
+        {(b, p) for b in (2, 3) for p in ("double", "float")}
+    assert [r["bands"] for r in python["packed_vs_sphericart"]] == [2, 3]
     written = report.plot_pareto(result, str(tmp_path / "pareto"))
     assert all((tmp_path / f"pareto.{ext}").stat().st_size > 1000 for ext in ("png", "svg")) and len(written) == 2
 

@@ -86,7 +86,7 @@ def test_literals_are_typed_and_correctly_rounded():
 
 
 def test_generated_code_has_no_pow_or_division():
-    folders = [(S.GENERATED / "cpp" / m.subfolder, "shh_l*.hpp") for m in METHODS.values() if m.simd] + \
+    folders = [(S.GENERATED / "cpp" / m.subfolder, "shh_l[0-9][0-9].hpp") for m in METHODS.values() if m.simd] + \
               [(S.GENERATED / "python" / "shh_kernels", "l*.py")]
     paths = [p for folder, pattern in folders for p in sorted(folder.glob(pattern))]
     assert len(paths) == 2 * MAX_BANDS
@@ -211,7 +211,7 @@ _STORE = re.compile(r"out\.[ygh]\((\d+),")
 def test_band_files_do_not_restate_lower_bands(method):
     """shh_lNN.hpp defines the blocks of degree NN-1 only and stores only that degree's outputs."""
     folder = S.GENERATED / "cpp" / METHODS[method].subfolder
-    paths = sorted(folder.glob("shh_l*.hpp"))
+    paths = sorted(folder.glob("shh_l[0-9][0-9].hpp"))
     assert len(paths) == METHODS[method].max_bands
     for path in paths:
         degree = int(path.stem[-2:]) - 1

@@ -30,6 +30,8 @@ import numpy as np
 import pytest
 import shh_kernels
 
+PYTHON_BACKENDS = ("numpy", "native")  # shh_kernels' two paths
+
 import support as S
 from derive.bench import accuracy
 from derive.conventions import MAX_BANDS
@@ -120,11 +122,21 @@ def test_every_other_cpp_entry_point_is_stable_on_the_hard_set(libs, precision, 
 
 
 @pytest.mark.parametrize("bands", DOUBLE_BANDS)
-def test_numpy_is_stable_on_the_hard_set(bands):
+@pytest.mark.parametrize("backend", PYTHON_BACKENDS)
+def test_python_is_stable_on_the_hard_set(bands, backend):
     ref = reference(HARD, bands)
-    check(shh_kernels.sh_hessian(HARD, bands), ref, "double", bands, "NumPy")
-    check(shh_kernels.sh_hessian(HARD * 3.0, bands, normalize=True), ref, "double", bands, "NumPy normalize",
-          scale=np.full(len(HARD), 3.0))
+    check(shh_kernels.sh_hessian(HARD, bands, backend=backend), ref, "double", bands, backend)
+    check(shh_kernels.sh_hessian(HARD * 3.0, bands, normalize=True, backend=backend), ref, "double", bands,
+          f"{backend} normalize", scale=np.full(len(HARD), 3.0))
+
+
+@pytest.mark.parametrize("bands", [1, 4, 8, 16])
+def test_native_float32_is_stable_on_the_hard_set(bands):
+    ref = reference(as_precision(HARD, "float"), bands)
+    got = shh_kernels.sh_hessian(as_precision(HARD, "float").astype(np.float32), bands, normalize=True,
+                                 backend="native")
+    assert all(g.dtype == np.float32 for g in got)
+    check(got, ref, "float", bands, "native float32")
 
 
 # Lengths the normalising entry points must take. Scaling by a power of two keeps the direction
@@ -164,7 +176,12 @@ def test_normalising_entry_points_take_any_length(libs, precision, bands):
         assert bad == 0
         check(got, ref, precision, bands, f"C++ {entry}", scale=norms)
     if precision == "double":
-        check(shh_kernels.sh_hessian(vectors, bands, normalize=True), ref, precision, bands, "NumPy", scale=norms)
+        for backend in PYTHON_BACKENDS:
+            check(shh_kernels.sh_hessian(vectors, bands, normalize=True, backend=backend), ref, precision, bands,
+                  backend, scale=norms)
+    else:  # the native kernels take float32 arrays as they are
+        got = shh_kernels.sh_hessian(vectors.astype(np.float32), bands, normalize=True, backend="native")
+        check(got, ref, precision, bands, "native float32", scale=norms)
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -188,16 +205,19 @@ def test_cpp_zero_nan_inf_rows_are_reported_and_all_nan(libs, precision):
             check(tuple(a[good] for a in got), ref, precision, bands, entry, scale=norms)
 
 
-def test_python_zero_nan_inf_rows_raise_naming_them():
+@pytest.mark.parametrize("backend", PYTHON_BACKENDS)
+def test_python_zero_nan_inf_rows_raise_naming_them(backend):
     xyz = np.array([[0.6, 0.0, 0.8], [0, 0, 0], [np.nan, 0, 1], [0.0, 0.0, 1.0], [np.inf, 0, 0]])
-    for fn in (lambda v: shh_kernels.sh(v, 3, normalize=True), lambda v: shh_kernels.sh_hessian(v, 3),
-               lambda v: shh_kernels.sh_hessian_contract(v, np.ones(9), normalize=True)):
-        with pytest.raises(ValueError, match=r"rows \[1, 2, 4\] are zero, NaN or Inf"):
-            fn(xyz)
+    for fn in (lambda v: shh_kernels.sh(v, 3, normalize=True, backend=backend),
+               lambda v: shh_kernels.sh_hessian(v, 3, backend=backend),
+               lambda v: shh_kernels.sh_hessian_contract(v, np.ones(9), normalize=True, backend=backend)):
+        for dtype in (np.float64, np.float32):
+            with pytest.raises(ValueError, match=r"rows \[1, 2, 4\] are zero, NaN or Inf"):
+                fn(xyz.astype(dtype))
     with pytest.raises(ValueError, match="coeffs must have shape"):
-        shh_kernels.sh_contract(xyz[:1], np.ones(8))
+        shh_kernels.sh_contract(xyz[:1], np.ones(8), backend=backend)
     with pytest.raises(ValueError, match="coeffs contain NaN or Inf"):
-        shh_kernels.sh_contract(xyz[:1], np.full(9, np.nan))
+        shh_kernels.sh_contract(xyz[:1], np.full(9, np.nan), backend=backend)
 
 
 def contraction(ref, coeffs):
@@ -231,12 +251,16 @@ def test_contracted_kernels_equal_the_contracted_reference(libs, bands, precisio
         assert bad == 0
         scaled = tuple(g * 2.5 ** k for k, g in enumerate(got))
         assert_contraction_close(scaled, want[:n], coeffs, precision, bands, f"C++ contract block {level}")
-    if precision == "double":
-        f, g, h = shh_kernels.sh_hessian_contract(xyz, coeffs)
-        assert_contraction_close((f, g, h), want, coeffs, precision, bands, "NumPy contract")
-        f1, g1, h1 = shh_kernels.sh_hessian_contract(xyz, coeffs[1])  # one channel: no channel axis
+    for backend in PYTHON_BACKENDS if precision == "double" else ("native",):
+        dtype = np.float64 if precision == "double" else np.float32
+        f, g, h = shh_kernels.sh_hessian_contract(xyz.astype(dtype), coeffs, backend=backend)
+        assert_contraction_close((f, g, h), want, coeffs, precision, bands, f"{backend} contract")
+        scaled = shh_kernels.sh_hessian_contract(xyz.astype(dtype) * 2.5, coeffs, normalize=True, backend=backend)
+        assert_contraction_close(tuple(a * 2.5 ** k for k, a in enumerate(scaled)), want, coeffs, precision, bands,
+                                 f"{backend} contract normalize")
+        f1, g1, h1 = shh_kernels.sh_hessian_contract(xyz.astype(dtype), coeffs[1], backend=backend)  # no channel axis
         assert f1.shape == (len(xyz),) and g1.shape == (len(xyz), 3) and h1.shape == (len(xyz), 3, 3)
-        np.testing.assert_allclose(h1, h[:, 1], rtol=0, atol=1e-12 * np.abs(h).max())
+        np.testing.assert_allclose(h1, h[:, 1], rtol=0, atol=(1e-12 if precision == "double" else 1e-5) * np.abs(h).max())
 
 
 @pytest.mark.parametrize("flags, tag", [(["-march=native"], "native"), (["-DSHH_SIMD_BYTES=0"], "scalar")])

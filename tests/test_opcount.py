@@ -66,7 +66,7 @@ def test_both_routes_agree_on_every_emitted_cpp_block_and_kernel():
     blocks = kernels = 0
     for method in METHODS.values():
         route2_blocks, route1_kernels = {}, {}
-        for path in sorted((S.GENERATED / "cpp" / method.subfolder).glob("shh_l*.hpp")):
+        for path in sorted((S.GENERATED / "cpp" / method.subfolder).glob("shh_l[0-9][0-9].hpp")):
             text = path.read_text()
             route1, route2 = _block_comments(text), count_cpp(text)
             assert route1 and route1.keys() == route2.keys(), path

@@ -403,8 +403,9 @@ def test_kernel_calls_count_calls_and_points():
 def test_each_level_calls_only_its_kernel(level, kernel):
     """Points go in chunks; a chunk's (point, light) pairs that are not skipped go to the
     kernel pair_batch at a time.  10 points in chunks of 4 (4, 4, 2) with 3 lights: 12, 12
-    and 6 pairs, so 3 + 3 + 2 calls of at most 5 pairs, and 30 points in all."""
-    k = lighting.KernelCalls()
+    and 6 pairs, so 3 + 3 + 2 calls of at most 5 pairs, and 30 points in all (the NumPy path;
+    the compiled lighting kernel takes a chunk in one call: 3 calls, the same 30 pairs)."""
+    k = lighting.KernelCalls("numpy")
     m = 10
     pts = np.random.default_rng(RNG_SEED + 7).uniform(-0.3, 0.3, (m, 3))
     sample = lighting.evaluate(k, FD_LIGHTS, pts, 4, level, chunk=4, pair_batch=5)
@@ -415,9 +416,18 @@ def test_each_level_calls_only_its_kernel(level, kernel):
     for other in {"sh", "sh_grad", "sh_hessian"} - {kernel}:
         assert k.count(other) == 0
     # the default batching: one call per chunk here; and the numbers do not depend on it
-    k2 = lighting.KernelCalls()
+    k2 = lighting.KernelCalls("numpy")
     whole = lighting.evaluate(k2, FD_LIGHTS, pts, 4, level)
     assert dict(k2.calls) == {(kernel, 4): 1}
+    if lighting.shh_kernels.native.available():
+        kn = lighting.KernelCalls("native")
+        compiled = lighting.evaluate(kn, FD_LIGHTS, pts, 4, level, chunk=4)
+        assert dict(kn.calls) == {(kernel, 4): 3} and dict(kn.points) == {(kernel, 4): m * n_lights}
+        assert compiled.evaluated_pairs == m * n_lights and compiled.skipped_pairs == 0
+        for got, want in ((compiled.values, whole.values), (compiled.gradients, whole.gradients),
+                          (compiled.hessians, whole.hessians)):
+            if want is not None:
+                assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
     assert np.abs(sample.values - whole.values).max() <= 1e-15 * np.abs(whole.values).max()
     if level != "value":
         assert np.abs(sample.gradients - whole.gradients).max() <= 1e-15 * np.abs(whole.gradients).max()

@@ -22,15 +22,18 @@ SCENE = TINY.format(mode="adaptive", cull=0.001, lights=ONE_LIGHT, material=DIFF
 HESSIAN = textwrap.dedent("""
     import json, pathlib
     import numpy as np
-    import derive, shh_kernels, shh_kernels.scd
+    import derive, shh_kernels, shh_kernels.scd, shh_native
     xyz = np.array([[0.36, 0.48, 0.8], [0.0, 0.0, 1.0]])
-    ylm, grad, hess = shh_kernels.sh_hessian(xyz, 4)
+    ylm, grad, hess = shh_kernels.sh_hessian(xyz, 4, backend="native")
+    numpy_path = shh_kernels.sh_hessian(xyz, 4, backend="numpy")
     l = np.floor(np.sqrt(np.arange(16)))
     laplacian = np.trace(hess, axis1=-2, axis2=-1)
     print(json.dumps({"shapes": [ylm.shape, grad.shape, hess.shape],
                       "trace_error": float(np.abs(laplacian + l * (l + 1) * ylm).max()),
                       "kernels": shh_kernels.__file__, "derive": derive.__file__,
-                      "include": shh_kernels.get_include(),
+                      "include": shh_kernels.get_include(), "extension": shh_native.__file__,
+                      "native_vs_numpy": float(max(np.abs(a - b).max() for a, b in zip((ylm, grad, hess), numpy_path))),
+                      "sources": shh_kernels.native.source_dir(),
                       "scd": float(np.abs(shh_kernels.scd.sh(xyz[:1], 3) - shh_kernels.sh(xyz[:1], 3)).max())}))
 """)
 
@@ -67,7 +70,12 @@ def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
                  "shh_kernels/__init__.py", "shh_kernels/l16.py", "shh_kernels/scd/l16.py",
                  "shh_kernels/include/shh.hpp", "shh_kernels/include/shh_l16.hpp",
                  "shh_kernels/include/scd/shh_l16.hpp", "shh_kernels/include/shhConfig.cmake",
-                 "derive/scene/scenes/default.toml", "derive/scene/scenes/schema.md"):
+                 "derive/scene/scenes/default.toml", "derive/scene/scenes/schema.md",
+                 "shh_kernels/native.py", "shh_kernels/native_sources/kernels_l16.cpp",
+                 "shh_kernels/native_sources/shh_native_abi.h"):
+        assert path in names, path
+    assert any(n.startswith("shh_native.") and n.endswith(".so") for n in names), "no compiled extension"
+    for path in ():
         assert path in names, path
 
 
@@ -107,6 +115,7 @@ def test_shh_kernels_from_the_wheel(fresh):
     assert got["shapes"] == [[2, 16], [2, 16, 3], [2, 16, 3, 3]]
     assert got["trace_error"] < 1e-12 and got["scd"] < 1e-14
     venv = str(bin_.parent)
-    for key in ("kernels", "derive", "include"):  # the installed copies, not the checkout's
+    assert got["native_vs_numpy"] < 1e-13   # the compiled extension was built by pip and runs
+    for key in ("kernels", "derive", "include", "extension", "sources"):  # the installed copies, not the checkout's
         assert got[key].startswith(venv) and not got[key].startswith(str(S.ROOT)), (key, got[key])
     assert pathlib.Path(got["include"], "shh.hpp").is_file()

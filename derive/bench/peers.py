@@ -6,7 +6,10 @@ Condon-Shortley phase, i = l(l+1)+m, arrays (N, L*L), (N, L*L, 3), (N, L*L, 3, 3
 derivatives being those of the zero-homogeneous extension Y(v/|v|) (on the unit sphere:
 the Cartesian derivatives of Y(v/|v|)).
 
-numpy_shh          the project's generated NumPy backend (generated/python/shh_kernels).
+numpy_shh          the project's generated NumPy backend (generated/python/shh_kernels, backend="numpy").
+native_shh         shh_kernels' compiled path (extension shh_native, backend="native"): the
+                   generated C++ AoS batch kernels on NumPy arrays; ``packed=True`` returns the
+                   Hessians as six entries (timed so), expanded to 3x3 only for scoring.
 sphericart_python  sphericart.SphericalHarmonics: no Condon-Shortley phase, so
                    Y_ours = (-1)^|m| Y_sphericart; its derivative arrays are (N, 3, L*L) and
                    (N, 3, 3, L*L) and are moved to ours.  The conversion is a sign multiply
@@ -76,10 +79,28 @@ def numpy_shh(xyz, bands, level):
     xyz, bands = _check(xyz, bands, level)
     k = shh_kernels
     if level == "value":
-        return (k.sh(xyz, bands),)
+        return (k.sh(xyz, bands, backend="numpy"),)
     if level == "grad":
-        return tuple(k.sh_grad(xyz, bands))
-    return tuple(k.sh_hessian(xyz, bands))
+        return tuple(k.sh_grad(xyz, bands, backend="numpy"))
+    return tuple(k.sh_hessian(xyz, bands, backend="numpy"))
+
+
+def native_shh(xyz, bands, level, *, packed: bool = False, dtype=np.float64, expand: bool = True, out=None):
+    """The compiled kernels (one thread), arrays allocated per call as a user's call does (or the
+    caller's ``out``); float32 with ``dtype``. ``expand`` turns packed Hessians into 3x3 (for
+    scoring; timed without)."""
+    xyz = np.asarray(xyz, dtype=dtype)
+    bands = int(bands)
+    k = shh_kernels
+    if level == "value":
+        return (k.sh(xyz, bands, backend="native", out=None if out is None else out[0]),)
+    if level == "grad":
+        return tuple(k.sh_grad(xyz, bands, backend="native", out=out))
+    out = k.sh_hessian(xyz, bands, packed=packed, backend="native", out=out)
+    if not (packed and expand):
+        return tuple(out)
+    rows = [[0, 1, 2], [1, 3, 4], [2, 4, 5]]
+    return out[0], out[1], out[2][..., rows]
 
 
 # --- sphericart ---------------------------------------------------------------------
@@ -206,10 +227,11 @@ def scipy_sph_harm(xyz, bands, level):
 PYTHON_METHODS = {"numpy": numpy_shh, "sphericart-python": sphericart_python, "scipy": scipy_sph_harm}
 
 
-def time_python(fn, xyz, bands, level, repeats, **kwargs) -> float:
+def time_python(fn, xyz, bands, level, repeats, *, input_dtype=np.float64, **kwargs) -> float:
     """Median wall time per point in ns of ``fn(xyz, bands, level, **kwargs)``: one untimed
-    warm-up call, then ``repeats`` timed calls (time.perf_counter_ns), median / len(xyz)."""
-    xyz = np.ascontiguousarray(xyz, dtype=np.float64)
+    warm-up call, then ``repeats`` timed calls (time.perf_counter_ns), median / len(xyz);
+    ``xyz`` is handed over as a C-contiguous array of ``input_dtype``."""
+    xyz = np.ascontiguousarray(xyz, dtype=input_dtype)
     if len(xyz) == 0:
         raise ValueError("time_python needs at least one point")
     fn(xyz, bands, level, **kwargs)

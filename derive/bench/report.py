@@ -14,8 +14,64 @@ def speed_target(level: str, bands: int) -> float | None:
 
 
 STREAM_TARGET = 0.5
-ORDER = ["shh-ssh", "shh-contract-rgb", "shh-scd", "shh-closed-form", "numpy", "finite-differences",
-         "sphericart-cpp", "sphericart-python", "scipy"]
+ORDER = ["shh-ssh", "shh-ssh-batch", "shh-ssh-batch-packed", "shh-contract-rgb", "shh-scd", "shh-closed-form",
+         "shh-native", "shh-native-out", "shh-native-packed", "numpy", "finite-differences", "sphericart-cpp", "sphericart-python",
+         "scipy"]
+NATIVE_VS_PYTHON_TARGET = 2.0      # shh-native over sphericart-python (issue 12)
+NATIVE_VS_BATCH_TARGET = 1.5       # shh-native at most this much slower than the C++ AoS batch entry
+BATCH_VS_BLOCK_TARGET = 0.8        # the AoS batch at least this fraction of the blocked path's speed
+
+
+def packed_target(bands: int) -> float:
+    """Packed-Hessian AoS batch over sphericart's C++ library (issue 12): 10x at L <= 8, 5x beyond."""
+    return 10.0 if bands <= 8 else 5.0
+
+
+def python_targets(result) -> dict:
+    """The issue-12 comparisons, from rows of one run: {name: [row dicts]}."""
+    rows = result["rows"]
+    out = {"native_vs_sphericart": [], "native_vs_batch": [], "batch_vs_block": [], "packed_vs_sphericart": []}
+    for r in rows:
+        key = (r["method"], r["precision"], r["regime"])
+        if key[:2] == ("shh-native", "double"):
+            peer = _find(rows, method="sphericart-python", precision="double", regime=r["regime"], bands=r["bands"],
+                         level=r["level"])
+            if peer:
+                ratio = peer["ns_per_point"] / r["ns_per_point"]
+                out["native_vs_sphericart"].append(dict(bands=r["bands"], level=r["level"], regime=r["regime"],
+                                                        points=r["points"], native_ns=r["ns_per_point"],
+                                                        peer_ns=peer["ns_per_point"], ratio=ratio,
+                                                        met=ratio >= NATIVE_VS_PYTHON_TARGET))
+        if key[1:] == ("double", "large") and key[0] in ("shh-native", "shh-native-packed"):
+            batch = _find(rows, method="shh-ssh-batch" + ("-packed" if key[0].endswith("packed") else ""),
+                          precision="double", regime="stream", bands=r["bands"], level=r["level"])
+            if batch:
+                ratio = r["ns_per_point"] / batch["ns_per_point"]
+                out["native_vs_batch"].append(dict(bands=r["bands"], level=r["level"], method=key[0],
+                                                   native_ns=r["ns_per_point"], batch_ns=batch["ns_per_point"],
+                                                   batch_points=batch["points"], ratio=ratio,
+                                                   met=ratio <= NATIVE_VS_BATCH_TARGET))
+        if key[0] == "shh-ssh-batch" and key[2] == "cache":
+            block = _find(rows, method="shh-ssh", precision=r["precision"], regime="cache", bands=r["bands"],
+                          level=r["level"])
+            if block:
+                speed = block["ns_per_point"] / r["ns_per_point"]
+                out["batch_vs_block"].append(dict(bands=r["bands"], level=r["level"], precision=r["precision"],
+                                                  batch_ns=r["ns_per_point"], block_ns=block["ns_per_point"],
+                                                  speed=speed, met=speed >= BATCH_VS_BLOCK_TARGET))
+        if key == ("shh-ssh-batch-packed", "double", "cache") and r["level"] == "hessian":
+            peer = _find(rows, method="sphericart-cpp", precision="double", regime="cache", bands=r["bands"],
+                         level="hessian")
+            full = _find(rows, method="shh-ssh-batch", precision="double", regime="cache", bands=r["bands"],
+                         level="hessian")
+            if peer and full:
+                ratio = peer["ns_per_point"] / r["ns_per_point"]
+                out["packed_vs_sphericart"].append(dict(
+                    bands=r["bands"], packed_ns=r["ns_per_point"], full_ns=full["ns_per_point"],
+                    peer_ns=peer["ns_per_point"], ratio=ratio, full_ratio=peer["ns_per_point"] / full["ns_per_point"],
+                    target=packed_target(r["bands"]), met=ratio >= packed_target(r["bands"]),
+                    full_fraction_of_bound=full["fraction_of_bound"], packed_fraction_of_bound=r["fraction_of_bound"]))
+    return out
 
 
 def _find(rows, **kw):
@@ -72,7 +128,8 @@ def to_json(result) -> str:
         if isinstance(v, list):
             return [clean(x) for x in v]
         return v
-    payload = dict(result, speed_targets=speed_targets(result), stream_targets=stream_targets(result))
+    payload = dict(result, speed_targets=speed_targets(result), stream_targets=stream_targets(result),
+                   python_targets=python_targets(result))
     return json.dumps(clean(payload), indent=1, sort_keys=True) + "\n"
 
 
@@ -141,6 +198,7 @@ def to_markdown(result) -> str:
         lines.append(f"| {s['bands']} | {s['level']} | {s['precision']} | {_g(s['ns'])} | {_g(s['memory_bound_ns'])} | "
                      f"{s['fraction_of_memory_bound']:.2f} | {'yes' if s['met'] else '**no**'} |")
 
+    lines += _python_section(result)
     lines += ["", "## Every method", ""]
     rows = sorted(result["rows"], key=lambda r: (r["bands"], run.LEVELS.index(r["level"]),
                                                  r["regime"] != "cache", ORDER.index(r["method"]), r["precision"]))
@@ -179,6 +237,50 @@ def to_markdown(result) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _yes(met: bool) -> str:
+    return "yes" if met else "**no**"
+
+
+def _python_section(result) -> list[str]:
+    t = python_targets(result)
+    if not any(t.values()):
+        return []
+    lines = ["", "## The compiled Python path and the AoS entry points", "",
+             "`shh-native` is `shh_kernels.sh*` with the compiled kernels (extension `shh_native`): a NumPy "
+             "(N, 3) array in, new NumPy arrays out (allocated on every call: call overhead and first-touch "
+             "page faults included), one thread. `sphericart-python` is timed the same way. `shh-ssh-batch` is "
+             "the C++ AoS entry `shh::sh*_normalized_batch` (outputs preallocated and reused). \"large\" is "
+             "N = 100,000 directions; the C++ batch's out-of-cache figure is its \"stream\" regime (about 1 GiB "
+             "of outputs). `shh-native-out` is the same call writing into `out=` arrays made once (no allocation, "
+             "no first-touch page faults): the difference to `shh-native` is what fresh output arrays cost.", "",
+             f"### shh-native vs sphericart's Python API (target: {NATIVE_VS_PYTHON_TARGET:g}x, double)", "",
+             "| L | level | N | shh-native ns/pt | sphericart-python ns/pt | speed-up | met |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(t["native_vs_sphericart"], key=lambda r: (r["regime"] != "cache", r["bands"], run.LEVELS.index(r["level"]))):
+        lines.append(f"| {r['bands']} | {r['level']} | {r['points']:,} | {_g(r['native_ns'])} | {_g(r['peer_ns'])} | "
+                     f"{r['ratio']:.2f}x | {_yes(r['met'])} |")
+    lines += ["", f"### shh-native vs the C++ AoS batch, out of cache (target: at most {NATIVE_VS_BATCH_TARGET:g}x its time)", "",
+              "| L | level | layout | shh-native ns/pt (N = 100,000) | C++ batch ns/pt (stream) | ratio | met |",
+              "|---|---|---|---|---|---|---|"]
+    for r in sorted(t["native_vs_batch"], key=lambda r: (r["bands"], run.LEVELS.index(r["level"]), r["method"])):
+        lines.append(f"| {r['bands']} | {r['level']} | {'packed' if r['method'].endswith('packed') else 'full'} | "
+                     f"{_g(r['native_ns'])} | {_g(r['batch_ns'])} | {r['ratio']:.2f}x | {_yes(r['met'])} |")
+    lines += ["", f"### The AoS batch vs the blocked path, in cache (target: at least {BATCH_VS_BLOCK_TARGET:g}x its speed)", "",
+              "| L | level | precision | batch ns/pt | blocked ns/pt | speed | met |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(t["batch_vs_block"], key=lambda r: (r["precision"], r["bands"], run.LEVELS.index(r["level"]))):
+        lines.append(f"| {r['bands']} | {r['level']} | {r['precision']} | {_g(r['batch_ns'])} | {_g(r['block_ns'])} | "
+                     f"{r['speed']:.2f} | {_yes(r['met'])} |")
+    lines += ["", "### Packed-Hessian AoS batch vs sphericart's C++ library (double, in cache)", "",
+              "sphericart always writes nine Hessian entries; the full layout is shown beside the packed one, "
+              "with both layouts' fraction of their bound (the larger of the op-count and write-bandwidth bounds).", "",
+              "| L | packed ns/pt | full ns/pt | sphericart ns/pt | packed speed-up | target | met | full speed-up | "
+              "full: fraction of bound | packed: fraction of bound |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(t["packed_vs_sphericart"], key=lambda r: r["bands"]):
+        lines.append(f"| {r['bands']} | {_g(r['packed_ns'])} | {_g(r['full_ns'])} | {_g(r['peer_ns'])} | "
+                     f"{r['ratio']:.1f}x | {r['target']:g}x | {_yes(r['met'])} | {r['full_ratio']:.1f}x | "
+                     f"{r['full_fraction_of_bound']:.2f} | {r['packed_fraction_of_bound']:.2f} |")
+    return lines
+
+
 def plot_pareto(result, path: str) -> list[str]:
     """Error (max relative, random directions) vs time (in cache), log-log; PATH.png and PATH.svg."""
     import matplotlib
@@ -191,8 +293,8 @@ def plot_pareto(result, path: str) -> list[str]:
     levels = [l for l in run.LEVELS if any(r["level"] == l for r in rows)]
     fig, axes = plt.subplots(len(levels), len(bands), figsize=(3.2 * len(bands), 2.8 * len(levels)),
                              squeeze=False, constrained_layout=True)
-    markers = dict(zip(ORDER, "o*sDv^PXh"))
-    colours = dict(zip(ORDER, plt.get_cmap("tab10").colors))
+    markers = dict(zip(ORDER, "o*sDv^PXh<>dp8"))
+    colours = dict(zip(ORDER, plt.get_cmap("tab20").colors))
     for i, level in enumerate(levels):
         for j, b in enumerate(bands):
             ax = axes[i][j]

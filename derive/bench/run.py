@@ -31,8 +31,10 @@ CPP_HEADERS = pathlib.Path(shh_kernels.get_include())  # the generated C++ the d
 CHANNELS = 3
 RANDOM_ACCURACY_POINTS = 200
 STREAM_BYTES = 1 << 30
+LARGE_POINTS = 100_000   # the Python rows' second size (NumPy arrays in and out)
 # the C++ driver's label of each method of the registry (bench.cpp names them so)
 CPP_METHOD = {"shh-" + m.name.replace("_", "-"): m.name for m in METHODS.values()}
+CPP_METHOD.update({"shh-ssh-batch": "ssh", "shh-ssh-batch-packed": "ssh"})   # the SSH kernels, AoS entry points
 
 
 def _kernel_flops(method: str, bands: int, level: str) -> int:
@@ -151,7 +153,8 @@ GROUP_ORDER = ["pole", "pole + 1e-15", "pole + 1e-12", "pole + 1e-09", "pole + 1
 
 
 def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7, stream=True,
-          build_dir=None, progress=None, probe_sizes=(256 << 10, 2 << 20, 32 << 20)) -> dict:
+          build_dir=None, progress=None, probe_sizes=(256 << 10, 2 << 20, 32 << 20),
+          large_points=None) -> dict:
     """Run the whole benchmark; returns {"rows": [...], "machine": {...}, "hard_cases": [...], ...}."""
     say = progress or (lambda msg: None)
     for level in levels:
@@ -169,6 +172,7 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
     hard_names, hard = accuracy.hard_directions()
     acc = np.concatenate([random_acc, hard])
     timing = accuracy.random_directions(points, seed=77)
+    large = accuracy.random_directions(large_points or LARGE_POINTS, seed=78)
     top = max(bands)
     say(f"reference: {len(acc)} directions at 50 digits, L = {top}")
     ref_top = accuracy.reference(acc, top, dps=50)
@@ -217,9 +221,55 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
                                ns_per_point=ns, points=points, bytes_per_point=8 * Level(level).per_coefficient * b * b)
                     rows.append(_row(row, _score(name, got, ref, b, level, len(random_acc)), write_bw, threads, mach))
                     hard_rows += _hard_rows((name, "double", level), got, ref, b, len(random_acc), hard_names)
+            rows += _native_rows(b, levels, acc, timing, large, ref, len(random_acc), samples, write_bw, threads, mach,
+                                 say)
     return {"rows": rows, "hard_cases": hard_rows, "machine": mach, "threads": threads, "points": points,
             "accuracy_points": {"random": len(random_acc), "hard": len(hard)}, "stream_bytes": STREAM_BYTES,
             "flags": " ".join(native.FLAGS)}
+
+
+def _native_rows(b, levels, acc, timing, large, ref, n_random, samples, write_bw, threads, mach, say) -> list:
+    """shh_kernels' compiled path and sphericart's Python API, NumPy arrays in and out (allocated per
+    call, call overhead included), at N = len(timing) ("cache") and N = len(large) ("large", LARGE_POINTS):
+    float64 and float32, full and packed Hessians. NumPy's path is timed at N = len(timing) only
+    (at L = 16 its Hessians take seconds and gigabytes of temporaries at N = 100,000)."""
+    if not shh_kernels.native.available():
+        say("shh_kernels.native is not built: no native rows")
+        return []
+    out = []
+    variants = [("shh-native", "double", {}), ("shh-native", "float", {"dtype": np.float32})]
+    for level in levels:
+        for name, precision, kw in variants + ([("shh-native-packed", "double", {"packed": True}),
+                                                 ("shh-native-packed", "float", {"packed": True, "dtype": np.float32})]
+                                                if level == "hessian" else []):
+            say(f"L = {b}: {name} {precision} {level}")
+            got = peers.native_shh(acc, b, level, **kw)
+            score = _score(name, tuple(a.astype(np.float64) for a in got), ref, b, level, n_random)
+            per = (4 + (6 if kw.get("packed") else 9)) * b * b if level == "hessian" else Level(level).per_coefficient * b * b
+            for regime, pts in (("cache", timing), ("large", large)):
+                dtype = kw.get("dtype", np.float64)
+                ns = peers.time_python(peers.native_shh, pts, b, level, repeats=max(3, samples // 2),
+                                       input_dtype=dtype, expand=False, **kw)
+                row = dict(method=name, precision=precision, bands=b, level=level, regime=regime, ns_per_point=ns,
+                           points=len(pts), bytes_per_point=(4 if precision == "float" else 8) * per)
+                out.append(_row(row, score, write_bw, threads, mach))
+                if (name, precision) == ("shh-native", "double"):
+                    # the same call writing into out= arrays made once: no allocation, no first-touch faults
+                    arrays = peers.native_shh(pts, b, level, expand=False)
+                    ns = peers.time_python(peers.native_shh, pts, b, level, repeats=max(3, samples // 2),
+                                           expand=False, out=arrays)
+                    out.append(_row(dict(row, method="shh-native-out", ns_per_point=ns), score, write_bw, threads,
+                                    mach))
+        say(f"L = {b}: sphericart-python {level}, N = {len(large)}")
+        ns = peers.time_python(peers.sphericart_python, large, b, level, repeats=3, convert=False)
+        row = dict(method="sphericart-python", precision="double", bands=b, level=level, regime="large",
+                   ns_per_point=ns, points=len(large), bytes_per_point=8 * Level(level).per_coefficient * b * b)
+        got = peers.sphericart_python(acc, b, level)
+        out.append(_row(row, _score("sphericart-python", got, ref, b, level, n_random), write_bw, threads, mach))
+    return out
+
+
+PYTHON_ROWS = set(peers.PYTHON_METHODS) | {"shh-native", "shh-native-out", "shh-native-packed"}
 
 
 def _row(timed, score, write_bw, threads, mach):
@@ -227,8 +277,7 @@ def _row(timed, score, write_bw, threads, mach):
                                  "bytes_per_point")}
     row["threads"] = threads
     row.update(score)
-    flops = None if row["method"] in peers.PYTHON_METHODS else flops_per_point(row["method"], row["bands"],
-                                                                                 row["level"])
+    flops = None if row["method"] in PYTHON_ROWS else flops_per_point(row["method"], row["bands"], row["level"])
     row["flops_per_point"] = flops
     peak = mach["flops_per_ns"][row["precision"]] * threads  # every core at its measured peak
     row["compute_bound_ns"] = None if flops is None else flops / peak

@@ -25,14 +25,20 @@ def always(options, method) -> bool:
     return True
 
 
+def no_context(options) -> dict:
+    return {}
+
+
 @dataclass(frozen=True)
 class FileRule:
     """One file a backend renders.  ``path`` is formatted with ``sub`` (the method's folder with
     a slash, or ""), ``tag`` (band tag, lNN), ``suffix`` (the precision's file suffix) and
-    ``method`` (the Method; None for the files shared by every method)."""
+    ``method`` (the Method; None for the files shared by every method).  ``context`` adds to
+    what a shared file's template is rendered with."""
     path: str
     template: str
     when: Callable = always    # (GenerateOptions, Method or None) -> bool
+    context: Callable = no_context  # (GenerateOptions) -> dict
 
     def target(self, method=None, tag: str = "", suffix: str = "") -> str:
         sub = method.subfolder + "/" if method is not None and method.subfolder else ""
@@ -66,6 +72,17 @@ def _glm_wanted(options, method) -> bool:
     return Level.HESSIAN in options.levels and "float" in options.precisions
 
 
+# The lighting kernel's context is derived with SymPy: imported only when a generation renders it.
+def _lighting_wanted(options, method) -> bool:
+    from . import lighting
+    return lighting.wanted(options)
+
+
+def _lighting_context(options) -> dict:
+    from . import lighting
+    return lighting.template_context(options)
+
+
 CPP = Backend(
     "cpp", "C++17, header-only", CppPrinter,
     {"float": {"scalar": "float", "suffix": ""}, "double": {"scalar": "double", "suffix": ""}},
@@ -74,6 +91,8 @@ CPP = Backend(
                   FileRule("cpp/{method.cpp_header}", "cpp/umbrella.hpp.jinja")),
     shared_files=(FileRule("cpp/shh_runtime.hpp", "cpp/shh_runtime.hpp.jinja"),
                   FileRule("cpp/shh_glm.hpp", "cpp/glm.hpp.jinja", when=_glm_wanted),
+                  FileRule("cpp/shh_lighting.hpp", "cpp/lighting.hpp.jinja", when=_lighting_wanted,
+                           context=_lighting_context),
                   FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
                   FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja")),
     composes_degrees=True, extension=".hpp")
@@ -92,11 +111,37 @@ HLSL = Backend(
     band_files=(FileRule("hlsl/shh_{tag}{suffix}.hlsl", "hlsl/kernels.hlsl.jinja"),),
     per_precision_files=True, extension=".hlsl", harness="hlsl/harness.hlsl.jinja")
 
-# NumPy kernels take the dtype of their input; one body, constants at double precision.
+NATIVE_INSTALL_BANDS = tuple(range(1, 9))
+"""The bands whose compiled kernels ``pip install`` builds into the extension shh_native; the
+others are compiled on first use (shh_kernels.native)."""
+
+
+def _native_wanted(options, method) -> bool:
+    """The native extension's sources: for the SSH kernels, when their C++ headers are emitted too."""
+    return "cpp" in options.backends and "ssh" in options.methods and (method is None or method.name == "ssh")
+
+
+def _native_context(options) -> dict:
+    from ..conventions import MAX_BANDS
+    built = options.bands_for("ssh", "cpp") if "ssh" in options.methods else ()
+    return dict(install_bands=[b for b in NATIVE_INSTALL_BANDS if b in built] or [1], max_bands=MAX_BANDS,
+                native_built=_native_wanted(options, None))
+
+
+# NumPy kernels take the dtype of their input; one body, constants at double precision. The same
+# backend emits the sources of the compiled extension (native/) that runs the C++ kernels on
+# NumPy arrays.
 PYTHON = Backend(
     "python", "NumPy, vectorised over points", NumpyPrinter, {"double": {"scalar": "float64", "suffix": ""}},
-    band_files=(FileRule("python/shh_kernels/{sub}{tag}.py", "python/kernels.py.jinja"),),
+    band_files=(FileRule("python/shh_kernels/{sub}{tag}.py", "python/kernels.py.jinja"),
+                FileRule("native/kernels_{tag}.cpp", "native/kernels.cpp.jinja", when=_native_wanted)),
     method_files=(FileRule("python/shh_kernels/{sub}__init__.py", "python/__init__.py.jinja"),),
+    shared_files=(FileRule("native/shh_native_abi.h", "native/abi.h.jinja", when=_native_wanted),
+                  FileRule("native/shh_native.cpp", "native/module.cpp.jinja", when=_native_wanted,
+                           context=_native_context),
+                  FileRule("native/install_sources.txt", "native/install_sources.txt.jinja", when=_native_wanted,
+                           context=_native_context),
+                  FileRule("python/shh_kernels/native.py", "python/native.py.jinja", context=_native_context)),
     precisions=("double",), extension=".py", comment="#")
 
 BACKENDS: dict[str, Backend] = {b.name: b for b in (CPP, GLSL, HLSL, PYTHON)}

@@ -276,7 +276,7 @@ def render_all(options: GenerateOptions, progress: bool = False, workers: int | 
         for rule in backend.shared_files if methods else ():
             if rule.when(options, None):
                 files[rule.target()] = env.get_template(rule.template).render(backend=backend, methods=methods,
-                                                                              **common)
+                                                                              **common, **rule.context(options))
     files[MANIFEST] = manifest(files, options)
     return dict(sorted(files.items()))
 

@@ -1,7 +1,9 @@
 """A compute-shader harness around one generated shading-language kernel, for tests and GPU runs.
 
 For any backend with a ``harness`` template (GLSL, HLSL): a compute shader that runs one kernel
-per point of a buffer and writes its outputs as scalars (``stride`` per coefficient).
+per point of a buffer and writes its outputs as scalars (``stride`` per coefficient).  The
+``_packed`` variants (Hessian level only) write each Hessian as its six distinct entries,
+``derive.conventions.PACKED_HESSIAN``.
 """
 from __future__ import annotations
 
@@ -9,17 +11,24 @@ from pathlib import Path
 
 import numpy as np
 
-from ..conventions import Level, band_tag
+from ..conventions import ARRAY_WIDTH, PACKED_HESSIAN, Level, band_tag
 from .backends import Backend, backend as backend_named
 from .emit import environment
 from .methods import SSH
 
-VARIANTS = ("", "_normalized", "_contract", "_contract_normalized")
+FULL_VARIANTS = ("", "_normalized", "_contract", "_contract_normalized")
+VARIANTS = FULL_VARIANTS + tuple("_packed" + v for v in FULL_VARIANTS)
+"""The entry points of a kernel: shh_<kernel><variant>_<L>; the _packed ones exist for Hessians only."""
 
 
-def stride(level) -> int:
-    """Scalars per coefficient in the results buffer: value, gradient (3), Hessian (9)."""
-    return Level.parse(level).per_coefficient
+def is_packed(variant: str) -> bool:
+    return variant.startswith("_packed")
+
+
+def stride(level, variant: str = "") -> int:
+    """Scalars per coefficient in the results buffer: value, gradient (3), Hessian (9, or 6 packed)."""
+    per = Level.parse(level).per_coefficient
+    return per - ARRAY_WIDTH["hess"] + len(PACKED_HESSIAN) if is_packed(variant) else per
 
 
 def _backend(backend) -> Backend:
@@ -46,9 +55,11 @@ def compute_shader(backend, generated: Path, bands: int, level, precision: str, 
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
     b, level = _backend(backend), Level.parse(level)
+    if is_packed(variant) and level != Level.HESSIAN:
+        raise ValueError(f"the {variant} variant exists for the hessian level only, got {level}")
     types = b.types[precision]
     size = bands * bands
-    per_point = stride(level) * (1 if "contract" in variant else size)
+    per_point = stride(level, variant) * (1 if "contract" in variant else size)
     return environment().get_template(b.harness).render(
         source=kernel_file(b, generated, bands, precision).read_text(),
         fname=kernel_name(b, bands, level, precision, variant), level=level, scalar=types["scalar"],
@@ -57,13 +68,13 @@ def compute_shader(backend, generated: Path, bands: int, level, precision: str, 
 
 def unpack(results, n: int, bands: int, level, variant: str = "") -> list:
     """The results buffer of ``n`` points as [ylm, grad, hess] up to the level: shapes (n, K),
-    (n, K, 3), (n, K, 3, 3), K = L*L (one channel for the contracted variants)."""
+    (n, K, 3), (n, K, 3, 3) or packed (n, K, 6), K = L*L (one channel for the contracted variants)."""
     level = Level.parse(level)
     k = 1 if "contract" in variant else bands * bands
-    res = np.asarray(results).reshape(n, stride(level) * k)
+    res = np.asarray(results).reshape(n, stride(level, variant) * k)
     parts = [res[:, :k]]
     if level.includes(Level.GRAD):
         parts.append(res[:, k:4 * k].reshape(n, k, 3))
     if level.includes(Level.HESSIAN):
-        parts.append(res[:, 4 * k:].reshape(n, k, 3, 3))
+        parts.append(res[:, 4 * k:].reshape((n, k, len(PACKED_HESSIAN)) if is_packed(variant) else (n, k, 3, 3)))
     return parts

@@ -17,8 +17,8 @@ module's mpmath evaluator, Monte Carlo integration over the caps and finite diff
     with s = d^2, rho = r^2/s, alpha' = rho/(2 s alpha), alpha'' = -rho/(s^2 alpha) - rho^2/(4 s^2 alpha^3),
     grad_x Y(u) = -(grad Y)(w)/d,   H_x Y(u) = (H Y)(w)/d^2   (zero-homogeneous Y; du/dx = -I),
 
-and the product rule.  Y, grad Y and H Y at w come from the generated NumPy kernels
-(``generated/python/shh_kernels``) of exactly the band count and level asked for, through
+and the product rule.  Y, grad Y and H Y at w come from the generated kernels (``shh_kernels``: compiled where
+built, else NumPy) of exactly the band count and level asked for, through
 :class:`KernelCalls`, which counts every call so that tests can prove, for instance, that a
 scene without adaptive refinement never evaluates a Hessian kernel.
 
@@ -51,27 +51,38 @@ KERNELS = tuple(level.kernel for level in Level)
 
 
 class KernelCalls:
-    """The generated NumPy SH kernels, counted per (kernel name, bands): calls and points."""
+    """The generated SH kernels (shh_kernels: compiled where built), counted per (kernel name, bands): calls and points."""
 
-    def __init__(self) -> None:
+    def __init__(self, backend: Optional[str] = None) -> None:
+        """``backend``: None (the compiled kernels where built, else NumPy), "native" or "numpy"."""
+        if backend not in (None, "native", "numpy"):
+            raise ValueError(f"backend must be native, numpy or None, got {backend!r}")
+        if backend == "native" and not shh_kernels.native.available():
+            raise RuntimeError(f"backend='native': shh_native is not built ({shh_kernels.native.IMPORT_ERROR})")
         self.calls: Counter = Counter()
         self.points: Counter = Counter()
         self._kernels = shh_kernels
+        self.native = shh_kernels.native.available() if backend is None else backend == "native"
+        self.backend = "native" if self.native else "numpy"
 
     def __call__(self, kernel: str, directions: np.ndarray, bands: int):
         if kernel not in KERNELS:
             raise ValueError(f"unknown kernel {kernel!r}; expected one of {sorted(KERNELS)}")
         self.calls[(kernel, bands)] += 1
         self.points[(kernel, bands)] += len(directions)
-        result = getattr(self._kernels, kernel)(directions, bands)
+        result = getattr(self._kernels, kernel)(directions, bands, backend=self.backend)
         return result if isinstance(result, tuple) else (result,)
 
     def hessian_diagonal(self, directions: np.ndarray, bands: int):
         """Y, grad Y and the diagonal of H Y (N, B, 3) at unit ``directions``, from the generated
-        ``sh_hessian`` kernel of ``bands`` (counted as such) with a sink that keeps only the
-        diagonal entries: the grid's error estimate reads nothing else."""
+        ``sh_hessian`` kernel of ``bands`` (counted as such): the grid's error estimate reads
+        nothing else.  The compiled kernels give packed Hessians (xx xy xz yy yz zz), whose
+        entries 0, 3, 5 are the diagonal; the NumPy kernels run with a sink that keeps only it."""
         self.calls[(Level.HESSIAN.kernel, bands)] += 1
         self.points[(Level.HESSIAN.kernel, bands)] += len(directions)
+        if self.native:
+            ylm, grad, packed = self._kernels.sh_hessian(directions, bands, packed=True, backend="native")
+            return ylm, grad, packed[..., [0, 3, 5]]
         n, size = len(directions), bands * bands
         sink = _DiagonalSink(np.empty((n, size)), np.empty((n, size, 3)), np.empty((n, size, 3)))
         module = importlib.import_module(f"{self._kernels.__name__}.l{bands:02d}")
@@ -279,7 +290,7 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
              support: Optional[np.ndarray] = None, cull: Optional[tuple] = None,
              reduce_hessian: Optional[Callable[[np.ndarray], np.ndarray]] = None, diagonal: bool = False,
              chunk: int = 1024, pair_batch: int = 2048,
-             progress: Optional[Callable[[int], None]] = None) -> LightingSample:
+             progress: Optional[Callable[[int], None]] = None, threads: int = 1) -> LightingSample:
     """Sum of all lights at ``points`` (M, 3), at ``level`` (a Level or its name: value, grad, hessian).
 
     ``cull`` = (peaks, tolerance) skips at each point the lights that :func:`skipped_lights`
@@ -288,11 +299,18 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
     chunk's Hessians (or diagonals) to what is kept.  Points go in chunks of ``chunk``; the
     (point, light) pairs of a chunk that are not skipped go to the kernels ``pair_batch`` at a
     time, so the number of kernel calls does not grow with the number of lights.
+
+    With the compiled kernels (``kernels.native``) each chunk is one call of the generated C++
+    lighting kernel (``shh_kernels.light_sum``, on ``threads`` threads), counted as one call of
+    the level's SH kernel over the chunk's evaluated pairs.
     """
     level = Level.parse(level)
     points = np.asarray(points, float).reshape(-1, 3)
     m, size = len(points), bands * bands
     support = np.zeros(m) if support is None else np.asarray(support, float)
+    if kernels.native:
+        return _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, diagonal, chunk,
+                                progress, threads)
     values = np.zeros((m, 3, size))
     gradients = np.zeros((m, 3, size, 3)) if level.includes(Level.GRAD) else None
     hessians = None
@@ -324,6 +342,49 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
         skipped += active.size - int(active.sum())
         if h_chunk is not None:
             kept = h_chunk if reduce_hessian is None else reduce_hessian(h_chunk)
+            if hessians is None:
+                hessians = np.empty((m,) + kept.shape[1:])
+            hessians[start:stop] = kept
+        if progress is not None:
+            progress(stop - start)
+    if level is Level.HESSIAN and hessians is None:    # no points
+        hessians = np.zeros((0, 3, size, 3) if diagonal else (0, 3, size, 3, 3))
+    return LightingSample(values, gradients, hessians, evaluated, skipped)
+
+
+def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, diagonal, chunk, progress,
+                     threads) -> LightingSample:
+    """:func:`evaluate` through the compiled lighting kernel, chunk by chunk (same outputs)."""
+    m, size = len(points), bands * bands
+    values = np.zeros((m, 3, size))
+    gradients = np.zeros((m, 3, size, 3)) if level.includes(Level.GRAD) else None
+    hessians = None
+    evaluated = skipped = 0
+    form = "diagonal" if diagonal else "full"
+    for start in range(0, m, chunk):
+        stop = min(start + chunk, m)
+        pts = points[start:stop]
+        if cull is None or len(lights) == 0:
+            active = None
+            pairs = len(pts) * len(lights)
+        else:
+            distance = np.linalg.norm(pts[:, None, :] - lights.centers[None, :, :], axis=2)
+            active = ~skipped_lights(distance, support[start:stop], lights.radii, cull[0], cull[1])
+            pairs = int(active.sum())
+        skipped += len(pts) * len(lights) - pairs
+        evaluated += pairs
+        kernels.calls[(level.kernel, bands)] += 1
+        kernels.points[(level.kernel, bands)] += pairs
+        if len(lights):
+            v, g, h = shh_kernels.light_sum(pts, lights.centers, lights.radii, lights.radiance, bands, level.value,
+                                            form=form, active=active, threads=threads)
+            values[start:stop] = v
+            if gradients is not None:
+                gradients[start:stop] = g
+        else:
+            h = np.zeros((len(pts), 3, size) + ((3,) if diagonal else (3, 3))) if level is Level.HESSIAN else None
+        if h is not None:
+            kept = h if reduce_hessian is None else reduce_hessian(h)
             if hessians is None:
                 hessians = np.empty((m,) + kept.shape[1:])
             hessians[start:stop] = kept

@@ -139,6 +139,44 @@ namespace cf_ns = shh::closed_form;
 SHH_ENTRY(cf_ns, _normalized_block)
 #endif
 
+// --- shh AoS batches: (n, 3) in, rows out (the layout of NumPy arrays and sphericart) --------------
+// packed: Hessians as six entries per harmonic (xx xy xz yy yz zz) instead of nine.
+
+template <typename T>
+Method<T> shh_batch(const char* name, bool packed) {
+    Method<T> m;
+    m.name = name;
+    const std::size_t hw = packed ? 6 : 9;
+    m.scalars_per_point = [hw](int level) { return (level == 2 ? 4 + hw : PER_COEFF[level]) * N; };
+    m.compute = [packed, hw](int level, const Points<T>& P, std::size_t b, std::size_t e, Outputs<T>& o) {
+        const std::size_t n = e - b;
+        const T* xyz = P.xyz.data() + 3 * b;
+        T* ylm = o.a.data() + b * N;
+        T* grad = o.b.data() + b * 3 * N;
+        T* hess = o.c.data() + b * hw * N;
+        if (level == 0) shh::sh_normalized_batch<L, T>(xyz, n, ylm);
+        if (level == 1) shh::sh_grad_normalized_batch<L, T>(xyz, n, ylm, grad);
+        if (level == 2 && !packed) shh::sh_hessian_normalized_batch<L, T>(xyz, n, ylm, grad, hess);
+        if (level == 2 && packed) shh::sh_hessian_packed_normalized_batch<L, T>(xyz, n, ylm, grad, hess);
+    };
+    m.to_aos = [hw](int level, const Points<T>& P, const Outputs<T>& o, std::vector<double>& out) {
+        constexpr int full_of_packed[9] = {0, 1, 2, 1, 3, 4, 2, 4, 5};
+        const std::size_t n = P.n, per = PER_COEFF[level] * N;
+        out.assign(n * per, 0.0);
+        for (std::size_t p = 0; p < n; ++p)
+            for (std::size_t i = 0; i < N; ++i) {
+                double* dst = &out[p * per];
+                dst[i] = double(o.a[p * N + i]);
+                if (level >= 1)
+                    for (std::size_t q = 0; q < 3; ++q) dst[N + 3 * i + q] = double(o.b[(p * N + i) * 3 + q]);
+                if (level >= 2)
+                    for (std::size_t q = 0; q < 9; ++q)
+                        dst[4 * N + 9 * i + q] = double(o.c[(p * N + i) * hw + (hw == 9 ? q : full_of_packed[q])]);
+            }
+    };
+    return m;
+}
+
 // --- shh contracted (C = 3 channels): f, grad f, Hessian f per channel ---------------------
 
 template <typename T>
@@ -399,6 +437,8 @@ int main(int argc, char** argv) {
     sphericart::SphericalHarmonics<double> calc_d(L - 1);
     sphericart::SphericalHarmonics<float> calc_f(L - 1);
     std::vector<Method<double>> doubles = {shh_block<double, ssh_ns_entry<double>>("shh-ssh"),
+                                           shh_batch<double>("shh-ssh-batch", false),
+                                           shh_batch<double>("shh-ssh-batch-packed", true),
                                            shh_block<double, scd_ns_entry<double>>("shh-scd"),
 #if BENCH_L <= 8
                                            shh_block<double, cf_ns_entry<double>>("shh-closed-form"),
@@ -406,6 +446,8 @@ int main(int argc, char** argv) {
                                            shh_contract<double>(coeffs_d), sphericart_cpp<double>(calc_d),
                                            finite_differences<double>()};
     std::vector<Method<float>> floats = {shh_block<float, ssh_ns_entry<float>>("shh-ssh"),
+                                         shh_batch<float>("shh-ssh-batch", false),
+                                         shh_batch<float>("shh-ssh-batch-packed", true),
                                          shh_contract<float>(coeffs_f), sphericart_cpp<float>(calc_f)};
     run_all<double>("double", doubles, aos, n_acc, out_dir, n_cache, stream_bytes, samples, threads, level_mask);
     run_all<float>("float", floats, aos, n_acc, out_dir, n_cache, stream_bytes, samples, threads, level_mask);

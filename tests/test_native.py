@@ -1,0 +1,282 @@
+"""The compiled path of shh_kernels (extension shh_native, shh_kernels.native): what the NumPy
+path does not have. Memory (zero copy, out=, copies of awkward inputs, refusal of awkward
+outputs), threads and the GIL, both Condon-Shortley conventions, kernels compiled on first use,
+and the NumPy fallback. The reference checks of both paths are in test_backend_python.py and
+test_hard_cases.py."""
+import threading
+import time
+import warnings
+
+import numpy as np
+import pytest
+import shh_kernels
+from shh_kernels import native
+
+import support as S
+from derive.conventions import PACKED_HESSIAN
+
+pytestmark = pytest.mark.skipif(not native.available(), reason=f"shh_native not built: {native.IMPORT_ERROR}")
+
+ENTRIES = ("sh", "sh_grad", "sh_hessian")
+
+
+def call(name, xyz, bands, **kw):
+    result = getattr(shh_kernels, name)(xyz, bands, **kw)
+    return result if isinstance(result, tuple) else (result,)
+
+
+def test_native_is_the_default_and_built_at_install():
+    assert set(native.INSTALL_BANDS) == set(range(1, 9))
+    for bands in native.INSTALL_BANDS:
+        for slot in native.SLOTS.values():
+            assert native._extension.available(bands, slot, True) and native._extension.available(bands, slot, False)
+    xyz = S.random_directions(40)
+    for name in ENTRIES:
+        for a, b in zip(call(name, xyz, 5), call(name, xyz, 5, backend="native")):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_threads_give_the_same_bits(dtype):
+    xyz = S.random_directions(1000, seed=3).astype(dtype)   # not a multiple of the 64-point grain
+    for name in ENTRIES:
+        one = call(name, xyz, 6)
+        for threads in (0, 2, 3, 7):
+            for a, b in zip(one, call(name, xyz, 6, threads=threads)):
+                np.testing.assert_array_equal(a, b)
+    coeffs = np.random.default_rng(1).normal(size=(3, 36))
+    one = shh_kernels.sh_hessian_contract(xyz, coeffs)
+    for a, b in zip(one, shh_kernels.sh_hessian_contract(xyz, coeffs, threads=3)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_packed_is_the_full_upper_triangle_bit_for_bit():
+    xyz = S.all_directions()
+    rows, cols = zip(*PACKED_HESSIAN)
+    for normalize, scale in ((False, 1.0), (True, 3.0)):
+        full = shh_kernels.sh_hessian(xyz * scale, 7, normalize=normalize)
+        packed = shh_kernels.sh_hessian(xyz * scale, 7, normalize=normalize, packed=True)
+        assert packed[2].shape == (len(xyz), 49, 6)
+        np.testing.assert_array_equal(packed[0], full[0])
+        np.testing.assert_array_equal(packed[1], full[1])
+        np.testing.assert_array_equal(packed[2], full[2][..., rows, cols])
+
+
+@pytest.mark.parametrize("bands", [1, 2, 5, 8])
+def test_both_condon_shortley_conventions_match_the_reference(bands):
+    xyz = S.all_directions()
+    ref = S.reference_for(xyz, bands, condon_shortley=False)
+    for backend in ("native", "numpy"):
+        got = shh_kernels.sh_hessian(xyz, bands, condon_shortley=False, backend=backend)
+        for kind, g, r in zip(S.LEVELS, got, ref):
+            S.assert_close(kind, g, r, "double", bands, what=f"{backend} without Condon-Shortley")
+    coeffs = np.random.default_rng(bands).normal(size=bands * bands)
+    want = (ref[0] @ coeffs, np.einsum("pia,i->pa", ref[1], coeffs), np.einsum("piab,i->pab", ref[2], coeffs))
+    for backend in ("native", "numpy"):
+        got = shh_kernels.sh_hessian_contract(xyz, coeffs, condon_shortley=False, backend=backend)
+        S.assert_contracted([g[:, None] for g in got], want, coeffs, "double", bands, what=backend)
+
+
+def test_out_arrays_are_written_in_place():
+    xyz = S.random_directions(100)
+    out = (np.empty((100, 16)), np.empty((100, 16, 3)), np.empty((100, 16, 6)))
+    got = shh_kernels.sh_hessian(xyz, 4, packed=True, out=out)
+    assert all(g is o for g, o in zip(got, out))
+    for a, b in zip(got, shh_kernels.sh_hessian(xyz, 4, packed=True)):
+        np.testing.assert_array_equal(a, b)
+    single = np.empty((100, 16), np.float32)
+    assert shh_kernels.sh(xyz.astype(np.float32), 4, out=single) is single
+    f = (np.empty((100, 2)),)
+    assert shh_kernels.sh_contract(xyz, np.ones((2, 16)), out=f[0]) is f[0]
+    # the NumPy path honours out= too
+    out2 = tuple(np.empty_like(a) for a in out)
+    got2 = shh_kernels.sh_hessian(xyz, 4, packed=True, out=out2, backend="numpy")
+    assert all(g is o for g, o in zip(got2, out2))
+
+
+def test_awkward_inputs_are_copied_and_give_the_same_numbers():
+    xyz = S.random_directions(50)
+    want = shh_kernels.sh_grad(xyz, 4)
+    strided = np.asfortranarray(xyz)                     # not C-contiguous
+    read_only = xyz.copy()
+    read_only.flags.writeable = False                    # read in place: inputs are only read
+    raw = np.zeros(xyz.nbytes + 1, np.uint8)             # misaligned by one byte
+    misaligned = np.frombuffer(raw.data, dtype=np.float64, count=xyz.size, offset=1).reshape(xyz.shape)
+    misaligned[...] = xyz
+    assert not misaligned.flags.aligned
+    swapped = xyz.astype(">f8")                          # byte-swapped
+    for given in (strided, read_only, misaligned, swapped, xyz.tolist()):
+        for a, b in zip(shh_kernels.sh_grad(given, 4), want):
+            np.testing.assert_array_equal(a, b)
+    assert native.points(read_only) is read_only         # zero copy when nothing is awkward
+
+
+def test_bad_inputs_are_named():
+    xyz = S.random_directions(10)
+    with pytest.raises(TypeError, match="xyz must be float32 or float64.*complex128"):
+        shh_kernels.sh(xyz.astype(complex), 3)
+    with pytest.raises(TypeError, match="dtype object"):
+        shh_kernels.sh(np.array([[0, 0, 1], [0, 1, None]], dtype=object), 3)
+    with pytest.raises(ValueError, match=r"shape \(N, 3\), got \(10, 3, 1\)"):
+        shh_kernels.sh(xyz[..., None], 3)
+    with pytest.raises(ValueError, match="bands must be one of"):
+        shh_kernels.sh(xyz, 0)
+    with pytest.raises(ValueError, match="threads must be an integer >= 0"):
+        shh_kernels.sh(xyz, 3, threads=-1)
+    with pytest.raises(ValueError, match="threads=2: the NumPy kernels run on one thread"):
+        shh_kernels.sh(xyz, 3, threads=2, backend="numpy")
+    with pytest.raises(ValueError, match="backend must be one of"):
+        shh_kernels.sh(xyz, 3, backend="cuda")
+    with pytest.raises(ValueError, match=r"rows \[0, 1, 2, 3, 4, 5, 6, 7, 8, 9\] are not unit vectors"):
+        shh_kernels.sh(2 * xyz, 3)
+    with pytest.raises(TypeError, match="coeffs must be real numbers"):
+        shh_kernels.sh_contract(xyz, np.ones(9, complex))
+
+
+def test_bad_out_arrays_are_refused_and_named():
+    xyz = S.random_directions(10)
+    good = (np.empty((10, 9)), np.empty((10, 9, 3)))
+    cases = [
+        ((good[0],), TypeError, r"out must be a tuple of 2 arrays \(ylm, grad\)"),
+        ((good[0], np.empty((10, 9, 3), np.float32)), TypeError, "out grad must have the dtype of xyz"),
+        ((good[0], np.empty((10, 9, 4))), ValueError, r"out grad must have shape \(10, 9, 3\)"),
+        ((good[0], np.empty((10, 3, 9)).transpose(0, 2, 1)), ValueError, "out grad must be C-contiguous"),
+        ((good[0], [[0.0]]), TypeError, "out grad must be a NumPy array"),
+    ]
+    shared = np.empty(270)
+    cases.append(((shared[:90].reshape(10, 9), shared.reshape(10, 9, 3)), ValueError, "the out arrays overlap"))
+    read_only = np.empty((10, 9, 3))
+    read_only.flags.writeable = False
+    cases.append(((good[0], read_only), ValueError, "out grad must be writable"))
+    for out, error, message in cases:
+        with pytest.raises(error, match=message):
+            shh_kernels.sh_grad(xyz, 3, out=out)
+    whole = np.tile([0.0, 0.0, 1.0], 10)                 # ten unit rows; out would be their first ten numbers
+    with pytest.raises(ValueError, match="out ylm overlaps xyz"):
+        shh_kernels.sh(whole.reshape(10, 3), 1, out=whole[:10].reshape(10, 1))
+
+
+def test_the_private_module_checks_its_arrays_too():
+    """shh_native trusts no caller: a direct call with a wrong output is an error, not a stray write."""
+    xyz = S.random_directions(10)
+    with pytest.raises(ValueError, match="output ylm must be a writable, aligned, C-contiguous float64 array of 90"):
+        native._extension.evaluate(xyz, 3, 0, False, False, 1, np.empty((10, 8)), None, None)
+    with pytest.raises(ValueError, match="output grad is missing"):
+        native._extension.evaluate(xyz, 3, 1, False, False, 1, np.empty((10, 9)), None, None)
+    with pytest.raises(TypeError, match="float32 or float64"):
+        native._extension.evaluate(xyz.astype(np.int64), 3, 0, False, False, 1, np.empty((10, 9)), None, None)
+
+
+def test_the_gil_is_released_while_the_kernels_run():
+    """A Python thread keeps running while another is inside a long native call: the largest
+    pause it sees is far below the call's duration (it would be the whole call with the GIL held)."""
+    xyz = S.random_directions(200_000, seed=5)
+    start = time.perf_counter()
+    shh_kernels.sh_hessian(xyz, 8)
+    duration = time.perf_counter() - start
+    worker = threading.Thread(target=shh_kernels.sh_hessian, args=(xyz, 8))
+    worker.start()
+    last, largest_pause = time.perf_counter(), 0.0
+    while worker.is_alive():
+        now = time.perf_counter()
+        largest_pause, last = max(largest_pause, now - last), now
+    worker.join()
+    assert duration > 0.05, duration
+    assert largest_pause < 0.5 * duration, (largest_pause, duration)
+
+
+def test_bands_beyond_the_install_are_compiled_on_first_use(tmp_path, monkeypatch):
+    """L = 9 (value level) is not in the extension: its first call compiles a shared library into
+    the compile cache and registers it; the next call (and a fresh cache lookup) builds nothing."""
+    monkeypatch.setenv("SHH_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(native, "_libraries", {})
+    bands, slot = 9, native.SLOTS["sh"]
+    xyz = S.all_directions()
+    if not native._extension.available(bands, slot, True):
+        shh_kernels.sh(xyz, bands)
+        built = sorted(tmp_path.glob("shh_native_l09_level0_double-*.so"))
+        assert len(built) == 1 and (bands, 0, "double") in native._libraries
+    assert native._extension.available(bands, slot, True)
+    S.assert_close("value", shh_kernels.sh(xyz, bands), S.reference_for(xyz, bands)[0], "double", bands,
+                   what="native L = 9, compiled on first use")
+    before = sorted(tmp_path.iterdir())
+    shh_kernels.sh(xyz, bands)
+    assert sorted(tmp_path.iterdir()) == before
+
+
+def test_without_the_extension_numpy_runs_with_a_warning(monkeypatch):
+    xyz = S.random_directions(20)
+    want = shh_kernels.sh_grad(xyz, 3, backend="numpy")
+    monkeypatch.setattr(native, "_extension", None)
+    monkeypatch.setattr(native, "IMPORT_ERROR", ImportError("no shh_native here"))
+    monkeypatch.setattr(shh_kernels, "_warned", [])
+    with pytest.warns(RuntimeWarning, match="shh_native is not available.*no shh_native here.*NumPy kernels"):
+        got = shh_kernels.sh_grad(xyz, 3)
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")      # once only
+        shh_kernels.sh_grad(xyz, 3)
+    with pytest.raises(RuntimeError, match="backend='native'.*not available"):
+        shh_kernels.sh(xyz, 3, backend="native")
+
+
+# --- the lighting kernel: shh_kernels.light_sum (shh::light_sum through the extension) --------
+
+def light_scene(seed=4, n_points=37, n_lights=11):
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-1, 1, size=(n_points, 3))
+    centers = rng.uniform(-1, 1, size=(n_lights, 3)) * 3 + np.array([0, 0, 6.0])
+    radii = rng.uniform(0.2, 1.0, size=n_lights)
+    radiance = rng.uniform(0, 2, size=(n_lights, 3))
+    return points, centers, radii, radiance
+
+
+@pytest.mark.parametrize("bands", [1, 4])
+def test_light_sum_equals_the_numpy_lighting(bands):
+    from derive.scene import lighting
+    points, centers, radii, radiance = light_scene()
+    lights = lighting.Lights(centers, radii, radiance)
+    active = np.random.default_rng(9).random((len(points), len(centers))) < 0.7
+    for level in ("value", "grad", "hessian"):
+        want = lighting.evaluate(lighting.KernelCalls("numpy"), lights, points, bands, level)
+        for form in ("full", "packed", "diagonal") if level == "hessian" else ("full",):
+            got = shh_kernels.light_sum(points, centers, radii, radiance, bands, level, form=form, threads=2)
+            scale = np.abs(want.values).max()
+            np.testing.assert_allclose(got[0], want.values, rtol=0, atol=1e-13 * scale)
+            if level != "value":
+                np.testing.assert_allclose(got[1], want.gradients, rtol=0, atol=1e-12 * np.abs(want.gradients).max())
+            if level == "hessian":
+                full = want.hessians
+                expect = {"full": full, "packed": full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]],
+                          "diagonal": full[..., [0, 1, 2], [0, 1, 2]]}[form]
+                np.testing.assert_allclose(got[2], expect, rtol=0, atol=1e-12 * np.abs(full).max())
+    # a mask: the sum over the active pairs only, one point at a time
+    got = shh_kernels.light_sum(points, centers, radii, radiance, bands, "grad", active=active)
+    for p in (0, 5, 36):
+        sel = active[p]
+        one = lighting.evaluate(lighting.KernelCalls("numpy"),
+                                lighting.Lights(centers[sel], radii[sel], radiance[sel]), points[p:p + 1], bands, "grad")
+        np.testing.assert_allclose(got[0][p], one.values[0], rtol=0, atol=1e-13 * np.abs(one.values).max())
+        np.testing.assert_allclose(got[1][p], one.gradients[0], rtol=0, atol=1e-12 * np.abs(one.gradients).max())
+
+
+def test_light_sum_bad_input_is_named():
+    points, centers, radii, radiance = light_scene()
+    inside = points.copy()
+    inside[3] = centers[2]
+    with pytest.raises(ValueError, match=r"inside or on the light at .*point 3, light 2"):
+        shh_kernels.light_sum(inside, centers, radii, radiance, 3, "value")
+    active = np.ones((len(points), len(centers)), bool)
+    active[3] = np.linalg.norm(inside[3] - centers, axis=1) > radii    # the pairs with point 3 inside left out
+    shh_kernels.light_sum(inside, centers, radii, radiance, 3, "value", active=active)
+    with pytest.raises(ValueError, match=r"radii must have shape \(11\)"):
+        shh_kernels.light_sum(points, centers, radii[:5], radiance, 3)
+    with pytest.raises(ValueError, match="radii must be > 0"):
+        shh_kernels.light_sum(points, centers, -radii, radiance, 3)
+    with pytest.raises(ValueError, match="centers contain NaN or Inf"):
+        shh_kernels.light_sum(points, centers * np.nan, radii, radiance, 3)
+    with pytest.raises(ValueError, match="form must be one of"):
+        shh_kernels.light_sum(points, centers, radii, radiance, 3, "hessian", form="trace")
+    with pytest.raises(ValueError, match="active must be a bool array"):
+        shh_kernels.light_sum(points, centers, radii, radiance, 3, active=np.ones((2, 2), bool))
