@@ -63,6 +63,11 @@ def test_report_and_json(result, tmp_path):
     assert {(r["bands"], r["precision"]) for r in python["batch_vs_block"] if r["level"] == "hessian"} == \
         {(b, p) for b in (2, 3) for p in ("double", "float")}
     assert [r["bands"] for r in python["packed_vs_sphericart"]] == [2, 3]
+    # the lighting kernel's rows: the largest band count measured, each level, both Hessian forms
+    assert {(r["bands"], r["level"], r["form"]) for r in payload["lighting"]} == \
+        {(3, "value", "full"), (3, "hessian", "full"), (3, "hessian", "diagonal")}
+    assert all(r["native_pairs_per_s"] > 0 and r["numpy_pairs_per_s"] > 0 for r in payload["lighting"])
+    assert "### The lighting kernel vs the NumPy lighting path" in text
     written = report.plot_pareto(result, str(tmp_path / "pareto"))
     assert all((tmp_path / f"pareto.{ext}").stat().st_size > 1000 for ext in ("png", "svg")) and len(written) == 2
 

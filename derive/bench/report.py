@@ -269,6 +269,17 @@ def _python_section(result) -> list[str]:
     for r in sorted(t["batch_vs_block"], key=lambda r: (r["precision"], r["bands"], run.LEVELS.index(r["level"]))):
         lines.append(f"| {r['bands']} | {r['level']} | {r['precision']} | {_g(r['batch_ns'])} | {_g(r['block_ns'])} | "
                      f"{r['speed']:.2f} | {_yes(r['met'])} |")
+    if result.get("lighting"):
+        lines += ["", f"### The lighting kernel vs the NumPy lighting path (target: {run.LIGHTING_TARGET:g}x, pairs per second)", "",
+                  "`shh_kernels.light_sum` (the emitted C++ `shh::light_sum`, one thread, double) and "
+                  "`derive.scene.lighting.evaluate` on its NumPy path, on one scene of 64 points and 64 spherical "
+                  "lights with RGB radiance; \"diagonal\" keeps only the Hessians' diagonals (what the grid's "
+                  "error estimate reads).", "",
+                  "| L | level | Hessians | compiled pairs/s | NumPy pairs/s | speed-up | met |", "|---|---|---|---|---|---|---|"]
+        for r in result["lighting"]:
+            lines.append(f"| {r['bands']} | {r['level']} | {r['form'] if r['level'] == 'hessian' else '—'} | "
+                         f"{r['native_pairs_per_s']:.3g} | {r['numpy_pairs_per_s']:.3g} | {r['speedup']:.0f}x | "
+                         f"{_yes(r['met'])} |")
     lines += ["", "### Packed-Hessian AoS batch vs sphericart's C++ library (double, in cache)", "",
               "sphericart always writes nine Hessian entries; the full layout is shown beside the packed one, "
               "with both layouts' fraction of their bound (the larger of the op-count and write-bandwidth bounds).", "",

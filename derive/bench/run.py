@@ -18,6 +18,7 @@ import math
 import os
 import pathlib
 import tempfile
+import time
 
 import numpy as np
 import shh_kernels
@@ -223,7 +224,10 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
                     hard_rows += _hard_rows((name, "double", level), got, ref, b, len(random_acc), hard_names)
             rows += _native_rows(b, levels, acc, timing, large, ref, len(random_acc), samples, write_bw, threads, mach,
                                  say)
-    return {"rows": rows, "hard_cases": hard_rows, "machine": mach, "threads": threads, "points": points,
+    say("the lighting kernel: light-vertex pairs per second")
+    lighting_rows = lighting_throughput([b for b in bands if b in LIGHTING_BANDS] or [max(bands)], levels)
+    return {"rows": rows, "hard_cases": hard_rows, "lighting": lighting_rows, "machine": mach, "threads": threads,
+            "points": points,
             "accuracy_points": {"random": len(random_acc), "hard": len(hard)}, "stream_bytes": STREAM_BYTES,
             "flags": " ".join(native.FLAGS)}
 
@@ -268,6 +272,47 @@ def _native_rows(b, levels, acc, timing, large, ref, n_random, samples, write_bw
         out.append(_row(row, _score("sphericart-python", got, ref, b, level, n_random), write_bw, threads, mach))
     return out
 
+
+LIGHTING_BANDS = (4, 8, 16)
+
+
+def lighting_throughput(bands_list, levels, n_points=64, n_lights=64, numpy_points=8, seed=12) -> list[dict]:
+    """Light-vertex pairs per second of the compiled lighting kernel (shh_kernels.light_sum, one
+    thread, Hessians full and diagonal) and of the NumPy path of derive.scene.lighting.evaluate,
+    on one random scene of spherical lights (the NumPy path on the first ``numpy_points`` points:
+    its cost per pair does not depend on how many there are)."""
+    from ..scene import lighting
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-1, 1, size=(n_points, 3))
+    centers = rng.uniform(-3, 3, size=(n_lights, 3)) + np.array([0.0, 0.0, 8.0])
+    radii = rng.uniform(0.1, 0.8, size=n_lights)
+    radiance = rng.uniform(0, 1, size=(n_lights, 3))
+    lights = lighting.Lights(centers, radii, radiance)
+    out = []
+
+    def best(fn, repeats):
+        fn()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return min(times)
+
+    for b in bands_list:
+        for level in levels:
+            numpy_s = best(lambda: lighting.evaluate(lighting.KernelCalls("numpy"), lights, points[:numpy_points], b,
+                                                     level), 2)
+            numpy_rate = numpy_points * n_lights / numpy_s
+            for form in ("full", "diagonal") if level == "hessian" else ("full",):
+                native_s = best(lambda: shh_kernels.light_sum(points, centers, radii, radiance, b, level, form=form), 3)
+                rate = n_points * n_lights / native_s
+                out.append(dict(bands=b, level=level, form=form, native_pairs_per_s=rate, numpy_pairs_per_s=numpy_rate,
+                                speedup=rate / numpy_rate, met=rate / numpy_rate >= LIGHTING_TARGET))
+    return out
+
+
+LIGHTING_TARGET = 30.0   # the compiled lighting kernel over the NumPy path, in pairs per second (issue 12)
 
 PYTHON_ROWS = set(peers.PYTHON_METHODS) | {"shh-native", "shh-native-out", "shh-native-packed"}
 
