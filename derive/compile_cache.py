@@ -17,14 +17,16 @@ change the binary:
   Nobody lists headers by hand, so none can be forgotten.
 
 Link inputs (``-l`` libraries) enter the key by their flags only, not their bytes.  Each build
-writes a uniquely named temporary file and renames it into place (``os.replace``), so processes
-building the same thing at once each end with a complete binary.  A failed compile raises
+writes a uniquely named temporary file and renames it into place (``os.replace``), under a
+per-file lock (``flock``), so processes asking for the same thing at once build it once and each
+end with a complete binary.  A failed compile raises
 ``CompileError`` with the command line and the tail of the compiler's messages.
 
 The default cache folder is ``$SHH_CACHE_DIR``, else ``$XDG_CACHE_HOME/shh``, else ``~/.cache/shh``.
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import pathlib
@@ -111,10 +113,19 @@ def stored(file_name: str, produce, cache_dir=None) -> pathlib.Path:
     if out.exists():
         return out
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        produce(tmp)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    # one producer at a time per file across processes (test workers building the same kernels):
+    # the others wait on the lock and then find the file
+    # (the lock file goes once the file is in place: who waited on it then finds the file)
+    lock_path = out.with_name(f".{out.name}.lock")
+    with open(lock_path, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if out.exists():
+            return out
+        tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex}.tmp")
+        try:
+            produce(tmp)
+            os.replace(tmp, out)
+        finally:
+            tmp.unlink(missing_ok=True)
+            lock_path.unlink(missing_ok=True)
     return out
