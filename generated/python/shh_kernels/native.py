@@ -42,8 +42,9 @@ FLAGS_ENV = "SHH_NATIVE_FLAGS"   # compiler flags of the kernels, at install (se
 DEFAULT_FLAGS = "-O3 -march=native"
 LAZY_FLAGS_ENV = "SHH_NATIVE_LAZY_FLAGS"   # the flags of kernels compiled on first use, if set
 # Kernels compiled on first use get -O1 unless LAZY_FLAGS_ENV says otherwise: GCC's -O2/-O3 passes
-# grow much faster than linearly with the straight-line kernels, and a first call should not wait
-# minutes (L = 16 Hessians: about 10x the compile time for about 1.3x the speed, see paper_checks/bench.md).
+# grow much faster than linearly with the straight-line kernels (an -O3 build of the L = 16
+# Hessians ran over 12 minutes). The price is measured in paper_checks/bench.md: at L = 16 the
+# -O1 kernels run 1.7x (values) to 4.4x (Hessians) slower than the -O3 C++ batch entry.
 DEFAULT_LAZY_FLAGS = "-O1 -march=native"
 
 _lock = threading.Lock()
