@@ -127,10 +127,21 @@ def entries_flags(bands: int) -> tuple:
             "-DSHH_HARNESS_ENTRY_DOUBLE_ONLY")
 
 
+# Above L = 8 the harness compiles the gradient and Hessian kernels with their degree blocks
+# outlined (SHH_OUTLINE_FROM_LEVEL, shh_runtime.hpp): the same expressions in the same order, so
+# the same results, in a fraction of GCC's time (the L = 16 harness at -O2: 55 s outlined, over
+# 5 minutes inlined). L <= 8 and every value kernel are tested inlined, as users compile them.
+OUTLINE_ABOVE_BANDS = 8
+
+
+def outline_flags(bands: int) -> list[str]:
+    return ["-DSHH_OUTLINE_FROM_LEVEL=1"] if bands > OUTLINE_ABOVE_BANDS else []
+
+
 def build_harness(bands: int, extra_flags=(), tag="o2", method="ssh") -> pathlib.Path:
     """Compile tests/cpp/harness.cpp for one band count into a shared library (cached by content);
     SHH_MAX_BANDS keeps the bands above it out of the translation unit."""
-    flags = (CXXFLAGS + method_flags(method) + list(extra_flags) +
+    flags = (CXXFLAGS + method_flags(method) + outline_flags(bands) + list(extra_flags) +
              [f"-I{GENERATED / 'cpp'}", f"-DSHH_MAX_BANDS={bands}", f"-DSHH_HARNESS_LMIN={bands}",
               f"-DSHH_HARNESS_LMAX={bands}"])
     return compile_cache.build([ROOT / "tests" / "cpp" / "harness.cpp"], flags, kind="shared", cache_dir=BUILD,

@@ -34,7 +34,7 @@ struct State<1, V> : State<0, V> {
 
 // sh, degree 1, float. Operations (derive.opcount): 3 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.Q_1_0 = z;
@@ -51,7 +51,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh, degree 1, double. Operations (derive.opcount): 3 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.Q_1_0 = z;
@@ -68,7 +68,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_grad, degree 1, float. Operations (derive.opcount): 12 mul, 3 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.Q_1_0 = z;
@@ -103,7 +103,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_grad, degree 1, double. Operations (derive.opcount): 12 mul, 3 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.Q_1_0 = z;
@@ -138,7 +138,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_hessian, degree 1, float. Operations (derive.opcount): 72 mul, 39 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.Q_1_0 = z;
@@ -215,7 +215,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_hessian, degree 1, double. Operations (derive.opcount): 72 mul, 39 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.Q_1_0 = z;

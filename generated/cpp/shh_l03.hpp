@@ -34,7 +34,7 @@ struct State<2, V> : State<1, V> {
 
 // sh, degree 2, float. Operations (derive.opcount): 13 mul, 2 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_2 = x*x - y*y;
@@ -61,7 +61,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh, degree 2, double. Operations (derive.opcount): 13 mul, 2 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_2 = x*x - y*y;
@@ -88,7 +88,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_grad, degree 2, float. Operations (derive.opcount): 38 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_2 = x*x - y*y;
@@ -152,7 +152,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_grad, degree 2, double. Operations (derive.opcount): 38 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_2 = x*x - y*y;
@@ -216,7 +216,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_hessian, degree 2, float. Operations (derive.opcount): 86 mul, 50 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_2 = x*x - y*y;
@@ -345,7 +345,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_hessian, degree 2, double. Operations (derive.opcount): 86 mul, 50 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_2 = x*x - y*y;

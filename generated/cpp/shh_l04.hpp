@@ -34,7 +34,7 @@ struct State<3, V> : State<2, V> {
 
 // sh, degree 3, float. Operations (derive.opcount): 19 mul, 4 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_3 = r.c_2*x - r.s_2*y;
@@ -69,7 +69,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh, degree 3, double. Operations (derive.opcount): 19 mul, 4 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_3 = r.c_2*x - r.s_2*y;
@@ -104,7 +104,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_grad, degree 3, float. Operations (derive.opcount): 67 mul, 25 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_3 = r.c_2*x - r.s_2*y;
@@ -199,7 +199,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_grad, degree 3, double. Operations (derive.opcount): 67 mul, 25 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_3 = r.c_2*x - r.s_2*y;
@@ -294,7 +294,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_hessian, degree 3, float. Operations (derive.opcount): 192 mul, 136 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_3 = r.c_2*x - r.s_2*y;
@@ -501,7 +501,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_hessian, degree 3, double. Operations (derive.opcount): 192 mul, 136 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_3 = r.c_2*x - r.s_2*y;

@@ -34,7 +34,7 @@ struct State<4, V> : State<3, V> {
 
 // sh, degree 4, float. Operations (derive.opcount): 25 mul, 5 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_4 = r.c_3*x - r.s_3*y;
@@ -77,7 +77,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh, degree 4, double. Operations (derive.opcount): 25 mul, 5 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_4 = r.c_3*x - r.s_3*y;
@@ -120,7 +120,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_grad, degree 4, float. Operations (derive.opcount): 92 mul, 36 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_4 = r.c_3*x - r.s_3*y;
@@ -240,7 +240,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_grad, degree 4, double. Operations (derive.opcount): 92 mul, 36 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_4 = r.c_3*x - r.s_3*y;
@@ -360,7 +360,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_hessian, degree 4, float. Operations (derive.opcount): 296 mul, 197 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_4 = r.c_3*x - r.s_3*y;
@@ -632,7 +632,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_hessian, degree 4, double. Operations (derive.opcount): 296 mul, 197 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_4 = r.c_3*x - r.s_3*y;

@@ -35,7 +35,7 @@ struct State<5, V> : State<4, V> {
 
 // sh, degree 5, float. Operations (derive.opcount): 31 mul, 6 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_5 = r.c_4*x - r.s_4*y;
@@ -86,7 +86,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh, degree 5, double. Operations (derive.opcount): 31 mul, 6 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_5 = r.c_4*x - r.s_4*y;
@@ -137,7 +137,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_grad, degree 5, float. Operations (derive.opcount): 122 mul, 47 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_5 = r.c_4*x - r.s_4*y;
@@ -286,7 +286,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_grad, degree 5, double. Operations (derive.opcount): 122 mul, 47 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_5 = r.c_4*x - r.s_4*y;
@@ -435,7 +435,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_hessian, degree 5, float. Operations (derive.opcount): 410 mul, 262 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_5 = r.c_4*x - r.s_4*y;
@@ -764,7 +764,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_hessian, degree 5, double. Operations (derive.opcount): 410 mul, 262 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_5 = r.c_4*x - r.s_4*y;

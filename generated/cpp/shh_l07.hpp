@@ -34,7 +34,7 @@ struct State<6, V> : State<5, V> {
 
 // sh, degree 6, float. Operations (derive.opcount): 37 mul, 7 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_6 = r.c_5*x - r.s_5*y;
@@ -93,7 +93,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh, degree 6, double. Operations (derive.opcount): 37 mul, 7 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_6 = r.c_5*x - r.s_5*y;
@@ -152,7 +152,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_grad, degree 6, float. Operations (derive.opcount): 150 mul, 58 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_6 = r.c_5*x - r.s_5*y;
@@ -328,7 +328,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_grad, degree 6, double. Operations (derive.opcount): 150 mul, 58 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_6 = r.c_5*x - r.s_5*y;
@@ -504,7 +504,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_hessian, degree 6, float. Operations (derive.opcount): 524 mul, 330 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_6 = r.c_5*x - r.s_5*y;
@@ -888,7 +888,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_hessian, degree 6, double. Operations (derive.opcount): 524 mul, 330 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_6 = r.c_5*x - r.s_5*y;

@@ -35,7 +35,7 @@ struct State<7, V> : State<6, V> {
 
 // sh, degree 7, float. Operations (derive.opcount): 43 mul, 8 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_7 = r.c_6*x - r.s_6*y;
@@ -102,7 +102,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh, degree 7, double. Operations (derive.opcount): 43 mul, 8 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_7 = r.c_6*x - r.s_6*y;
@@ -169,7 +169,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_grad, degree 7, float. Operations (derive.opcount): 177 mul, 69 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_7 = r.c_6*x - r.s_6*y;
@@ -371,7 +371,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_grad, degree 7, double. Operations (derive.opcount): 177 mul, 69 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_7 = r.c_6*x - r.s_6*y;
@@ -573,7 +573,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_hessian, degree 7, float. Operations (derive.opcount): 650 mul, 397 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_7 = r.c_6*x - r.s_6*y;
@@ -1022,7 +1022,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_hessian, degree 7, double. Operations (derive.opcount): 650 mul, 397 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_7 = r.c_6*x - r.s_6*y;

@@ -34,7 +34,7 @@ struct State<8, V> : State<7, V> {
 
 // sh, degree 8, float. Operations (derive.opcount): 49 mul, 9 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_8 = r.c_7*x - r.s_7*y;
@@ -109,7 +109,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh, degree 8, double. Operations (derive.opcount): 49 mul, 9 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_8 = r.c_7*x - r.s_7*y;
@@ -184,7 +184,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_grad, degree 8, float. Operations (derive.opcount): 206 mul, 80 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_8 = r.c_7*x - r.s_7*y;
@@ -414,7 +414,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_grad, degree 8, double. Operations (derive.opcount): 206 mul, 80 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_8 = r.c_7*x - r.s_7*y;
@@ -644,7 +644,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_hessian, degree 8, float. Operations (derive.opcount): 761 mul, 468 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_8 = r.c_7*x - r.s_7*y;
@@ -1153,7 +1153,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_hessian, degree 8, double. Operations (derive.opcount): 761 mul, 468 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_8 = r.c_7*x - r.s_7*y;

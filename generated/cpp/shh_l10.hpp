@@ -35,7 +35,7 @@ struct State<9, V> : State<8, V> {
 
 // sh, degree 9, float. Operations (derive.opcount): 55 mul, 10 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_9 = r.c_8*x - r.s_8*y;
@@ -118,7 +118,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh, degree 9, double. Operations (derive.opcount): 55 mul, 10 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_9 = r.c_8*x - r.s_8*y;
@@ -201,7 +201,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_grad, degree 9, float. Operations (derive.opcount): 234 mul, 91 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_9 = r.c_8*x - r.s_8*y;
@@ -458,7 +458,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_grad, degree 9, double. Operations (derive.opcount): 234 mul, 91 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_9 = r.c_8*x - r.s_8*y;
@@ -715,7 +715,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_hessian, degree 9, float. Operations (derive.opcount): 887 mul, 535 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_9 = r.c_8*x - r.s_8*y;
@@ -1289,7 +1289,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_hessian, degree 9, double. Operations (derive.opcount): 887 mul, 535 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_9 = r.c_8*x - r.s_8*y;

@@ -35,7 +35,7 @@ struct State<10, V> : State<9, V> {
 
 // sh, degree 10, float. Operations (derive.opcount): 61 mul, 11 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_10 = r.c_9*x - r.s_9*y;
@@ -126,7 +126,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh, degree 10, double. Operations (derive.opcount): 61 mul, 11 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_10 = r.c_9*x - r.s_9*y;
@@ -217,7 +217,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_grad, degree 10, float. Operations (derive.opcount): 262 mul, 102 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_10 = r.c_9*x - r.s_9*y;
@@ -501,7 +501,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_grad, degree 10, double. Operations (derive.opcount): 262 mul, 102 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_10 = r.c_9*x - r.s_9*y;
@@ -785,7 +785,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_hessian, degree 10, float. Operations (derive.opcount): 997 mul, 606 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_10 = r.c_9*x - r.s_9*y;
@@ -1418,7 +1418,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_hessian, degree 10, double. Operations (derive.opcount): 997 mul, 606 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_10 = r.c_9*x - r.s_9*y;

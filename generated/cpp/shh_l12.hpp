@@ -35,7 +35,7 @@ struct State<11, V> : State<10, V> {
 
 // sh, degree 11, float. Operations (derive.opcount): 67 mul, 12 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_11 = r.c_10*x - r.s_10*y;
@@ -134,7 +134,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh, degree 11, double. Operations (derive.opcount): 67 mul, 12 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_11 = r.c_10*x - r.s_10*y;
@@ -233,7 +233,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_grad, degree 11, float. Operations (derive.opcount): 290 mul, 113 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_11 = r.c_10*x - r.s_10*y;
@@ -544,7 +544,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_grad, degree 11, double. Operations (derive.opcount): 290 mul, 113 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_11 = r.c_10*x - r.s_10*y;
@@ -855,7 +855,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_hessian, degree 11, float. Operations (derive.opcount): 1123 mul, 673 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_11 = r.c_10*x - r.s_10*y;
@@ -1553,7 +1553,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_hessian, degree 11, double. Operations (derive.opcount): 1123 mul, 673 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_11 = r.c_10*x - r.s_10*y;

@@ -35,7 +35,7 @@ struct State<12, V> : State<11, V> {
 
 // sh, degree 12, float. Operations (derive.opcount): 73 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_12 = r.c_11*x - r.s_11*y;
@@ -142,7 +142,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh, degree 12, double. Operations (derive.opcount): 73 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_12 = r.c_11*x - r.s_11*y;
@@ -249,7 +249,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_grad, degree 12, float. Operations (derive.opcount): 318 mul, 124 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_12 = r.c_11*x - r.s_11*y;
@@ -587,7 +587,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_grad, degree 12, double. Operations (derive.opcount): 318 mul, 124 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_12 = r.c_11*x - r.s_11*y;
@@ -925,7 +925,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_hessian, degree 12, float. Operations (derive.opcount): 1233 mul, 744 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_12 = r.c_11*x - r.s_11*y;
@@ -1682,7 +1682,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_hessian, degree 12, double. Operations (derive.opcount): 1233 mul, 744 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_12 = r.c_11*x - r.s_11*y;

@@ -35,7 +35,7 @@ struct State<13, V> : State<12, V> {
 
 // sh, degree 13, float. Operations (derive.opcount): 79 mul, 14 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_13 = r.c_12*x - r.s_12*y;
@@ -150,7 +150,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh, degree 13, double. Operations (derive.opcount): 79 mul, 14 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_13 = r.c_12*x - r.s_12*y;
@@ -265,7 +265,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_grad, degree 13, float. Operations (derive.opcount): 346 mul, 135 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_13 = r.c_12*x - r.s_12*y;
@@ -630,7 +630,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_grad, degree 13, double. Operations (derive.opcount): 346 mul, 135 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_13 = r.c_12*x - r.s_12*y;
@@ -995,7 +995,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_hessian, degree 13, float. Operations (derive.opcount): 1359 mul, 811 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_13 = r.c_12*x - r.s_12*y;
@@ -1817,7 +1817,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_hessian, degree 13, double. Operations (derive.opcount): 1359 mul, 811 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_13 = r.c_12*x - r.s_12*y;

@@ -35,7 +35,7 @@ struct State<14, V> : State<13, V> {
 
 // sh, degree 14, float. Operations (derive.opcount): 85 mul, 15 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_14 = r.c_13*x - r.s_13*y;
@@ -158,7 +158,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh, degree 14, double. Operations (derive.opcount): 85 mul, 15 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_14 = r.c_13*x - r.s_13*y;
@@ -281,7 +281,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_grad, degree 14, float. Operations (derive.opcount): 374 mul, 146 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_14 = r.c_13*x - r.s_13*y;
@@ -673,7 +673,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_grad, degree 14, double. Operations (derive.opcount): 374 mul, 146 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_14 = r.c_13*x - r.s_13*y;
@@ -1065,7 +1065,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_hessian, degree 14, float. Operations (derive.opcount): 1469 mul, 882 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_14 = r.c_13*x - r.s_13*y;
@@ -1946,7 +1946,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_hessian, degree 14, double. Operations (derive.opcount): 1469 mul, 882 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.c_14 = r.c_13*x - r.s_13*y;

@@ -28,7 +28,7 @@ namespace shh::detail {
 
 // sh, degree 15, float. Operations (derive.opcount): 91 mul, 16 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V c_15 = r.c_14*x - r.s_14*y;
@@ -159,7 +159,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh, degree 15, double. Operations (derive.opcount): 91 mul, 16 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V c_15 = r.c_14*x - r.s_14*y;
@@ -290,7 +290,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_grad, degree 15, float. Operations (derive.opcount): 401 mul, 157 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V c_15 = r.c_14*x - r.s_14*y;
@@ -708,7 +708,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_grad, degree 15, double. Operations (derive.opcount): 401 mul, 157 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V c_15 = r.c_14*x - r.s_14*y;
@@ -1126,7 +1126,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_hessian, degree 15, float. Operations (derive.opcount): 1595 mul, 949 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V c_15 = r.c_14*x - r.s_14*y;
@@ -2072,7 +2072,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_hessian, degree 15, double. Operations (derive.opcount): 1595 mul, 949 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V c_15 = r.c_14*x - r.s_14*y;

@@ -34,6 +34,36 @@
 #define SHH_RESTRICT
 #endif
 #endif
+// How a kernel's degree blocks join it. By default every block is inlined: one straight-line
+// kernel, the fastest. -DSHH_OUTLINE_FROM_LEVEL=2 compiles each degree block of the Hessian kernels
+// as a function of its own (1: gradient kernels too, 0: every kernel). GCC's -O2/-O3 time grows
+// much faster than linearly with the length of a function: the L = 16 Hessian kernels (double,
+// full and packed) compile in about 40 s at -O3 when outlined and ran over 12 minutes inlined.
+// Outlining changes no result (each block computes the same expressions); it costs a call and the
+// recurrence state's trip through memory per degree.
+#ifndef SHH_OUTLINE_FROM_LEVEL
+#define SHH_OUTLINE_FROM_LEVEL 3
+#endif
+#if defined(__GNUC__) || defined(__clang__)
+#define SHH_NOINLINE __attribute__((noinline))
+#else
+#define SHH_NOINLINE
+#endif
+#if SHH_OUTLINE_FROM_LEVEL <= 0
+#define SHH_DEGREE_value SHH_NOINLINE
+#else
+#define SHH_DEGREE_value SHH_ALWAYS_INLINE
+#endif
+#if SHH_OUTLINE_FROM_LEVEL <= 1
+#define SHH_DEGREE_grad SHH_NOINLINE
+#else
+#define SHH_DEGREE_grad SHH_ALWAYS_INLINE
+#endif
+#if SHH_OUTLINE_FROM_LEVEL <= 2
+#define SHH_DEGREE_hessian SHH_NOINLINE
+#else
+#define SHH_DEGREE_hessian SHH_ALWAYS_INLINE
+#endif
 // SIMD width in bytes for the SoA loops (GCC/clang vector extensions; 0: scalar loops only).
 // Override with -DSHH_SIMD_BYTES=0, 16, 32 or 64.
 #ifndef SHH_SIMD_BYTES

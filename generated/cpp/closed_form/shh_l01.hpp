@@ -28,7 +28,7 @@ namespace shh::closed_form::detail {
 
 // sh, degree 0, float. Operations (derive.opcount): 0 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_0^0
@@ -38,7 +38,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar
 
 // sh, degree 0, double. Operations (derive.opcount): 0 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_0^0
@@ -48,7 +48,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar
 
 // sh_grad, degree 0, float. Operations (derive.opcount): 0 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_0^0
@@ -64,7 +64,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar
 
 // sh_grad, degree 0, double. Operations (derive.opcount): 0 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_0^0
@@ -80,7 +80,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar
 
 // sh_hessian, degree 0, float. Operations (derive.opcount): 0 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_0^0
@@ -108,7 +108,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar
 
 // sh_hessian, degree 0, double. Operations (derive.opcount): 0 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_0^0

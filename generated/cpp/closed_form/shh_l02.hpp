@@ -34,7 +34,7 @@ struct State<1, V> : State<0, V> {
 
 // sh, degree 1, float. Operations (derive.opcount): 3 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_1^-1
@@ -50,7 +50,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh, degree 1, double. Operations (derive.opcount): 3 mul, 0 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_1^-1
@@ -66,7 +66,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_grad, degree 1, float. Operations (derive.opcount): 12 mul, 3 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t0 = 0.488602519f*y;
@@ -109,7 +109,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_grad, degree 1, double. Operations (derive.opcount): 12 mul, 3 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t0 = 0.48860251190291992*y;
@@ -152,7 +152,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_hessian, degree 1, float. Operations (derive.opcount): 36 mul, 12 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t0 = 0.488602519f*y;
@@ -246,7 +246,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_hessian, degree 1, double. Operations (derive.opcount): 36 mul, 12 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t0 = 0.48860251190291992*y;

@@ -35,7 +35,7 @@ struct State<2, V> : State<1, V> {
 
 // sh, degree 2, float. Operations (derive.opcount): 11 mul, 2 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t0 = 1.09254849f*y;
@@ -62,7 +62,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh, degree 2, double. Operations (derive.opcount): 11 mul, 2 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t0 = 1.0925484305920792*y;
@@ -89,7 +89,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_grad, degree 2, float. Operations (derive.opcount): 50 mul, 22 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t9 = 1.09254849f*y;
@@ -154,7 +154,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_grad, degree 2, double. Operations (derive.opcount): 50 mul, 22 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t9 = 1.0925484305920792*y;
@@ -219,7 +219,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_hessian, degree 2, float. Operations (derive.opcount): 151 mul, 79 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t24 = 1.09254849f*y;
@@ -378,7 +378,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_hessian, degree 2, double. Operations (derive.opcount): 151 mul, 79 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t24 = 1.0925484305920792*y;

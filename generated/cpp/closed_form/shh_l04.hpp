@@ -37,7 +37,7 @@ struct State<3, V> : State<2, V> {
 
 // sh, degree 3, float. Operations (derive.opcount): 24 mul, 6 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t5 = y*y*y;
@@ -72,7 +72,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh, degree 3, double. Operations (derive.opcount): 24 mul, 6 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t5 = y*y*y;
@@ -107,7 +107,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_grad, degree 3, float. Operations (derive.opcount): 124 mul, 57 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t22 = 1.77013075f*r.t8;
@@ -214,7 +214,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_grad, degree 3, double. Operations (derive.opcount): 124 mul, 57 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t22 = 1.7701307697799304*r.t8;
@@ -321,7 +321,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_hessian, degree 3, float. Operations (derive.opcount): 338 mul, 205 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t71 = 1.77013075f*r.t5;
@@ -566,7 +566,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_hessian, degree 3, double. Operations (derive.opcount): 338 mul, 205 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t71 = 1.7701307697799304*r.t5;

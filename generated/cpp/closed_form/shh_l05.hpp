@@ -37,7 +37,7 @@ struct State<4, V> : State<3, V> {
 
 // sh, degree 4, float. Operations (derive.opcount): 44 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t12 = r.t11*y;
@@ -81,7 +81,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh, degree 4, double. Operations (derive.opcount): 44 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t12 = r.t11*y;
@@ -125,7 +125,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_grad, degree 4, float. Operations (derive.opcount): 203 mul, 117 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t59 = 2.50334287f*r.t16;
@@ -254,7 +254,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_grad, degree 4, double. Operations (derive.opcount): 203 mul, 117 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t59 = 2.5033429417967046*r.t16;
@@ -383,7 +383,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_hessian, degree 4, float. Operations (derive.opcount): 591 mul, 421 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t162 = 2.50334287f*r.t23;
@@ -700,7 +700,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_hessian, degree 4, double. Operations (derive.opcount): 591 mul, 421 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t162 = 2.5033429417967046*r.t23;

@@ -39,7 +39,7 @@ struct State<5, V> : State<4, V> {
 
 // sh, degree 5, float. Operations (derive.opcount): 66 mul, 23 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t22 = y*y*y*y*y;
@@ -91,7 +91,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh, degree 5, double. Operations (derive.opcount): 66 mul, 23 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t22 = y*y*y*y*y;
@@ -143,7 +143,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_grad, degree 5, float. Operations (derive.opcount): 347 mul, 212 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t100 = 3.28191018f*r.t49;
@@ -300,7 +300,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_grad, degree 5, double. Operations (derive.opcount): 347 mul, 212 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t100 = 3.2819102842008507*r.t49;
@@ -457,7 +457,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_hessian, degree 5, float. Operations (derive.opcount): 1065 mul, 752 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t283 = 3.28191018f*r.t48;
@@ -877,7 +877,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_hessian, degree 5, double. Operations (derive.opcount): 1065 mul, 752 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t283 = 3.2819102842008507*r.t48;

@@ -38,7 +38,7 @@ struct State<6, V> : State<5, V> {
 
 // sh, degree 6, float. Operations (derive.opcount): 99 mul, 37 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t34 = r.t11*r.t5;
@@ -95,7 +95,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh, degree 6, double. Operations (derive.opcount): 99 mul, 37 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.t34 = r.t11*r.t5;
@@ -152,7 +152,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_grad, degree 6, float. Operations (derive.opcount): 550 mul, 344 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t151 = 4.0991044f*r.t92;
@@ -339,7 +339,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_grad, degree 6, double. Operations (derive.opcount): 550 mul, 344 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t151 = 4.0991046311514863*r.t92;
@@ -526,7 +526,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_hessian, degree 6, float. Operations (derive.opcount): 1714 mul, 1220 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t465 = 4.0991044f*r.t89;
@@ -1028,7 +1028,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_hessian, degree 6, double. Operations (derive.opcount): 1714 mul, 1220 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t465 = 4.0991046311514863*r.t89;

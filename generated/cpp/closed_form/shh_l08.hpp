@@ -28,7 +28,7 @@ namespace shh::closed_form::detail {
 
 // sh, degree 7, float. Operations (derive.opcount): 131 mul, 55 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_7^-7
@@ -96,7 +96,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh, degree 7, double. Operations (derive.opcount): 131 mul, 55 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     // Y_7^-7
@@ -164,7 +164,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_grad, degree 7, float. Operations (derive.opcount): 793 mul, 517 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t214 = 4.95013905f*r.t144;
@@ -387,7 +387,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_grad, degree 7, double. Operations (derive.opcount): 793 mul, 517 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t214 = 4.9501391276721733*r.t144;
@@ -610,7 +610,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_hessian, degree 7, float. Operations (derive.opcount): 2480 mul, 1839 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t687 = 4.95013905f*r.t254;
@@ -1191,7 +1191,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_hessian, degree 7, double. Operations (derive.opcount): 2480 mul, 1839 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V t687 = 4.9501391276721733*r.t254;

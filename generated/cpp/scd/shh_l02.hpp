@@ -36,7 +36,7 @@ struct State<1, V> : State<0, V> {
 
 // sh, degree 1, float. Operations (derive.opcount): 8 mul, 1 add, 1 div, 1 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta = std::sqrt(x*x + y*y);
@@ -58,7 +58,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh, degree 1, double. Operations (derive.opcount): 8 mul, 1 add, 1 div, 1 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta = std::sqrt(x*x + y*y);
@@ -80,7 +80,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_grad, degree 1, float. Operations (derive.opcount): 33 mul, 5 add, 1 div, 1 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta = std::sqrt(x*x + y*y);
@@ -132,7 +132,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_grad, degree 1, double. Operations (derive.opcount): 33 mul, 5 add, 1 div, 1 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta = std::sqrt(x*x + y*y);
@@ -184,7 +184,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_hessian, degree 1, float. Operations (derive.opcount): 174 mul, 53 add, 1 div, 1 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta = std::sqrt(x*x + y*y);
@@ -306,7 +306,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar
 
 // sh_hessian, degree 1, double. Operations (derive.opcount): 174 mul, 53 add, 1 div, 1 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta = std::sqrt(x*x + y*y);

@@ -35,7 +35,7 @@ struct State<2, V> : State<1, V> {
 
 // sh, degree 2, float. Operations (derive.opcount): 17 mul, 2 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_2 = r.sin_theta*r.sin_theta;
@@ -66,7 +66,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh, degree 2, double. Operations (derive.opcount): 17 mul, 2 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_2 = r.sin_theta*r.sin_theta;
@@ -97,7 +97,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_grad, degree 2, float. Operations (derive.opcount): 63 mul, 17 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_2 = r.sin_theta*r.sin_theta;
@@ -174,7 +174,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_grad, degree 2, double. Operations (derive.opcount): 63 mul, 17 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_2 = r.sin_theta*r.sin_theta;
@@ -251,7 +251,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_hessian, degree 2, float. Operations (derive.opcount): 350 mul, 157 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<2>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_2 = r.sin_theta*r.sin_theta;
@@ -445,7 +445,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar
 
 // sh_hessian, degree 2, double. Operations (derive.opcount): 350 mul, 157 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<2>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_2 = r.sin_theta*r.sin_theta;

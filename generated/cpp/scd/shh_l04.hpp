@@ -36,7 +36,7 @@ struct State<3, V> : State<2, V> {
 
 // sh, degree 3, float. Operations (derive.opcount): 23 mul, 4 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_3 = r.sin_theta*r.sin_theta_2;
@@ -75,7 +75,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh, degree 3, double. Operations (derive.opcount): 23 mul, 4 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_3 = r.sin_theta*r.sin_theta_2;
@@ -114,7 +114,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_grad, degree 3, float. Operations (derive.opcount): 104 mul, 31 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_3 = r.sin_theta*r.sin_theta_2;
@@ -221,7 +221,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_grad, degree 3, double. Operations (derive.opcount): 104 mul, 31 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_3 = r.sin_theta*r.sin_theta_2;
@@ -328,7 +328,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_hessian, degree 3, float. Operations (derive.opcount): 559 mul, 270 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<3>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_3 = r.sin_theta*r.sin_theta_2;
@@ -607,7 +607,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar
 
 // sh_hessian, degree 3, double. Operations (derive.opcount): 559 mul, 270 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<3>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_3 = r.sin_theta*r.sin_theta_2;

@@ -36,7 +36,7 @@ struct State<4, V> : State<3, V> {
 
 // sh, degree 4, float. Operations (derive.opcount): 29 mul, 5 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_4 = r.sin_theta*r.sin_theta_3;
@@ -83,7 +83,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh, degree 4, double. Operations (derive.opcount): 29 mul, 5 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_4 = r.sin_theta*r.sin_theta_3;
@@ -130,7 +130,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_grad, degree 4, float. Operations (derive.opcount): 135 mul, 44 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_4 = r.sin_theta*r.sin_theta_3;
@@ -267,7 +267,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_grad, degree 4, double. Operations (derive.opcount): 135 mul, 44 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_4 = r.sin_theta*r.sin_theta_3;
@@ -404,7 +404,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_hessian, degree 4, float. Operations (derive.opcount): 780 mul, 382 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<4>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_4 = r.sin_theta*r.sin_theta_3;
@@ -768,7 +768,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar
 
 // sh_hessian, degree 4, double. Operations (derive.opcount): 780 mul, 382 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<4>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_4 = r.sin_theta*r.sin_theta_3;

@@ -37,7 +37,7 @@ struct State<5, V> : State<4, V> {
 
 // sh, degree 5, float. Operations (derive.opcount): 35 mul, 6 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_5 = r.sin_theta*r.sin_theta_4;
@@ -92,7 +92,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh, degree 5, double. Operations (derive.opcount): 35 mul, 6 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_5 = r.sin_theta*r.sin_theta_4;
@@ -147,7 +147,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_grad, degree 5, float. Operations (derive.opcount): 174 mul, 57 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_5 = r.sin_theta*r.sin_theta_4;
@@ -312,7 +312,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_grad, degree 5, double. Operations (derive.opcount): 174 mul, 57 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_5 = r.sin_theta*r.sin_theta_4;
@@ -477,7 +477,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_hessian, degree 5, float. Operations (derive.opcount): 963 mul, 494 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_5 = r.sin_theta*r.sin_theta_4;
@@ -918,7 +918,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar
 
 // sh_hessian, degree 5, double. Operations (derive.opcount): 963 mul, 494 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_5 = r.sin_theta*r.sin_theta_4;

@@ -37,7 +37,7 @@ struct State<6, V> : State<5, V> {
 
 // sh, degree 6, float. Operations (derive.opcount): 41 mul, 7 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_6 = r.sin_theta*r.sin_theta_5;
@@ -100,7 +100,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh, degree 6, double. Operations (derive.opcount): 41 mul, 7 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_6 = r.sin_theta*r.sin_theta_5;
@@ -163,7 +163,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_grad, degree 6, float. Operations (derive.opcount): 205 mul, 70 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_6 = r.sin_theta*r.sin_theta_5;
@@ -358,7 +358,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_grad, degree 6, double. Operations (derive.opcount): 205 mul, 70 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_6 = r.sin_theta*r.sin_theta_5;
@@ -553,7 +553,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_hessian, degree 6, float. Operations (derive.opcount): 1177 mul, 606 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<6>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_6 = r.sin_theta*r.sin_theta_5;
@@ -1072,7 +1072,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar
 
 // sh_hessian, degree 6, double. Operations (derive.opcount): 1177 mul, 606 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<6>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_6 = r.sin_theta*r.sin_theta_5;

@@ -37,7 +37,7 @@ struct State<7, V> : State<6, V> {
 
 // sh, degree 7, float. Operations (derive.opcount): 47 mul, 8 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_7 = r.sin_theta*r.sin_theta_6;
@@ -108,7 +108,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh, degree 7, double. Operations (derive.opcount): 47 mul, 8 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_7 = r.sin_theta*r.sin_theta_6;
@@ -179,7 +179,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_grad, degree 7, float. Operations (derive.opcount): 244 mul, 83 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_7 = r.sin_theta*r.sin_theta_6;
@@ -402,7 +402,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_grad, degree 7, double. Operations (derive.opcount): 244 mul, 83 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_7 = r.sin_theta*r.sin_theta_6;
@@ -625,7 +625,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_hessian, degree 7, float. Operations (derive.opcount): 1400 mul, 718 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<7>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_7 = r.sin_theta*r.sin_theta_6;
@@ -1219,7 +1219,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar
 
 // sh_hessian, degree 7, double. Operations (derive.opcount): 1400 mul, 718 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<7>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_7 = r.sin_theta*r.sin_theta_6;

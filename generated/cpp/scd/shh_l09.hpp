@@ -38,7 +38,7 @@ struct State<8, V> : State<7, V> {
 
 // sh, degree 8, float. Operations (derive.opcount): 53 mul, 9 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_8 = r.sin_theta*r.sin_theta_7;
@@ -117,7 +117,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh, degree 8, double. Operations (derive.opcount): 53 mul, 9 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_8 = r.sin_theta*r.sin_theta_7;
@@ -196,7 +196,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_grad, degree 8, float. Operations (derive.opcount): 275 mul, 96 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_8 = r.sin_theta*r.sin_theta_7;
@@ -449,7 +449,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_grad, degree 8, double. Operations (derive.opcount): 275 mul, 96 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_8 = r.sin_theta*r.sin_theta_7;
@@ -702,7 +702,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_hessian, degree 8, float. Operations (derive.opcount): 1578 mul, 830 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<8>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_8 = r.sin_theta*r.sin_theta_7;
@@ -1380,7 +1380,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar
 
 // sh_hessian, degree 8, double. Operations (derive.opcount): 1578 mul, 830 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<8>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_8 = r.sin_theta*r.sin_theta_7;

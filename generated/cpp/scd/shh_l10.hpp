@@ -38,7 +38,7 @@ struct State<9, V> : State<8, V> {
 
 // sh, degree 9, float. Operations (derive.opcount): 59 mul, 10 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_9 = r.sin_theta*r.sin_theta_8;
@@ -125,7 +125,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh, degree 9, double. Operations (derive.opcount): 59 mul, 10 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_9 = r.sin_theta*r.sin_theta_8;
@@ -212,7 +212,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_grad, degree 9, float. Operations (derive.opcount): 314 mul, 109 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_9 = r.sin_theta*r.sin_theta_8;
@@ -493,7 +493,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_grad, degree 9, double. Operations (derive.opcount): 314 mul, 109 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_9 = r.sin_theta*r.sin_theta_8;
@@ -774,7 +774,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_hessian, degree 9, float. Operations (derive.opcount): 1759 mul, 942 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<9>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_9 = r.sin_theta*r.sin_theta_8;
@@ -1527,7 +1527,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar
 
 // sh_hessian, degree 9, double. Operations (derive.opcount): 1759 mul, 942 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<9>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_9 = r.sin_theta*r.sin_theta_8;

@@ -38,7 +38,7 @@ struct State<10, V> : State<9, V> {
 
 // sh, degree 10, float. Operations (derive.opcount): 65 mul, 11 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_10 = r.sin_theta*r.sin_theta_9;
@@ -133,7 +133,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh, degree 10, double. Operations (derive.opcount): 65 mul, 11 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_10 = r.sin_theta*r.sin_theta_9;
@@ -228,7 +228,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_grad, degree 10, float. Operations (derive.opcount): 345 mul, 122 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_10 = r.sin_theta*r.sin_theta_9;
@@ -539,7 +539,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_grad, degree 10, double. Operations (derive.opcount): 345 mul, 122 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_10 = r.sin_theta*r.sin_theta_9;
@@ -850,7 +850,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_hessian, degree 10, float. Operations (derive.opcount): 1973 mul, 1054 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<10>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_10 = r.sin_theta*r.sin_theta_9;
@@ -1681,7 +1681,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scala
 
 // sh_hessian, degree 10, double. Operations (derive.opcount): 1973 mul, 1054 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<10>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_10 = r.sin_theta*r.sin_theta_9;

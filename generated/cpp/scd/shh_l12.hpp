@@ -39,7 +39,7 @@ struct State<11, V> : State<10, V> {
 
 // sh, degree 11, float. Operations (derive.opcount): 71 mul, 12 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_11 = r.sin_theta*r.sin_theta_10;
@@ -142,7 +142,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh, degree 11, double. Operations (derive.opcount): 71 mul, 12 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_11 = r.sin_theta*r.sin_theta_10;
@@ -245,7 +245,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_grad, degree 11, float. Operations (derive.opcount): 384 mul, 135 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_11 = r.sin_theta*r.sin_theta_10;
@@ -584,7 +584,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_grad, degree 11, double. Operations (derive.opcount): 384 mul, 135 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_11 = r.sin_theta*r.sin_theta_10;
@@ -923,7 +923,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_hessian, degree 11, float. Operations (derive.opcount): 2157 mul, 1166 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<11>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_11 = r.sin_theta*r.sin_theta_10;
@@ -1832,7 +1832,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scala
 
 // sh_hessian, degree 11, double. Operations (derive.opcount): 2157 mul, 1166 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<11>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_11 = r.sin_theta*r.sin_theta_10;

@@ -39,7 +39,7 @@ struct State<12, V> : State<11, V> {
 
 // sh, degree 12, float. Operations (derive.opcount): 77 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_12 = r.sin_theta*r.sin_theta_11;
@@ -150,7 +150,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh, degree 12, double. Operations (derive.opcount): 77 mul, 13 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_12 = r.sin_theta*r.sin_theta_11;
@@ -261,7 +261,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_grad, degree 12, float. Operations (derive.opcount): 415 mul, 148 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_12 = r.sin_theta*r.sin_theta_11;
@@ -630,7 +630,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_grad, degree 12, double. Operations (derive.opcount): 415 mul, 148 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_12 = r.sin_theta*r.sin_theta_11;
@@ -999,7 +999,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_hessian, degree 12, float. Operations (derive.opcount): 2371 mul, 1278 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<12>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_12 = r.sin_theta*r.sin_theta_11;
@@ -1986,7 +1986,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scala
 
 // sh_hessian, degree 12, double. Operations (derive.opcount): 2371 mul, 1278 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<12>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_12 = r.sin_theta*r.sin_theta_11;

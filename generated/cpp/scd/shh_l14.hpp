@@ -39,7 +39,7 @@ struct State<13, V> : State<12, V> {
 
 // sh, degree 13, float. Operations (derive.opcount): 83 mul, 14 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_13 = r.sin_theta*r.sin_theta_12;
@@ -158,7 +158,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh, degree 13, double. Operations (derive.opcount): 83 mul, 14 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_13 = r.sin_theta*r.sin_theta_12;
@@ -277,7 +277,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_grad, degree 13, float. Operations (derive.opcount): 454 mul, 161 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_13 = r.sin_theta*r.sin_theta_12;
@@ -674,7 +674,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_grad, degree 13, double. Operations (derive.opcount): 454 mul, 161 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_13 = r.sin_theta*r.sin_theta_12;
@@ -1071,7 +1071,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_hessian, degree 13, float. Operations (derive.opcount): 2555 mul, 1390 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<13>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_13 = r.sin_theta*r.sin_theta_12;
@@ -2136,7 +2136,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scala
 
 // sh_hessian, degree 13, double. Operations (derive.opcount): 2555 mul, 1390 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<13>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_13 = r.sin_theta*r.sin_theta_12;

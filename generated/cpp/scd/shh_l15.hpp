@@ -40,7 +40,7 @@ struct State<14, V> : State<13, V> {
 
 // sh, degree 14, float. Operations (derive.opcount): 89 mul, 15 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_14 = r.sin_theta*r.sin_theta_13;
@@ -167,7 +167,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh, degree 14, double. Operations (derive.opcount): 89 mul, 15 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_14 = r.sin_theta*r.sin_theta_13;
@@ -294,7 +294,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_grad, degree 14, float. Operations (derive.opcount): 485 mul, 174 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_14 = r.sin_theta*r.sin_theta_13;
@@ -721,7 +721,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_grad, degree 14, double. Operations (derive.opcount): 485 mul, 174 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_14 = r.sin_theta*r.sin_theta_13;
@@ -1148,7 +1148,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_hessian, degree 14, float. Operations (derive.opcount): 2775 mul, 1502 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<14>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_14 = r.sin_theta*r.sin_theta_13;
@@ -2297,7 +2297,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scala
 
 // sh_hessian, degree 14, double. Operations (derive.opcount): 2775 mul, 1502 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<14>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.sin_theta_14 = r.sin_theta*r.sin_theta_13;

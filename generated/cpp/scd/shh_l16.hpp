@@ -28,7 +28,7 @@ namespace shh::scd::detail {
 
 // sh, degree 15, float. Operations (derive.opcount): 94 mul, 16 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V sin_theta_15 = r.sin_theta*r.sin_theta_14;
@@ -161,7 +161,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh, degree 15, double. Operations (derive.opcount): 94 mul, 16 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_value void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::value>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V sin_theta_15 = r.sin_theta*r.sin_theta_14;
@@ -294,7 +294,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_grad, degree 15, float. Operations (derive.opcount): 523 mul, 187 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V sin_theta_15 = r.sin_theta*r.sin_theta_14;
@@ -746,7 +746,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_grad, degree 15, double. Operations (derive.opcount): 523 mul, 187 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_grad void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V sin_theta_15 = r.sin_theta*r.sin_theta_14;
@@ -1198,7 +1198,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_hessian, degree 15, float. Operations (derive.opcount): 2946 mul, 1614 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<15>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V sin_theta_15 = r.sin_theta*r.sin_theta_14;
@@ -2403,7 +2403,7 @@ inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scala
 
 // sh_hessian, degree 15, double. Operations (derive.opcount): 2946 mul, 1614 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
-inline SHH_ALWAYS_INLINE void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
+inline SHH_DEGREE_hessian void degree(shh::detail::Degree<15>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     const V sin_theta_15 = r.sin_theta*r.sin_theta_14;

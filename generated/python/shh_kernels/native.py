@@ -41,11 +41,15 @@ _LEVEL_OF_SLOT = (0, 1, 2, 2)    # the -DSHH_NATIVE_LEVEL build that holds a slo
 FLAGS_ENV = "SHH_NATIVE_FLAGS"   # compiler flags of the kernels, at install (setup.py) and on first use
 DEFAULT_FLAGS = "-O3 -march=native"
 LAZY_FLAGS_ENV = "SHH_NATIVE_LAZY_FLAGS"   # the flags of kernels compiled on first use, if set
-# Kernels compiled on first use get -O1 unless LAZY_FLAGS_ENV says otherwise: GCC's -O2/-O3 passes
-# grow much faster than linearly with the straight-line kernels (an -O3 build of the L = 16
-# Hessians ran over 12 minutes). The price is measured in paper_checks/bench.md: at L = 16 the
-# -O1 kernels run 1.7x (values) to 4.4x (Hessians) slower than the -O3 C++ batch entry.
-DEFAULT_LAZY_FLAGS = "-O1 -march=native"
+# Kernels compiled on first use get the install build's flags (FLAGS_ENV, else DEFAULT_FLAGS), and
+# their Hessian kernels are compiled with the degree blocks outlined (SHH_OUTLINE_FROM_LEVEL=2,
+# shh_runtime.hpp): GCC's -O2/-O3 time grows much faster than linearly with the length of the
+# straight-line kernels, and an inlined -O3 build of the L = 16 Hessians ran over 12 minutes; the
+# outlined one takes about 40 s and runs as fast as -O1 inlined did in 60 s.
+OUTLINE_FLAGS = ("-DSHH_OUTLINE_FROM_LEVEL=2",)
+# The lighting kernels of L > 8 (every level and Hessian form in one library) stay at -O1 unless
+# LAZY_FLAGS_ENV says otherwise: at -O3 the L = 16 library takes about 230 s of GCC here.
+DEFAULT_LIGHTING_FLAGS = "-O1 -march=native"
 
 _lock = threading.Lock()
 _libraries = {}                  # (bands, level, scalar) -> ctypes.CDLL, kept alive for the kernels' addresses
@@ -58,7 +62,13 @@ def available() -> bool:
 
 def flags() -> list[str]:
     """The flags of the kernels compiled on first use."""
-    return shlex.split(os.environ.get(LAZY_FLAGS_ENV, DEFAULT_LAZY_FLAGS))
+    chosen = os.environ.get(LAZY_FLAGS_ENV) or os.environ.get(FLAGS_ENV) or DEFAULT_FLAGS
+    return shlex.split(chosen) + list(OUTLINE_FLAGS)
+
+
+def lighting_flags() -> list[str]:
+    """The flags of the lighting kernels compiled on first use."""
+    return shlex.split(os.environ.get(LAZY_FLAGS_ENV) or DEFAULT_LIGHTING_FLAGS)
 
 
 def source_dir() -> str:
@@ -217,7 +227,7 @@ def ensure_lighting(bands: int, slot: int) -> None:
             print(f"shh_kernels: compiling the native lighting kernels of L = {bands} once, into {cache}",
                   file=sys.stderr)
         path = compile_cache.build([os.path.join(source_dir(), f"kernels_{tag}.cpp")],
-                                   ["-std=c++17", *flags(), "-fvisibility=hidden", "-DSHH_NATIVE_LEVEL=3",
+                                   ["-std=c++17", *lighting_flags(), "-fvisibility=hidden", "-DSHH_NATIVE_LEVEL=3",
                                     "-DSHH_NATIVE_SCALAR=double", "-I", get_include(), "-I", source_dir()],
                                    kind="shared", name=name)
         library = ctypes.CDLL(str(path))
