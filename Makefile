@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate opcount audit scenes bench clean
+.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order scenes bench clean
 
 # Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
@@ -30,7 +30,7 @@ $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard gene
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate opcount audit scenes bench
+reproduce: generate opcount audit interpolation-order scenes bench
 
 # `shh generate` replaces generated/ as a whole, atomically (nothing stale survives)
 generate: $(STAMP)
@@ -43,6 +43,10 @@ opcount: $(STAMP)
 audit: $(STAMP)
 	$(BIN)/shh audit --lmax $(LMAX) --format md --out paper_checks/audit.md
 	$(BIN)/shh audit --lmax $(LMAX) --format json --out paper_checks/audit.json
+
+## the order of accuracy of the grid's interpolation schemes on a smooth lighting field (log-log plot)
+interpolation-order: $(STAMP)
+	$(BIN)/shh interpolation-order --out paper_checks/interpolation_order.md --plot paper_checks/interpolation_order
 
 ## the example scenes: uniform vs adaptive lighting grid at equal construction time, with images
 SCENES := default few_large_lights many_small_lights close_light

@@ -215,6 +215,18 @@ def cmd_scene(args) -> int:
     return 0
 
 
+def cmd_interpolation_order(args) -> int:
+    from .scene import order
+    for path in (args.out,):
+        if path is not None:
+            check_writable(path)
+    rows = order.measure(bands=args.bands, cells=args.cells)
+    write_output(order.to_markdown(rows, args.bands), args.out)
+    if args.plot is not None:
+        order.plot(rows, args.plot)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shh",
@@ -320,6 +332,18 @@ def build_parser() -> argparse.ArgumentParser:
                        help="in the Markdown report, link each scene's compare.png as PREFIX/<scene>/compare.png")
     scene.add_argument("--quiet", action="store_true", help="no progress bar")
     scene.set_defaults(func=cmd_scene)
+
+    order = sub.add_parser(
+        "interpolation-order", help="measure the order of accuracy of the grid interpolation schemes",
+        description="Interpolate a smooth SH lighting field in cells of shrinking size h with every scheme "
+                    "(taylor_blend, trilinear, hermite) and report the error against the exact lighting and "
+                    "the measured order (derive/scene/order.py).")
+    order.add_argument("--bands", type=positive_int("--bands"), default=4, help="SH bands of the field (default 4)")
+    order.add_argument("--cells", type=positive_int("--cells"), default=2000,
+                       help="random cells (and points) per cell size (default 2000)")
+    order.add_argument("--out", metavar="PATH", default=None, help="write the Markdown table to PATH")
+    order.add_argument("--plot", metavar="PATH", default=None, help="write the log-log plot as PATH.png")
+    order.set_defaults(func=cmd_interpolation_order)
     return parser
 
 

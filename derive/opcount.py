@@ -97,7 +97,7 @@ def count_spec(spec) -> OpCount:
 # --- route 2: the emitted C++ text ---------------------------------------------------
 
 _TOKEN = re.compile(r"\s*(?:(\d+\.\d*(?:e[-+]?\d+)?f?)|([A-Za-z_][\w:.]*)|(.))")
-_BLOCK = re.compile(r"^inline SHH_ALWAYS_INLINE void degree\(shh::detail::Degree<(\d+)>, shh::detail::Scalar<(\w+)>,"
+_BLOCK = re.compile(r"^inline SHH_DEGREE_\w+ void degree\(shh::detail::Degree<(\d+)>, shh::detail::Scalar<(\w+)>,"
                     r"\s*shh::detail::At<Level::(\w+)>.*?\) \{$(.*?)^\}$", re.M | re.S)
 _ASSIGN = re.compile(r"^\s*(?:const \w+ )?[\w.]+ = (.*);$")
 

@@ -128,14 +128,15 @@ def entries_flags(bands: int) -> tuple:
 
 
 # Above L = 8 the harness compiles the gradient and Hessian kernels with their degree blocks
-# outlined (SHH_OUTLINE_FROM_LEVEL, shh_runtime.hpp): the same expressions in the same order, so
-# the same results, in a fraction of GCC's time (the L = 16 harness at -O2: 55 s outlined, over
-# 5 minutes inlined). L <= 8 and every value kernel are tested inlined, as users compile them.
+# outlined (SHH_OUTLINE_FROM_LEVEL, shh_runtime.hpp), at -O1: the same expressions in the same
+# order, and no fast-math at any level, so the same results, in a fraction of GCC's time (the
+# L = 16 harness at -O2: 55 s outlined, over 5 minutes inlined). L <= 8 and every value kernel
+# are tested inlined, as users compile them.
 OUTLINE_ABOVE_BANDS = 8
 
 
 def outline_flags(bands: int) -> list[str]:
-    return ["-DSHH_OUTLINE_FROM_LEVEL=1"] if bands > OUTLINE_ABOVE_BANDS else []
+    return ["-O1", "-DSHH_OUTLINE_FROM_LEVEL=1"] if bands > OUTLINE_ABOVE_BANDS else []
 
 
 def build_harness(bands: int, extra_flags=(), tag="o2", method="ssh") -> pathlib.Path:

@@ -72,7 +72,7 @@ def test_minimal_scene_gets_the_documented_defaults():
     assert scene.grid == GridSettings(min=(-1.0, -1.0, -1.0), max=(1.0, 1.0, 1.0),
                                       root=(4, 4, 4), mode="adaptive", uniform_depth=2,
                                       max_depth=6, tolerance=0.01, max_vertices=200000,
-                                      cull_tolerance=1e-3)
+                                      cull_tolerance=1e-3, interpolation="taylor_blend")
     assert scene.outputs == Outputs(image=True, grid_stats=True, irradiance=())
     assert scene.lights == (Light((0.0, 0.0, 3.0), 0.5, (1.0, 1.0, 1.0)),)
     assert scene.receivers == (Plane("plane0", (0.0, 0.0, -2.0), (0.0, 0.0, 1.0),
@@ -109,6 +109,7 @@ max_depth = 5
 tolerance = 0.002
 max_vertices = 1000
 cull_tolerance = 0
+interpolation = "hermite"
 
 [outputs]
 image = false
@@ -159,7 +160,7 @@ def test_full_scene_reads_every_key():
                                   35.5, 640, 480, 2.0)
     assert scene.sh == SHSettings(bands=8, band_tolerance=0.01)
     assert scene.grid == GridSettings((-2.0, -2.0, -1.0), (2.0, 2.0, 1.0), (8, 8, 2),
-                                      "uniform", 3, 5, 0.002, 1000, 0.0)
+                                      "uniform", 3, 5, 0.002, 1000, 0.0, "hermite")
     assert not scene.outputs.image and not scene.outputs.grid_stats
     normals = [p.normal for p in scene.outputs.irradiance]
     assert normals == [(0.0, 0.0, 1.0), (0.6, 0.8, 0.0)]
@@ -340,6 +341,8 @@ BAD_SCENES = [
      ["grid.root: must be a list of 3 integers >= 1, got [4, 0, 4]"]),
     ("mode-unknown", scene_text(grid=GRID + 'mode = "octree"\n'),
      ['grid.mode: must be "adaptive" or "uniform" or "none", got "octree"']),
+    ("interpolation-unknown", scene_text(grid=GRID + 'interpolation = "cubic"\n'),
+     ['grid.interpolation: must be "taylor_blend" or "trilinear" or "hermite", got "cubic"']),
     ("max-vertices-small", scene_text(grid=GRID + "max_vertices = 7\n"),
      ["grid.max_vertices: must be an integer >= 8, got 7"]),
     ("cull-negative", scene_text(grid=GRID + "cull_tolerance = -0.1\n"),

@@ -35,7 +35,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..conventions import Level
-from . import lighting
+from . import interpolation, lighting
 
 # the 8 corners of a cell, x fastest
 CORNERS = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], np.int64)
@@ -92,10 +92,12 @@ class Grid:
     leaf_corners: np.ndarray             # (n, 8) vertex indices
     leaf_estimate: Optional[np.ndarray]  # (n,) or None (uniform)
     stats: GridStats = field(default=None)
+    scheme: str = interpolation.DEFAULT   # the interpolation scheme interpolate() uses unless told
 
     def storage_bytes(self) -> int:
-        """What rendering from the grid needs: vertex lighting, gradients and the leaf table."""
-        return int(self.values.nbytes + self.gradients.nbytes + self.positions.nbytes
+        """What rendering from the grid needs: vertex lighting, gradients (unless trilinear) and the leaf table."""
+        gradients = 0 if self.scheme == "trilinear" else self.gradients.nbytes
+        return int(self.values.nbytes + gradients + self.positions.nbytes
                    + self.leaf_level.astype(np.int8).nbytes + self.leaf_ijk.astype(np.int32).nbytes
                    + self.leaf_corners.astype(np.int32).nbytes)
 
@@ -127,20 +129,18 @@ class Grid:
         out[out == -2] = -1
         return out
 
-    def interpolate(self, points: np.ndarray, leaves: np.ndarray) -> np.ndarray:
-        """Gradient-based trilinear interpolation: (P, 3, B) at ``points`` in ``leaves``."""
+    def interpolate(self, points: np.ndarray, leaves: np.ndarray, scheme: Optional[str] = None) -> np.ndarray:
+        """(P, 3, B) at ``points`` in ``leaves``, by ``scheme`` (default: the grid's own,
+        :mod:`derive.scene.interpolation`)."""
         if np.any(leaves < 0):
             raise ValueError(f"{int((leaves < 0).sum())} points lie in no cell of the grid")
+        scheme = interpolation.check_scheme(scheme or self.scheme)
         h = self.domain.cell_size(self.leaf_level[leaves])
         lo = self.domain.lo + self.leaf_ijk[leaves] * h
         t = np.clip((points - lo) / h, 0.0, 1.0)
-        out = np.zeros((len(points),) + self.values.shape[1:])
-        for k, corner in enumerate(CORNERS):
-            w = np.prod(np.where(corner == 1, t, 1.0 - t), axis=1)
-            v = self.leaf_corners[leaves, k]
-            offset = points - self.positions[v]
-            out += w[:, None, None] * (self.values[v] + np.einsum("pcba,pa->pcb", self.gradients[v], offset))
-        return out
+        corners = self.leaf_corners[leaves]                                   # (P, 8)
+        gradients = None if scheme == "trilinear" else self.gradients[corners]
+        return interpolation.interpolate(scheme, t, h, self.values[corners], gradients)
 
 
 def hessian_reducer(band_weights: np.ndarray):
@@ -155,6 +155,43 @@ def hessian_reducer(band_weights: np.ndarray):
         per_band = np.add.reduceat(diag * diag, starts, axis=2)
         return np.einsum("cl,mcla->mca", scale, np.sqrt(per_band))
     return reduce
+
+
+def eigenvalue_reducer(band_weights: np.ndarray):
+    """Map full Hessians (m, 3, B, 3, 3) to (m, 3 channels, 1): sum_l W_cl sqrt((2l+1)/(4 pi))
+    |lambda_l.,c|_2, lambda the largest-magnitude eigenvalue of each coefficient's Hessian (the
+    paper's metric, weighted band by band as the diagonal estimate is)."""
+    bands = band_weights.shape[1]
+    scale = band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :]
+    starts = np.arange(bands) ** 2
+
+    def reduce(hessians: np.ndarray) -> np.ndarray:             # (m, 3, B, 3, 3)
+        largest = np.abs(np.linalg.eigvalsh(hessians)).max(axis=-1)     # (m, 3, B)
+        per_band = np.add.reduceat(largest * largest, starts, axis=2)
+        return np.einsum("cl,mcl->mc", scale, np.sqrt(per_band))[:, :, None]
+    return reduce
+
+
+def value_reducer(band_weights: np.ndarray):
+    """Map values (m, 3, B) to (m, 3): sum_l W_cl sqrt((2l+1)/(4 pi)) |L_l.,c|_2, the shaded size
+    of the lighting that the relative metric divides by."""
+    bands = band_weights.shape[1]
+    scale = band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :]
+    starts = np.arange(bands) ** 2
+
+    def reduce(values: np.ndarray) -> np.ndarray:
+        return np.einsum("cl,mcl->mc", scale, np.sqrt(np.add.reduceat(values * values, starts, axis=2)))
+    return reduce
+
+
+# The error estimates an adaptive grid can split by (grid.metric in a scene file):
+#   diagonal:       1/8 sum_a |H_aa| h_a^2 (the module docstring; the default)
+#   eigen_absolute: the paper's, |lambda|_max |dx|^2 / 2 with |dx| the cell's diagonal
+#   eigen_relative: the same divided by the shaded size of L at the corner, floored at
+#                   RELATIVE_FLOOR times the largest over the root cells' vertices (so that dark
+#                   regions do not split without end); its tolerance is a fraction, not radiance
+METRICS = ("diagonal", "eigen_absolute", "eigen_relative")
+RELATIVE_FLOOR = 1e-3
 
 
 class _Growable:
@@ -183,17 +220,23 @@ class GridBuilder:
 
     ``keep(lo, hi)`` says which cells (boxes, (n, 3) each) meet a receiver;
     ``cull`` = (light peaks, tolerance) and the vertex support decide which lights are skipped
-    (:func:`lighting.skipped_lights`); None evaluates every light everywhere.
+    (:func:`lighting.skipped_lights`); None evaluates every light everywhere. ``scheme`` is the
+    interpolation of the grids it builds (:mod:`derive.scene.interpolation`).
     """
 
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
                  bands: int, band_weights: np.ndarray, keep: Callable, cull: Optional[tuple],
-                 progress=None):
+                 progress=None, scheme: str = interpolation.DEFAULT, metric: str = "diagonal"):
         domain.check()
+        self.scheme = interpolation.check_scheme(scheme)
+        if metric not in METRICS:
+            raise ValueError(f"metric must be one of {', '.join(METRICS)}, got {metric!r}")
+        self.metric = metric
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
         self.progress = progress
-        self._reduce = hessian_reducer(band_weights)
+        self._reduce = hessian_reducer(band_weights) if metric == "diagonal" else eigenvalue_reducer(band_weights)
+        self._reduce_values = value_reducer(band_weights)
         self._reset()
 
     def _reset(self):
@@ -203,7 +246,9 @@ class GridBuilder:
         self._positions = _Growable((3,))
         self._values = _Growable((3, b))
         self._gradients = _Growable((3, b, 3))
-        self._hess_factor = _Growable((3, 3))
+        self._hess_factor = _Growable((3, 3 if self.metric == "diagonal" else 1))
+        self._value_size = _Growable((3,))
+        self._value_floor = None
         self.evaluated = self.skipped = 0
         self.vertex_seconds = 0.0
 
@@ -277,23 +322,33 @@ class GridBuilder:
             start = time.perf_counter()
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
                                        support=self._support(new_lattice), cull=self.cull,
-                                       reduce_hessian=self._reduce, diagonal=True, progress=self.progress)
+                                       reduce_hessian=self._reduce, diagonal=self.metric == "diagonal",
+                                       progress=self.progress)
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
             self.skipped += sample.skipped_pairs
             self._keys.append(unique[missing])
             self._positions.append(positions)
             self._values.append(sample.values)
-            self._gradients.append(sample.gradients)
+            self._gradients.append(sample.gradients if sample.gradients is not None else
+                                   np.zeros(sample.values.shape + (3,)))
             if sample.hessians is not None:
                 self._hess_factor.append(sample.hessians)
+                self._value_size.append(self._reduce_values(sample.values))
         return self._lookup(keys.ravel()).reshape(keys.shape)
 
     def estimate(self, level: np.ndarray, corners: np.ndarray) -> np.ndarray:
-        """The leading interpolation error bound of each cell (see the module docstring)."""
-        h2 = self.domain.cell_size(level) ** 2 / 8                   # (n, 3)
-        worst = self.hess_factor[corners].max(axis=1)                 # (n, 3 channels, 3 axes)
-        return np.einsum("na,nca->nc", h2, worst).max(axis=1)
+        """The error estimate of each cell by the builder's metric (see METRICS)."""
+        h2 = self.domain.cell_size(level) ** 2                       # (n, 3)
+        if self.metric == "diagonal":                                 # the module docstring's bound
+            worst = self.hess_factor[corners].max(axis=1)             # (n, 3 channels, 3 axes)
+            return np.einsum("na,nca->nc", h2 / 8, worst).max(axis=1)
+        factor = self.hess_factor[corners][..., 0]                    # (n, 8, 3 channels)
+        if self.metric == "eigen_relative":
+            if self._value_floor is None:                             # the first (root) vertices set it
+                self._value_floor = RELATIVE_FLOOR * max(float(self._value_size.view.max(initial=0.0)), 1e-300)
+            factor = factor / np.maximum(self._value_size.view[corners], self._value_floor)
+        return h2.sum(axis=1) / 2 * factor.max(axis=(1, 2))
 
     # ---------------------------------------------------------- grids
 
@@ -303,7 +358,7 @@ class GridBuilder:
         used, corners = np.unique(corners, return_inverse=True)
         corners = corners.reshape(-1, 8)
         grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], self.gradients[used],
-                    level, ijk, corners, estimate)
+                    level, ijk, corners, estimate, scheme=self.scheme)
         levels, counts = np.unique(level, return_counts=True)
         grid.stats = GridStats(
             vertices=len(used), evaluated_vertices=len(self.positions), leaves=len(level),
@@ -330,7 +385,8 @@ class GridBuilder:
         for level in range(depth):
             ijk = self.children(level, ijk)
         level = np.full(len(ijk), depth)
-        corners = self.ensure_vertices(level, ijk, Level.GRAD)
+        # trilinear interpolation reads values only: no gradient is evaluated (they are stored as 0)
+        corners = self.ensure_vertices(level, ijk, Level.VALUE if self.scheme == "trilinear" else Level.GRAD)
         return self._grid(level, ijk, corners, None, time.perf_counter() - start, f"depth {depth}")
 
     def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:

@@ -130,16 +130,24 @@ def make_plan(scene, compare: bool = False) -> Plan:
         levels["reference"] = Level.VALUE
         decisions.append(Decision("level[reference]", _level_choice(Level.VALUE),
                                   "exact per-pixel lighting needs no derivatives"))
+    scheme, metric = scene.grid.interpolation, scene.grid.metric
     if "uniform" in grids:
-        levels["uniform grid"] = Level.GRAD
-        decisions.append(Decision("level[uniform grid]", _level_choice(Level.GRAD),
-                                  f"{why_grids}; interpolation needs gradients at vertices, and a uniform grid is "
-                                  "never refined, so no Hessian"))
+        if scheme == "trilinear":
+            levels["uniform grid"] = Level.VALUE
+            decisions.append(Decision("level[uniform grid]", _level_choice(Level.VALUE),
+                                      f"{why_grids}; trilinear interpolation reads only the vertices' values, and a "
+                                      "uniform grid is never refined, so no gradient or Hessian"))
+        else:
+            levels["uniform grid"] = Level.GRAD
+            decisions.append(Decision("level[uniform grid]", _level_choice(Level.GRAD),
+                                      f"{why_grids}; {scheme} interpolation needs gradients at vertices, and a uniform "
+                                      "grid is never refined, so no Hessian"))
     if "adaptive" in grids:
         levels["adaptive grid"] = Level.HESSIAN
-        decisions.append(Decision("level[adaptive grid]", _level_choice(Level.HESSIAN),
-                                  f"{why_grids}; the error estimate 1/8 sum_a |H_aa| h_a^2 needs the Hessian "
-                                  "diagonal (the kernel also forms the off-diagonal entries, unused)"))
+        why_metric = ("the error estimate 1/8 sum_a |H_aa| h_a^2 needs the Hessian diagonal (the kernel forms only "
+                      "the diagonal)" if metric == "diagonal" else
+                      f"the {metric} metric needs every Hessian's largest-magnitude eigenvalue, so the full Hessians")
+        decisions.append(Decision("level[adaptive grid]", _level_choice(Level.HESSIAN), f"{why_grids}; {why_metric}"))
     if not grids:
         decisions.append(Decision("grid", "none", f"{why_grids}: no gradients or Hessians are evaluated"))
 

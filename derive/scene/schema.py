@@ -28,6 +28,7 @@ from pathlib import Path, PurePath
 from typing import Any, Final, Union
 
 from ..conventions import MAX_BANDS
+from . import interpolation
 
 try:
     import tomllib
@@ -49,6 +50,7 @@ MAX_LIGHTS: Final = 4096
 MAX_DEPTH: Final = 10
 MAX_IMAGE_SIZE: Final = 4096
 GRID_MODES: Final = ("adaptive", "uniform", "none")
+METRICS: Final = ("diagonal", "eigen_absolute", "eigen_relative")   # derive.scene.grid.METRICS
 RECEIVER_TYPES: Final = ("plane", "sphere")
 # sin of the angle below which camera.up counts as parallel to the view
 # direction: the camera basis (up x forward) would be numerically meaningless.
@@ -135,6 +137,8 @@ class GridSettings:
     tolerance: float
     max_vertices: int
     cull_tolerance: float
+    interpolation: str = "taylor_blend"
+    metric: str = "diagonal"
 
 
 @dataclass(frozen=True)
@@ -458,7 +462,7 @@ def _radiance(table: _Table, key: str) -> Vec3:
 CAMERA_KEYS: Final = ("position", "target", "up", "fov", "width", "height", "exposure")
 SH_KEYS: Final = ("bands", "band_tolerance")
 GRID_KEYS: Final = ("min", "max", "root", "mode", "uniform_depth", "max_depth",
-                    "tolerance", "max_vertices", "cull_tolerance")
+                    "tolerance", "max_vertices", "cull_tolerance", "interpolation", "metric")
 OUTPUT_KEYS: Final = ("image", "grid_stats", "irradiance")
 IRRADIANCE_KEYS: Final = ("position", "normal")
 LIGHT_KEYS: Final = ("center", "radius", "radiance")
@@ -529,6 +533,8 @@ def _read_grid(top: _Table) -> GridSettings:
         tolerance=_number(t, "tolerance", POSITIVE, 0.01),
         max_vertices=_integer(t, "max_vertices", 8, None, 200000),
         cull_tolerance=_number(t, "cull_tolerance", NON_NEGATIVE, 1e-3),
+        interpolation=_choice(t, "interpolation", interpolation.SCHEMES, interpolation.DEFAULT),
+        metric=_choice(t, "metric", METRICS, "diagonal"),
     )
 
 

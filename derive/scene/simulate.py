@@ -66,7 +66,8 @@ def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress]) -> G
                         scene.grid.max_depth)
     return GridBuilder(domain, kernels, lighting.Lights.from_scene(scene.lights), plan.bands,
                        plan.band_weights, render.cells_meeting_receivers(scene.receivers),
-                       plan.cull, progress=None if progress is None else progress.advance)
+                       plan.cull, progress=None if progress is None else progress.advance,
+                       scheme=scene.grid.interpolation, metric=scene.grid.metric)
 
 
 def reference_radiance(scene, plan: Plan, hits, kernels, shader) -> np.ndarray:

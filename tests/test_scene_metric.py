@@ -1,0 +1,154 @@
+"""derive.scene.grid's error metrics (grid.metric): the paper's eigenvalue metric, absolute and
+relative, beside the diagonal estimate; and the planner's levels for each interpolation.
+
+Expectations come from hand-made Hessians with known eigenvalues, the closed forms of the
+metrics' definitions (METRICS in derive/scene/grid.py), direct lighting evaluations and
+kernel-call counts.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from derive import shading
+from derive.conventions import Level
+from derive.scene import grid as G
+from derive.scene import lighting, planner, render, schema
+from derive.scene.schema import Material, Plane
+
+BANDS = 2
+WEIGHTS = np.tile(shading.diffuse_factors(BANDS), (3, 1))
+SCALE = WEIGHTS * np.sqrt((2 * np.arange(BANDS) + 1) / (4 * math.pi))[None, :]
+
+
+def test_the_schema_and_the_grid_name_the_same_metrics():
+    assert schema.METRICS == G.METRICS
+
+
+def test_eigenvalue_reducer_takes_the_largest_magnitude_eigenvalue_band_by_band():
+    rng = np.random.default_rng(3)
+    q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    eig = {0: (1.0, -3.0, 2.0), 1: (0.5, 0.25, -0.125), 2: (-2.0, 1.0, 1.0), 3: (0.0, 4.0, -1.0)}
+    h = np.zeros((1, 3, BANDS * BANDS, 3, 3))
+    for i, lam in eig.items():
+        h[0, :, i] = q @ np.diag(lam) @ q.T                      # a rotated diagonal: eigenvalues lam
+    got = G.eigenvalue_reducer(WEIGHTS)(h)
+    largest = np.array([3.0, 0.5, 2.0, 4.0])
+    want = SCALE[:, 0] * largest[0] + SCALE[:, 1] * np.sqrt((largest[1:] ** 2).sum())
+    np.testing.assert_allclose(got[0, :, 0], want, rtol=1e-12)
+
+
+def test_value_reducer_is_the_shaded_size_of_the_coefficients():
+    v = np.arange(12.0).reshape(1, 3, 4)
+    want = SCALE[:, 0] * np.abs(v[0, :, 0]) + SCALE[:, 1] * np.linalg.norm(v[0, :, 1:], axis=1)
+    np.testing.assert_allclose(G.value_reducer(WEIGHTS)(v)[0], want, rtol=1e-12)
+
+
+DOMAIN = G.GridDomain(np.array([-1.0, -1.0, -0.1]), np.array([1.0, 1.0, 0.3]), (2, 2, 1), 4)
+LIGHTS = lighting.Lights(centers=np.array([[0.5, 0.4, 1.0]]), radii=np.array([0.15]),
+                         radiance=np.array([[4.0, 3.0, 2.0]]))
+FLOOR = Plane("floor", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), Material((0.8, 0.8, 0.8), (0.0, 0.0, 0.0), None))
+
+
+def _builder(metric, kernels=None):
+    return G.GridBuilder(DOMAIN, kernels or lighting.KernelCalls(), LIGHTS, BANDS, WEIGHTS,
+                         render.cells_meeting_receivers([FLOOR]), None, metric=metric)
+
+
+@pytest.mark.parametrize("metric", ["eigen_absolute", "eigen_relative"])
+def test_eigen_metrics_follow_their_definition_on_the_root_cells(metric):
+    builder = _builder(metric)
+    ijk = builder.root_cells()
+    level = np.zeros(len(ijk), np.int64)
+    corners = builder.ensure_vertices(level, ijk, Level.HESSIAN)
+    got = builder.estimate(level, corners)
+    # from scratch: full Hessians and values at the corners, then the definition
+    sample = lighting.evaluate(lighting.KernelCalls(), LIGHTS, builder.positions, BANDS, Level.HESSIAN)
+    lam = G.eigenvalue_reducer(WEIGHTS)(sample.hessians)[..., 0]          # (V, 3)
+    if metric == "eigen_relative":
+        size = G.value_reducer(WEIGHTS)(sample.values)
+        lam = lam / np.maximum(size, G.RELATIVE_FLOOR * size.max())
+    h = DOMAIN.cell_size(0)
+    want = (h ** 2).sum() / 2 * lam[corners].max(axis=(1, 2))
+    np.testing.assert_allclose(got, want, rtol=1e-10)
+
+
+# tolerances at which each metric stops by its tolerance on this scene (their scales differ:
+# |dx|^2 / 2 against 1/8 per axis; the relative metric is a fraction)
+TOLERANCE = {"diagonal": 1e-3, "eigen_absolute": 3e-2, "eigen_relative": 0.2}
+
+
+@pytest.mark.parametrize("metric", G.METRICS)
+def test_every_metric_stops_with_every_leaf_within_its_tolerance(metric):
+    grid = _builder(metric).adaptive(TOLERANCE[metric], max_vertices=3000)
+    assert grid.stats.stopped_by == "tolerance"
+    assert grid.leaf_level.max() > grid.leaf_level.min()
+    assert (grid.leaf_estimate <= TOLERANCE[metric]).all()
+
+
+@pytest.mark.parametrize("metric", ["diagonal", "eigen_absolute"])
+def test_absolute_metrics_refine_toward_the_light(metric):
+    """The deepest leaves lie nearer the light's foot than the average leaf."""
+    grid = _builder(metric).adaptive(TOLERANCE[metric], max_vertices=3000)
+    centers = DOMAIN.lo + (grid.leaf_ijk + 0.5) * DOMAIN.cell_size(grid.leaf_level)
+    distance = np.linalg.norm(centers[:, :2] - LIGHTS.centers[0, :2], axis=1)
+    deepest = grid.leaf_level == grid.leaf_level.max()
+    assert distance[deepest].mean() < 0.75 * distance.mean(), (distance[deepest].mean(), distance.mean())
+
+
+def test_a_bad_metric_is_named():
+    with pytest.raises(ValueError, match="metric must be one of diagonal, eigen_absolute, eigen_relative, got 'max'"):
+        _builder("max")
+
+
+def test_the_diagonal_metric_keeps_per_axis_factors_and_eigen_metrics_one_per_channel():
+    for metric, width in (("diagonal", 3), ("eigen_absolute", 1), ("eigen_relative", 1)):
+        builder = _builder(metric, lighting.KernelCalls(backend="numpy"))
+        ijk = builder.root_cells()
+        builder.ensure_vertices(np.zeros(len(ijk), np.int64), ijk, Level.HESSIAN)
+        assert builder.hess_factor.shape == (len(builder.positions), 3, width)
+
+
+SCENE = '''
+[camera]
+position = [0, -6, 1]
+target = [0, 0, 0]
+fov = 40
+width = 16
+height = 12
+
+[grid]
+min = [-1, -1, -1]
+max = [1, 1, 1]
+{grid}
+
+[[lights]]
+center = [0, 0, 3]
+radius = 0.5
+radiance = [1, 1, 1]
+
+[[receivers]]
+type = "plane"
+point = [0, 0, -1]
+normal = [0, 0, 1]
+'''
+
+
+def _plan(grid):
+    return planner.make_plan(schema.parse_scene(SCENE.format(grid=grid)), compare=True)
+
+
+def test_the_planner_gives_a_trilinear_uniform_grid_values_only():
+    assert _plan('interpolation = "trilinear"').levels["uniform grid"] is Level.VALUE
+    assert _plan('interpolation = "hermite"').levels["uniform grid"] is Level.GRAD
+    assert _plan("").levels["uniform grid"] is Level.GRAD
+    assert _plan('metric = "eigen_relative"').levels["adaptive grid"] is Level.HESSIAN
+
+
+def test_a_trilinear_uniform_grid_evaluates_no_gradient():
+    kernels = lighting.KernelCalls(backend="numpy")
+    builder = G.GridBuilder(DOMAIN, kernels, LIGHTS, BANDS, WEIGHTS, render.cells_meeting_receivers([FLOOR]), None,
+                            scheme="trilinear")
+    grid = builder.uniform(2)
+    assert {name for name, _ in kernels.calls} == {"sh"}
+    assert grid.storage_bytes() < grid.values.nbytes + grid.gradients.nbytes
