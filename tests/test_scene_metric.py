@@ -15,6 +15,7 @@ from derive.conventions import Level
 from derive.scene import grid as G
 from derive.scene import lighting, planner, render, schema
 from derive.scene.schema import Material, Plane
+from test_scene_planner import DIFFUSE, ONE_LIGHT, TINY
 
 BANDS = 2
 WEIGHTS = np.tile(shading.diffuse_factors(BANDS), (3, 1))
@@ -109,33 +110,10 @@ def test_the_diagonal_metric_keeps_per_axis_factors_and_eigen_metrics_one_per_ch
         assert builder.hess_factor.shape == (len(builder.positions), 3, width)
 
 
-SCENE = '''
-[camera]
-position = [0, -6, 1]
-target = [0, 0, 0]
-fov = 40
-width = 16
-height = 12
-
-[grid]
-min = [-1, -1, -1]
-max = [1, 1, 1]
-{grid}
-
-[[lights]]
-center = [0, 0, 3]
-radius = 0.5
-radiance = [1, 1, 1]
-
-[[receivers]]
-type = "plane"
-point = [0, 0, -1]
-normal = [0, 0, 1]
-'''
-
-
-def _plan(grid):
-    return planner.make_plan(schema.parse_scene(SCENE.format(grid=grid)), compare=True)
+def _plan(grid_keys):
+    """The plan of the planner tests' small scene with extra [grid] keys (after cull_tolerance)."""
+    text = TINY.format(mode="adaptive", cull=f"0.001\n{grid_keys}", lights=ONE_LIGHT, material=DIFFUSE)
+    return planner.make_plan(schema.parse_scene(text), compare=True)
 
 
 def test_the_planner_gives_a_trilinear_uniform_grid_values_only():
