@@ -55,7 +55,7 @@ scenes: $(STAMP)
 	$(BIN)/shh scene $(SCENES) --compare --sweep=-1,1 --images paper_checks/scenes --image-link scenes \
 		--out paper_checks/scenes.md --json paper_checks/scenes.json
 
-## accuracy vs time of every method and peer, one run (one thread; about 20 minutes, most of it compiling)
+## accuracy vs time of every method and peer, one run (one thread; about 30 minutes, half of it compiling)
 bench: $(STAMP) $(DEBIAN_STAMP)
 	$(BIN)/shh bench --bands 2,4,8,16 --format md --out paper_checks/bench.md --json paper_checks/bench.json \
 		--plot paper_checks/bench_pareto
