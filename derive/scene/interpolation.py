@@ -19,7 +19,7 @@ Three schemes, by name (``grid.interpolation`` in a scene file):
   f_xyz is taken as 0. On a face of the cell the interpolant depends only on the face's corners
   (the other bases and their slopes vanish there), so two cells of one size that share a face
   agree on it: the interpolant is continuous across them. The twist estimates are O(h) accurate
-  and their bases are O(h^2), so the error is O(h^3) (measured: ``shh scene-order``).
+  and their bases are O(h^2), so the error is O(h^3) (measured: ``shh interpolation-order``).
 
 All three take the corners in the order of :data:`derive.scene.grid.CORNERS` (x fastest).
 """
