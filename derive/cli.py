@@ -217,9 +217,8 @@ def cmd_scene(args) -> int:
 
 def cmd_interpolation_order(args) -> int:
     from .scene import order
-    for path in (args.out,):
-        if path is not None:
-            check_writable(path)
+    if args.out is not None:
+        check_writable(args.out)
     rows = order.measure(bands=args.bands, cells=args.cells)
     write_output(order.to_markdown(rows, args.bands), args.out)
     if args.plot is not None:

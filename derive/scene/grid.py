@@ -37,8 +37,7 @@ import numpy as np
 from ..conventions import Level
 from . import interpolation, lighting
 
-# the 8 corners of a cell, x fastest
-CORNERS = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], np.int64)
+CORNERS = interpolation.CORNERS   # the 8 corners of a cell, x fastest
 _KEY_BITS = 21
 
 
@@ -143,13 +142,17 @@ class Grid:
         return interpolation.interpolate(scheme, t, h, self.values[corners], gradients)
 
 
+def _band_sizes(band_weights: np.ndarray):
+    """(W_cl sqrt((2l+1)/(4 pi)), the first index of each band): what every reducer below weights
+    a band's coefficients with, and where the band starts (band l holds i = l^2 .. (l+1)^2 - 1)."""
+    bands = band_weights.shape[1]
+    return band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :], np.arange(bands) ** 2
+
+
 def hessian_reducer(band_weights: np.ndarray):
     """Map Hessian diagonals (m, 3, B, 3) to (m, 3 channels, 3 axes):
     sum_l W_cl sqrt((2l+1)/(4 pi)) |H_aa,l.,c|_2, the per-vertex factor of the estimate."""
-    bands = band_weights.shape[1]
-    scale = band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :]
-
-    starts = np.arange(bands) ** 2                              # band l holds i = l^2 .. (l+1)^2 - 1
+    scale, starts = _band_sizes(band_weights)
 
     def reduce(diag: np.ndarray) -> np.ndarray:                 # (m, 3, B, 3)
         per_band = np.add.reduceat(diag * diag, starts, axis=2)
@@ -161,9 +164,7 @@ def eigenvalue_reducer(band_weights: np.ndarray):
     """Map full Hessians (m, 3, B, 3, 3) to (m, 3 channels, 1): sum_l W_cl sqrt((2l+1)/(4 pi))
     |lambda_l.,c|_2, lambda the largest-magnitude eigenvalue of each coefficient's Hessian (the
     paper's metric, weighted band by band as the diagonal estimate is)."""
-    bands = band_weights.shape[1]
-    scale = band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :]
-    starts = np.arange(bands) ** 2
+    scale, starts = _band_sizes(band_weights)
 
     def reduce(hessians: np.ndarray) -> np.ndarray:             # (m, 3, B, 3, 3)
         largest = np.abs(np.linalg.eigvalsh(hessians)).max(axis=-1)     # (m, 3, B)
@@ -175,9 +176,7 @@ def eigenvalue_reducer(band_weights: np.ndarray):
 def value_reducer(band_weights: np.ndarray):
     """Map values (m, 3, B) to (m, 3): sum_l W_cl sqrt((2l+1)/(4 pi)) |L_l.,c|_2, the shaded size
     of the lighting that the relative metric divides by."""
-    bands = band_weights.shape[1]
-    scale = band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :]
-    starts = np.arange(bands) ** 2
+    scale, starts = _band_sizes(band_weights)
 
     def reduce(values: np.ndarray) -> np.ndarray:
         return np.einsum("cl,mcl->mc", scale, np.sqrt(np.add.reduceat(values * values, starts, axis=2)))

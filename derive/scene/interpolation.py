@@ -21,7 +21,7 @@ Three schemes, by name (``grid.interpolation`` in a scene file):
   agree on it: the interpolant is continuous across them. The twist estimates are O(h) accurate
   and their bases are O(h^2), so the error is O(h^3) (measured: ``shh interpolation-order``).
 
-All three take the corners in the order of :data:`derive.scene.grid.CORNERS` (x fastest).
+All three take the corners in the order of :data:`CORNERS` (x fastest), the grid's order.
 """
 from __future__ import annotations
 
@@ -30,8 +30,8 @@ import numpy as np
 SCHEMES = ("taylor_blend", "trilinear", "hermite")
 DEFAULT = "taylor_blend"
 
-# corner k = i + 2 j + 4 l: its bit on each axis
-_BITS = np.array([[k & 1, (k >> 1) & 1, (k >> 2) & 1] for k in range(8)], np.int64)
+# the 8 corners of a cell, corner k = i + 2 j + 4 l (x fastest): its bit on each axis
+CORNERS = np.array([[k & 1, (k >> 1) & 1, (k >> 2) & 1] for k in range(8)], np.int64)
 
 
 def check_scheme(scheme: str) -> str:
@@ -42,7 +42,7 @@ def check_scheme(scheme: str) -> str:
 
 def _linear_weights(t: np.ndarray) -> np.ndarray:
     """(P, 8): prod_a (t_a or 1 - t_a) per corner."""
-    return np.prod(np.where(_BITS[None] == 1, t[:, None, :], 1.0 - t[:, None, :]), axis=2)
+    return np.prod(np.where(CORNERS[None] == 1, t[:, None, :], 1.0 - t[:, None, :]), axis=2)
 
 
 def trilinear(t, values) -> np.ndarray:
@@ -54,7 +54,7 @@ def trilinear(t, values) -> np.ndarray:
 def taylor_blend(t, h, values, gradients) -> np.ndarray:
     """The trilinear blend of the corners' first-order Taylor expansions; ``gradients`` (P, 8, ..., 3)."""
     w = _linear_weights(t)
-    offset = (t[:, None, :] - _BITS[None]) * h[:, None, :]                 # p - v, (P, 8, 3)
+    offset = (t[:, None, :] - CORNERS[None]) * h[:, None, :]                 # p - v, (P, 8, 3)
     taylor = values + np.einsum("pk...a,pka->pk...", gradients, offset)
     return np.einsum("pk,pk...->p...", w, taylor)
 
@@ -86,7 +86,7 @@ def hermite(t, h, values, gradients) -> np.ndarray:
     value_b, slope_b = _hermite_bases(t)
     twist = twists(h, gradients)
     out = 0.0
-    for k, (i, j, l) in enumerate(_BITS):
+    for k, (i, j, l) in enumerate(CORNERS):
         vx, vy, vz = value_b[:, i, 0], value_b[:, j, 1], value_b[:, l, 2]
         sx, sy, sz = slope_b[:, i, 0] * h[:, 0], slope_b[:, j, 1] * h[:, 1], slope_b[:, l, 2] * h[:, 2]
         weights = np.stack([vx * vy * vz,                                   # f
@@ -101,10 +101,6 @@ def hermite(t, h, values, gradients) -> np.ndarray:
 def interpolate(scheme: str, t, h, values, gradients=None) -> np.ndarray:
     """The interpolant of ``scheme`` at local coordinates ``t`` (P, 3) of cells of size ``h`` (P, 3)
     with corner ``values`` (P, 8, ...) and ``gradients`` (P, 8, ..., 3)."""
-    if scheme == "trilinear":
+    if check_scheme(scheme) == "trilinear":
         return trilinear(t, values)
-    if scheme == "taylor_blend":
-        return taylor_blend(t, h, values, gradients)
-    if scheme == "hermite":
-        return hermite(t, h, values, gradients)
-    raise ValueError(f"interpolation must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    return (taylor_blend if scheme == "taylor_blend" else hermite)(t, h, values, gradients)

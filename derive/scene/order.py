@@ -22,7 +22,6 @@ LIGHTS = lighting.Lights(centers=np.array([[0.0, 0.0, 2.0], [1.4, -0.6, 1.6]]), 
                          radiance=np.array([[1.0, 0.9, 0.8], [0.5, 0.7, 1.0]]))
 BOX = (np.array([-0.5, -0.5, -0.5]), np.array([0.5, 0.5, 0.5]))
 SIZES = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
-BITS = np.array([[k & 1, (k >> 1) & 1, (k >> 2) & 1] for k in range(8)], float)
 
 
 @dataclass(frozen=True)
@@ -42,7 +41,7 @@ def measure(bands: int = 4, sizes=SIZES, cells: int = 2000, seed: int = 0, kerne
     for h in sizes:
         lo = rng.uniform(lo_box, hi_box - h, (cells, 3))
         t = rng.uniform(0.0, 1.0, (cells, 3))
-        corners = (lo[:, None, :] + BITS[None] * h).reshape(-1, 3)
+        corners = (lo[:, None, :] + interpolation.CORNERS[None] * h).reshape(-1, 3)
         at_corners = lighting.evaluate(kernels, LIGHTS, corners, bands, Level.GRAD)
         exact = lighting.evaluate(kernels, LIGHTS, lo + t * h, bands, Level.VALUE).values     # (P, 3, B)
         values = at_corners.values.reshape((cells, 8) + exact.shape[1:])
