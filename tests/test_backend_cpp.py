@@ -75,3 +75,19 @@ def test_a_missing_band_count_is_a_compile_error(tmp_path):
            str(S.ROOT / "tests" / "cpp" / "missing_kernel.cpp")]
     r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode != 0 and "L must be 1 .. 16 for the ssh method" in r.stderr
+
+
+# SSE2 (the default build) and the build machine's widest vectors; with the default row
+# buffer (L <= 5 transposed whole) and with none (a degree at a time through the ring of 2L - 1
+# slots, which wraps at L = 5). L <= 5 at -O1 keeps the three builds short; the layout code is the
+# same for every L (the L = 16 rows are checked against the reference by test_hard_cases).
+# (With SIMD off the AoS entries are the per-point ones.)
+AOS_BUILDS = [([], "sse2"), (["-march=native"], "native"),
+              (["-march=native", "-DSHH_ROW_BUFFER_BYTES=0"], "native-ring")]
+
+
+@pytest.mark.parametrize("flags, tag", AOS_BUILDS, ids=[t for _, t in AOS_BUILDS])
+def test_aos_batch_rows_equal_the_blocked_layout_bit_for_bit(flags, tag):
+    r = _compile_and_run("aos_rows.cpp", ["-O1", "-ffp-contract=off"] + flags, f"aos-rows-{tag}")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.count(" 0 mismatches") == 8 and "violations: 0" in r.stdout, r.stdout

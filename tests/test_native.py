@@ -187,8 +187,12 @@ def test_the_gil_is_released_while_the_kernels_run():
 
 def test_bands_beyond_the_install_are_compiled_on_first_use(tmp_path, monkeypatch):
     """L = 9 (value level) is not in the extension: its first call compiles a shared library into
-    the compile cache and registers it; the next call (and a fresh cache lookup) builds nothing."""
+    the compile cache and registers it; the next call (and a fresh cache lookup) builds nothing.
+    Built at the users' default flags (the rest of the session builds first-use kernels at -O1)."""
     monkeypatch.setenv("SHH_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv(native.LAZY_FLAGS_ENV, raising=False)
+    monkeypatch.delenv(native.FLAGS_ENV, raising=False)
+    assert native.flags()[:2] == ["-O3", "-march=native"]
     monkeypatch.setattr(native, "_libraries", {})
     bands, slot = 9, native.SLOTS["sh"]
     xyz = S.all_directions()

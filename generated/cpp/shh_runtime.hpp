@@ -112,12 +112,17 @@ struct At {};
 template <typename T>
 constexpr bool generated = false;  // a dependent false: the static_asserts fire only if instantiated
 
+// A sink may act after each degree block (the AoS sink moves the degree's outputs into the
+// rows); by default it does nothing.
+template <class Out, int l>
+SHH_ALWAYS_INLINE inline void degree_end(Out&, Degree<l>) {}
+
 // Runs the blocks of degrees l = 0 .. L-1 in order on one state r (the recurrence terms that
 // later degrees read). Each method's blocks are found by argument-dependent lookup through the
 // type of r, which lives in the method's namespace.
 template <typename T, Level level, class V, class S, class Out, int... l>
 SHH_ALWAYS_INLINE inline void run_degrees(std::integer_sequence<int, l...>, V x, V y, V z, S& r, Out& out) {
-    (degree(Degree<l>{}, Scalar<T>{}, At<level>{}, x, y, z, r, out), ...);
+    ((degree(Degree<l>{}, Scalar<T>{}, At<level>{}, x, y, z, r, out), degree_end(out, Degree<l>{})), ...);
 }
 
 // V = T (one point) or Lanes<T>::type (SHH_SIMD_BYTES / sizeof(T) consecutive points).
@@ -482,107 +487,218 @@ inline std::size_t normalized_block(const T* SHH_RESTRICT x, const T* SHH_RESTRI
     return !invalid.any() ? 0 : poison_invalid_blocked(x, y, z, n, ylm, W::ylm, grad, W::grad, hess, W::hess);
 }
 
-#if defined(__has_builtin)
-// (only where a cache line is one SIMD register: passing wider vectors by value changes the ABI)
-#if __has_builtin(__builtin_shufflevector) && SHH_SIMD_BYTES == 64
+#if defined(__has_builtin) && SHH_SIMD_BYTES >= 16
+#if __has_builtin(__builtin_shufflevector)
 #define SHH_HAS_SHUFFLE 1
 #endif
 #endif
 
 #ifdef SHH_HAS_SHUFFLE
-// One cache line of T as a vector (block_size<T> lanes), and the two halves of the perfect shuffle
-// of a and b: lo = a0 b0 a1 b1 ..., hi = the same from the upper halves. log2(B) rounds of it on
-// the B lines of a B x B tile transpose the tile in registers.
-template <typename T>
-struct Line {
-    typedef T type __attribute__((vector_size(64)));
-};
-
-template <class V, std::size_t... t>
-SHH_ALWAYS_INLINE inline void perfect_shuffle(V a, V b, V& lo, V& hi, std::index_sequence<t...>) {
-    constexpr std::size_t B = sizeof...(t);
-    lo = __builtin_shufflevector(a, b, int(t / 2 + (t % 2 ? B : 0))...);
-    hi = __builtin_shufflevector(a, b, int(t / 2 + B / 2 + (t % 2 ? B : 0))...);
+// Stage s of a W x W transpose in registers (s = 1, 2, 4, .. W/2): lo takes the even blocks
+// of s lanes from a and the odd ones from b, hi the odd blocks from a and the even ones from b
+// (for s < the 128-bit lane these are unpack/shuffle in lanes, at 128 bits a lane permute).
+template <std::size_t s, class V, std::size_t... t>
+SHH_ALWAYS_INLINE inline void interleave_blocks(V a, V b, V& lo, V& hi, std::index_sequence<t...>) {
+    constexpr int W = int(sizeof...(t));
+    lo = __builtin_shufflevector(a, b, int((t / s) % 2 == 0 ? t : W + t - s)...);
+    hi = __builtin_shufflevector(a, b, int((t / s) % 2 == 0 ? t + s : W + t)...);
 }
 
-// Tile q .. q + B - 1 of a whole block (output q + i of point j at s[(q + i) * B + j]) into the
-// rows of its B points (rows[j * Q + q + i]).
-template <typename T>
-SHH_ALWAYS_INLINE inline void transpose_tile(const T* SHH_RESTRICT s, std::size_t Q, T* SHH_RESTRICT rows) {
-    constexpr std::size_t B = block_size<T>;
-    using V = typename Line<T>::type;
-    V v[B], w[B];
-    for (std::size_t i = 0; i < B; ++i) v[i] = load<V>(s + i * B);
-    for (std::size_t round = 1; round < B; round *= 2) {
-        for (std::size_t i = 0; i < B / 2; ++i)
-            perfect_shuffle(v[i], v[i + B / 2], w[2 * i], w[2 * i + 1], std::make_index_sequence<B>{});
-        for (std::size_t i = 0; i < B; ++i) v[i] = w[i];
+template <std::size_t s, std::size_t W, class V>
+SHH_ALWAYS_INLINE inline void transpose_stages(V (&v)[W]) {
+    if constexpr (s < W) {
+        for (std::size_t i = 0; i < W; ++i)
+            if ((i / s) % 2 == 0) interleave_blocks<s>(v[i], v[i + s], v[i], v[i + s], std::make_index_sequence<W>{});
+        transpose_stages<2 * s>(v);
     }
-    for (std::size_t j = 0; j < B; ++j) std::memcpy(rows + j * Q, &v[j], sizeof(V));
+}
+
+// Stores v at dst (any alignment of T).
+template <typename T, class V>
+SHH_ALWAYS_INLINE inline void store_unaligned(T* dst, V v) {
+    typedef T unaligned __attribute__((vector_size(sizeof(V)), aligned(alignof(T))));
+    *reinterpret_cast<unaligned*>(dst) = v;
+}
+
+// A W x W tile, W = the lanes of one SIMD register: outputs q .. q + W - 1 of W points, output
+// q + i of point j at s[(q + i) * S + j], into the points' rows (rows[j * Q + q + i]): W loads,
+// W log2(W) shuffles and W stores of a register.
+template <typename T, std::size_t S>
+SHH_ALWAYS_INLINE inline void transpose_tile(const T* SHH_RESTRICT s, std::size_t Q, T* SHH_RESTRICT rows) {
+    using V = typename Lanes<T>::type;
+    constexpr std::size_t W = sizeof(V) / sizeof(T);
+    V v[W];
+    for (std::size_t i = 0; i < W; ++i) v[i] = load<V>(s + i * S);
+    transpose_stages<1>(v);
+    for (std::size_t j = 0; j < W; ++j) store_unaligned(rows + j * Q, v[j]);
 }
 #endif
 
-// One block of b <= B points from the blocked layout (output q of point j at s[q * b + j]) into
-// the points' rows (rows[j * Q + q]). Whole blocks go tile by tile through registers (B loads and
-// B stores of one cache line per B x B tile), the rest element by element.
-template <typename T>
-SHH_ALWAYS_INLINE inline void blocked_to_rows(const T* SHH_RESTRICT s, std::size_t b, std::size_t Q,
-                                              T* SHH_RESTRICT rows) {
-    std::size_t q = 0;
-#ifdef SHH_HAS_SHUFFLE
-    constexpr std::size_t B = block_size<T>;
-    if (b == B)
-        for (; q + B <= Q; q += B) transpose_tile(s + q * B, Q, rows + q);
-#endif
-    for (; q < Q; ++q)
-        for (std::size_t j = 0; j < b; ++j) rows[j * Q + q] = s[q * b + j];
+#if SHH_SIMD_BYTES
+// Lane j of x, y, z = src[3j], src[3j + 1], src[3j + 2] (W points of an AoS array): three vector
+// loads and two shuffles per coordinate (scalar inserts would stall the store forwarding).
+template <std::size_t o, class V, std::size_t... j>
+SHH_ALWAYS_INLINE inline V every_third(V a, V b, V c, std::index_sequence<j...>) {
+    constexpr int W = int(sizeof...(j));
+    const V ab = __builtin_shufflevector(a, b, (int(3 * j + o) < 2 * W ? int(3 * j + o) : 0)...);
+    return __builtin_shufflevector(ab, c, (int(3 * j + o) < 2 * W ? int(j) : W + int(3 * j + o) - 2 * W)...);
 }
 
-// Scratch for one block of outputs: on the stack while small, else on the heap (one allocation
-// per call; 213 KB at L = 16 for Hessians would strain small thread stacks).
-template <typename T, std::size_t size>
-struct Scratch {
-    static constexpr bool on_stack = size * sizeof(T) <= 32768;
-    alignas(64) T local[on_stack ? size : 1];
-    T* heap = on_stack ? nullptr : new T[size];
-    Scratch() = default;
-    Scratch(const Scratch&) = delete;
-    Scratch& operator=(const Scratch&) = delete;
-    ~Scratch() { delete[] heap; }
-    T* data() { return on_stack ? local : heap; }
+template <typename T, class V>
+SHH_ALWAYS_INLINE inline void deinterleave3(const T* src, V& x, V& y, V& z) {
+    constexpr std::size_t W = sizeof(V) / sizeof(T);
+    const V a = load<V>(src), b = load<V>(src + W), c = load<V>(src + 2 * W);
+    x = every_third<0>(a, b, c, std::make_index_sequence<W>{});
+    y = every_third<1>(a, b, c, std::make_index_sequence<W>{});
+    z = every_third<2>(a, b, c, std::make_index_sequence<W>{});
+}
+#endif
+
+#ifndef SHH_ROW_BUFFER_BYTES
+#define SHH_ROW_BUFFER_BYTES 16384
+#endif
+#if SHH_SIMD_BYTES
+// Sink of the AoS entry points on one SIMD register of W points, whose outputs are rows of Q
+// values (Q = N = L*L for ylm, 3N for grad, 6N or 9N for hess). Outputs go to a buffer in L1,
+// blocked by lane (harmonic i's outputs at slot i % P, lane j last), and from there into the
+// rows, W x W tiles transposed in registers (outputs that do not fill a tile, one by one): the
+// whole band at the end while its buffer is small (P = N), else each degree at its end (P =
+// 2L - 1 slots, a ring: the 2l + 1 harmonics of degree l are consecutive). The kernels hand
+// over all outputs of one harmonic together and i is a literal in them, so the slot folds.
+template <typename T, Hessians hs, int L>
+struct RowTiles {
+    using V = typename Lanes<T>::type;
+    static constexpr std::size_t W = sizeof(V) / sizeof(T);
+    static constexpr std::size_t N = std::size_t(L) * L, H = std::size_t(hs);
+    static constexpr bool whole_band = N * (4 + H) * W * sizeof(T) <= SHH_ROW_BUFFER_BYTES;
+    static constexpr std::size_t P = whole_band ? N : 2 * std::size_t(L) - 1;
+    T* ylm;  // point j's row at ylm + j * N, grad + 3 * j * N, hess + H * j * N; grad, hess may be null
+    T* grad;
+    T* hess;
+    V grad_scale;
+    V hess_scale;
+    alignas(64) T by[P * W];
+    alignas(64) T bg[3 * P * W];
+    alignas(64) T bh[H * P * W];
+    template <class U>
+    SHH_ALWAYS_INLINE void y(int i, U v) {
+        put<V, T>(by + std::size_t(i) % P * W, v);
+    }
+    template <class U>
+    SHH_ALWAYS_INLINE void g(int i, int a, U v) {
+        put<V, T>(bg + (3 * (std::size_t(i) % P) + a) * W, V(v * grad_scale));
+    }
+    template <class U>
+    SHH_ALWAYS_INLINE void h(int i, int a, int b, U v) {
+        const V s = v * hess_scale;
+        const std::size_t k = std::size_t(i) % P;
+        if constexpr (hs == Hessians::packed) {
+            put<V, T>(bh + (6 * k + packed_index(a, b)) * W, s);
+        } else {
+            put<V, T>(bh + (9 * k + 3 * a + b) * W, s);
+            if (a != b) put<V, T>(bh + (9 * k + 3 * b + a) * W, s);
+        }
+    }
+    // count outputs from buf (blocked by lane) to each row (Q values per point), from output q0 of
+    // the row on: whole tiles, then the last count % W outputs as one tile of which each row
+    // takes only its first count % W (all W where the row goes on: later outputs overwrite them)
+    template <std::size_t count, std::size_t Q, std::size_t q0>
+    SHH_ALWAYS_INLINE static void to_rows(const T* SHH_RESTRICT buf, T* SHH_RESTRICT rows) {
+        constexpr std::size_t tail = count % W, c = count - tail;
+        for (std::size_t k = 0; k < c; k += W) transpose_tile<T, W>(buf + k * W, Q, rows + q0 + k);
+        if constexpr (tail != 0) {
+            V v[W];
+            for (std::size_t i = 0; i < W; ++i) v[i] = i < tail ? load<V>(buf + (c + i) * W) : V{};
+            transpose_stages<1>(v);
+            for (std::size_t j = 0; j < W; ++j) {
+                if constexpr (q0 + c + W <= Q)
+                    store_unaligned(rows + j * Q + q0 + c, v[j]);
+                else
+                    std::memcpy(rows + j * Q + q0 + c, &v[j], tail * sizeof(T));
+            }
+        }
+    }
+    // harmonics first .. first + count - 1 (outputs per harmonic: 1, 3, H) into the rows
+    template <std::size_t first, std::size_t count>
+    SHH_ALWAYS_INLINE void flush() const {
+        constexpr std::size_t slot = first % P, head = slot + count <= P ? count : P - slot;
+        to_rows<head, N, first>(by + slot * W, ylm);
+        if (grad) to_rows<3 * head, 3 * N, 3 * first>(bg + 3 * slot * W, grad);
+        if (hess) to_rows<H * head, H * N, H * first>(bh + H * slot * W, hess);
+        if constexpr (head < count) {
+            to_rows<count - head, N, first + head>(by, ylm);
+            if (grad) to_rows<3 * (count - head), 3 * N, 3 * (first + head)>(bg, grad);
+            if (hess) to_rows<H * (count - head), H * N, H * (first + head)>(bh, hess);
+        }
+    }
 };
 
-// The AoS entry points (xyz = x0 y0 z0 x1 ..., point p's outputs in rows at p * Q) run the blocked
-// SIMD kernels: each block of B points is evaluated into a blocked scratch that stays in cache,
-// then transposed into the rows, a B x B tile at a time in registers. Same outputs and the same
-// bytes written as per-point calls. Returns the number of rows that were zero, NaN or Inf
-// (normalising entries; their outputs are NaN).
+template <typename T, Hessians hs, int L, int l>
+SHH_ALWAYS_INLINE inline void degree_end(RowTiles<T, hs, L>& out, Degree<l>) {
+    if constexpr (!RowTiles<T, hs, L>::whole_band)
+        out.template flush<std::size_t(l) * l, 2 * std::size_t(l) + 1>();
+    else if constexpr (l == L - 1)
+        out.template flush<0, RowTiles<T, hs, L>::N>();
+}
+#endif
+
+// The AoS entry points (xyz = x0 y0 z0 x1 ..., point p's outputs in rows at p * Q) run the SIMD
+// kernels on W points at a time (one register; three loads and shuffles for the coordinates)
+// into RowTiles, which transposes the outputs into the rows in registers, a degree or the whole
+// band at a time while they are in L1; the last n % W points one by one. The same outputs as the
+// per-point entries (bit for bit unless the compiler contracts to FMA differently in SIMD and
+// scalar code), every output byte written (up to W - 1 extra stores per tile row inside a
+// row, overwritten later). Returns the number of rows that were zero, NaN or Inf (normalising
+// entries; their outputs are NaN).
 template <class K, int L, typename T, Level level, Hessians hs, bool normalize>
 inline std::size_t rows(const T* SHH_RESTRICT xyz, std::size_t n, T* SHH_RESTRICT ylm, T* SHH_RESTRICT grad,
                         T* SHH_RESTRICT hess) {
     using W = Widths<L, level, hs>;
-    constexpr std::size_t B = block_size<T>;
     constexpr bool g = W::grad != 0, h = W::hess != 0;
-    Scratch<T, (W::ylm + W::grad + W::hess) * B> scratch;
-    T* const sy = scratch.data();
-    T* const sg = sy + W::ylm * B;
-    T* const sh = sg + W::grad * B;
     std::size_t bad = 0;
-    for (std::size_t p = 0; p < n; p += B) {
-        const std::size_t b = n - p < B ? n - p : B;
-        alignas(64) T x[B], y[B], z[B];
-        for (std::size_t j = 0; j < b; ++j) {
-            x[j] = xyz[3 * (p + j)];
-            y[j] = xyz[3 * (p + j) + 1];
-            z[j] = xyz[3 * (p + j) + 2];
+    std::size_t p = 0;
+#if SHH_SIMD_BYTES
+    if constexpr (K::simd) {
+        using V = typename Lanes<T>::type;
+        constexpr std::size_t lanes = sizeof(V) / sizeof(T);
+        AnyInvalid<T> invalid;
+        RowTiles<T, hs, L> out;  // (its buffers are not initialised: every entry is written before it is read)
+        for (; p + lanes <= n; p += lanes) {
+            V x, y, z;
+            deinterleave3(xyz + 3 * p, x, y, z);
+            V gs = V{} + T(1), hsc = V{} + T(1);
+            if constexpr (normalize) {
+                const auto u = to_unit<T>(x, y, z);
+                invalid.add(u.q);
+                x = u.x, y = u.y, z = u.z, gs = u.inv_r, hsc = u.inv_r * u.inv_r;
+            }
+            out.ylm = ylm + p * W::ylm;
+            out.grad = offset<g>(grad, p * W::grad);
+            out.hess = offset<h>(hess, p * W::hess);
+            out.grad_scale = gs;
+            out.hess_scale = hsc;
+            K::template run<L, T, level>(x, y, z, out);
         }
+        if (normalize && invalid.any())
+            for (std::size_t q = 0; q < p; ++q) {
+                const T* v = xyz + 3 * q;
+                if (valid(v[0], v[1], v[2])) continue;
+                ++bad;
+                fill_nan(ylm + q * W::ylm, W::ylm, 1);
+                fill_nan(offset<g>(grad, q * W::grad), W::grad, 1);
+                fill_nan(offset<h>(hess, q * W::hess), W::hess, 1);
+            }
+    }
+#endif
+    for (; p < n; ++p) {
+        T* const yp = ylm + p * W::ylm;
+        T* const gp = offset<g>(grad, p * W::grad);
+        T* const hp = offset<h>(hess, p * W::hess);
+        const T* v = xyz + 3 * p;
         if constexpr (normalize)
-            bad += normalized_block<K, L, T, level, hs>(x, y, z, b, sy, offset<g>(sg, 0), offset<h>(sh, 0));
+            bad += !point_normalized<K, L, T, level, hs>(v[0], v[1], v[2], yp, gp, hp);
         else
-            block<K, L, T, level, hs>(x, y, z, b, sy, offset<g>(sg, 0), offset<h>(sh, 0));
-        blocked_to_rows(sy, b, W::ylm, ylm + p * W::ylm);
-        if constexpr (g) blocked_to_rows(sg, b, W::grad, grad + p * W::grad);
-        if constexpr (h) blocked_to_rows(sh, b, W::hess, hess + p * W::hess);
+            point<K, L, T, level, hs>(v[0], v[1], v[2], yp, gp, hp);
     }
     return bad;
 }

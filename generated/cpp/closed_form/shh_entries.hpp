@@ -21,8 +21,9 @@
 //     bool sh_hessian_normalized<L, T>(T x, T y, T z, T* ylm, T* grad, T* hess);
 //       returns false for a zero, NaN or Inf input, and then every output is NaN.
 //   Batches: AoS xyz = x0 y0 z0 x1 ..., point p's outputs at ylm + p*L*L, grad + 3*p*L*L, hess + 9*p*L*L
-//   (the layout of NumPy (N, L*L[, 3[, 3]]) arrays). They run the blocked SIMD kernels on blocks of B
-//   points and transpose each block into the rows in cache:
+//   (the layout of NumPy (N, L*L[, 3[, 3]]) arrays). They run the SIMD kernels on one register of
+//   points at a time and transpose the outputs into the rows in registers, a degree (or, for small
+//   L, the whole band) at a time while it is in L1 (shh_runtime.hpp: RowTiles):
 //     void sh_hessian_batch<L, T>(const T* xyz, std::size_t n, T* ylm, T* grad, T* hess);
 //     std::size_t sh_hessian_normalized_batch<L, T>(...same...);   any input, as _normalized; returns
 //       the number of rows that were zero, NaN or Inf (their outputs are all NaN).
