@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <type_traits>
 #include <utility>
 #if defined(__AVX512F__) && (defined(__GNUC__) || defined(__clang__))
@@ -645,10 +646,11 @@ SHH_ALWAYS_INLINE inline void degree_end(RowTiles<T, hs, L>& out, Degree<l>) {
 // The AoS entry points (xyz = x0 y0 z0 x1 ..., point p's outputs in rows at p * Q) run the SIMD
 // kernels on W points at a time (one register; three loads and shuffles for the coordinates)
 // into RowTiles, which transposes the outputs into the rows in registers, a degree or the whole
-// band at a time while they are in L1; the last n % W points one by one. The same outputs as the
-// per-point entries (bit for bit unless the compiler contracts to FMA differently in SIMD and
-// scalar code), every output byte written (up to W - 1 extra stores per tile row inside a
-// row, overwritten later). Returns the number of rows that were zero, NaN or Inf (normalising
+// band at a time while they are in L1; the last n % W points go in one more register, padded,
+// so that every point gets the same vector arithmetic (FMA contraction may round scalar code
+// differently). Bit for bit the blocked entries' outputs where the compiler does not contract
+// to FMA; every output byte written (up to W - 1 extra stores per tile row inside a row,
+// overwritten later). Returns the number of rows that were zero, NaN or Inf (normalising
 // entries; their outputs are NaN).
 template <class K, int L, typename T, Level level, Hessians hs, bool normalize>
 inline std::size_t rows(const T* SHH_RESTRICT xyz, std::size_t n, T* SHH_RESTRICT ylm, T* SHH_RESTRICT grad,
@@ -663,24 +665,45 @@ inline std::size_t rows(const T* SHH_RESTRICT xyz, std::size_t n, T* SHH_RESTRIC
         constexpr std::size_t lanes = sizeof(V) / sizeof(T);
         AnyInvalid<T> invalid;
         RowTiles<T, hs, L> out;  // (its buffers are not initialised: every entry is written before it is read)
-        for (; p + lanes <= n; p += lanes) {
+        // W points from src (x y z each) into rows at yp, gp, hp
+        const auto one_register = [&](const T* src, T* yp, T* gp, T* hp) SHH_ALWAYS_INLINE {
             V x, y, z;
-            deinterleave3(xyz + 3 * p, x, y, z);
+            deinterleave3(src, x, y, z);
             V gs = V{} + T(1), hsc = V{} + T(1);
             if constexpr (normalize) {
                 const auto u = to_unit<T>(x, y, z);
                 invalid.add(u.q);
                 x = u.x, y = u.y, z = u.z, gs = u.inv_r, hsc = u.inv_r * u.inv_r;
             }
-            out.ylm = ylm + p * W::ylm;
-            out.grad = offset<g>(grad, p * W::grad);
-            out.hess = offset<h>(hess, p * W::hess);
+            out.ylm = yp;
+            out.grad = gp;
+            out.hess = hp;
             out.grad_scale = gs;
             out.hess_scale = hsc;
             K::template run<L, T, level>(x, y, z, out);
+        };
+        for (; p + lanes <= n; p += lanes)
+            one_register(xyz + 3 * p, ylm + p * W::ylm, offset<g>(grad, p * W::grad), offset<h>(hess, p * W::hess));
+        if (p < n) {
+            // the last r < W points in one more register (the other lanes at (0, 0, 1)), its rows
+            // through a scratch: every point gets the same vector arithmetic, wherever it sits
+            const std::size_t r = n - p;
+            T pad[3 * lanes];
+            for (std::size_t j = 0; j < lanes; ++j) pad[3 * j] = pad[3 * j + 1] = T(0), pad[3 * j + 2] = T(1);
+            std::memcpy(pad, xyz + 3 * p, 3 * r * sizeof(T));
+            constexpr std::size_t per_point = W::ylm + W::grad + W::hess;
+            const std::unique_ptr<T[]> scratch(new T[lanes * per_point]);
+            T* const sy = scratch.get();
+            T* const sg = sy + lanes * W::ylm;
+            T* const sh = sg + lanes * W::grad;
+            one_register(pad, sy, offset<g>(sg, 0), offset<h>(sh, 0));
+            std::memcpy(ylm + p * W::ylm, sy, r * W::ylm * sizeof(T));
+            if constexpr (g) std::memcpy(grad + p * W::grad, sg, r * W::grad * sizeof(T));
+            if constexpr (h) std::memcpy(hess + p * W::hess, sh, r * W::hess * sizeof(T));
+            p = n;
         }
         if (normalize && invalid.any())
-            for (std::size_t q = 0; q < p; ++q) {
+            for (std::size_t q = 0; q < n; ++q) {
                 const T* v = xyz + 3 * q;
                 if (valid(v[0], v[1], v[2])) continue;
                 ++bad;
