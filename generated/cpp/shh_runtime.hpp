@@ -538,20 +538,26 @@ SHH_ALWAYS_INLINE inline void transpose_tile(const T* SHH_RESTRICT s, std::size_
 #if SHH_SIMD_BYTES
 // Lane j of x, y, z = src[3j], src[3j + 1], src[3j + 2] (W points of an AoS array): three vector
 // loads and two shuffles per coordinate (scalar inserts would stall the store forwarding).
+#ifdef SHH_HAS_SHUFFLE
 template <std::size_t o, class V, std::size_t... j>
 SHH_ALWAYS_INLINE inline V every_third(V a, V b, V c, std::index_sequence<j...>) {
     constexpr int W = int(sizeof...(j));
     const V ab = __builtin_shufflevector(a, b, (int(3 * j + o) < 2 * W ? int(3 * j + o) : 0)...);
     return __builtin_shufflevector(ab, c, (int(3 * j + o) < 2 * W ? int(j) : W + int(3 * j + o) - 2 * W)...);
 }
+#endif
 
 template <typename T, class V>
 SHH_ALWAYS_INLINE inline void deinterleave3(const T* src, V& x, V& y, V& z) {
     constexpr std::size_t W = sizeof(V) / sizeof(T);
+#ifdef SHH_HAS_SHUFFLE
     const V a = load<V>(src), b = load<V>(src + W), c = load<V>(src + 2 * W);
     x = every_third<0>(a, b, c, std::make_index_sequence<W>{});
     y = every_third<1>(a, b, c, std::make_index_sequence<W>{});
     z = every_third<2>(a, b, c, std::make_index_sequence<W>{});
+#else
+    for (std::size_t j = 0; j < W; ++j) x[j] = src[3 * j], y[j] = src[3 * j + 1], z[j] = src[3 * j + 2];
+#endif
 }
 #endif
 
@@ -605,6 +611,11 @@ struct RowTiles {
     // takes only its first count % W (all W where the row goes on: later outputs overwrite them)
     template <std::size_t count, std::size_t Q, std::size_t q0>
     SHH_ALWAYS_INLINE static void to_rows(const T* SHH_RESTRICT buf, T* SHH_RESTRICT rows) {
+#ifndef SHH_HAS_SHUFFLE
+        // (a compiler without __builtin_shufflevector, GCC < 12: element by element)
+        for (std::size_t k = 0; k < count; ++k)
+            for (std::size_t j = 0; j < W; ++j) rows[j * Q + q0 + k] = buf[k * W + j];
+#else
         constexpr std::size_t tail = count % W, c = count - tail;
         for (std::size_t k = 0; k < c; k += W) transpose_tile<T, W>(buf + k * W, Q, rows + q0 + k);
         if constexpr (tail != 0) {
@@ -618,6 +629,7 @@ struct RowTiles {
                     std::memcpy(rows + j * Q + q0 + c, &v[j], tail * sizeof(T));
             }
         }
+#endif
     }
     // harmonics first .. first + count - 1 (outputs per harmonic: 1, 3, H) into the rows
     template <std::size_t first, std::size_t count>
