@@ -514,10 +514,10 @@ SHH_ALWAYS_INLINE inline void transpose_stages(V (&v)[W]) {
     }
 }
 
-// Stores v at dst (any alignment of T).
+// Stores v at dst (any alignment of T; may_alias: the rows are read as T).
 template <typename T, class V>
 SHH_ALWAYS_INLINE inline void store_unaligned(T* dst, V v) {
-    typedef T unaligned __attribute__((vector_size(sizeof(V)), aligned(alignof(T))));
+    typedef T unaligned __attribute__((vector_size(sizeof(V)), aligned(alignof(T)), may_alias));
     *reinterpret_cast<unaligned*>(dst) = v;
 }
 
