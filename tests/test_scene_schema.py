@@ -394,7 +394,7 @@ BAD_SCENES = [
     ("material-unknown-key", plane("material = { roughness = 0.5 }\n"),
      ["receivers[0].material.roughness: unknown key"]),
     ("unknown-receiver-type", scene_text(receivers=_replace(PLANE, '"plane"', '"cube"')),
-     ['receivers[0].type: must be "plane" or "sphere", got "cube"']),
+     ['receivers[0].type: must be "plane", "sphere" or "mesh", got "cube"']),
     ("missing-receiver-type", scene_text(receivers=_replace(PLANE, 'type = "plane"\n', "")),
      ["receivers[0].type: required key missing"]),
     ("plane-with-sphere-key", plane("radius = 2\n"),

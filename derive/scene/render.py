@@ -1,6 +1,7 @@
 """Camera rays, receivers, shading from SH lighting, tone mapping and image files.
 
-Receivers are analytic planes and spheres.  A pixel is shaded when its first hit is a
+Receivers are analytic planes and spheres, and triangle meshes (:mod:`.meshes`: Embree rays,
+hit points recomputed in double precision, interpolated vertex normals).  A pixel is shaded when its first hit is a
 receiver point inside the grid domain; pixels that see a light show its radiance, and all
 others are background.  Only shaded pixels enter the error figures.
 
@@ -19,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import lighting
-from .schema import Plane, Sphere
+from . import lighting, meshes
+from .schema import Mesh, Plane, Sphere
 
 _EPS = 1e-9
 
@@ -84,10 +85,18 @@ def trace(scene) -> Hits:
     best = np.full(n_pix, np.inf)
     what = np.full(n_pix, -1)                         # receiver k, or -(light j) - 2
     for k, rec in enumerate(scene.receivers):
+        if isinstance(rec, Mesh):
+            continue
         t = _sphere_hit(eye, dirs, rec.center, rec.radius) if isinstance(rec, Sphere) else \
             _plane_hit(eye, dirs, rec.point, rec.normal)
         closer = t < best
         best[closer], what[closer] = t[closer], k
+    mesh_ids = [k for k, rec in enumerate(scene.receivers) if isinstance(rec, Mesh)]
+    t, which, _, mesh_normal = meshes.first_hits(
+        [scene.receivers[k].soup for k in mesh_ids], eye, dirs)
+    on_mesh_first = t < best
+    best[on_mesh_first] = t[on_mesh_first]
+    what[on_mesh_first] = np.asarray(mesh_ids, np.int64)[which[on_mesh_first]]
     for j, light in enumerate(scene.lights):
         t = _sphere_hit(eye, dirs, light.center, light.radius)
         closer = t < best
@@ -104,11 +113,13 @@ def trace(scene) -> Hits:
         if isinstance(rec, Sphere):
             nk = p[sel] - np.asarray(rec.center)
             normal[sel] = nk / np.linalg.norm(nk, axis=1, keepdims=True)
+        elif isinstance(rec, Mesh):
+            normal[sel] = mesh_normal[shaded[sel]]
         else:
             normal[sel] = np.asarray(rec.normal, float)
     view = dirs[shaded]
     facing = np.einsum("ij,ij->i", view, normal)
-    normal[facing > 0] *= -1                           # planes are lit on the side the camera sees
+    normal[facing > 0] *= -1                           # planes and meshes are lit on the side the camera sees
     cos = -np.einsum("ij,ij->i", view, normal)
     reflected = view + 2 * cos[:, None] * normal
     reflected /= np.linalg.norm(reflected, axis=1, keepdims=True)
@@ -127,6 +138,8 @@ def cells_meeting_receivers(receivers):
                 n = np.asarray(rec.normal, float)
                 dist = np.abs((centre - np.asarray(rec.point)) @ n)
                 out |= dist <= np.abs(half) @ np.abs(n) + slack
+            elif isinstance(rec, Mesh):
+                out[~out] = meshes.cells_meeting(rec.soup, lo[~out], hi[~out])
             else:
                 c = np.asarray(rec.center, float)
                 nearest = np.linalg.norm(np.clip(c, lo, hi) - c, axis=1)

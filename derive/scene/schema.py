@@ -4,7 +4,7 @@ A scene file has a ``[camera]``, an optional ``[sh]`` (SH band selection),
 a ``[grid]`` (the adaptive interpolation grid's box and refinement
 settings), optional ``[outputs]``, spherical lights given one by one in
 ``[[lights]]`` and/or as lattices in ``[[light_arrays]]``, and receivers
-(planes and spheres with a Phong material) in ``[[receivers]]``.  Every key,
+(planes, spheres and triangle meshes with a Phong material) in ``[[receivers]]``.  Every key,
 type, default and constraint is listed in ``scenes/schema.md``.
 
 Validation is strict: unknown keys are errors (with a spelling suggestion),
@@ -23,9 +23,11 @@ import difflib
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 from typing import Any, Final, Union
+
+import numpy as np
 
 from ..conventions import MAX_BANDS
 from . import interpolation
@@ -36,7 +38,7 @@ except ImportError:  # Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
 __all__ = [
-    "SceneError", "Light", "Material", "Plane", "Sphere", "Receiver", "Camera",
+    "SceneError", "Light", "Material", "Plane", "Sphere", "Mesh", "Receiver", "Camera",
     "SHSettings", "GridSettings", "IrradiancePoint", "Outputs", "Scene",
     "parse_scene", "load_scene", "packaged_scenes", "SCENES_DIR",
     "MAX_LIGHTS", "MAX_BANDS", "MAX_DEPTH", "MAX_IMAGE_SIZE",
@@ -51,7 +53,8 @@ MAX_DEPTH: Final = 10
 MAX_IMAGE_SIZE: Final = 4096
 GRID_MODES: Final = ("adaptive", "uniform", "none")
 METRICS: Final = ("diagonal", "eigen_absolute", "eigen_relative")   # derive.scene.grid.METRICS
-RECEIVER_TYPES: Final = ("plane", "sphere")
+RECEIVER_TYPES: Final = ("plane", "sphere", "mesh")
+MESH_SHAPES: Final = ("icosphere", "torus")                         # derive.scene.meshes.SHAPES
 # sin of the angle below which camera.up counts as parallel to the view
 # direction: the camera basis (up x forward) would be numerically meaningless.
 PARALLEL_SIN_TOLERANCE: Final = 1e-6
@@ -104,7 +107,21 @@ class Sphere:
     material: Material
 
 
-Receiver = Union[Plane, Sphere]
+@dataclass(frozen=True)
+class Mesh:
+    """A triangle mesh (:mod:`derive.scene.meshes`): ``source`` says where it came from (the
+    resolved file path, or the shape and its parameters); ``soup`` holds the triangles."""
+    name: str
+    source: str
+    soup: Any = field(compare=False, repr=False)
+    material: Material
+
+    @property
+    def triangles(self) -> int:
+        return len(self.soup.faces)
+
+
+Receiver = Union[Plane, Sphere, Mesh]
 
 
 @dataclass(frozen=True)
@@ -471,6 +488,8 @@ MATERIAL_KEYS: Final = ("albedo", "specular", "exponent")
 RECEIVER_KEYS: Final = {
     "plane": ("type", "name", "point", "normal", "material"),
     "sphere": ("type", "name", "center", "radius", "material"),
+    "mesh": ("type", "name", "file", "shape", "subdivisions", "minor_radius", "sections",
+             "scale", "translate", "material"),
 }
 TOP_KEYS: Final = ("name", "description", "camera", "sh", "grid", "outputs",
                    "lights", "light_arrays", "receivers")
@@ -648,19 +667,73 @@ def _read_material(receiver: _Table) -> Material:
     return Material(albedo=albedo, specular=specular, exponent=exponent if glossy else None)
 
 
-def _read_receiver(entry: Any, where: _Where, index: int) -> Receiver:
+RECEIVER_TYPES_EXPECTED: Final = '"plane", "sphere" or "mesh"'
+
+
+def _other_kinds_hints(kind: str) -> dict[str, str]:
+    """For each key of another receiver type: which types it belongs to."""
+    owners: dict[str, list[str]] = {}
+    for other in RECEIVER_TYPES:
+        if other != kind:
+            for k in RECEIVER_KEYS[other]:
+                if k not in RECEIVER_KEYS[kind]:
+                    owners.setdefault(k, []).append(other)
+    return {k: f"not a key of a {kind} receiver; it belongs to {' and '.join(o)} receivers"
+            for k, o in owners.items()}
+
+
+def _read_mesh(t: _Table, name: str, base_dir: Path) -> Mesh:
+    from . import meshes
+    has_file, has_shape = "file" in t, "shape" in t
+    if has_file == has_shape:
+        raise t.where.error('a mesh needs exactly one of "file" (a mesh file) and "shape" '
+                            f'({" or ".join(json.dumps(s) for s in MESH_SHAPES)}), got '
+                            + ("both" if has_file else "neither"))
+    scale = _number(t, "scale", POSITIVE, 1.0)
+    translate = _vec3(t, "translate", (0.0, 0.0, 0.0))
+    if has_file:
+        for key in ("subdivisions", "minor_radius", "sections"):
+            if key in t:
+                raise t.at(key).error('a parameter of procedural shapes; a mesh from a "file" takes '
+                                      'only "scale" and "translate"')
+        relative = _string(t, "file", non_empty=True)
+        path = Path(relative) if Path(relative).is_absolute() else base_dir / relative
+        if path.suffix.lower() not in meshes.SUFFIXES:
+            raise t.at("file").error(f"must name a mesh file ({', '.join(meshes.SUFFIXES)}), got "
+                                     f"{_show(relative)}")
+        try:
+            soup = meshes.load_file(path, scale, translate)
+        except meshes.MeshLoadError as exc:
+            raise t.at("file").error(str(exc)) from None
+        source = str(path)
+    else:
+        shape = _choice(t, "shape", MESH_SHAPES)
+        allowed = {"icosphere": ("subdivisions",), "torus": ("minor_radius", "sections")}[shape]
+        for key in ("subdivisions", "minor_radius", "sections"):
+            if key in t and key not in allowed:
+                raise t.at(key).error(f"not a parameter of the {shape} (it takes {', '.join(allowed)})")
+        subdivisions = _integer(t, "subdivisions", 0, 7, 3)
+        minor = _number(t, "minor_radius", _Range(0.0, 1.0), 0.25)
+        sections = _integer(t, "sections", 3, 1024, 64)
+        soup = meshes.procedural(shape, subdivisions, minor, sections, scale, translate)
+        params = f"subdivisions={subdivisions}" if shape == "icosphere" else \
+            f"minor_radius={minor!r}, sections={sections}"
+        source = f"{shape}({params}), scale {scale!r}, translate {_show(list(translate))}"
+    return Mesh(name=name, source=source, soup=soup, material=_read_material(t))
+
+
+def _read_receiver(entry: Any, where: _Where, index: int, base_dir: Path) -> Receiver:
     if not isinstance(entry, dict):
         raise where.error(f"must be a table, got {_show(entry)}")
     if "type" not in entry:
-        raise where.key("type").error('required key missing (expected "plane" or "sphere")')
+        raise where.key("type").error(f"required key missing (expected {RECEIVER_TYPES_EXPECTED})")
     kind = entry["type"]
     if kind not in RECEIVER_TYPES or not isinstance(kind, str):
-        raise where.key("type").error(f'must be "plane" or "sphere", got {_show(kind)}')
-    other = "sphere" if kind == "plane" else "plane"
-    hints = {k: f"not a key of a {kind} receiver; it belongs to {other} receivers"
-             for k in RECEIVER_KEYS[other] if k not in RECEIVER_KEYS[kind]}
-    t = _Table(entry, where, RECEIVER_KEYS[kind], hints)
+        raise where.key("type").error(f"must be {RECEIVER_TYPES_EXPECTED}, got {_show(kind)}")
+    t = _Table(entry, where, RECEIVER_KEYS[kind], _other_kinds_hints(kind))
     name = _string(t, "name", f"{kind}{index}", non_empty=True)
+    if kind == "mesh":
+        return _read_mesh(t, name, base_dir)
     if kind == "plane":
         return Plane(name=name, point=_vec3(t, "point"),
                      normal=_unit(_vec3(t, "normal"), t.at("normal")),
@@ -669,11 +742,11 @@ def _read_receiver(entry: Any, where: _Where, index: int) -> Receiver:
                   radius=_number(t, "radius", POSITIVE), material=_read_material(t))
 
 
-def _read_receivers(top: _Table) -> tuple[Receiver, ...]:
+def _read_receivers(top: _Table, base_dir: Path) -> tuple[Receiver, ...]:
     receivers: list[Receiver] = []
     seen: dict[str, int] = {}
     for i, (entry, where) in enumerate(_table_array(top, "receivers")):
-        receiver = _read_receiver(entry, where, i)
+        receiver = _read_receiver(entry, where, i, base_dir)
         if receiver.name in seen:
             raise where.key("name").error(
                 f"duplicate receiver name {_show(receiver.name)} "
@@ -736,7 +809,7 @@ def _check_light_clear_of_receiver(light: Light, where: _Where,
                 f"{_show(receiver.name)} through {_show(list(receiver.point))} with normal "
                 f"{_show(list(receiver.normal))}; distance {d:.6g} <= radius); "
                 f"lights must not touch receivers")
-    else:
+    elif isinstance(receiver, Sphere):
         d = math.dist(light.center, receiver.center)
         if not d > light.radius + receiver.radius:
             raise where.error(
@@ -754,8 +827,24 @@ def _default_name(source: str) -> str:
     return "scene" if source.startswith("<") else PurePath(source).stem
 
 
-def parse_scene(text: str, source: str = "<string>") -> Scene:
-    """Parse and validate TOML scene text; ``source`` prefixes every error."""
+def _check_lights_clear_of_mesh(lights: list[tuple[Light, _Where]], receiver: Mesh, index: int) -> None:
+    from . import meshes
+    d = meshes.distance_within(receiver.soup, [l.center for l, _ in lights], [l.radius for l, _ in lights])
+    touching = np.flatnonzero(np.isfinite(d))
+    if len(touching):
+        light, where = lights[touching[0]]
+        raise where.error(
+            f"{_describe_light(light)} intersects receivers[{index}] (mesh {_show(receiver.name)}, "
+            f"{receiver.source}; distance {d[touching[0]]:.6g} <= radius); lights must not touch receivers")
+
+
+def parse_scene(text: str, source: str = "<string>", base_dir: str | os.PathLike[str] | None = None) -> Scene:
+    """Parse and validate TOML scene text; ``source`` prefixes every error.  Mesh files are
+    found relative to ``base_dir`` (default: the folder of ``source`` when it names a file,
+    else the working directory)."""
+    if base_dir is None:
+        base_dir = "." if source.startswith("<") else PurePath(source).parent
+    base_dir = Path(base_dir)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -768,11 +857,15 @@ def parse_scene(text: str, source: str = "<string>") -> Scene:
     grid = _read_grid(top)
     outputs = _read_outputs(top)
     lights = _read_all_lights(top)
-    receivers = _read_receivers(top)
+    receivers = _read_receivers(top, base_dir)
     for light, where in lights:
         _check_light_outside_grid(light, where, grid)
         for index, receiver in enumerate(receivers):
-            _check_light_clear_of_receiver(light, where, receiver, index)
+            if not isinstance(receiver, Mesh):
+                _check_light_clear_of_receiver(light, where, receiver, index)
+    for index, receiver in enumerate(receivers):
+        if isinstance(receiver, Mesh):
+            _check_lights_clear_of_mesh(lights, receiver, index)
     return Scene(name=name, description=description, source=source, camera=camera,
                  sh=sh, grid=grid, outputs=outputs,
                  lights=tuple(light for light, _ in lights), receivers=receivers)
