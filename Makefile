@@ -49,7 +49,7 @@ interpolation-order: $(STAMP)
 	$(BIN)/shh interpolation-order --out paper_checks/interpolation_order.md --plot paper_checks/interpolation_order
 
 ## the example scenes: uniform vs adaptive lighting grid at equal construction time, with images
-SCENES := default few_large_lights many_small_lights close_light
+SCENES := default few_large_lights many_small_lights close_light paper_scale
 scenes: $(STAMP)
 	rm -rf paper_checks/scenes
 	$(BIN)/shh scene $(SCENES) --compare --sweep=-1,1 --images paper_checks/scenes --image-link scenes \

@@ -111,15 +111,15 @@ def test_json_schema(results):
             assert {"l", "m", "point"} <= set(row["counterexample"])
 
 
-def test_output_is_the_same_under_any_hash_seed(tmp_path):
-    outs = []
-    for seed in ("0", "12345"):
-        out = tmp_path / f"audit-{seed}.md"
-        env = dict(os.environ, PYTHONHASHSEED=seed)
-        subprocess.run([sys.executable, "-m", "derive.cli", "audit", "--lmax", "3", "--out", str(out)],
-                       check=True, env=env, cwd=ROOT)
-        outs.append(out.read_bytes())
-    assert outs[0] == outs[1]
+def test_output_is_the_same_under_any_hash_seed(tmp_path, results):
+    # this process (its own hash seed; the fixture's exact derivatives are cached, so the run is
+    # quick) against a fresh process under a fixed, different seed
+    seed = "54321" if os.environ.get("PYTHONHASHSEED") == "12345" else "12345"
+    out = tmp_path / f"audit-{seed}.md"
+    env = dict(os.environ, PYTHONHASHSEED=seed)
+    subprocess.run([sys.executable, "-m", "derive.cli", "audit", "--lmax", "3", "--out", str(out)],
+                   check=True, env=env, cwd=ROOT)
+    assert out.read_bytes() == to_markdown(run_audit(3), 3).encode("utf-8")
 
 
 # --- the machinery itself can fail -------------------------------------------------

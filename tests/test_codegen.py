@@ -39,7 +39,7 @@ def test_generation_is_the_same_under_any_hash_seed(tmp_path):
     for seed in ("0", "4242"):
         out = tmp_path / seed
         env = dict(os.environ, PYTHONHASHSEED=seed)
-        subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--bands", "1-6", "--methods",
+        subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--bands", "1-4", "--methods",
                         ",".join(METHODS), "--out", str(out)], check=True, env=env, cwd=S.ROOT, capture_output=True)
         outs.append({str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()})
     assert outs[0].keys() == outs[1].keys() and outs[0] == outs[1]

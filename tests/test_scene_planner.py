@@ -246,7 +246,12 @@ def test_packaged_scenes_are_listed_and_cover_the_issue(capsys):
     listed = capsys.readouterr().out.split()
     assert listed == packaged_scenes() and "default" in listed and len(listed) >= 4
     scenes = [load_scene(name) for name in listed]
-    assert max(len(s.lights) for s in scenes) == 256
+    assert 256 in [len(s.lights) for s in scenes]
+    # one at the paper's scale: >= 2,000 lights, >= 100K triangles, 1024x768, L = 4
+    from derive.scene.schema import Mesh
+    paper = [s for s in scenes if len(s.lights) >= 2000 and (s.camera.width, s.camera.height) == (1024, 768)
+             and s.sh.bands == 4 and sum(r.triangles for r in s.receivers if isinstance(r, Mesh)) >= 100_000]
+    assert [s.name for s in paper] == ["paper_scale"]
     radii = [l.radius for s in scenes for l in s.lights]
     assert max(radii) / min(radii) > 10
     # a light close to a receiver: within a few radii of a plane

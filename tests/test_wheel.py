@@ -49,9 +49,9 @@ def fresh(tmp_path_factory):
     """(the fresh environment's bin folder, a work folder outside the checkout, its environment)."""
     base = tmp_path_factory.mktemp("wheel")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
-    # the wheel's extension at -O1: this file checks what the wheel carries and that it runs; the
+    # the wheel's extension at -O0: this file checks what the wheel carries and that it runs; the
     # install build (-O3) is what every other test and the bench use
-    build_env = dict(env, SHH_NATIVE_FLAGS="-O1 -march=native")
+    build_env = dict(env, SHH_NATIVE_FLAGS="-O0")
     run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(base / "dist"),
          str(S.ROOT)], base, build_env)
     wheels = sorted((base / "dist").glob("shh-*.whl"))
