@@ -8,17 +8,22 @@ import sys
 DEFAULT_LMAX = 8
 
 
-def positive_int(name: str):
-    """argparse type for an option that takes an integer >= 1 (the message names the option)."""
+def positive_int(name: str, least: int = 1):
+    """argparse type for an option that takes an integer >= ``least`` (the message names the option)."""
+    kind = "a positive" if least == 1 else "a non-negative" if least == 0 else "an"
     def parse(text: str) -> int:
         try:
             value = int(text, 10)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be at least 1, got {value}")
+            raise argparse.ArgumentTypeError(f"{name} must be {kind} integer, got {text!r}") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"{name} must be at least {least}, got {value}")
         return value
     return parse
+
+
+def non_negative_int(name: str):
+    return positive_int(name, least=0)
 
 
 positive_bound = positive_int("--lmax")
@@ -203,7 +208,7 @@ def cmd_scene(args) -> int:
         sweep = () if args.sweep is None else \
             tuple(depth + k for k in args.sweep if 0 <= depth + k <= scene.grid.max_depth)
         results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep,
-                                    repeats=args.repeats))
+                                    repeats=args.repeats, threads=args.threads))
         if results[-1].images is not None:
             print(f"shh scene: wrote images under {images}", file=sys.stderr)
     payload = results[0] if len(results) == 1 else results
@@ -322,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
     scene.add_argument("--repeats", type=positive_int("--repeats"), default=3,
                        help="with --compare: the uniform grid's time is the median of N builds and the adaptive grid "
                             "reported is the median of N builds with that budget (default 3)")
+    scene.add_argument("--threads", type=non_negative_int("--threads"), default=1, metavar="N",
+                       help="threads of the lighting kernel (grid vertices and the reference image); 0: all cores "
+                            "(default 1)")
     scene.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
     scene.add_argument("--out", metavar="PATH", default=None, help="write the report to PATH instead of standard output")
     scene.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")

@@ -369,3 +369,26 @@ def test_json_has_the_readme_schema():
                                           "adaptive_equal_vertices"}
     assert data["plan"][0] == dataclasses.asdict(result.plan[0])
     assert json.loads(report.to_json([result, result])) == [data, data]
+    assert data["threads"] == 1
+    cost = data["vertex_cost"]
+    assert set(cost) == {"vertices", "lights", "threads", "gradient_us", "hessian_us", "hessian_over_gradient",
+                         "gradient_pairs_per_second", "hessian_pairs_per_second"}
+    assert cost["lights"] == result.lights and cost["vertices"] > 0
+    assert cost["hessian_over_gradient"] == pytest.approx(cost["hessian_us"] / cost["gradient_us"])
+    assert cost["gradient_pairs_per_second"] == pytest.approx(
+        cost["vertices"] * cost["lights"] / (cost["gradient_us"] * 1e-6 * cost["vertices"]))
+    assert "light-vertex pairs per second" in report.to_markdown([result], compare=True)
+
+
+def test_threads_give_the_same_grid_bit_for_bit():
+    """The lighting kernel splits points over threads; each point's sum is one thread's, in one order."""
+    scene = tiny(mode="uniform")
+    one, two = simulate.run(scene, threads=1), simulate.run(scene, threads=2)
+    assert one.uniform.error == two.uniform.error and two.threads == 2
+    plan = planner.make_plan(scene)
+    kernels = lighting.KernelCalls()
+    grids = [simulate._builder(scene, plan, kernels, None, threads).uniform(scene.grid.uniform_depth)
+             for threads in (1, 2, 0)]
+    for g in grids[1:]:
+        np.testing.assert_array_equal(g.values, grids[0].values)
+        np.testing.assert_array_equal(g.gradients, grids[0].gradients)

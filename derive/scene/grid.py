@@ -225,7 +225,7 @@ class GridBuilder:
 
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
                  bands: int, band_weights: np.ndarray, keep: Callable, cull: Optional[tuple],
-                 progress=None, scheme: str = interpolation.DEFAULT, metric: str = "diagonal"):
+                 progress=None, scheme: str = interpolation.DEFAULT, metric: str = "diagonal", threads: int = 1):
         domain.check()
         self.scheme = interpolation.check_scheme(scheme)
         if metric not in METRICS:
@@ -233,7 +233,7 @@ class GridBuilder:
         self.metric = metric
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
-        self.progress = progress
+        self.progress, self.threads = progress, threads
         self._reduce = hessian_reducer(band_weights) if metric == "diagonal" else eigenvalue_reducer(band_weights)
         self._reduce_values = value_reducer(band_weights)
         self._reset()
@@ -322,7 +322,7 @@ class GridBuilder:
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
                                        support=self._support(new_lattice), cull=self.cull,
                                        reduce_hessian=self._reduce, diagonal=self.metric == "diagonal",
-                                       progress=self.progress)
+                                       progress=self.progress, threads=self.threads)
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
             self.skipped += sample.skipped_pairs

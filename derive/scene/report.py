@@ -50,6 +50,10 @@ def _grid_row(name: str, g: GridResult) -> str:
             f"{leaves} | {_fmt_bytes(s.bytes)} | {depths} | {stopped_by} |")
 
 
+def _threads(n: int) -> str:
+    return "all cores" if n == 0 else f"{n} thread" + ("s" if n > 1 else "")
+
+
 def _scene_markdown(r: SceneResult, image_root: Optional[str]) -> list:
     if r.has_image:
         what = (f"{r.image[0]}x{r.image[1]} pixels ({r.shaded_pixels} shaded), L = {r.bands} bands; "
@@ -82,6 +86,13 @@ def _scene_markdown(r: SceneResult, image_root: Optional[str]) -> list:
                     f"estimate {'does' if e.error.rmse < u.error.rmse else 'does not'} place vertices better than the "
                     f"uniform grid; a vertex of the adaptive grid costs {per:.2f}x one of the uniform grid "
                     f"(Hessian level, coarse vertices that see more lights, refinement passes).", ""]
+        if r.vertex_cost is not None:
+            v = r.vertex_cost
+            out += [f"One vertex's lighting, measured on {v.vertices} vertices with all {v.lights} lights and no "
+                    f"skipping ({_threads(v.threads)}): {v.gradient_us:.3g} µs at the gradient level, "
+                    f"{v.hessian_us:.3g} µs at the Hessian level ({100 * (v.hessian_over_gradient - 1):+.0f}%; the "
+                    f"paper reports +44-77%), that is {v.gradient_pairs_per_second:.3g} and "
+                    f"{v.hessian_pairs_per_second:.3g} light-vertex pairs per second.", ""]
         if r.sweep:
             out += ["Equal construction time at other budgets (uniform depth; PSNR in dB):", "",
                     "| uniform depth | build (s) | uniform vertices | uniform PSNR | adaptive vertices | adaptive PSNR | gain (dB) |",

@@ -10,6 +10,10 @@
      "claim": {...},                                # with --compare (Claim)
      "sweep": [{"uniform_depth", "uniform", "adaptive", "claim"}, ...],   # with --sweep
      "irradiance": [{"position", "normal", "exact", <grid>: RGB or null}, ...],
+     "threads",                                     # the lighting kernel's threads (0: all cores)
+     "vertex_cost": {"vertices", "lights", "threads", "gradient_us", "hessian_us",
+                     "hessian_over_gradient", "gradient_pairs_per_second",
+                     "hessian_pairs_per_second"},   # with --compare (VertexCost)
      "kernel_calls": {"<kernel>/L<bands>": {"calls", "points"}}, "plan": [{"topic", "choice", "reason"}],
      "images": {<picture>: file name, "error_scale_max": ...}}     # when images are written
 
@@ -125,6 +129,26 @@ class Claim:
 
 
 @dataclass(frozen=True)
+class VertexCost:
+    """One grid vertex's lighting at the gradient level (a uniform vertex) and at the Hessian
+    level (an adaptive vertex), every light, no skipping, measured on the same vertices."""
+    vertices: int
+    lights: int
+    threads: int
+    gradient_us: float
+    hessian_us: float
+    gradient_pairs_per_second: float
+    hessian_pairs_per_second: float
+
+    @property
+    def hessian_over_gradient(self) -> float:
+        return self.hessian_us / self.gradient_us
+
+    def to_dict(self) -> dict:
+        return {**_fields(self), "hessian_over_gradient": self.hessian_over_gradient}
+
+
+@dataclass(frozen=True)
 class SweepPoint:
     """The equal-time comparison at one uniform depth."""
     uniform_depth: int
@@ -171,6 +195,8 @@ class SceneResult:
     sweep: tuple = ()                             # SweepPoint per uniform depth, with --sweep
     irradiance: Optional[list] = None             # IrradianceResult, with outputs.irradiance
     images: Optional[dict] = None                 # picture -> file name, and error_scale_max
+    threads: int = 1                              # the lighting kernel's threads (0: all cores)
+    vertex_cost: Optional[VertexCost] = None      # with --compare
 
     @property
     def has_image(self) -> bool:
@@ -194,6 +220,9 @@ class SceneResult:
             out["sweep"] = [point.to_dict() for point in self.sweep]
         if self.irradiance is not None:
             out["irradiance"] = [point.to_dict() for point in self.irradiance]
+        out["threads"] = self.threads
+        if self.vertex_cost is not None:
+            out["vertex_cost"] = self.vertex_cost.to_dict()
         out["kernel_calls"] = self.kernel_calls
         out["plan"] = [{"topic": d.topic, "choice": d.choice, "reason": d.reason} for d in self.plan]
         if self.images is not None:

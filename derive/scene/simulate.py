@@ -22,7 +22,7 @@ from . import figures, lighting, render
 from .grid import GridBuilder, GridDomain
 from .planner import Plan, make_plan
 from .results import (Claim, GridResult, GridStatistics, ImageError, IrradianceResult, Runs, SceneResult,
-                      SweepPoint)
+                      SweepPoint, VertexCost)
 
 PIXEL_CHUNK = 4096
 
@@ -61,22 +61,22 @@ class BuildProgress:
 _QUIET = BuildProgress(enabled=False)
 
 
-def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress]) -> GridBuilder:
+def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], threads: int = 1) -> GridBuilder:
     domain = GridDomain(np.array(scene.grid.min), np.array(scene.grid.max), tuple(scene.grid.root),
                         scene.grid.max_depth)
     return GridBuilder(domain, kernels, lighting.Lights.from_scene(scene.lights), plan.bands,
                        plan.band_weights, render.cells_meeting_receivers(scene.receivers),
                        plan.cull, progress=None if progress is None else progress.advance,
-                       scheme=scene.grid.interpolation, metric=scene.grid.metric)
+                       scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads)
 
 
-def reference_radiance(scene, plan: Plan, hits, kernels, shader) -> np.ndarray:
+def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 1) -> np.ndarray:
     """Exact per-pixel SH lighting (every light, no grid), shaded."""
     lights = lighting.Lights.from_scene(scene.lights)
     out = np.zeros((len(hits.shaded), 3))
     for start in range(0, len(hits.shaded), PIXEL_CHUNK):
         rows = np.arange(start, min(start + PIXEL_CHUNK, len(hits.shaded)))
-        sample = lighting.evaluate(kernels, lights, hits.position[rows], plan.bands, Level.VALUE)
+        sample = lighting.evaluate(kernels, lights, hits.position[rows], plan.bands, Level.VALUE, threads=threads)
         out[rows] = shader.shade(hits, sample.values, rows)
     return out
 
@@ -125,13 +125,14 @@ class _Image:
 
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[BuildProgress] = None,
         kernels: Optional[lighting.KernelCalls] = None,
-        sweep: tuple = (), repeats: int = 1) -> SceneResult:
+        sweep: tuple = (), repeats: int = 1, threads: int = 1) -> SceneResult:
     """Simulate ``scene`` as planned; returns what it measured and writes images to ``images``
     when given.  ``progress``: a :class:`BuildProgress` (None: none).
     ``sweep`` (with ``compare``): further uniform depths, each compared with an adaptive grid
     of the same construction time.  ``repeats`` (with ``compare``): the uniform grid's time is
     the median of that many builds, and the adaptive grid reported is the median (by error)
-    of that many builds with that budget; the runs' figures are kept, to show the noise."""
+    of that many builds with that budget; the runs' figures are kept, to show the noise.
+    ``threads``: the lighting kernel's threads (grid vertices and the reference; 0: all cores)."""
     plan = make_plan(scene, compare=compare)
     kernels = lighting.KernelCalls() if kernels is None else kernels
     shader = render.Shader(scene, plan, kernels)
@@ -143,13 +144,13 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
     if render_image:
         hits = render.trace(scene)
         start = time.perf_counter()
-        ref_radiance = reference_radiance(scene, plan, hits, kernels, shader)
+        ref_radiance = reference_radiance(scene, plan, hits, kernels, shader, threads)
         reference_seconds = time.perf_counter() - start
         reference = render.tone_map(render.assemble(hits, ref_radiance, scene), scene.camera.exposure)
         pictures["reference"] = reference
         image = _Image(scene, hits, shader, reference, ref_radiance)
 
-    builder = _builder(scene, plan, kernels, progress)
+    builder = _builder(scene, plan, kernels, progress, threads)
     built, runs = {}, {}              # grid name -> Grid, Runs
     shaded = {}                       # grid name -> (radiance, leaves, seconds), once computed
     builds = repeats if compare else 1  # repeated builds only for the comparison
@@ -198,6 +199,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         if sweep:
             sweep_points = _sweep(scene, builder, sweep, image, grids, claim, bars, repeats)
     irradiance = irradiance_points(scene, plan, kernels, built) if scene.outputs.irradiance else None
+    cost = vertex_cost(builder, built["uniform"].positions) if compare else None
     kernel_calls = kernels.summary()
     files = None
     if images is not None and render_image:
@@ -212,7 +214,35 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         shaded_pixels=int(len(hits.shaded)) if render_image else None, reference_seconds=reference_seconds,
         adaptive_time_budget=budget, uniform=grids.get("uniform"), adaptive=grids.get("adaptive"),
         adaptive_equal_vertices=grids.get("adaptive_equal_vertices"), claim=claim,
-        sweep=tuple(sweep_points or ()), irradiance=irradiance, images=files)
+        sweep=tuple(sweep_points or ()), irradiance=irradiance, images=files, threads=threads,
+        vertex_cost=cost)
+
+
+VERTEX_COST_POINTS = 2048
+
+
+def vertex_cost(builder: GridBuilder, positions: np.ndarray) -> VertexCost:
+    """The lighting of one grid vertex at the gradient level (what a uniform vertex needs) and at
+    the Hessian level (an adaptive vertex: with the Hessian the builder's metric reads), every
+    light, no skipping, on the builder's threads: timed on the same (at most
+    VERTEX_COST_POINTS) vertices, the better of two runs each."""
+    pts = positions[:VERTEX_COST_POINTS]
+    kernels = lighting.KernelCalls(builder.kernels.backend)     # not counted with the scene's calls
+    seconds = {}
+    for name, level in (("gradient", Level.GRAD), ("hessian", Level.HESSIAN)):
+        best = math.inf
+        for _ in range(2):
+            start = time.perf_counter()
+            lighting.evaluate(kernels, builder.lights, pts, builder.bands, level,
+                              reduce_hessian=builder._reduce, diagonal=builder.metric == "diagonal",
+                              threads=builder.threads)
+            best = min(best, time.perf_counter() - start)
+        seconds[name] = best
+    pairs = len(pts) * len(builder.lights)
+    return VertexCost(vertices=len(pts), lights=len(builder.lights), threads=builder.threads,
+                      gradient_us=seconds["gradient"] / len(pts) * 1e6, hessian_us=seconds["hessian"] / len(pts) * 1e6,
+                      gradient_pairs_per_second=pairs / seconds["gradient"],
+                      hessian_pairs_per_second=pairs / seconds["hessian"])
 
 
 def _median_uniform(builder: GridBuilder, depth: int, repeats: int):
