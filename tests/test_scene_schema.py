@@ -365,16 +365,6 @@ BAD_SCENES = [
      ["lights: must be an array of tables ([[lights]]), got {center = [0, 0, 3]}"]),
     ("no-receivers", scene_text(receivers=""),
      ["scene.toml: receivers: the scene needs at least one receiver"]),
-    ("light-inside-domain", light("[0, 0, 3]", "[0, 0, 0.5]"),
-     ["scene.toml: lights[0]: the light (center [0.0, 0.0, 0.5], radius 0.5) reaches into "
-      "the grid domain grid.min..grid.max", "lights must lie outside it"]),
-    ("light-reaching-into-domain", light("[0, 0, 3]", "[0, 0, 1.4]"),
-     ["lights[0]: the light (center [0.0, 0.0, 1.4], radius 0.5) reaches into"]),
-    ("light-touching-domain", light("[0, 0, 3]", "[0, 0, 1.5]"),
-     ["lights[0]: the light (center [0.0, 0.0, 1.5], radius 0.5) reaches into"]),
-    ("array-light-inside-domain", array(min="[0, 0, 1.05]", max="[1, 1, 1.05]"),
-     ["scene.toml: light_arrays[0] light 0: the light (center [0.25, 0.25, 1.05], "
-      "radius 0.1) reaches into the grid domain"]),
     ("light-hits-plane", scene_text(receivers=_replace(PLANE, "[0, 0, -2]", "[0, 0, 3.2]")),
      ["lights[0]: the light (center [0.0, 0.0, 3.0], radius 0.5) intersects receivers[0] "
       '(plane "plane0"']),
@@ -499,6 +489,13 @@ def test_non_utf8_file_is_a_scene_error(tmp_path: Path):
     path.write_bytes(b'name = "caf\xe9"\n')
     with pytest.raises(SceneError, match=r"latin1\.toml: not UTF-8 text"):
         load_scene(path)
+
+
+@pytest.mark.parametrize("center", ["[0, 0, 0.5]", "[0, 0, 1.4]", "[0, 0, 1.5]"],
+                         ids=["inside", "reaching-in", "touching"])
+def test_lights_may_lie_in_the_grid_domain(center: str):
+    scene = parse(light("[0, 0, 3]", center))
+    assert scene.lights[0].center[2] == float(center.split(",")[2].rstrip("]"))
 
 
 @pytest.mark.parametrize("name", packaged_scenes())

@@ -234,6 +234,8 @@ class GridBuilder:
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
         self.progress, self.threads = progress, threads
+        # lights reaching into the domain: vertices may fall inside or next to them (lighting.evaluate's guard)
+        self.guard = lighting.lights_reaching(lights, domain.lo, domain.hi)
         self._reduce = hessian_reducer(band_weights) if metric == "diagonal" else eigenvalue_reducer(band_weights)
         self._reduce_values = value_reducer(band_weights)
         self._reset()
@@ -322,7 +324,7 @@ class GridBuilder:
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
                                        support=self._support(new_lattice), cull=self.cull,
                                        reduce_hessian=self._reduce, diagonal=self.metric == "diagonal",
-                                       progress=self.progress, threads=self.threads)
+                                       progress=self.progress, threads=self.threads, guard=self.guard)
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
             self.skipped += sample.skipped_pairs

@@ -290,7 +290,8 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
              support: Optional[np.ndarray] = None, cull: Optional[tuple] = None,
              reduce_hessian: Optional[Callable[[np.ndarray], np.ndarray]] = None, diagonal: bool = False,
              chunk: int = 1024, pair_batch: int = 2048,
-             progress: Optional[Callable[[int], None]] = None, threads: int = 1) -> LightingSample:
+             progress: Optional[Callable[[int], None]] = None, threads: int = 1,
+             guard: Optional[np.ndarray] = None) -> LightingSample:
     """Sum of all lights at ``points`` (M, 3), at ``level`` (a Level or its name: value, grad, hessian).
 
     ``cull`` = (peaks, tolerance) skips at each point the lights that :func:`skipped_lights`
@@ -303,14 +304,22 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
     With the compiled kernels (``kernels.native``) each chunk is one call of the generated C++
     lighting kernel (``shh_kernels.light_sum``, on ``threads`` threads), counted as one call of
     the level's SH kernel over the chunk's evaluated pairs.
+
+    ``guard`` (light indices) gives those lights a guard shell: a point closer than
+    GUARD_SHELL r to the centre takes that light's lighting (value and derivatives) at the
+    shell point, where the ray from the centre through it meets the sphere of radius
+    GUARD_SHELL r (along +z from the centre itself).  The grid guards the lights that reach
+    into its domain: its vertices may then fall inside or next to a light, where the lighting
+    is undefined or its derivatives unbounded (grad ~ 1/sqrt(d - r)); receivers never do.
     """
     level = Level.parse(level)
     points = np.asarray(points, float).reshape(-1, 3)
     m, size = len(points), bands * bands
     support = np.zeros(m) if support is None else np.asarray(support, float)
+    guard = np.zeros(0, np.int64) if guard is None else np.asarray(guard, np.int64)
     if kernels.native:
         return _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, diagonal, chunk,
-                                progress, threads)
+                                progress, threads, guard)
     values = np.zeros((m, 3, size))
     gradients = np.zeros((m, 3, size, 3)) if level.includes(Level.GRAD) else None
     hessians = None
@@ -325,6 +334,8 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
             active = np.ones(distance.shape, bool)
         else:
             active = ~skipped_lights(distance, support[start:stop], lights.radii, cull[0], cull[1])
+        shell = _guarded_pairs(pts, lights, guard)
+        active[shell] = False
         cols, rows = np.nonzero(active.T)               # sorted by light: a light's rows are distinct
         for first in range(0, len(rows), pair_batch):
             r, j = rows[first:first + pair_batch], cols[first:first + pair_batch]
@@ -338,8 +349,10 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
                     gradients[start:stop][at] += rgb[None, :, None, None] * g[a:b, None]
                 if h is not None:
                     h_chunk[at] += rgb.reshape((1, 3) + (1,) * (h.ndim - 1)) * h[a:b, None]
-        evaluated += len(rows)
-        skipped += active.size - int(active.sum())
+        _add_shell_pairs(kernels, lights, pts, shell, bands, level, diagonal,
+                         values[start:stop], None if gradients is None else gradients[start:stop], h_chunk)
+        evaluated += len(rows) + len(shell[0])
+        skipped += active.size - int(active.sum()) - len(shell[0])
         if h_chunk is not None:
             kept = h_chunk if reduce_hessian is None else reduce_hessian(h_chunk)
             if hessians is None:
@@ -353,7 +366,7 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
 
 
 def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, diagonal, chunk, progress,
-                     threads) -> LightingSample:
+                     threads, guard) -> LightingSample:
     """:func:`evaluate` through the compiled lighting kernel, chunk by chunk (same outputs)."""
     m, size = len(points), bands * bands
     values = np.zeros((m, 3, size))
@@ -371,13 +384,21 @@ def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduc
             distance = np.linalg.norm(pts[:, None, :] - lights.centers[None, :, :], axis=2)
             active = ~skipped_lights(distance, support[start:stop], lights.radii, cull[0], cull[1])
             pairs = int(active.sum())
-        skipped += len(pts) * len(lights) - pairs
+        shell = _guarded_pairs(pts, lights, guard)
+        if len(shell[0]):                                # evaluated at their shell points, never skipped
+            if active is None:
+                active = np.ones((len(pts), len(lights)), bool)
+            active[shell] = False
+            pairs = int(active.sum())
+        skipped += len(pts) * len(lights) - pairs - len(shell[0])
         evaluated += pairs
         kernels.calls[(level.kernel, bands)] += 1
         kernels.points[(level.kernel, bands)] += pairs
         if len(lights):
             v, g, h = shh_kernels.light_sum(pts, lights.centers, lights.radii, lights.radiance, bands, level.value,
                                             form=form, active=active, threads=threads)
+            _add_shell_pairs(kernels, lights, pts, shell, bands, level, diagonal, v, g, h)
+            evaluated += len(shell[0])
             values[start:stop] = v
             if gradients is not None:
                 gradients[start:stop] = g
@@ -393,6 +414,45 @@ def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduc
     if level is Level.HESSIAN and hessians is None:    # no points
         hessians = np.zeros((0, 3, size, 3) if diagonal else (0, 3, size, 3, 3))
     return LightingSample(values, gradients, hessians, evaluated, skipped)
+
+
+GUARD_SHELL = 1.25
+"""A guarded light's shell radius over its radius (see :func:`evaluate`)."""
+
+
+def _guarded_pairs(pts: np.ndarray, lights: Lights, guard: np.ndarray) -> tuple:
+    """(point rows, light indices) of the pairs closer than the shell of a guarded light."""
+    if not len(guard):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    d = np.linalg.norm(pts[:, None, :] - lights.centers[guard][None, :, :], axis=2)
+    rows, k = np.nonzero(d < GUARD_SHELL * lights.radii[guard][None, :])
+    return rows, guard[k]
+
+
+def _add_shell_pairs(kernels, lights, pts, shell, bands, level, diagonal, values, gradients, hessians) -> None:
+    """Add each shell pair's RGB lighting, taken at its shell point, to the chunk's outputs."""
+    rows, j = shell
+    if not len(rows):
+        return
+    outward = pts[rows] - lights.centers[j]
+    length = np.linalg.norm(outward, axis=1)
+    at_centre = length == 0
+    outward[at_centre] = (0.0, 0.0, 1.0)
+    length[at_centre] = 1.0
+    on_shell = lights.centers[j] + (GUARD_SHELL * lights.radii[j] / length)[:, None] * outward
+    v, g, h = single_light(kernels, on_shell, lights.centers[j], lights.radii[j], bands, level, diagonal)
+    rgb = lights.radiance[j]                                             # (P, 3)
+    np.add.at(values, rows, rgb[:, :, None] * v[:, None, :])
+    if gradients is not None:
+        np.add.at(gradients, rows, rgb[:, :, None, None] * g[:, None])
+    if hessians is not None:
+        np.add.at(hessians, rows, rgb.reshape(rgb.shape + (1,) * (h.ndim - 1)) * h[:, None])
+
+
+def lights_reaching(lights: Lights, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Indices of the lights that reach into the box lo..hi (distance from the centre <= radius)."""
+    gap = np.maximum(np.maximum(lo[None, :] - lights.centers, lights.centers - hi[None, :]), 0.0)
+    return np.flatnonzero(np.linalg.norm(gap, axis=1) <= lights.radii)
 
 
 def kernel_bound(band_weights: np.ndarray) -> np.ndarray:

@@ -11,8 +11,9 @@ Validation is strict: unknown keys are errors (with a spelling suggestion),
 booleans are never numbers, vectors are exactly 3 finite numbers, and
 nothing is dropped or clamped.  Every problem raises :class:`SceneError`
 whose message starts with the source name and the dotted key path, e.g.
-``scene.toml: lights[2].radius: must be > 0, got -1.0``.  Lights must lie
-strictly outside the grid box and must not touch any receiver.
+``scene.toml: lights[2].radius: must be > 0, got -1.0``.  Lights may lie
+inside the grid box (grid vertices near them are treated as
+:func:`derive.scene.lighting.evaluate` documents) but must not touch any receiver.
 
 Entry points: :func:`parse_scene` (text), :func:`load_scene` (a file or a
 packaged scene name) and :func:`packaged_scenes`.
@@ -782,21 +783,8 @@ def _read_all_lights(top: _Table) -> list[tuple[Light, _Where]]:
     return labelled
 
 
-def _distance_to_box(p: Vec3, lo: Vec3, hi: Vec3) -> float:
-    return math.hypot(*(max(a - x, 0.0, x - b) for x, a, b in zip(p, lo, hi)))
-
-
 def _describe_light(light: Light) -> str:
     return f"the light (center {_show(list(light.center))}, radius {_show(light.radius)})"
-
-
-def _check_light_outside_grid(light: Light, where: _Where, grid: GridSettings) -> None:
-    d = _distance_to_box(light.center, grid.min, grid.max)
-    if not d > light.radius:
-        raise where.error(
-            f"{_describe_light(light)} reaches into the grid domain grid.min..grid.max = "
-            f"{_show(list(grid.min))}..{_show(list(grid.max))} (distance {d:.6g} <= radius); "
-            f"lights must lie outside it")
 
 
 def _check_light_clear_of_receiver(light: Light, where: _Where,
@@ -859,7 +847,6 @@ def parse_scene(text: str, source: str = "<string>", base_dir: str | os.PathLike
     lights = _read_all_lights(top)
     receivers = _read_receivers(top, base_dir)
     for light, where in lights:
-        _check_light_outside_grid(light, where, grid)
         for index, receiver in enumerate(receivers):
             if not isinstance(receiver, Mesh):
                 _check_light_clear_of_receiver(light, where, receiver, index)

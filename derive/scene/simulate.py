@@ -235,7 +235,7 @@ def vertex_cost(builder: GridBuilder, positions: np.ndarray) -> VertexCost:
             start = time.perf_counter()
             lighting.evaluate(kernels, builder.lights, pts, builder.bands, level,
                               reduce_hessian=builder._reduce, diagonal=builder.metric == "diagonal",
-                              threads=builder.threads)
+                              threads=builder.threads, guard=builder.guard)
             best = min(best, time.perf_counter() - start)
         seconds[name] = best
     pairs = len(pts) * len(builder.lights)
