@@ -152,9 +152,16 @@ def cmd_bench(args) -> int:
     for path in (args.out, args.json, args.plot):
         if path is not None:
             check_writable(path)
-    result = run.bench(bands=args.bands, levels=args.levels, points=args.points,
-                       threads=1 if args.threads == "1" else "all", samples=args.samples, stream=not args.no_stream,
-                       progress=lambda msg: print(f"shh bench: {msg}", file=sys.stderr, flush=True))
+    if args.from_json is not None:                     # re-render a measured run, measuring nothing
+        try:
+            with open(args.from_json, encoding="utf-8") as fh:
+                result = report.from_json(fh.read())
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"shh: error: --from-json {args.from_json!r}: {exc}") from None
+    else:
+        result = run.bench(bands=args.bands, levels=args.levels, points=args.points,
+                           threads=1 if args.threads == "1" else "all", samples=args.samples, stream=not args.no_stream,
+                           progress=lambda msg: print(f"shh bench: {msg}", file=sys.stderr, flush=True))
     write_output(report.to_json(result) if args.format == "json" else report.to_markdown(result), args.out)
     if args.json is not None:
         write_output(report.to_json(result), args.json)
@@ -301,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--samples", type=positive_int("--samples"), default=7,
                        help="timed samples per measurement; the median is reported (default 7)")
     bench.add_argument("--no-stream", action="store_true", help="skip the streaming regime")
+    bench.add_argument("--from-json", metavar="PATH", default=None,
+                       help="re-render the report of a run from its JSON (--json) instead of measuring")
     bench.add_argument("--format", choices=("md", "json"), default="md", help="output format (default md)")
     bench.add_argument("--out", metavar="PATH", default=None, help="write to PATH instead of standard output")
     bench.add_argument("--json", metavar="PATH", default=None,

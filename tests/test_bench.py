@@ -72,6 +72,49 @@ def test_report_and_json(result, tmp_path):
     assert all((tmp_path / f"pareto.{ext}").stat().st_size > 1000 for ext in ("png", "svg")) and len(written) == 2
 
 
+def test_a_report_re_rendered_from_its_json_is_the_same(result):
+    again = report.from_json(report.to_json(result))
+    assert report.to_markdown(again) == report.to_markdown(result)
+    assert report.to_json(again) == report.to_json(result)
+    with pytest.raises(ValueError, match="not the JSON of `shh bench`"):
+        report.from_json("[1, 2]")
+
+
+def test_shh_bench_from_json_re_renders_without_measuring(result, tmp_path, monkeypatch):
+    from derive.cli import main
+    (tmp_path / "run.json").write_text(report.to_json(result))
+    monkeypatch.setattr(run, "bench", lambda **kw: pytest.fail("measured again"))
+    assert main(["bench", "--from-json", str(tmp_path / "run.json"), "--out", str(tmp_path / "run.md")]) == 0
+    assert (tmp_path / "run.md").read_text() == report.to_markdown(result)
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(SystemExit, match="--from-json .*bad.json.*not the JSON"):
+        main(["bench", "--from-json", str(tmp_path / "bad.json")])
+
+
+def _row(method, ns, bands=4, level="hessian", precision="double", regime="cache", **extra):
+    return dict(method=method, ns_per_point=ns, bands=bands, level=level, precision=precision, regime=regime,
+                points=1000, **extra)
+
+
+def test_a_missed_target_says_why_from_the_same_runs_rows():
+    rows = [_row("shh-native", 300.0), _row("shh-native-out", 250.0), _row("shh-ssh-batch", 200.0),
+            _row("sphericart-python", 500.0), _row("shh-ssh", 100.0, bytes_per_point=16 * 13 * 8)]
+    t = report.python_targets({"rows": rows})
+    (native,) = t["native_vs_sphericart"]
+    assert not native["met"] and native["why"] == \
+        "needs <= 250 ns/pt: C++ batch 200, `out=` call +50, fresh arrays +50 ns/pt"
+    (batch,) = t["batch_vs_block"]
+    assert batch["speed"] == 0.5 and batch["why"] == \
+        "rows cost +100 ns/pt (+0.48 ns per output value, 208 values/pt; allowed +25)"
+    # a kernel slower than the whole budget is named as the reason
+    rows[2] = _row("shh-ssh-batch", 260.0)
+    assert report.python_targets({"rows": rows})["native_vs_sphericart"][0]["why"] == \
+        "needs <= 250 ns/pt; the C++ AoS batch alone takes 260"
+    # met: no reason
+    rows[3] = _row("sphericart-python", 700.0)
+    assert report.python_targets({"rows": rows})["native_vs_sphericart"][0]["why"] == ""
+
+
 def test_targets_follow_the_issue():
     assert report.speed_target("hessian", 4) == report.speed_target("hessian", 8) == 10
     assert report.speed_target("hessian", 16) == 5 and report.speed_target("grad", 16) == 2

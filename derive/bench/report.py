@@ -27,8 +27,85 @@ def packed_target(bands: int) -> float:
     return 10.0 if bands <= 8 else 5.0
 
 
+def _native_parts(rows, bands, level, regime):
+    """shh-native's time split by rows of the same run: the C++ AoS batch (in cache for N = 1,000,
+    streaming for N = 100,000), the Python call around it (shh-native-out - batch) and fresh output
+    arrays (shh-native - shh-native-out); None where a row is missing."""
+    native = _find(rows, method="shh-native", precision="double", regime=regime, bands=bands, level=level)
+    out = _find(rows, method="shh-native-out", precision="double", regime=regime, bands=bands, level=level)
+    batch = _find(rows, method="shh-ssh-batch", precision="double", regime="cache" if regime == "cache" else "stream",
+                  bands=bands, level=level)
+    if not (native and out and batch):
+        return None
+    return dict(batch_ns=batch["ns_per_point"], call_ns=out["ns_per_point"] - batch["ns_per_point"],
+                arrays_ns=native["ns_per_point"] - out["ns_per_point"])
+
+
+def _signed(x) -> str:
+    return ("+" if x >= 0 else "-") + _g(abs(x))
+
+
+def _parts_text(p) -> str:
+    return (f"C++ batch {_g(p['batch_ns'])}, `out=` call {_signed(p['call_ns'])}, fresh arrays "
+            f"{_signed(p['arrays_ns'])} ns/pt")
+
+
+def why_missed(kind: str, r: dict, rows) -> str:
+    """The measured reason a python_targets row misses its target ("" where it is met)."""
+    if r["met"]:
+        return ""
+    if kind == "native_vs_sphericart":
+        need = r["peer_ns"] / NATIVE_VS_PYTHON_TARGET
+        p = _native_parts(rows, r["bands"], r["level"], r["regime"])
+        if p is None:
+            return f"needs <= {_g(need)} ns/pt"
+        if p["batch_ns"] > need:
+            return f"needs <= {_g(need)} ns/pt; the C++ AoS batch alone takes {_g(p['batch_ns'])}"
+        return f"needs <= {_g(need)} ns/pt: {_parts_text(p)}"
+    if kind == "native_vs_batch":
+        p = _native_parts(rows, r["bands"], r["level"], "large") if r["method"] == "shh-native" else None
+        allowed = (NATIVE_VS_BATCH_TARGET - 1) * r["batch_ns"]
+        if p is None:
+            return f"allows {_g(allowed)} ns/pt over the batch, takes {_g(r['native_ns'] - r['batch_ns'])}"
+        return (f"allows {_g(allowed)} ns/pt over the batch: `out=` call {_signed(p['call_ns'])}, fresh arrays "
+                f"{_signed(p['arrays_ns'])}")
+    if kind == "batch_vs_block":
+        block = _find(rows, method="shh-ssh", precision=r["precision"], regime="cache", bands=r["bands"], level=r["level"])
+        values = block["bytes_per_point"] / (8 if r["precision"] == "double" else 4)
+        extra = r["batch_ns"] - r["block_ns"]
+        return (f"rows cost +{_g(extra)} ns/pt (+{extra / values:.2f} ns per output value, {values:.0f} values/pt; "
+                f"allowed +{_g(r['block_ns'] * (1 / BATCH_VS_BLOCK_TARGET - 1))})")
+    if kind == "packed_vs_sphericart":
+        need = r["peer_ns"] / r["target"]
+        bound = r["packed_ns"] * r["packed_fraction_of_bound"]
+        if need < bound:
+            return f"needs <= {_g(need)} ns/pt, below its bound of {_g(bound)} ns/pt on this machine"
+        return (f"needs <= {_g(need)} ns/pt (bound {_g(bound)}); runs at {r['packed_fraction_of_bound']:.2f} of its "
+                f"bound (the AoS rows, above)")
+    raise ValueError(kind)
+
+
+def _lighting_why(r: dict, rows) -> str:
+    if r["met"]:
+        return ""
+    pair_ns = 1e9 / r["native_pairs_per_s"]
+    batch = _find(rows, method="shh-ssh-batch", precision="double", regime="cache", bands=r["bands"], level=r["level"])
+    sh = f"; the C++ batch takes {_g(batch['ns_per_point'])} ns per direction" if batch else ""
+    return (f"a pair costs {_g(pair_ns)} ns compiled{sh}; the target needs NumPy at <= "
+            f"{r['native_pairs_per_s'] / run.LIGHTING_TARGET:.3g} pairs/s, it runs at {r['numpy_pairs_per_s']:.3g}")
+
+
 def python_targets(result) -> dict:
-    """The issue-12 comparisons, from rows of one run: {name: [row dicts]}."""
+    """The issue-12 comparisons, from rows of one run: {name: [row dicts]}, each with ``why``: the
+    measured reason a missed target is missed."""
+    out = _python_comparisons(result)
+    for kind, entries in out.items():
+        for r in entries:
+            r["why"] = why_missed(kind, r, result["rows"])
+    return out
+
+
+def _python_comparisons(result) -> dict:
     rows = result["rows"]
     out = {"native_vs_sphericart": [], "native_vs_batch": [], "batch_vs_block": [], "packed_vs_sphericart": []}
     for r in rows:
@@ -117,6 +194,26 @@ def _g(x, digits=3):
 
 def _target(t):
     return "—" if t is None else f"{t:g}x"
+
+
+DERIVED_KEYS = ("speed_targets", "stream_targets", "python_targets")
+
+
+def from_json(text: str) -> dict:
+    """The result :func:`to_json` wrote, as ``run.bench`` returned it (derived tables dropped,
+    "inf" / "nan" back to floats): a report can be re-rendered without measuring again."""
+    def restore(v):
+        if v in ("inf", "-inf", "nan"):
+            return float(v)
+        if isinstance(v, dict):
+            return {k: restore(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [restore(x) for x in v]
+        return v
+    data = json.loads(text)
+    if not isinstance(data, dict) or "rows" not in data:
+        raise ValueError("not the JSON of `shh bench` (no \"rows\")")
+    return {k: restore(v) for k, v in data.items() if k not in DERIVED_KEYS}
 
 
 def to_json(result) -> str:
@@ -254,41 +351,54 @@ def _python_section(result) -> list[str]:
              "of outputs). `shh-native-out` is the same call writing into `out=` arrays made once (no allocation, "
              "no first-touch page faults): the difference to `shh-native` is what fresh output arrays cost.", "",
              f"### shh-native vs sphericart's Python API (target: {NATIVE_VS_PYTHON_TARGET:g}x, double)", "",
-             "| L | level | N | shh-native ns/pt | sphericart-python ns/pt | speed-up | met |", "|---|---|---|---|---|---|---|"]
+             "Each missed row says why, from rows of the same run: shh-native's time is the C++ batch (in cache "
+             "at N = 1,000, streaming at N = 100,000), plus the `out=` call over it (shh-native-out minus the "
+             "batch: the Python call, and for L > 8 the difference of the first-use build, which outlines the "
+             "Hessian blocks), plus fresh output arrays (shh-native minus shh-native-out). Differences below "
+             "the noise can be negative.", "",
+             "| L | level | N | shh-native ns/pt | sphericart-python ns/pt | speed-up | met | why (measured) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in sorted(t["native_vs_sphericart"], key=lambda r: (r["regime"] != "cache", r["bands"], run.LEVELS.index(r["level"]))):
         lines.append(f"| {r['bands']} | {r['level']} | {r['points']:,} | {_g(r['native_ns'])} | {_g(r['peer_ns'])} | "
-                     f"{r['ratio']:.2f}x | {_yes(r['met'])} |")
+                     f"{r['ratio']:.2f}x | {_yes(r['met'])} | {r['why']} |")
     lines += ["", f"### shh-native vs the C++ AoS batch, out of cache (target: at most {NATIVE_VS_BATCH_TARGET:g}x its time)", "",
-              "| L | level | layout | shh-native ns/pt (N = 100,000) | C++ batch ns/pt (stream) | ratio | met |",
-              "|---|---|---|---|---|---|---|"]
+              "| L | level | layout | shh-native ns/pt (N = 100,000) | C++ batch ns/pt (stream) | ratio | met | why (measured) |",
+              "|---|---|---|---|---|---|---|---|"]
     for r in sorted(t["native_vs_batch"], key=lambda r: (r["bands"], run.LEVELS.index(r["level"]), r["method"])):
         lines.append(f"| {r['bands']} | {r['level']} | {'packed' if r['method'].endswith('packed') else 'full'} | "
-                     f"{_g(r['native_ns'])} | {_g(r['batch_ns'])} | {r['ratio']:.2f}x | {_yes(r['met'])} |")
+                     f"{_g(r['native_ns'])} | {_g(r['batch_ns'])} | {r['ratio']:.2f}x | {_yes(r['met'])} | {r['why']} |")
     lines += ["", f"### The AoS batch vs the blocked path, in cache (target: at least {BATCH_VS_BLOCK_TARGET:g}x its speed)", "",
-              "| L | level | precision | batch ns/pt | blocked ns/pt | speed | met |", "|---|---|---|---|---|---|---|"]
+              "Both write the same values; a missed row gives what the row layout adds per point and per output "
+              "value (the batch entries also normalise their inputs: one square root and division per point).", "",
+              "| L | level | precision | batch ns/pt | blocked ns/pt | speed | met | why (measured) |",
+              "|---|---|---|---|---|---|---|---|"]
     for r in sorted(t["batch_vs_block"], key=lambda r: (r["precision"], r["bands"], run.LEVELS.index(r["level"]))):
         lines.append(f"| {r['bands']} | {r['level']} | {r['precision']} | {_g(r['batch_ns'])} | {_g(r['block_ns'])} | "
-                     f"{r['speed']:.2f} | {_yes(r['met'])} |")
+                     f"{r['speed']:.2f} | {_yes(r['met'])} | {r['why']} |")
     if result.get("lighting"):
         lines += ["", f"### The lighting kernel vs the NumPy lighting path (target: {run.LIGHTING_TARGET:g}x, pairs per second)", "",
                   "`shh_kernels.light_sum` (the emitted C++ `shh::light_sum`, one thread, double) and "
                   "`derive.scene.lighting.evaluate` on its NumPy path, on one scene of 64 points and 64 spherical "
                   "lights with RGB radiance; \"diagonal\" keeps only the Hessians' diagonals (what the grid's "
                   "error estimate reads).", "",
-                  "| L | level | Hessians | compiled pairs/s | NumPy pairs/s | speed-up | met |", "|---|---|---|---|---|---|---|"]
+                  "A missed row compares one pair's cost with the C++ AoS batch's time per direction at the same "
+                  "L and level (the SH part of a pair).", "",
+                  "| L | level | Hessians | compiled pairs/s | NumPy pairs/s | speed-up | met | why (measured) |",
+                  "|---|---|---|---|---|---|---|---|"]
         for r in result["lighting"]:
             lines.append(f"| {r['bands']} | {r['level']} | {r['form'] if r['level'] == 'hessian' else '—'} | "
                          f"{r['native_pairs_per_s']:.3g} | {r['numpy_pairs_per_s']:.3g} | {r['speedup']:.0f}x | "
-                         f"{_yes(r['met'])} |")
+                         f"{_yes(r['met'])} | {_lighting_why(r, result['rows'])} |")
     lines += ["", "### Packed-Hessian AoS batch vs sphericart's C++ library (double, in cache)", "",
               "sphericart always writes nine Hessian entries; the full layout is shown beside the packed one, "
               "with both layouts' fraction of their bound (the larger of the op-count and write-bandwidth bounds).", "",
               "| L | packed ns/pt | full ns/pt | sphericart ns/pt | packed speed-up | target | met | full speed-up | "
-              "full: fraction of bound | packed: fraction of bound |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "full: fraction of bound | packed: fraction of bound | why (measured) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(t["packed_vs_sphericart"], key=lambda r: r["bands"]):
         lines.append(f"| {r['bands']} | {_g(r['packed_ns'])} | {_g(r['full_ns'])} | {_g(r['peer_ns'])} | "
                      f"{r['ratio']:.1f}x | {r['target']:g}x | {_yes(r['met'])} | {r['full_ratio']:.1f}x | "
-                     f"{r['full_fraction_of_bound']:.2f} | {r['packed_fraction_of_bound']:.2f} |")
+                     f"{r['full_fraction_of_bound']:.2f} | {r['packed_fraction_of_bound']:.2f} | {r['why']} |")
     return lines
 
 
