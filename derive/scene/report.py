@@ -61,6 +61,13 @@ def _scene_markdown(r: SceneResult, image_root: Optional[str]) -> list:
     else:
         what = f"L = {r.bands} bands; no image (outputs.image = false)."
     out = [f"## {r.scene}", "", f"{r.lights} lights, {r.receivers} receivers, {what}", ""]
+    if r.truncation is not None:
+        t = r.truncation
+        out += [f"What the band choice costs: the SH reference with L = {t.bands} bands against the exact "
+                f"unshadowed shading (derive/scene/exact.py) on {t.pixels} of the shaded pixels: {t.psnr:.2f} dB "
+                f"PSNR (RMSE {t.rmse:.3g} on display values), relative RMS error {t.relative_rms_linear:.3g} of the "
+                f"linear radiance (largest error {t.max_abs_error_linear:.3g}). The grids are measured against the "
+                f"SH reference, so this is the floor under their error against the physical image.", ""]
     grids = r.grids()
     if grids:
         out += _GRID_HEADER + [_grid_row(name, g) for name, g in grids] + [""]

@@ -10,6 +10,8 @@
      "claim": {...},                                # with --compare (Claim)
      "sweep": [{"uniform_depth", "uniform", "adaptive", "claim"}, ...],   # with --sweep
      "irradiance": [{"position", "normal", "exact", <grid>: RGB or null}, ...],
+     "truncation": {"pixels", "bands", "rmse", "psnr", "rmse_linear", "max_abs_error_linear",
+                    "relative_rms_linear"},         # with an image (TruncationError)
      "threads",                                     # the lighting kernel's threads (0: all cores)
      "vertex_cost": {"vertices", "lights", "threads", "gradient_us", "hessian_us",
                      "hessian_over_gradient", "gradient_pairs_per_second",
@@ -129,6 +131,22 @@ class Claim:
 
 
 @dataclass(frozen=True)
+class TruncationError:
+    """The SH reference (the planned bands) against the exact unshadowed shading
+    (:mod:`derive.scene.exact`), on ``pixels`` shaded pixels spread over the image."""
+    pixels: int
+    bands: int
+    rmse: float                      # tone-mapped display values in [0, 1]
+    psnr: float                      # dB, peak 1
+    rmse_linear: float
+    max_abs_error_linear: float
+    relative_rms_linear: float       # rmse_linear / rms of the exact radiance
+
+    def to_dict(self) -> dict:
+        return _fields(self)
+
+
+@dataclass(frozen=True)
 class VertexCost:
     """One grid vertex's lighting at the gradient level (a uniform vertex) and at the Hessian
     level (an adaptive vertex), every light, no skipping, measured on the same vertices."""
@@ -197,6 +215,7 @@ class SceneResult:
     images: Optional[dict] = None                 # picture -> file name, and error_scale_max
     threads: int = 1                              # the lighting kernel's threads (0: all cores)
     vertex_cost: Optional[VertexCost] = None      # with --compare
+    truncation: Optional[TruncationError] = None  # with an image
 
     @property
     def has_image(self) -> bool:
@@ -220,6 +239,8 @@ class SceneResult:
             out["sweep"] = [point.to_dict() for point in self.sweep]
         if self.irradiance is not None:
             out["irradiance"] = [point.to_dict() for point in self.irradiance]
+        if self.truncation is not None:
+            out["truncation"] = self.truncation.to_dict()
         out["threads"] = self.threads
         if self.vertex_cost is not None:
             out["vertex_cost"] = self.vertex_cost.to_dict()

@@ -18,11 +18,11 @@ import numpy as np
 
 from .. import progress as progress_bars
 from ..conventions import Level
-from . import figures, lighting, render
+from . import exact, figures, lighting, render
 from .grid import GridBuilder, GridDomain
 from .planner import Plan, make_plan
 from .results import (Claim, GridResult, GridStatistics, ImageError, IrradianceResult, Runs, SceneResult,
-                      SweepPoint, VertexCost)
+                      SweepPoint, TruncationError, VertexCost)
 
 PIXEL_CHUNK = 4096
 
@@ -140,7 +140,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
     # outputs.image = false: no rays, no reference, no images (only grid figures and points)
     render_image = scene.outputs.image or compare
     pictures = {}
-    hits = image = reference_seconds = None
+    hits = image = reference_seconds = truncation = None
     if render_image:
         hits = render.trace(scene)
         start = time.perf_counter()
@@ -149,6 +149,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         reference = render.tone_map(render.assemble(hits, ref_radiance, scene), scene.camera.exposure)
         pictures["reference"] = reference
         image = _Image(scene, hits, shader, reference, ref_radiance)
+        truncation = truncation_error(scene, plan, hits, ref_radiance)
 
     builder = _builder(scene, plan, kernels, progress, threads)
     built, runs = {}, {}              # grid name -> Grid, Runs
@@ -215,7 +216,31 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         adaptive_time_budget=budget, uniform=grids.get("uniform"), adaptive=grids.get("adaptive"),
         adaptive_equal_vertices=grids.get("adaptive_equal_vertices"), claim=claim,
         sweep=tuple(sweep_points or ()), irradiance=irradiance, images=files, threads=threads,
-        vertex_cost=cost)
+        vertex_cost=cost, truncation=truncation)
+
+
+TRUNCATION_PIXELS = 4096
+
+
+def truncation_error(scene, plan: Plan, hits, ref_radiance: np.ndarray) -> TruncationError:
+    """What the band choice costs: the SH reference against the exact unshadowed shading on at most
+    TRUNCATION_PIXELS shaded pixels, evenly spaced in the list of shaded pixels (deterministic)."""
+    count = len(hits.shaded)
+    rows = np.unique(np.linspace(0, count - 1, min(count, TRUNCATION_PIXELS)).round().astype(np.int64)) \
+        if count else np.zeros(0, np.int64)
+    truth = exact.unshadowed_radiance(scene, hits, rows)
+    sh = ref_radiance[rows]
+    exposure = scene.camera.exposure
+    display = render.tone_map(sh, exposure) - render.tone_map(truth, exposure)
+    rmse = float(np.sqrt(np.mean(display ** 2))) if len(rows) else 0.0
+    linear = sh - truth
+    rms_truth = float(np.sqrt(np.mean(truth ** 2))) if len(rows) else 0.0
+    rmse_linear = float(np.sqrt(np.mean(linear ** 2))) if len(rows) else 0.0
+    return TruncationError(pixels=len(rows), bands=plan.bands, rmse=rmse,
+                           psnr=float("inf") if rmse == 0 else 20 * math.log10(1.0 / rmse),
+                           rmse_linear=rmse_linear,
+                           max_abs_error_linear=float(np.abs(linear).max()) if len(rows) else 0.0,
+                           relative_rms_linear=rmse_linear / rms_truth if rms_truth > 0 else 0.0)
 
 
 VERTEX_COST_POINTS = 2048
