@@ -256,9 +256,10 @@ def to_markdown(result) -> str:
              "- Bounds: compute = op-counter flops per point / peak flops per ns; memory = bytes written per "
              "point / measured write bandwidth for a buffer of that size. `bound` is the larger; `of bound` = "
              "bound / time. sphericart and the Python methods have no op count (memory bound only). The "
-             "bandwidth probe writes with 256-bit plain stores; shh's blocked kernels store whole 512-bit "
-             "vectors into whole cache lines and beat it by up to about 30%, so an `of bound` above 1 means "
-             "the kernel runs at the write bandwidth, and the memory bound is approximate to that extent.",
+             "bandwidth probe writes with 256-bit plain stores; shh's blocked kernels store whole SIMD "
+             "vectors into whole cache lines and can beat it (by up to about 30% with 512-bit vectors), so an "
+             "`of bound` above 1 means the kernel runs at the write bandwidth, and the memory bound is "
+             "approximate to that extent.",
              "- Contracted rows (`shh-contract-rgb`: f = sum_i c_i Y_i for three fixed channels "
              "c_i = sin(1 + index), its gradient and Hessian) are scored against the same contraction of the "
              "reference, relative to the largest |f|, |grad f| or |Hess f| of that point and channel: with "
