@@ -295,12 +295,15 @@ def test_progress_bar_is_quiet_off_a_terminal_and_when_disabled():
     assert "grid:   0%" in terminal.getvalue()
 
 
-def test_a_run_draws_one_bar_per_build():
+def test_a_run_draws_one_bar_per_build_and_one_for_the_reference():
     stream = io.StringIO()
     simulate.run(tiny(mode="adaptive"), progress=simulate.BuildProgress(enabled=True, stream=stream))
     final = stream.getvalue().rstrip("\n").split("\r")[-1]
     assert final.startswith("adaptive grid: 100%") and "vertices/s" in final and "stopped by" in final
-    assert stream.getvalue().count("\n") == 1
+    # and one for the reference image, in pixels
+    reference = stream.getvalue().split("\n")[0].split("\r")[-1]
+    assert reference.startswith("reference image: 100%") and "pixels/s" in reference
+    assert stream.getvalue().count("\n") == 2
 
 
 def test_no_image_means_no_rays_and_no_reference(capsys, tmp_path):

@@ -43,12 +43,12 @@ class BuildProgress:
             self._bar.update(n)
 
     @contextmanager
-    def phase(self, desc: str, total: Callable[[], int]):
+    def phase(self, desc: str, total: Callable[[], int], unit: str = "vertices"):
         """A bar for one build; ``total()`` estimates its vertices and is called only when the
         bar draws (the estimate walks the cells).  Yields the bar (``set_postfix_str`` adds a
         note).  A finished build ends at 100% of the vertices it lit: the total was an estimate."""
         length = max(int(total()), 1) if progress_bars.draws(self.enabled, self.stream) else None
-        with progress_bars.bar(length, desc, unit="vertices", enabled=self.enabled, stream=self.stream) as bar:
+        with progress_bars.bar(length, desc, unit=unit, enabled=self.enabled, stream=self.stream) as bar:
             self._bar = bar
             try:
                 yield bar
@@ -70,14 +70,18 @@ def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], thre
                        scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads)
 
 
-def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 1) -> np.ndarray:
-    """Exact per-pixel SH lighting (every light, no grid), shaded."""
+def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 1,
+                       progress: Optional[Callable[[int], None]] = None) -> np.ndarray:
+    """Exact per-pixel SH lighting (every light, no grid), shaded; ``progress(n)`` after each
+    chunk of n pixels."""
     lights = lighting.Lights.from_scene(scene.lights)
     out = np.zeros((len(hits.shaded), 3))
     for start in range(0, len(hits.shaded), PIXEL_CHUNK):
         rows = np.arange(start, min(start + PIXEL_CHUNK, len(hits.shaded)))
         sample = lighting.evaluate(kernels, lights, hits.position[rows], plan.bands, Level.VALUE, threads=threads)
         out[rows] = shader.shade(hits, sample.values, rows)
+        if progress is not None:
+            progress(len(rows))
     return out
 
 
@@ -143,9 +147,10 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
     hits = image = reference_seconds = truncation = None
     if render_image:
         hits = render.trace(scene)
-        start = time.perf_counter()
-        ref_radiance = reference_radiance(scene, plan, hits, kernels, shader, threads)
-        reference_seconds = time.perf_counter() - start
+        with bars.phase("reference image", lambda: len(hits.shaded), unit="pixels") as bar:
+            start = time.perf_counter()
+            ref_radiance = reference_radiance(scene, plan, hits, kernels, shader, threads, bar.update)
+            reference_seconds = time.perf_counter() - start
         reference = render.tone_map(render.assemble(hits, ref_radiance, scene), scene.camera.exposure)
         pictures["reference"] = reference
         image = _Image(scene, hits, shader, reference, ref_radiance)
