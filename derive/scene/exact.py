@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 CAP_NODES = (24, 48)          # (polar Gauss-Legendre nodes, azimuth nodes) of the glossy quadrature
+GLOSSY_PAIRS = 2048           # (pixel, light) pairs whose quadrature nodes are held at once (~60 MB)
 
 
 def clamped_cosine_over_cap(cos_t: np.ndarray, sin2_a: np.ndarray) -> np.ndarray:
@@ -102,6 +103,10 @@ def unshadowed_radiance(scene, hits, rows: np.ndarray, chunk: int = 1 << 16) -> 
             if rec.material.glossy:
                 p, n = axis.shape[:2]
                 refl = np.repeat(hits.reflected[px], n, axis=0)
-                lobe = phong_over_cap(refl, axis.reshape(-1, 3), sin2_a.reshape(-1), rec.material.exponent)
+                flat_axis, flat_sin2 = axis.reshape(-1, 3), sin2_a.reshape(-1)
+                lobe = np.empty(p * n)
+                for a in range(0, p * n, GLOSSY_PAIRS):       # the nodes of GLOSSY_PAIRS pairs at a time
+                    b = a + GLOSSY_PAIRS
+                    lobe[a:b] = phong_over_cap(refl[a:b], flat_axis[a:b], flat_sin2[a:b], rec.material.exponent)
                 out[at] += specular[None, :] * (lobe.reshape(p, n) @ radiance)
     return out
