@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .lighting import Lights
+
 CAP_NODES = (24, 48)          # (polar Gauss-Legendre nodes, azimuth nodes) of the glossy quadrature
 GLOSSY_PAIRS = 2048           # (pixel, light) pairs whose quadrature nodes are held at once (~60 MB)
 
@@ -79,9 +81,8 @@ def phong_over_cap(r: np.ndarray, axis: np.ndarray, sin2_a: np.ndarray, exponent
 
 def unshadowed_radiance(scene, hits, rows: np.ndarray, chunk: int = 1 << 16) -> np.ndarray:
     """Exact outgoing radiance (len(rows), 3) at the shaded pixels ``rows`` of ``hits``."""
-    centers = np.array([l.center for l in scene.lights], float)
-    radii = np.array([l.radius for l in scene.lights], float)
-    radiance = np.array([l.radiance for l in scene.lights], float)
+    lights = Lights.from_scene(scene.lights)
+    centers, radii, radiance = lights.centers, lights.radii, lights.radiance
     out = np.zeros((len(rows), 3))
     receiver = hits.receiver[rows]
     for k, rec in enumerate(scene.receivers):

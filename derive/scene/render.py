@@ -194,8 +194,11 @@ def tone_map(radiance: np.ndarray, exposure: float) -> np.ndarray:
 
 def image_error(display: np.ndarray, reference: np.ndarray, hits: Hits) -> dict:
     """RMSE and PSNR (peak 1) of display values over the shaded pixels, all channels."""
-    a = display.reshape(-1, 3)[hits.shaded]
-    b = reference.reshape(-1, 3)[hits.shaded]
+    return display_error(display.reshape(-1, 3)[hits.shaded], reference.reshape(-1, 3)[hits.shaded])
+
+
+def display_error(a: np.ndarray, b: np.ndarray) -> dict:
+    """RMSE and PSNR (peak 1) of display values a against b (pixels, 3), all channels."""
     rmse = float(np.sqrt(np.mean((a - b) ** 2))) if len(a) else 0.0
     psnr = float("inf") if rmse == 0 else 20 * math.log10(1.0 / rmse)
     return {"rmse": rmse, "psnr": psnr}

@@ -103,6 +103,15 @@ def _timed_shading(grid, hits, shader):
     return radiance, leaves, time.perf_counter() - start
 
 
+def _image_error(display_error: dict, radiance: np.ndarray, ref_radiance: np.ndarray) -> ImageError:
+    """The figures of an image against its reference: ``display_error`` (render.image_error or
+    render.display_error) and the linear radiance (pixels, 3) against the reference's."""
+    linear = radiance - ref_radiance
+    return ImageError(rmse=display_error["rmse"], psnr=display_error["psnr"],
+                      rmse_linear=float(np.sqrt(np.mean(linear**2))) if len(linear) else 0.0,
+                      max_abs_error_linear=float(np.abs(linear).max()) if len(linear) else 0.0)
+
+
 class _Image:
     """What a grid's image is measured against: the reference (display and linear radiance)."""
 
@@ -114,11 +123,7 @@ class _Image:
         """(ImageError, tone-mapped display) of a grid's shaded ``radiance``."""
         scene, hits = self.scene, self.hits
         display = render.tone_map(render.assemble(hits, radiance, scene), scene.camera.exposure)
-        err = render.image_error(display, self.reference, hits)
-        linear = radiance - self.ref_radiance
-        return ImageError(rmse=err["rmse"], psnr=err["psnr"],
-                          rmse_linear=float(np.sqrt(np.mean(linear**2))) if len(linear) else 0.0,
-                          max_abs_error_linear=float(np.abs(linear).max()) if len(linear) else 0.0), display
+        return _image_error(render.image_error(display, self.reference, hits), radiance, self.ref_radiance), display
 
     def result(self, grid, shading, runs: Runs, detailed: bool = True):
         """(GridResult, display) of ``grid`` with its ``shading`` (radiance, leaves, seconds)."""
@@ -236,16 +241,11 @@ def truncation_error(scene, plan: Plan, hits, ref_radiance: np.ndarray) -> Trunc
     truth = exact.unshadowed_radiance(scene, hits, rows)
     sh = ref_radiance[rows]
     exposure = scene.camera.exposure
-    display = render.tone_map(sh, exposure) - render.tone_map(truth, exposure)
-    rmse = float(np.sqrt(np.mean(display ** 2))) if len(rows) else 0.0
-    linear = sh - truth
+    error = _image_error(render.display_error(render.tone_map(sh, exposure), render.tone_map(truth, exposure)),
+                         sh, truth)
     rms_truth = float(np.sqrt(np.mean(truth ** 2))) if len(rows) else 0.0
-    rmse_linear = float(np.sqrt(np.mean(linear ** 2))) if len(rows) else 0.0
-    return TruncationError(pixels=len(rows), bands=plan.bands, rmse=rmse,
-                           psnr=float("inf") if rmse == 0 else 20 * math.log10(1.0 / rmse),
-                           rmse_linear=rmse_linear,
-                           max_abs_error_linear=float(np.abs(linear).max()) if len(rows) else 0.0,
-                           relative_rms_linear=rmse_linear / rms_truth if rms_truth > 0 else 0.0)
+    return TruncationError(pixels=len(rows), bands=plan.bands, **error.to_dict(),
+                           relative_rms_linear=error.rmse_linear / rms_truth if rms_truth > 0 else 0.0)
 
 
 VERTEX_COST_POINTS = 2048
