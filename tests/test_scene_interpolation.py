@@ -7,7 +7,7 @@ Expectations come from the polynomial spaces each scheme is built to reproduce (
 1, x, y, z, xy, yz, xz, xyz; Taylor blend: affine plus the bilinear cross terms, whose error
 terms cancel (derive.scene.grid); tricubic Hermite with face-estimated twists:
 cubics in each axis plus the bilinear cross terms), from closed-form fields, and from the
-orders the analysis predicts (2, 2, 3).
+orders the analysis predicts (2, 2, 3; 4 for hermite with the Hessians' twists).
 """
 import numpy as np
 import pytest
@@ -104,10 +104,11 @@ def test_measured_order_on_an_analytic_field(scheme):
 def test_measured_order_on_the_lighting_field():
     rows = order.measure(bands=3, sizes=(0.1, 0.05, 0.025), cells=300)
     slopes = order.slopes(rows)
-    for scheme in I.SCHEMES:
+    for scheme in order.VARIANTS:
         assert abs(slopes[scheme] - order.expected_order(scheme)) < 0.3, slopes
     finest = {r.scheme: r.rms_error for r in rows if r.size == 0.025}
     assert finest["hermite"] * 50 < min(finest["trilinear"], finest["taylor_blend"]), finest
+    assert finest[order.HERMITE_HESSIAN] * 5 < finest["hermite"], finest
 
 
 @pytest.mark.parametrize("scheme", I.SCHEMES)

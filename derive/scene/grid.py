@@ -76,6 +76,7 @@ class GridStats:
     evaluated_pairs: int
     skipped_pairs: int
     stopped_by: str
+    constrained_vertices: int = 0   # hanging vertices set from a coarser leaf (constrain_hanging_vertices)
 
 
 @dataclass
@@ -92,11 +93,14 @@ class Grid:
     leaf_estimate: Optional[np.ndarray]  # (n,) or None (uniform)
     stats: GridStats = field(default=None)
     scheme: str = interpolation.DEFAULT   # the interpolation scheme interpolate() uses unless told
+    twists: Optional[np.ndarray] = None  # (V, 3, B, 3) [f_yz, f_xz, f_xy]: hermite grids built with Hessians
 
     def storage_bytes(self) -> int:
-        """What rendering from the grid needs: vertex lighting, gradients (unless trilinear) and the leaf table."""
+        """What rendering from the grid needs: vertex lighting, gradients (unless trilinear), twists
+        (where hermite stored them) and the leaf table."""
         gradients = 0 if self.scheme == "trilinear" else self.gradients.nbytes
-        return int(self.values.nbytes + gradients + self.positions.nbytes
+        twists = self.twists.nbytes if self.twists is not None and self.scheme == "hermite" else 0
+        return int(self.values.nbytes + gradients + twists + self.positions.nbytes
                    + self.leaf_level.astype(np.int8).nbytes + self.leaf_ijk.astype(np.int32).nbytes
                    + self.leaf_corners.astype(np.int32).nbytes)
 
@@ -139,7 +143,88 @@ class Grid:
         t = np.clip((points - lo) / h, 0.0, 1.0)
         corners = self.leaf_corners[leaves]                                   # (P, 8)
         gradients = None if scheme == "trilinear" else self.gradients[corners]
-        return interpolation.interpolate(scheme, t, h, self.values[corners], gradients)
+        twists = self.twists[corners] if scheme == "hermite" and self.twists is not None else None
+        return interpolation.interpolate(scheme, t, h, self.values[corners], gradients, twists)
+
+    def lattice(self) -> np.ndarray:
+        """(V, 3) the vertices on the finest lattice (integer coordinates at ``max_depth``)."""
+        step = self.domain.cell_size(self.domain.max_depth)
+        return np.rint((self.positions - self.domain.lo) / step).astype(np.int64)
+
+
+def hanging_vertices(grid: Grid) -> tuple:
+    """(vertex indices, leaf indices): each vertex that lies on the boundary of a leaf without
+    being one of its corners (a *hanging* vertex: it sits on a face or edge of a coarser
+    neighbour), with the coarsest such leaf.  A vertex is tested against the leaf that holds
+    each of the 8 points half a finest-lattice step from it diagonally."""
+    dom, depth = grid.domain, grid.domain.max_depth
+    lattice = grid.lattice()
+    best_leaf = np.full(len(lattice), -1, np.int64)
+    best_level = np.full(len(lattice), depth + 1, np.int64)
+    for level in np.unique(grid.leaf_level):
+        at_level = np.flatnonzero(grid.leaf_level == level)
+        keys = _key(grid.leaf_ijk[at_level])
+        order = np.argsort(keys)
+        sorted_keys = keys[order]
+        shift = depth - int(level)
+        off_corner = np.any(lattice % (1 << shift) != 0, axis=1)       # not a corner of any cell of this level
+        candidates = np.flatnonzero(off_corner & (level < best_level))
+        if not len(candidates):
+            continue
+        limit = np.array(dom.root, np.int64) << int(level)
+        for octant in CORNERS:
+            # the cell of this level holding q + (octant - 1/2) finest steps: floor((2q + 2 octant - 1) / 2^(shift + 1))
+            ijk = np.floor_divide(2 * lattice[candidates] + 2 * octant - 1, 1 << (shift + 1))
+            inside = np.all((ijk >= 0) & (ijk < limit), axis=1)
+            q = _key(np.where(inside[:, None], ijk, 0))
+            pos = np.minimum(np.searchsorted(sorted_keys, q), len(sorted_keys) - 1)
+            hit = inside & (sorted_keys[pos] == q)
+            rows = candidates[hit]
+            better = level < best_level[rows]
+            best_leaf[rows[better]] = at_level[order[pos[hit][better]]]
+            best_level[rows[better]] = level
+    vertices = np.flatnonzero(best_leaf >= 0)
+    return vertices, best_leaf[vertices]
+
+
+def constrain_hanging_vertices(grid: Grid) -> int:
+    """Make ``grid``'s interpolant continuous across leaves of different depth: every hanging
+    vertex takes the value of its coarsest neighbour leaf's interpolant there (and, for hermite,
+    its gradient and twists too).  Returns the number of vertices set.
+
+    Why this makes it continuous: on a face, a trilinear leaf is the bilinear interpolant of the
+    face's corners, and a hermite leaf is the bicubic Hermite interpolant of their values,
+    in-face slopes and in-face twist (every other basis vanishes there; f_xyz's on every face).
+    A fine face inside a coarse leaf's face has, at every corner, the coarse interpolant's own
+    data, and bilinear (bicubic Hermite) interpolation reproduces a bilinear (bicubic) function
+    from them, so the fine face is the coarse face's restriction.  Leaves are processed from the
+    coarsest: a vertex hangs only on a leaf coarser than every leaf it is a corner of, so the
+    coarse leaf's corners are final when its hanging vertices are set.  Hermite needs the twists
+    stored at the vertices (a grid built with Hessians); the per-cell estimate from gradients
+    differs between a coarse face and its fine parts.  ``taylor_blend`` is left as it is: its
+    face restriction is not reproduced by the fine faces, whatever the vertex data."""
+    if grid.scheme == "taylor_blend":
+        return 0
+    vertices, leaves = hanging_vertices(grid)
+    if grid.scheme == "hermite" and len(vertices) and grid.twists is None:
+        raise ValueError("a hermite grid with hanging vertices needs twists at its vertices (build it with Hessians)")
+    levels = grid.leaf_level[leaves]
+    for level in np.unique(levels):
+        rows = levels == level
+        v, leaf = vertices[rows], leaves[rows]
+        h = grid.domain.cell_size(grid.leaf_level[leaf])
+        lo = grid.domain.lo + grid.leaf_ijk[leaf] * h
+        t = np.clip((grid.positions[v] - lo) / h, 0.0, 1.0)
+        corners = grid.leaf_corners[leaf]
+        if grid.scheme == "trilinear":
+            grid.values[v] = interpolation.trilinear(t, grid.values[corners])
+            continue
+        jet = interpolation.hermite_jet(t, h, grid.values[corners], grid.gradients[corners], grid.twists[corners],
+                                        derivatives=interpolation.JET[:7])
+        grid.values[v] = jet[..., 0]
+        grid.gradients[v] = jet[..., 1:4]
+        grid.twists[v] = jet[..., 4:7]
+    return len(vertices)
 
 
 def _band_sizes(band_weights: np.ndarray):
@@ -236,9 +321,27 @@ class GridBuilder:
         self.progress, self.threads = progress, threads
         # lights reaching into the domain: vertices may fall inside or next to them (lighting.evaluate's guard)
         self.guard = lighting.lights_reaching(lights, domain.lo, domain.hi)
-        self._reduce = hessian_reducer(band_weights) if metric == "diagonal" else eigenvalue_reducer(band_weights)
+        self._reduce_metric = hessian_reducer(band_weights) if metric == "diagonal" else eigenvalue_reducer(band_weights)
         self._reduce_values = value_reducer(band_weights)
+        # hermite grids keep each vertex's twists (f_yz, f_xz, f_xy) from its full Hessian: exact,
+        # where a gradient-only grid estimates them per cell, and what makes hanging vertices
+        # continuous (constrain_hanging_vertices)
+        self.stores_twists = self.scheme == "hermite"
         self._reset()
+
+    def hessian_request(self) -> tuple:
+        """(reduce_hessian, diagonal) for :func:`lighting.evaluate` at the Hessian level: what a
+        vertex of this builder's adaptive grids needs of its Hessians."""
+        if not self.stores_twists:
+            return self._reduce_metric, self.metric == "diagonal"
+        return self._reduce_with_twists, False
+
+    def _reduce_with_twists(self, hessians: np.ndarray) -> np.ndarray:
+        """Full Hessians (m, 3, B, 3, 3) to (m, metric factor + twists), flattened side by side."""
+        factor = self._reduce_metric(np.diagonal(hessians, axis1=3, axis2=4) if self.metric == "diagonal"
+                                     else hessians)
+        mixed = np.stack([hessians[..., 1, 2], hessians[..., 0, 2], hessians[..., 0, 1]], axis=-1)   # (m, 3, B, 3)
+        return np.concatenate([factor.reshape(len(hessians), -1), mixed.reshape(len(hessians), -1)], axis=1)
 
     def _reset(self):
         b = self.bands * self.bands
@@ -247,6 +350,7 @@ class GridBuilder:
         self._positions = _Growable((3,))
         self._values = _Growable((3, b))
         self._gradients = _Growable((3, b, 3))
+        self._twists = _Growable((3, b, 3))
         self._hess_factor = _Growable((3, 3 if self.metric == "diagonal" else 1))
         self._value_size = _Growable((3,))
         self._value_floor = None
@@ -257,6 +361,7 @@ class GridBuilder:
     positions = property(lambda self: self._positions.view)
     values = property(lambda self: self._values.view)
     gradients = property(lambda self: self._gradients.view)
+    twists = property(lambda self: self._twists.view)
     hess_factor = property(lambda self: self._hess_factor.view)
 
     # ---------------------------------------------------------- cells
@@ -321,9 +426,10 @@ class GridBuilder:
             new_lattice = lattice.reshape(-1, 3)[first[missing]]
             positions = self.domain.lo + new_lattice * self.domain.cell_size(self.domain.max_depth)
             start = time.perf_counter()
+            reduce_hessian, diagonal = self.hessian_request()
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
                                        support=self._support(new_lattice), cull=self.cull,
-                                       reduce_hessian=self._reduce, diagonal=self.metric == "diagonal",
+                                       reduce_hessian=reduce_hessian, diagonal=diagonal,
                                        progress=self.progress, threads=self.threads, guard=self.guard)
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
@@ -334,7 +440,12 @@ class GridBuilder:
             self._gradients.append(sample.gradients if sample.gradients is not None else
                                    np.zeros(sample.values.shape + (3,)))
             if sample.hessians is not None:
-                self._hess_factor.append(sample.hessians)
+                kept = sample.hessians
+                if self.stores_twists:
+                    factor_size = 3 * self._hess_factor.view.shape[-1]
+                    self._twists.append(kept[:, factor_size:].reshape((len(kept),) + self._twists.view.shape[1:]))
+                    kept = kept[:, :factor_size].reshape((len(kept),) + self._hess_factor.view.shape[1:])
+                self._hess_factor.append(kept)
                 self._value_size.append(self._reduce_values(sample.values))
         return self._lookup(keys.ravel()).reshape(keys.shape)
 
@@ -353,20 +464,26 @@ class GridBuilder:
 
     # ---------------------------------------------------------- grids
 
-    def _grid(self, level, ijk, corners, estimate, seconds, stopped_by) -> Grid:
+    def _grid(self, level, ijk, corners, estimate, start, stopped_by) -> Grid:
+        """The grid of these leaves; ``start``: when its build began (perf_counter)."""
         # keep the vertices some leaf uses: a split coarse cell's corners may serve no kept child
         # (e.g. its upper corners above a floor); fancy indexing copies, so the grid owns its arrays
         used, corners = np.unique(corners, return_inverse=True)
         corners = corners.reshape(-1, 8)
+        # twists exist where every vertex was lit with its Hessian (an adaptive hermite grid)
+        twists = self.twists[used] if self.stores_twists and len(self.twists) == len(self.positions) else None
         grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], self.gradients[used],
-                    level, ijk, corners, estimate, scheme=self.scheme)
+                    level, ijk, corners, estimate, scheme=self.scheme, twists=twists)
+        constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
+        seconds = time.perf_counter() - start
         levels, counts = np.unique(level, return_counts=True)
         grid.stats = GridStats(
             vertices=len(used), evaluated_vertices=len(self.positions), leaves=len(level),
             depth_histogram={int(a): int(b) for a, b in zip(levels, counts)},
             bytes=grid.storage_bytes(), build_seconds=seconds,
             max_estimate=float(estimate.max()) if estimate is not None and len(estimate) else float("nan"),
-            evaluated_pairs=self.evaluated, skipped_pairs=self.skipped, stopped_by=stopped_by)
+            evaluated_pairs=self.evaluated, skipped_pairs=self.skipped, stopped_by=stopped_by,
+            constrained_vertices=constrained)
         return grid
 
     def _split(self, level: np.ndarray, ijk: np.ndarray):
@@ -388,7 +505,7 @@ class GridBuilder:
         level = np.full(len(ijk), depth)
         # trilinear interpolation reads values only: no gradient is evaluated (they are stored as 0)
         corners = self.ensure_vertices(level, ijk, Level.VALUE if self.scheme == "trilinear" else Level.GRAD)
-        return self._grid(level, ijk, corners, None, time.perf_counter() - start, f"depth {depth}")
+        return self._grid(level, ijk, corners, None, start, f"depth {depth}")
 
     def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:
         """Split the leaves of largest estimate until all are below ``tolerance``, or a budget
@@ -437,4 +554,4 @@ class GridBuilder:
             ijk = np.concatenate([ijk[keep], kid_ijk])
             corners = np.concatenate([corners[keep], kid_corners])
             estimate = np.concatenate([estimate[keep], self.estimate(kid_level, kid_corners)])
-        return self._grid(level, ijk, corners, estimate, time.perf_counter() - start, stopped_by)
+        return self._grid(level, ijk, corners, estimate, start, stopped_by)

@@ -10,16 +10,25 @@ Three schemes, by name (``grid.interpolation`` in a scene file):
 * ``hermite``: tricubic Hermite, the tensor product of the 1-D cubic Hermite bases
   h00 = 2t^3 - 3t^2 + 1, h10 = t^3 - 2t^2 + t, h01 = 3t^2 - 2t^3, h11 = t^3 - t^2, which
   reproduce a cubic from its end values and slopes. The tensor product also wants the mixed
-  derivatives at the corners; the grid stores only values and gradients, so each twist is
-  estimated from the gradients on the face that holds it,
+  derivatives at the corners (the twists f_yz, f_xz, f_xy and f_xyz). Two sources:
 
-      f_xy(v) = 1/2 [ (f_x(v + e_y) - f_x(v)) / h_y  +  (f_y(v + e_x) - f_y(v)) / h_x ]
+  - a grid built with Hessians (the adaptive grid) stores each vertex's exact twists, and
+    f_xyz is estimated per cell from them (:func:`triple_derivative`). Error O(h^4).
+  - a gradient-only grid (the uniform grid) estimates each twist from the gradients on the
+    face that holds it,
 
-  (differences from the low to the high side of the face, the same for its four corners), and
-  f_xyz is taken as 0. On a face of the cell the interpolant depends only on the face's corners
-  (the other bases and their slopes vanish there), so two cells of one size that share a face
-  agree on it: the interpolant is continuous across them. The twist estimates are O(h) accurate
-  and their bases are O(h^2), so the error is O(h^3) (measured: ``shh interpolation-order``).
+        f_xy(v) = 1/2 [ (f_x(v + e_y) - f_x(v)) / h_y  +  (f_y(v + e_x) - f_y(v)) / h_x ]
+
+    (differences from the low to the high side of the face, the same for its four corners),
+    and takes f_xyz as 0. The twist estimates are O(h) accurate and their bases are O(h^2), so
+    the error is O(h^3).
+
+  On a face of the cell the interpolant depends only on the face's corners (the other bases and
+  their slopes vanish there, f_xyz's on every face), so two cells of one size that share a face
+  agree on it: the interpolant is continuous across them. Across cells of different depth the
+  grid makes it continuous by constraining the hanging vertices
+  (:func:`derive.scene.grid.constrain_hanging_vertices`). Orders measured by
+  ``shh interpolation-order``.
 
 All three take the corners in the order of :data:`CORNERS` (x fastest), the grid's order.
 """
@@ -59,12 +68,32 @@ def taylor_blend(t, h, values, gradients) -> np.ndarray:
     return np.einsum("pk,pk...->p...", w, taylor)
 
 
-def _hermite_bases(t: np.ndarray):
-    """(value bases, slope bases), each (P, 2 ends, 3 axes): h00/h01 and h10/h11 at t."""
-    t2, t3 = t * t, t * t * t
-    value = np.stack([2 * t3 - 3 * t2 + 1, 3 * t2 - 2 * t3], axis=1)
-    slope = np.stack([t3 - 2 * t2 + t, t3 - t2], axis=1)
-    return value, slope
+# The 1-D cubic Hermite bases at ends 0 and 1 and their derivatives in t: value bases h00, h01,
+# slope bases h10, h11 (the slope bases are scaled by the cell size where used).
+def _value_bases(t):
+    t2 = t * t
+    return np.stack([2 * t2 * t - 3 * t2 + 1, 3 * t2 - 2 * t2 * t], axis=1)
+
+
+def _value_bases_dt(t):
+    return np.stack([6 * t * t - 6 * t, 6 * t - 6 * t * t], axis=1)
+
+
+def _slope_bases(t):
+    t2 = t * t
+    return np.stack([t2 * t - 2 * t2 + t, t2 * t - t2], axis=1)
+
+
+def _slope_bases_dt(t):
+    return np.stack([3 * t * t - 4 * t + 1, 3 * t * t - 2 * t], axis=1)
+
+
+# A corner's Hermite data, in the order of the last axis of the arrays below: which derivative
+# (0 or 1 per axis) each datum is. f, f_x, f_y, f_z, f_yz, f_xz, f_xy, f_xyz.
+DATA = ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 1, 1), (1, 0, 1), (1, 1, 0), (1, 1, 1))
+# The derivatives of the interpolant that :func:`hermite_jet` returns, the same order: a hanging
+# vertex takes all of them (see :mod:`derive.scene.grid`, ``constrain_hanging_vertices``).
+JET = DATA
 
 
 def twists(h, gradients) -> np.ndarray:
@@ -81,26 +110,65 @@ def twists(h, gradients) -> np.ndarray:
     return np.stack([f_yz, f_xz, f_xy], axis=-1).reshape(gradients.shape)
 
 
-def hermite(t, h, values, gradients) -> np.ndarray:
-    """Tricubic Hermite from corner values and gradients (twists estimated, f_xyz = 0)."""
-    value_b, slope_b = _hermite_bases(t)
-    twist = twists(h, gradients)
-    out = 0.0
-    for k, (i, j, l) in enumerate(CORNERS):
-        vx, vy, vz = value_b[:, i, 0], value_b[:, j, 1], value_b[:, l, 2]
-        sx, sy, sz = slope_b[:, i, 0] * h[:, 0], slope_b[:, j, 1] * h[:, 1], slope_b[:, l, 2] * h[:, 2]
-        weights = np.stack([vx * vy * vz,                                   # f
-                            sx * vy * vz, vx * sy * vz, vx * vy * sz,        # f_x, f_y, f_z
-                            vx * sy * sz, sx * vy * sz, sx * sy * vz],       # f_yz, f_xz, f_xy
-                           axis=1)                                          # (P, 7)
-        data = np.concatenate([values[:, k, ..., None], gradients[:, k], twist[:, k]], axis=-1)
-        out = out + np.einsum("pd,p...d->p...", weights, data)
-    return out
+def triple_derivative(h, corner_twists) -> np.ndarray:
+    """(P, ...) the cell's estimate of f_xyz from its corners' twists (P, 8, ..., 3): the mean of
+    d/dx f_yz, d/dy f_xz and d/dz f_xy, each averaged over the cell's four edges along that axis.
+    One number per cell: f_xyz's basis vanishes on every face, so a per-cell value keeps the
+    interpolant continuous."""
+    w = corner_twists.reshape(corner_twists.shape[:1] + (2, 2, 2) + corner_twists.shape[2:])   # (P, l, j, i, ..., 3)
+    extra = (1,) * (corner_twists.ndim - 3)
+    hx, hy, hz = (h[:, a].reshape((-1,) + extra) for a in range(3))
+    d_x = (w[:, :, :, 1, ..., 0] - w[:, :, :, 0, ..., 0]).mean(axis=(1, 2)) / hx
+    d_y = (w[:, :, 1, :, ..., 1] - w[:, :, 0, :, ..., 1]).mean(axis=(1, 2)) / hy
+    d_z = (w[:, 1, :, :, ..., 2] - w[:, 0, :, :, ..., 2]).mean(axis=(1, 2)) / hz
+    return (d_x + d_y + d_z) / 3.0
 
 
-def interpolate(scheme: str, t, h, values, gradients=None) -> np.ndarray:
+def _corner_data(h, values, gradients, corner_twists) -> np.ndarray:
+    """(P, 8, ..., 8): each corner's data in the order of :data:`DATA`. Without ``corner_twists``
+    (a gradient-only grid) the twists are estimated per cell (:func:`twists`) and f_xyz is 0;
+    with them (the grid stored them from its Hessians) f_xyz is estimated per cell from them."""
+    if corner_twists is None:
+        corner_twists = twists(h, gradients)
+        triple = np.zeros(values.shape)
+    else:
+        triple = np.repeat(triple_derivative(h, corner_twists)[:, None], 8, axis=1)
+    return np.concatenate([values[..., None], gradients, corner_twists, triple[..., None]], axis=-1)
+
+
+def hermite_jet(t, h, values, gradients, corner_twists=None, derivatives=JET) -> np.ndarray:
+    """(P, ..., len(derivatives)): the tricubic Hermite interpolant and the ``derivatives`` of it
+    (entries of :data:`JET`, in x, y, z) at local coordinates ``t`` (P, 3) of cells of size ``h``."""
+    bases = {(0, 0): _value_bases(t), (0, 1): _value_bases_dt(t), (1, 0): _slope_bases(t), (1, 1): _slope_bases_dt(t)}
+    data = _corner_data(h, values, gradients, corner_twists)
+    out = []
+    for wanted in derivatives:
+        total = 0.0
+        for k, ends in enumerate(CORNERS):
+            weights = []
+            for datum in DATA:                       # the datum's tensor-product weight at corner k
+                w = 1.0
+                for axis in range(3):
+                    b = bases[(datum[axis], wanted[axis])][:, ends[axis], axis]
+                    # slope bases carry h (they multiply a derivative), d/dx carries 1/h
+                    w = w * b * h[:, axis] ** (datum[axis] - wanted[axis])
+                weights.append(w)
+            total = total + np.einsum("pd,p...d->p...", np.stack(weights, axis=1), data[:, k])
+        out.append(total)
+    return np.stack(out, axis=-1)
+
+
+def hermite(t, h, values, gradients, corner_twists=None) -> np.ndarray:
+    """Tricubic Hermite from corner values and gradients (and twists where the grid stored them)."""
+    return hermite_jet(t, h, values, gradients, corner_twists, derivatives=JET[:1])[..., 0]
+
+
+def interpolate(scheme: str, t, h, values, gradients=None, corner_twists=None) -> np.ndarray:
     """The interpolant of ``scheme`` at local coordinates ``t`` (P, 3) of cells of size ``h`` (P, 3)
-    with corner ``values`` (P, 8, ...) and ``gradients`` (P, 8, ..., 3)."""
+    with corner ``values`` (P, 8, ...), ``gradients`` (P, 8, ..., 3) and, for hermite only,
+    ``corner_twists`` (P, 8, ..., 3) where the grid stored them."""
     if check_scheme(scheme) == "trilinear":
         return trilinear(t, values)
-    return (taylor_blend if scheme == "taylor_blend" else hermite)(t, h, values, gradients)
+    if scheme == "taylor_blend":
+        return taylor_blend(t, h, values, gradients)
+    return hermite(t, h, values, gradients, corner_twists)

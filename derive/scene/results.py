@@ -65,6 +65,7 @@ class GridStatistics:
     light_vertex_pairs_evaluated: int
     light_vertex_pairs_skipped: int
     seconds_per_vertex: float        # build seconds per lit vertex
+    constrained_vertices: int = 0    # hanging vertices set from a coarser leaf (continuity across depths)
 
     @classmethod
     def of(cls, stats) -> "GridStatistics":
@@ -74,7 +75,8 @@ class GridStatistics:
                    max_estimate=None if math.isnan(stats.max_estimate) else stats.max_estimate,
                    light_vertex_pairs_evaluated=stats.evaluated_pairs,
                    light_vertex_pairs_skipped=stats.skipped_pairs,
-                   seconds_per_vertex=stats.build_seconds / max(stats.evaluated_vertices, 1))
+                   seconds_per_vertex=stats.build_seconds / max(stats.evaluated_vertices, 1),
+                   constrained_vertices=stats.constrained_vertices)
 
     def to_dict(self) -> dict:
         return _fields(self)

@@ -263,8 +263,9 @@ def vertex_cost(builder: GridBuilder, positions: np.ndarray) -> VertexCost:
         best = math.inf
         for _ in range(2):
             start = time.perf_counter()
+            reduce_hessian, diagonal = builder.hessian_request()
             lighting.evaluate(kernels, builder.lights, pts, builder.bands, level,
-                              reduce_hessian=builder._reduce, diagonal=builder.metric == "diagonal",
+                              reduce_hessian=reduce_hessian, diagonal=diagonal,
                               threads=builder.threads, guard=builder.guard)
             best = min(best, time.perf_counter() - start)
         seconds[name] = best
