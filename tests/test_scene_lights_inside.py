@@ -71,6 +71,25 @@ def test_the_two_kernel_paths_agree_with_the_guard_and_culling():
     assert out[0].evaluated_pairs + out[0].skipped_pairs == 600
 
 
+@pytest.mark.parametrize("backend", _backends())
+def test_the_packed_hessian_form_is_the_full_hessians_six_entries(backend):
+    """hessian_form="packed" (what an adaptive hermite grid reads), guard shells included."""
+    rng = np.random.default_rng(5)
+    points = np.vstack([LIGHTS.centers[0] + [0.0, 0.0, 0.22],            # inside light 0's shell
+                        rng.uniform(-0.8, 0.8, size=(40, 3)) + [0.0, 0.0, 1.2]])
+    points = points[np.linalg.norm(points[:, None] - LIGHTS.centers[None], axis=2).min(axis=1) > 0.21]
+    kernels = KernelCalls(backend)
+    full = lighting.evaluate(kernels, LIGHTS, points, BANDS, Level.HESSIAN, guard=[0])
+    packed = lighting.evaluate(kernels, LIGHTS, points, BANDS, Level.HESSIAN, guard=[0], hessian_form="packed")
+    assert packed.hessians.shape == full.hessians.shape[:3] + (6,)
+    rows, cols = (0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)            # xx xy xz yy yz zz
+    scale = np.abs(full.hessians).max()
+    np.testing.assert_allclose(packed.hessians, full.hessians[..., rows, cols], rtol=1e-13, atol=1e-14 * scale)
+    np.testing.assert_array_equal(packed.values, full.values)
+    with pytest.raises(ValueError, match="hessian_form must be one of full, diagonal, packed, got 'upper'"):
+        lighting.evaluate(kernels, LIGHTS, points, BANDS, Level.HESSIAN, hessian_form="upper")
+
+
 @pytest.mark.parametrize("name", packaged_scenes())
 def test_no_packaged_scene_has_a_light_in_its_domain_so_none_is_guarded(name):
     scene = load_scene(name)

@@ -130,3 +130,59 @@ def test_a_trilinear_uniform_grid_evaluates_no_gradient():
     grid = builder.uniform(2)
     assert {name for name, _ in kernels.calls} == {"sh"}
     assert grid.storage_bytes() < grid.values.nbytes + grid.gradients.nbytes
+
+
+def _analytic_field():
+    """f, grad f, H f of a smooth non-polynomial field, differentiated by SymPy (not by the code
+    under test)."""
+    import sympy as sp
+    x, y, z = sp.symbols("x y z")
+    f = sp.sin(1.3 * x - 0.4 * y) * sp.exp(0.5 * z) + 0.2 * x * y * z ** 2 + sp.cos(0.7 * y + 0.9 * z)
+    variables = (x, y, z)
+    grad = [sp.diff(f, v) for v in variables]
+    hess = [[sp.diff(f, a, b) for b in variables] for a in variables]
+    as_array = lambda e: (lambda p: np.asarray(sp.lambdify(variables, e, "numpy")(*p.T), float))
+    return as_array(f), (lambda p: np.stack([as_array(g)(p) * np.ones(len(p)) for g in grad], -1)), \
+        (lambda p: np.stack([np.stack([as_array(e)(p) * np.ones(len(p)) for e in row], -1) for row in hess], -2))
+
+
+@pytest.mark.parametrize("h", [0.1, 0.02])
+def test_the_eigenvalue_bound_holds_the_true_taylor_error_of_an_analytic_field(h):
+    """|f(v + d) - f(v) - grad f(v) . d| <= |lambda|_max |d|^2 / 2 up to the third-order term,
+    and it is attained along the top eigenvector: the paper's metric is the right bound."""
+    f, grad, hess = _analytic_field()
+    rng = np.random.default_rng(11)
+    v = rng.uniform(-1.0, 1.0, (4000, 3))
+    eigenvalues, eigenvectors = np.linalg.eigh(hess(v))
+    top = np.abs(eigenvalues).argmax(axis=1)
+    lam = np.abs(eigenvalues[np.arange(len(v)), top])
+    keep = lam > 0.05
+    v, lam, top_vector = v[keep], lam[keep], eigenvectors[keep, :, top[keep]]
+    random = rng.standard_normal(v.shape)
+    random *= (h * rng.uniform(0.2, 1.0, len(v)) / np.linalg.norm(random, axis=1))[:, None]
+    for d, attained in ((random, False), (h * top_vector, True)):
+        remainder = np.abs(f(v + d) - f(v) - np.einsum("pa,pa->p", grad(v), d))
+        ratio = remainder / (lam * (d * d).sum(axis=1) / 2)
+        assert ratio.max() <= 1 + 4 * h, ratio.max()              # the third-order term is O(|d|) relative
+        if attained:
+            assert np.abs(ratio - 1).max() <= 4 * h, np.abs(ratio - 1).max()
+
+
+def test_the_eigen_metric_bounds_a_cells_interpolation_error_on_an_analytic_field():
+    """The grid's eigen_absolute estimate of a cell (eigenvalue_reducer, |dx|^2 / 2 with |dx| the
+    cell's diagonal) bounds the taylor_blend error inside it, up to the third-order term."""
+    from derive.scene import interpolation as I
+    f, grad, hess = _analytic_field()
+    rng = np.random.default_rng(12)
+    n, size = 3000, 0.05
+    lo = rng.uniform(-1.0, 1.0 - size, (n, 3))
+    h = np.full((n, 3), size)
+    corners = (lo[:, None, :] + I.CORNERS[None] * size).reshape(-1, 3)
+    one_band = np.ones((3, 1))                                       # one coefficient, weight 1
+    factor = G.eigenvalue_reducer(one_band)(np.broadcast_to(hess(corners)[:, None, None], (len(corners), 3, 1, 3, 3)))
+    estimate = (h ** 2).sum(axis=1) / 2 * factor[:, 0, 0].reshape(n, 8).max(axis=1)
+    t = rng.uniform(0, 1, (n, 3))
+    got = I.taylor_blend(t, h, f(corners).reshape(n, 8), grad(corners).reshape(n, 8, 3))
+    error = np.abs(got - f(lo + t * h)) * math.sqrt(1 / (4 * math.pi))   # the reducer's band-0 weight
+    assert np.all(error <= estimate * (1 + 0.2)), (error / estimate).max()
+    assert (error / estimate).max() > 0.05, (error / estimate).max()   # a bound, not a loose constant

@@ -276,6 +276,8 @@ def value_reducer(band_weights: np.ndarray):
 #                   regions do not split without end); its tolerance is a fraction, not radiance
 METRICS = ("diagonal", "eigen_absolute", "eigen_relative")
 RELATIVE_FLOOR = 1e-3
+# packed (xx xy xz yy yz zz) to full 3x3: the packed entry at each (row, column)
+_UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
 
 
 class _Growable:
@@ -329,19 +331,22 @@ class GridBuilder:
         self.stores_twists = self.scheme == "hermite"
         self._reset()
 
-    def hessian_request(self) -> tuple:
-        """(reduce_hessian, diagonal) for :func:`lighting.evaluate` at the Hessian level: what a
-        vertex of this builder's adaptive grids needs of its Hessians."""
-        if not self.stores_twists:
-            return self._reduce_metric, self.metric == "diagonal"
-        return self._reduce_with_twists, False
+    def hessian_request(self) -> dict:
+        """The keywords (reduce_hessian, hessian_form) of :func:`lighting.evaluate` at the Hessian
+        level: what a vertex of this builder's adaptive grids needs of its Hessians."""
+        if self.stores_twists:
+            return dict(reduce_hessian=self._reduce_with_twists, hessian_form="packed")
+        return dict(reduce_hessian=self._reduce_metric, hessian_form="diagonal" if self.metric == "diagonal" else "full")
 
-    def _reduce_with_twists(self, hessians: np.ndarray) -> np.ndarray:
-        """Full Hessians (m, 3, B, 3, 3) to (m, metric factor + twists), flattened side by side."""
-        factor = self._reduce_metric(np.diagonal(hessians, axis1=3, axis2=4) if self.metric == "diagonal"
-                                     else hessians)
-        mixed = np.stack([hessians[..., 1, 2], hessians[..., 0, 2], hessians[..., 0, 1]], axis=-1)   # (m, 3, B, 3)
-        return np.concatenate([factor.reshape(len(hessians), -1), mixed.reshape(len(hessians), -1)], axis=1)
+    def _reduce_with_twists(self, packed: np.ndarray) -> np.ndarray:
+        """Packed Hessians (m, 3, B, 6: xx xy xz yy yz zz) to (m, metric factor + twists), flattened
+        side by side; the twists are (yz, xz, xy), entries 4, 2, 1."""
+        if self.metric == "diagonal":
+            factor = self._reduce_metric(packed[..., [0, 3, 5]])
+        else:
+            factor = self._reduce_metric(packed[..., _UNPACK])
+        mixed = packed[..., [4, 2, 1]]                                              # (m, 3, B, 3)
+        return np.concatenate([factor.reshape(len(packed), -1), mixed.reshape(len(packed), -1)], axis=1)
 
     def _reset(self):
         b = self.bands * self.bands
@@ -426,11 +431,10 @@ class GridBuilder:
             new_lattice = lattice.reshape(-1, 3)[first[missing]]
             positions = self.domain.lo + new_lattice * self.domain.cell_size(self.domain.max_depth)
             start = time.perf_counter()
-            reduce_hessian, diagonal = self.hessian_request()
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
                                        support=self._support(new_lattice), cull=self.cull,
-                                       reduce_hessian=reduce_hessian, diagonal=diagonal,
-                                       progress=self.progress, threads=self.threads, guard=self.guard)
+                                       progress=self.progress, threads=self.threads, guard=self.guard,
+                                       **self.hessian_request())
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
             self.skipped += sample.skipped_pairs

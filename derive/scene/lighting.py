@@ -286,17 +286,24 @@ class LightingSample:
     skipped_pairs: int
 
 
+# The packed form of a symmetric 3x3 Hessian: its entries xx xy xz yy yz zz (shh_kernels' "packed")
+PACKED_ROWS, PACKED_COLS = (0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2)
+HESSIAN_FORMS = ("full", "diagonal", "packed")
+
+
 def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: int, level: Level | str,
              support: Optional[np.ndarray] = None, cull: Optional[tuple] = None,
              reduce_hessian: Optional[Callable[[np.ndarray], np.ndarray]] = None, diagonal: bool = False,
              chunk: int = 1024, pair_batch: int = 2048,
              progress: Optional[Callable[[int], None]] = None, threads: int = 1,
-             guard: Optional[np.ndarray] = None) -> LightingSample:
+             guard: Optional[np.ndarray] = None, hessian_form: Optional[str] = None) -> LightingSample:
     """Sum of all lights at ``points`` (M, 3), at ``level`` (a Level or its name: value, grad, hessian).
 
     ``cull`` = (peaks, tolerance) skips at each point the lights that :func:`skipped_lights`
     allows over the region within ``support[i]`` of it (where a grid vertex's value is used).
-    ``diagonal`` keeps only the Hessians' diagonals (m, 3, B, 3); ``reduce_hessian`` maps a
+    ``diagonal`` keeps only the Hessians' diagonals (m, 3, B, 3) (``hessian_form="diagonal"``);
+    ``hessian_form="packed"`` keeps their 6 distinct entries (m, 3, B, 6), xx xy xz yy yz zz;
+    the default is the full (m, 3, B, 3, 3). ``reduce_hessian`` maps a
     chunk's Hessians (or diagonals) to what is kept.  Points go in chunks of ``chunk``; the
     (point, light) pairs of a chunk that are not skipped go to the kernels ``pair_batch`` at a
     time, so the number of kernel calls does not grow with the number of lights.
@@ -313,12 +320,16 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
     is undefined or its derivatives unbounded (grad ~ 1/sqrt(d - r)); receivers never do.
     """
     level = Level.parse(level)
+    form = "diagonal" if diagonal else (hessian_form or "full")
+    if form not in HESSIAN_FORMS:
+        raise ValueError(f"hessian_form must be one of {', '.join(HESSIAN_FORMS)}, got {hessian_form!r}")
+    diagonal = form == "diagonal"
     points = np.asarray(points, float).reshape(-1, 3)
     m, size = len(points), bands * bands
     support = np.zeros(m) if support is None else np.asarray(support, float)
     guard = np.zeros(0, np.int64) if guard is None else np.asarray(guard, np.int64)
     if kernels.native:
-        return _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, diagonal, chunk,
+        return _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, form, chunk,
                                 progress, threads, guard)
     values = np.zeros((m, 3, size))
     gradients = np.zeros((m, 3, size, 3)) if level.includes(Level.GRAD) else None
@@ -354,6 +365,8 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
         evaluated += len(rows) + len(shell[0])
         skipped += active.size - int(active.sum()) - len(shell[0])
         if h_chunk is not None:
+            if form == "packed":
+                h_chunk = h_chunk[..., PACKED_ROWS, PACKED_COLS]
             kept = h_chunk if reduce_hessian is None else reduce_hessian(h_chunk)
             if hessians is None:
                 hessians = np.empty((m,) + kept.shape[1:])
@@ -361,11 +374,14 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
         if progress is not None:
             progress(stop - start)
     if level is Level.HESSIAN and hessians is None:    # no points
-        hessians = np.zeros((0, 3, size, 3) if diagonal else (0, 3, size, 3, 3))
+        hessians = np.zeros((0, 3, size) + _HESSIAN_TAIL[form])
     return LightingSample(values, gradients, hessians, evaluated, skipped)
 
 
-def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, diagonal, chunk, progress,
+_HESSIAN_TAIL = {"full": (3, 3), "diagonal": (3,), "packed": (6,)}
+
+
+def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduce_hessian, form, chunk, progress,
                      threads, guard) -> LightingSample:
     """:func:`evaluate` through the compiled lighting kernel, chunk by chunk (same outputs)."""
     m, size = len(points), bands * bands
@@ -373,7 +389,6 @@ def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduc
     gradients = np.zeros((m, 3, size, 3)) if level.includes(Level.GRAD) else None
     hessians = None
     evaluated = skipped = 0
-    form = "diagonal" if diagonal else "full"
     for start in range(0, m, chunk):
         stop = min(start + chunk, m)
         pts = points[start:stop]
@@ -397,13 +412,14 @@ def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduc
         if len(lights):
             v, g, h = shh_kernels.light_sum(pts, lights.centers, lights.radii, lights.radiance, bands, level.value,
                                             form=form, active=active, threads=threads)
-            _add_shell_pairs(kernels, lights, pts, shell, bands, level, diagonal, v, g, h)
+            _add_shell_pairs(kernels, lights, pts, shell, bands, level, form == "diagonal", v, g, h,
+                             packed=form == "packed")
             evaluated += len(shell[0])
             values[start:stop] = v
             if gradients is not None:
                 gradients[start:stop] = g
         else:
-            h = np.zeros((len(pts), 3, size) + ((3,) if diagonal else (3, 3))) if level is Level.HESSIAN else None
+            h = np.zeros((len(pts), 3, size) + _HESSIAN_TAIL[form]) if level is Level.HESSIAN else None
         if h is not None:
             kept = h if reduce_hessian is None else reduce_hessian(h)
             if hessians is None:
@@ -412,7 +428,7 @@ def _evaluate_native(kernels, lights, points, bands, level, support, cull, reduc
         if progress is not None:
             progress(stop - start)
     if level is Level.HESSIAN and hessians is None:    # no points
-        hessians = np.zeros((0, 3, size, 3) if diagonal else (0, 3, size, 3, 3))
+        hessians = np.zeros((0, 3, size) + _HESSIAN_TAIL[form])
     return LightingSample(values, gradients, hessians, evaluated, skipped)
 
 
@@ -429,8 +445,10 @@ def _guarded_pairs(pts: np.ndarray, lights: Lights, guard: np.ndarray) -> tuple:
     return rows, guard[k]
 
 
-def _add_shell_pairs(kernels, lights, pts, shell, bands, level, diagonal, values, gradients, hessians) -> None:
-    """Add each shell pair's RGB lighting, taken at its shell point, to the chunk's outputs."""
+def _add_shell_pairs(kernels, lights, pts, shell, bands, level, diagonal, values, gradients, hessians,
+                     packed: bool = False) -> None:
+    """Add each shell pair's RGB lighting, taken at its shell point, to the chunk's outputs
+    (``packed``: the chunk's Hessians are in the packed form)."""
     rows, j = shell
     if not len(rows):
         return
@@ -441,6 +459,8 @@ def _add_shell_pairs(kernels, lights, pts, shell, bands, level, diagonal, values
     length[at_centre] = 1.0
     on_shell = lights.centers[j] + (GUARD_SHELL * lights.radii[j] / length)[:, None] * outward
     v, g, h = single_light(kernels, on_shell, lights.centers[j], lights.radii[j], bands, level, diagonal)
+    if packed and h is not None:
+        h = h[..., PACKED_ROWS, PACKED_COLS]
     rgb = lights.radiance[j]                                             # (P, 3)
     np.add.at(values, rows, rgb[:, :, None] * v[:, None, :])
     if gradients is not None:

@@ -263,10 +263,8 @@ def vertex_cost(builder: GridBuilder, positions: np.ndarray) -> VertexCost:
         best = math.inf
         for _ in range(2):
             start = time.perf_counter()
-            reduce_hessian, diagonal = builder.hessian_request()
             lighting.evaluate(kernels, builder.lights, pts, builder.bands, level,
-                              reduce_hessian=reduce_hessian, diagonal=diagonal,
-                              threads=builder.threads, guard=builder.guard)
+                              threads=builder.threads, guard=builder.guard, **builder.hessian_request())
             best = min(best, time.perf_counter() - start)
         seconds[name] = best
     pairs = len(pts) * len(builder.lights)
