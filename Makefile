@@ -48,11 +48,12 @@ audit: $(STAMP)
 interpolation-order: $(STAMP)
 	$(BIN)/shh interpolation-order --out paper_checks/interpolation_order.md --plot paper_checks/interpolation_order
 
-## the example scenes: uniform vs adaptive lighting grid at equal construction time, with images
+## the example scenes: uniform vs adaptive lighting grid at equal construction time (uniform depths d-3..d+1,
+## down to where errors are visible), every error metric at equal vertex count, with images
 SCENES := default few_large_lights many_small_lights close_light paper_scale
 scenes: $(STAMP)
 	rm -rf paper_checks/scenes
-	$(BIN)/shh scene $(SCENES) --compare --sweep=-1,1 --images paper_checks/scenes --image-link scenes \
+	$(BIN)/shh scene $(SCENES) --compare --sweep=-3,-2,-1,1 --metrics --images paper_checks/scenes --image-link scenes \
 		--out paper_checks/scenes.md --json paper_checks/scenes.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 30 minutes, half of it compiling)

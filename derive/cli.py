@@ -197,6 +197,8 @@ def cmd_scene(args) -> int:
         raise SystemExit(f"shh: error: {exc}") from None
     if args.sweep is not None and not args.compare:
         raise SystemExit("shh: error: --sweep needs --compare (it repeats the equal-time comparison)")
+    if args.metrics and not args.compare:
+        raise SystemExit("shh: error: --metrics needs --compare (it compares the metrics at the uniform grid's vertex count)")
     names = [s.name for s in scenes]
     if len(set(names)) != len(names):
         raise SystemExit(f"shh: error: scene names repeat ({', '.join(names)}); their images would overwrite each other")
@@ -215,7 +217,7 @@ def cmd_scene(args) -> int:
         sweep = () if args.sweep is None else \
             tuple(depth + k for k in args.sweep if 0 <= depth + k <= scene.grid.max_depth)
         results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep,
-                                    repeats=args.repeats, threads=args.threads))
+                                    repeats=args.repeats, threads=args.threads, metrics=args.metrics))
         if results[-1].images is not None:
             print(f"shh scene: wrote images under {images}", file=sys.stderr)
     payload = results[0] if len(results) == 1 else results
@@ -333,6 +335,9 @@ def build_parser() -> argparse.ArgumentParser:
     scene.add_argument("--sweep", type=depth_offsets, default=None, metavar="OFFSETS",
                        help="with --compare, also compare at these offsets from each scene's grid.uniform_depth, "
                             "e.g. -1,1 (depths outside 0..grid.max_depth are left out)")
+    scene.add_argument("--metrics", action="store_true",
+                       help="with --compare, also build an adaptive grid by every error metric (grid.metric) at the "
+                            "uniform grid's vertex count and report which places vertices better")
     scene.add_argument("--repeats", type=positive_int("--repeats"), default=3,
                        help="with --compare: the uniform grid's time is the median of N builds and the adaptive grid "
                             "reported is the median of N builds with that budget (default 3)")

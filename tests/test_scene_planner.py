@@ -381,6 +381,50 @@ def test_json_has_the_readme_schema():
     assert cost["gradient_pairs_per_second"] == pytest.approx(
         cost["vertices"] * cost["lights"] / (cost["gradient_us"] * 1e-6 * cost["vertices"]))
     assert "light-vertex pairs per second" in report.to_markdown([result], compare=True)
+    visible = data["visible"]
+    assert set(visible) == {"uniform_depth", "uniform_psnr", "psnr_gain_db", "in_band"}
+    chosen = next(row for row in data["sweep"] if row["uniform_depth"] == visible["uniform_depth"])
+    assert visible["psnr_gain_db"] == chosen["claim"]["psnr_gain_db"]
+    assert "metrics" not in data                       # only with metrics=True
+
+
+def _sweep_point(depth, psnr):
+    from derive.scene.results import Claim, GridResult, ImageError, SweepPoint
+    error = ImageError(rmse=10 ** (-psnr / 20), psnr=psnr, rmse_linear=0.0, max_abs_error_linear=0.0)
+    grid = GridResult(None, error)
+    return SweepPoint(depth, grid, grid, Claim(False, -1.0 * depth, 1.0, 1.0))
+
+
+def test_the_visible_point_is_the_lowest_depth_in_30_to_45_db_or_else_the_nearest():
+    from derive.scene.results import Visible
+    picked = Visible.of([_sweep_point(d, p) for d, p in ((0, 25.0), (1, 33.0), (2, 44.0), (3, 60.0))])
+    assert (picked.uniform_depth, picked.in_band, picked.psnr_gain_db) == (1, True, -1.0)
+    picked = Visible.of([_sweep_point(d, p) for d, p in ((0, 48.0), (1, 60.0))])
+    assert (picked.uniform_depth, picked.in_band, picked.uniform_psnr) == (0, False, 48.0)
+    picked = Visible.of([_sweep_point(d, p) for d, p in ((0, 20.0), (1, 29.0), (2, 50.0))])
+    assert (picked.uniform_depth, picked.in_band) == (1, False)
+    assert Visible.of(()) is None
+
+
+def test_metrics_compare_every_metric_at_the_uniform_vertex_count():
+    from derive.scene.grid import METRICS
+    result = simulate.run(tiny(mode="adaptive"), compare=True, metrics=True)
+    assert [m.metric for m in result.metrics] == list(METRICS)
+    budget = result.uniform.statistics.evaluated_vertices
+    for m in result.metrics:
+        assert 0 < m.vertices <= budget and math.isclose(m.psnr, 20 * math.log10(1 / m.rmse))
+    data = json.loads(report.to_json(result))
+    assert [row["metric"] for row in data["metrics"]] == list(METRICS)
+    text = report.to_markdown([result])
+    assert "| metric | vertices | PSNR (dB) | against uniform (dB) | build (s) |" in text
+    assert "places vertices best here" in text
+
+
+def test_metrics_need_compare(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.format(mode="adaptive", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE))
+    with pytest.raises(SystemExit, match="--metrics needs --compare"):
+        main(["scene", str(path), "--metrics"])
 
 
 def test_threads_give_the_same_grid_bit_for_bit():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import Optional
 
-from .results import GridResult, SceneResult
+from .results import VISIBLE_PSNR, GridResult, SceneResult
 
 
 def to_json(results) -> str:
@@ -52,6 +52,16 @@ def _grid_row(name: str, g: GridResult) -> str:
 
 def _threads(n: int) -> str:
     return "all cores" if n == 0 else f"{n} thread" + ("s" if n > 1 else "")
+
+
+def _visible_sentence(v) -> str:
+    lo, hi = VISIBLE_PSNR
+    if v.in_band:
+        return (f"Where errors are visible (uniform PSNR in {lo:g}-{hi:g} dB: depth {v.uniform_depth}, "
+                f"{v.uniform_psnr:.2f} dB), the adaptive grid gains {v.psnr_gain_db:+.2f} dB at equal time.")
+    return (f"No swept uniform depth has its PSNR in {lo:g}-{hi:g} dB, where errors are visible; the nearest is "
+            f"depth {v.uniform_depth} ({v.uniform_psnr:.2f} dB), where the adaptive grid gains "
+            f"{v.psnr_gain_db:+.2f} dB at equal time.")
 
 
 def _scene_markdown(r: SceneResult, image_root: Optional[str]) -> list:
@@ -109,7 +119,18 @@ def _scene_markdown(r: SceneResult, image_root: Optional[str]) -> list:
                 out.append(f"| {point.uniform_depth} | {ru.statistics.build_seconds:.2f} | {ru.statistics.vertices} | "
                            f"{ru.error.psnr:.2f} | {ra.statistics.vertices} | {ra.error.psnr:.2f} | "
                            f"{point.claim.psnr_gain_db:+.2f} |")
-            out.append("")
+            out += ["", _visible_sentence(r.visible), ""]
+            if image_root is not None and r.images is not None and "sweep" in r.images:
+                out += [f"![{r.scene}: PSNR against construction time]({image_root}/{r.scene}/{r.images['sweep']})", ""]
+        if r.metrics:
+            out += [f"The error metrics at the uniform grid's vertex count (each splits with tolerance 0, largest "
+                    f"estimate first, until {r.uniform.statistics.evaluated_vertices} vertices are lit; no time limit):", "",
+                    "| metric | vertices | PSNR (dB) | against uniform (dB) | build (s) |", "|---|---|---|---|---|"]
+            for m in r.metrics:
+                out.append(f"| {m.metric} | {m.vertices} | {m.psnr:.2f} | {m.psnr - r.uniform.error.psnr:+.2f} | "
+                           f"{m.build_seconds:.2f} |")
+            best = max(r.metrics, key=lambda m: m.psnr)
+            out += ["", f"`{best.metric}` places vertices best here.", ""]
         if image_root is not None and r.images is not None:
             out += [f"![{r.scene}: reference, grids, cells and errors]({image_root}/{r.scene}/compare.png)", ""]
     calls = ", ".join(f"{k} x{v['calls']} ({v['points']} points)" for k, v in r.kernel_calls.items())

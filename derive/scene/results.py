@@ -9,6 +9,8 @@
      "uniform", "adaptive", "adaptive_equal_vertices": {...},   # the grids built (GridResult)
      "claim": {...},                                # with --compare (Claim)
      "sweep": [{"uniform_depth", "uniform", "adaptive", "claim"}, ...],   # with --sweep
+     "visible": {"uniform_depth", "uniform_psnr", "psnr_gain_db", "in_band"},   # with --sweep (Visible)
+     "metrics": [{"metric", "vertices", "rmse", "psnr", "build_seconds"}, ...],  # with --metrics
      "irradiance": [{"position", "normal", "exact", <grid>: RGB or null}, ...],
      "truncation": {"pixels", "bands", "rmse", "psnr", "rmse_linear", "max_abs_error_linear",
                     "relative_rms_linear"},         # with an image (TruncationError)
@@ -181,6 +183,47 @@ class SweepPoint:
                 "adaptive": self.adaptive.to_dict(), "claim": self.claim.to_dict()}
 
 
+# Where errors are visible: the issue's band of uniform PSNR for the equal-time comparison
+VISIBLE_PSNR = (30.0, 45.0)
+
+
+@dataclass(frozen=True)
+class Visible:
+    """The equal-time comparison at the swept uniform depth whose PSNR lies in VISIBLE_PSNR (the
+    lowest such depth), or, when none does, at the depth whose PSNR is nearest to that band
+    (``in_band`` False)."""
+    uniform_depth: int
+    uniform_psnr: float
+    psnr_gain_db: float
+    in_band: bool
+
+    @classmethod
+    def of(cls, sweep) -> Optional["Visible"]:
+        if not sweep:
+            return None
+        lo, hi = VISIBLE_PSNR
+        distance = lambda p: max(lo - p.uniform.error.psnr, p.uniform.error.psnr - hi, 0.0)
+        point = min(sweep, key=lambda p: (distance(p), p.uniform_depth))
+        return cls(point.uniform_depth, point.uniform.error.psnr, point.claim.psnr_gain_db, distance(point) == 0.0)
+
+    def to_dict(self) -> dict:
+        return _fields(self)
+
+
+@dataclass(frozen=True)
+class MetricPoint:
+    """An adaptive grid split by one error metric until a vertex budget (tolerance 0), no time
+    limit: how well the metric places a given number of vertices."""
+    metric: str
+    vertices: int
+    rmse: float
+    psnr: float
+    build_seconds: float
+
+    def to_dict(self) -> dict:
+        return _fields(self)
+
+
 @dataclass(frozen=True)
 class IrradianceResult:
     """Irradiance (RGB) at one of the scene's points: exact, and from each grid (None: the
@@ -218,6 +261,11 @@ class SceneResult:
     threads: int = 1                              # the lighting kernel's threads (0: all cores)
     vertex_cost: Optional[VertexCost] = None      # with --compare
     truncation: Optional[TruncationError] = None  # with an image
+    metrics: tuple = ()                           # MetricPoint per error metric, with --metrics
+
+    @property
+    def visible(self) -> Optional[Visible]:
+        return Visible.of(self.sweep)
 
     @property
     def has_image(self) -> bool:
@@ -239,6 +287,9 @@ class SceneResult:
             out["claim"] = self.claim.to_dict()
         if self.sweep:
             out["sweep"] = [point.to_dict() for point in self.sweep]
+            out["visible"] = self.visible.to_dict()
+        if self.metrics:
+            out["metrics"] = [point.to_dict() for point in self.metrics]
         if self.irradiance is not None:
             out["irradiance"] = [point.to_dict() for point in self.irradiance]
         if self.truncation is not None:

@@ -8,6 +8,7 @@ counts and memory.  It returns a :class:`derive.scene.results.SceneResult`; the 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from contextlib import contextmanager
@@ -19,10 +20,10 @@ import numpy as np
 from .. import progress as progress_bars
 from ..conventions import Level
 from . import exact, figures, lighting, render
-from .grid import GridBuilder, GridDomain
+from .grid import METRICS, GridBuilder, GridDomain
 from .planner import Plan, make_plan
-from .results import (Claim, GridResult, GridStatistics, ImageError, IrradianceResult, Runs, SceneResult,
-                      SweepPoint, TruncationError, VertexCost)
+from .results import (Claim, GridResult, GridStatistics, ImageError, IrradianceResult, MetricPoint, Runs,
+                      SceneResult, SweepPoint, TruncationError, VertexCost)
 
 PIXEL_CHUNK = 4096
 
@@ -134,14 +135,16 @@ class _Image:
 
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[BuildProgress] = None,
         kernels: Optional[lighting.KernelCalls] = None,
-        sweep: tuple = (), repeats: int = 1, threads: int = 1) -> SceneResult:
+        sweep: tuple = (), repeats: int = 1, threads: int = 1, metrics: bool = False) -> SceneResult:
     """Simulate ``scene`` as planned; returns what it measured and writes images to ``images``
     when given.  ``progress``: a :class:`BuildProgress` (None: none).
     ``sweep`` (with ``compare``): further uniform depths, each compared with an adaptive grid
     of the same construction time.  ``repeats`` (with ``compare``): the uniform grid's time is
     the median of that many builds, and the adaptive grid reported is the median (by error)
     of that many builds with that budget; the runs' figures are kept, to show the noise.
-    ``threads``: the lighting kernel's threads (grid vertices and the reference; 0: all cores)."""
+    ``threads``: the lighting kernel's threads (grid vertices and the reference; 0: all cores).
+    ``metrics`` (with ``compare``): every error metric's adaptive grid at the uniform grid's
+    vertex count (:func:`metric_comparison`)."""
     plan = make_plan(scene, compare=compare)
     kernels = lighting.KernelCalls() if kernels is None else kernels
     shader = render.Shader(scene, plan, kernels)
@@ -209,6 +212,10 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         claim = Claim.of(grids["uniform"], grids["adaptive"])
         if sweep:
             sweep_points = _sweep(scene, builder, sweep, image, grids, claim, bars, repeats)
+    metric_points = ()
+    if compare and metrics:
+        metric_points = metric_comparison(scene, plan, kernels, image, built["uniform"].stats.evaluated_vertices,
+                                          bars, threads)
     irradiance = irradiance_points(scene, plan, kernels, built) if scene.outputs.irradiance else None
     cost = vertex_cost(builder, built["uniform"].positions) if compare else None
     kernel_calls = kernels.summary()
@@ -226,7 +233,24 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         adaptive_time_budget=budget, uniform=grids.get("uniform"), adaptive=grids.get("adaptive"),
         adaptive_equal_vertices=grids.get("adaptive_equal_vertices"), claim=claim,
         sweep=tuple(sweep_points or ()), irradiance=irradiance, images=files, threads=threads,
-        vertex_cost=cost, truncation=truncation)
+        vertex_cost=cost, truncation=truncation, metrics=metric_points)
+
+
+def metric_comparison(scene, plan: Plan, kernels, image: _Image, vertices: int, bars: BuildProgress,
+                      threads: int = 1) -> tuple:
+    """Each error metric of :data:`derive.scene.grid.METRICS` splits an adaptive grid with
+    tolerance 0 (largest estimate first) until ``vertices`` are lit, with no time limit: the same
+    budget for every metric, so the PSNR says which places vertices better."""
+    out = []
+    for metric in METRICS:
+        settings = dataclasses.replace(scene, grid=dataclasses.replace(scene.grid, metric=metric))
+        builder = _builder(settings, plan, kernels, None, threads)
+        with bars.phase(f"metric {metric}, equal vertices", lambda: vertices) as bar:
+            grid = builder.adaptive(0.0, vertices)
+            bar.set_postfix_str(f"{grid.stats.build_seconds:.2f} s")
+        error, _ = image.error(_timed_shading(grid, image.hits, image.shader)[0])
+        out.append(MetricPoint(metric, grid.stats.vertices, error.rmse, error.psnr, grid.stats.build_seconds))
+    return tuple(out)
 
 
 TRUNCATION_PIXELS = 4096
