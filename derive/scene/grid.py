@@ -19,6 +19,11 @@ weights W_cl, |sum_m dL_lm Y_lm| <= sqrt((2l+1)/(4 pi)) |dL_l.|:
 
     estimate = max_c 1/8 sum_a h_a^2 max_v sum_l W_cl sqrt((2l+1)/(4 pi)) |H_aa,l.,c|_2.
 
+Other schemes (derive/scene/interpolation.py) use the same corners: plain trilinear, and
+tricubic Hermite, which in an adaptive grid also reads the twists each vertex stores from its
+Hessian.  For those two, :func:`constrain_hanging_vertices` makes the adaptive grid continuous
+across leaves of different depth.
+
 Only cells that meet a receiver surface are kept: no other cell is ever shaded.  The
 adaptive grid starts from the root cells and splits the leaves with the largest estimate
 until every estimate is below the tolerance, or the vertex or time budget is spent, or the
@@ -321,6 +326,9 @@ class GridBuilder:
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
         self.progress, self.threads = progress, threads
+        # what finishing a grid (hanging-vertex constraints, the grid's arrays) cost per vertex in
+        # this builder's last build: an adaptive build with a time budget keeps that much back
+        self.finish_seconds_per_vertex = 0.0
         # lights reaching into the domain: vertices may fall inside or next to them (lighting.evaluate's guard)
         self.guard = lighting.lights_reaching(lights, domain.lo, domain.hi)
         self._reduce_metric = hessian_reducer(band_weights) if metric == "diagonal" else eigenvalue_reducer(band_weights)
@@ -475,11 +483,13 @@ class GridBuilder:
         used, corners = np.unique(corners, return_inverse=True)
         corners = corners.reshape(-1, 8)
         # twists exist where every vertex was lit with its Hessian (an adaptive hermite grid)
+        finish_start = time.perf_counter()
         twists = self.twists[used] if self.stores_twists and len(self.twists) == len(self.positions) else None
         grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], self.gradients[used],
                     level, ijk, corners, estimate, scheme=self.scheme, twists=twists)
         constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
         seconds = time.perf_counter() - start
+        self.finish_seconds_per_vertex = (time.perf_counter() - finish_start) / max(len(self.positions), 1)
         levels, counts = np.unique(level, return_counts=True)
         grid.stats = GridStats(
             vertices=len(used), evaluated_vertices=len(self.positions), leaves=len(level),
@@ -531,10 +541,10 @@ class GridBuilder:
             take = len(ranked)
             per_vertex = self.vertex_seconds / max(len(self.positions), 1)
             if time_budget is not None:
-                left = time_budget - (time.perf_counter() - start)
+                left = time_budget - (time.perf_counter() - start) - self.finish_seconds_per_vertex * len(self.positions)
                 # a split adds at most 19 vertices, about half of them shared with a neighbour's
-                # split: keep the predicted batch inside the budget
-                take = min(take, int(left / max(per_vertex * 19 * 0.5, 1e-9)))
+                # split (and each to be finished): keep the predicted batch inside the budget
+                take = min(take, int(left / max((per_vertex + self.finish_seconds_per_vertex) * 19 * 0.5, 1e-9)))
                 if take < 1:
                     stopped_by = "time"
                     break

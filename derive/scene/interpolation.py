@@ -124,38 +124,53 @@ def triple_derivative(h, corner_twists) -> np.ndarray:
     return (d_x + d_y + d_z) / 3.0
 
 
-def _corner_data(h, values, gradients, corner_twists) -> np.ndarray:
-    """(P, 8, ..., 8): each corner's data in the order of :data:`DATA`. Without ``corner_twists``
-    (a gradient-only grid) the twists are estimated per cell (:func:`twists`) and f_xyz is 0;
-    with them (the grid stored them from its Hessians) f_xyz is estimated per cell from them."""
-    if corner_twists is None:
-        corner_twists = twists(h, gradients)
-        triple = np.zeros(values.shape)
-    else:
-        triple = np.repeat(triple_derivative(h, corner_twists)[:, None], 8, axis=1)
-    return np.concatenate([values[..., None], gradients, corner_twists, triple[..., None]], axis=-1)
+def _axis_bases(t, h) -> np.ndarray:
+    """(P, 3 axes, 2 derivative orders, 2 ends, 2 kinds): each axis's 1-D Hermite bases, kind 0
+    the value bases and kind 1 the slope bases (times h: they multiply a derivative), order 1
+    their d/dx (d/dt over h)."""
+    value, slope = _value_bases(t), _slope_bases(t) * h[:, None, :]           # (P, 2 ends, 3 axes)
+    value_dx, slope_dx = _value_bases_dt(t) / h[:, None, :], _slope_bases_dt(t)
+    out = np.stack([np.stack([value, slope], -1), np.stack([value_dx, slope_dx], -1)], 1)   # (P, 2, 2, 3, 2)
+    return out.transpose(0, 3, 1, 2, 4)
+
+
+_DATA_BITS = np.array(DATA)
+
+
+def _weights(t, h, derivatives) -> np.ndarray:
+    """(P, len(derivatives), 8 corners, 8 data): the tensor-product weight of each corner's datum
+    (:data:`DATA` order) in each derivative of the interpolant."""
+    b = _axis_bases(t, h)
+    wanted = np.array(derivatives)                                             # (W, 3)
+    p = np.arange(len(t))[:, None, None, None]
+    w = 1.0
+    for axis in range(3):
+        w = w * b[p, axis, wanted[None, :, None, None, axis], CORNERS[None, None, :, None, axis],
+                  _DATA_BITS[None, None, None, :, axis]]
+    return w
 
 
 def hermite_jet(t, h, values, gradients, corner_twists=None, derivatives=JET) -> np.ndarray:
     """(P, ..., len(derivatives)): the tricubic Hermite interpolant and the ``derivatives`` of it
-    (entries of :data:`JET`, in x, y, z) at local coordinates ``t`` (P, 3) of cells of size ``h``."""
-    bases = {(0, 0): _value_bases(t), (0, 1): _value_bases_dt(t), (1, 0): _slope_bases(t), (1, 1): _slope_bases_dt(t)}
-    data = _corner_data(h, values, gradients, corner_twists)
-    out = []
-    for wanted in derivatives:
-        total = 0.0
-        for k, ends in enumerate(CORNERS):
-            weights = []
-            for datum in DATA:                       # the datum's tensor-product weight at corner k
-                w = 1.0
-                for axis in range(3):
-                    b = bases[(datum[axis], wanted[axis])][:, ends[axis], axis]
-                    # slope bases carry h (they multiply a derivative), d/dx carries 1/h
-                    w = w * b * h[:, axis] ** (datum[axis] - wanted[axis])
-                weights.append(w)
-            total = total + np.einsum("pd,p...d->p...", np.stack(weights, axis=1), data[:, k])
-        out.append(total)
-    return np.stack(out, axis=-1)
+    (entries of :data:`JET`, in x, y, z) at local coordinates ``t`` (P, 3) of cells of size ``h``.
+
+    Each corner's data are in the order of :data:`DATA`. Without ``corner_twists`` (a
+    gradient-only grid) the twists are estimated per cell (:func:`twists`) and f_xyz is 0; with
+    them (the grid stored them from its Hessians) f_xyz is estimated per cell from them."""
+    w = _weights(t, h, derivatives)                                            # (P, W, 8, 8)
+    estimated = corner_twists is None
+    if estimated:
+        corner_twists = twists(h, gradients)
+    n, tail = len(t), values.shape[2:]
+
+    def apply(weights, data):        # (P, W, 8, k) x (P, 8, ..., k) -> (P, W, ...) as one batched matmul
+        k = weights.shape[-1]
+        flat = np.moveaxis(data.reshape(n, 8, -1, k), -1, 2).reshape(n, 8 * k, -1)
+        return np.matmul(weights.reshape(n, len(derivatives), 8 * k), flat)
+    out = apply(w[..., :1], values[..., None]) + apply(w[..., 1:4], gradients) + apply(w[..., 4:7], corner_twists)
+    if not estimated:
+        out += w[..., 7].sum(axis=2)[:, :, None] * triple_derivative(h, corner_twists).reshape(n, 1, -1)
+    return np.moveaxis(out.reshape((n, len(derivatives)) + tail), 1, -1)
 
 
 def hermite(t, h, values, gradients, corner_twists=None) -> np.ndarray:
