@@ -244,7 +244,7 @@ def metric_comparison(scene, plan: Plan, kernels, image: _Image, vertices: int, 
     out = []
     for metric in METRICS:
         settings = dataclasses.replace(scene, grid=dataclasses.replace(scene.grid, metric=metric))
-        builder = _builder(settings, plan, kernels, None, threads)
+        builder = _builder(settings, plan, kernels, bars, threads)
         with bars.phase(f"metric {metric}, equal vertices", lambda: vertices) as bar:
             grid = builder.adaptive(0.0, vertices)
             bar.set_postfix_str(f"{grid.stats.build_seconds:.2f} s")
