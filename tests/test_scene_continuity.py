@@ -33,8 +33,7 @@ def _hand_grid(leaves, root, depth, scheme, seed=RNG_SEED):
     ijk = np.array([c for _, c in leaves], np.int64)
     lattice = (ijk[:, None, :] + I.CORNERS[None]) << (depth - level)[:, None, None]
     keys = G._key(lattice)
-    unique, inverse = np.unique(keys.ravel(), return_inverse=True)
-    first = np.unique(keys.ravel(), return_index=True)[1]
+    unique, first, inverse = np.unique(keys.ravel(), return_index=True, return_inverse=True)
     positions = lattice.reshape(-1, 3)[first] * domain.cell_size(depth)
     v, b = len(unique), BANDS * BANDS
     return G.Grid(domain, BANDS, positions, rng.standard_normal((v, 3, b)), rng.standard_normal((v, 3, b, 3)),
@@ -87,7 +86,7 @@ def test_hanging_vertices_of_one_split_cell_are_the_five_on_the_shared_face():
     assert not any((y, z) in corners for y, z in on_face[:, 1:].tolist())
 
 
-def test_a_vertex_on_an_edge_hangs_on_its_coarsest_leaf():
+def test_a_vertex_hangs_on_its_coarsest_leaf():
     grid = _hand_grid(TWO_LEVELS, (2, 1, 1), 3, "hermite")
     vertices, leaves = G.hanging_vertices(grid)
     # every hanging vertex lies on the coarse cell's face x = 1 or on a level-1 cell's boundary

@@ -199,35 +199,32 @@ def _target(t):
 DERIVED_KEYS = ("speed_targets", "stream_targets", "python_targets")
 
 
+def _map_scalars(value, leaf):
+    """``value`` with ``leaf`` applied to every entry that is not a dict or a list."""
+    if isinstance(value, dict):
+        return {k: _map_scalars(x, leaf) for k, x in value.items()}
+    if isinstance(value, list):
+        return [_map_scalars(x, leaf) for x in value]
+    return leaf(value)
+
+
 def from_json(text: str) -> dict:
     """The result :func:`to_json` wrote, as ``run.bench`` returned it (derived tables dropped,
     "inf" / "nan" back to floats): a report can be re-rendered without measuring again."""
     def restore(v):
-        if v in ("inf", "-inf", "nan"):
-            return float(v)
-        if isinstance(v, dict):
-            return {k: restore(x) for k, x in v.items()}
-        if isinstance(v, list):
-            return [restore(x) for x in v]
-        return v
+        return float(v) if isinstance(v, str) and v in ("inf", "-inf", "nan") else v
     data = json.loads(text)
     if not isinstance(data, dict) or "rows" not in data:
         raise ValueError("not the JSON of `shh bench` (no \"rows\")")
-    return {k: restore(v) for k, v in data.items() if k not in DERIVED_KEYS}
+    return {k: _map_scalars(v, restore) for k, v in data.items() if k not in DERIVED_KEYS}
 
 
 def to_json(result) -> str:
     def clean(v):
-        if isinstance(v, float) and (math.isinf(v) or math.isnan(v)):
-            return str(v)
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, list):
-            return [clean(x) for x in v]
-        return v
+        return str(v) if isinstance(v, float) and (math.isinf(v) or math.isnan(v)) else v
     payload = dict(result, speed_targets=speed_targets(result), stream_targets=stream_targets(result),
                    python_targets=python_targets(result))
-    return json.dumps(clean(payload), indent=1, sort_keys=True) + "\n"
+    return json.dumps(_map_scalars(payload, clean), indent=1, sort_keys=True) + "\n"
 
 
 def to_markdown(result) -> str:

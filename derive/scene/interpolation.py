@@ -110,6 +110,11 @@ def twists(h, gradients) -> np.ndarray:
     return np.stack([f_yz, f_xz, f_xy], axis=-1).reshape(gradients.shape)
 
 
+def hessian_twists(hessians) -> np.ndarray:
+    """(..., 3) the twists [f_yz, f_xz, f_xy] of full Hessians (..., 3, 3)."""
+    return np.stack([hessians[..., 1, 2], hessians[..., 0, 2], hessians[..., 0, 1]], axis=-1)
+
+
 def triple_derivative(h, corner_twists) -> np.ndarray:
     """(P, ...) the cell's estimate of f_xyz from its corners' twists (P, 8, ..., 3): the mean of
     d/dx f_yz, d/dy f_xz and d/dz f_xy, each averaged over the cell's four edges along that axis.

@@ -50,8 +50,7 @@ def measure(bands: int = 4, sizes=SIZES, cells: int = 2000, seed: int = 0, kerne
         exact = lighting.evaluate(kernels, LIGHTS, lo + t * h, bands, Level.VALUE).values     # (P, 3, B)
         values = at_corners.values.reshape((cells, 8) + exact.shape[1:])
         gradients = at_corners.gradients.reshape((cells, 8) + exact.shape[1:] + (3,))
-        hess = at_corners.hessians.reshape((cells, 8) + exact.shape[1:] + (3, 3))
-        twists = np.stack([hess[..., 1, 2], hess[..., 0, 2], hess[..., 0, 1]], axis=-1)
+        twists = interpolation.hessian_twists(at_corners.hessians.reshape((cells, 8) + exact.shape[1:] + (3, 3)))
         scale = float(np.abs(exact).max())
         sizes_h = np.full((cells, 3), h)
         for scheme in VARIANTS:
