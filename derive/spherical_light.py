@@ -225,6 +225,42 @@ def sh_coefficient_hessian(l: int, m: int) -> Matrix:
     )
 
 
+# ------------------------------------------ the light frozen at a distance (guard shells)
+
+FROZEN_DISTANCE = sp.Symbol("R", positive=True)  # the distance the zonal factor is frozen at
+
+
+@lru_cache(maxsize=None)
+def frozen_zonal(l: int) -> sp.Expr:
+    """c_l Ltilde_l(alpha(R)): the zonal factor of a light of radius r seen from distance R."""
+    alpha = sp.sqrt(1 - RADIUS**2 / FROZEN_DISTANCE**2)
+    return _rotation_factor(l) * zh_coefficient(l, alpha)
+
+
+@lru_cache(maxsize=None)
+def frozen_coefficient(l: int, m: int) -> sp.Expr:
+    """F_l^m(x) = c_l Ltilde_l(alpha(R)) Y_l^m(w(x)): the light seen from distance R in the actual
+    direction w = (y - x)/|y - x|.  A lighting grid's vertex inside a guard shell of radius R takes
+    this field (shh_lighting.hpp, "Guard shells"): bounded for every x != y, equal to L_l^m on the
+    shell |y - x| = R, and a smooth function of x there, whose derivatives are those of Y(w(x))."""
+    H.check_lm(l, m)
+    return frozen_zonal(l) * direction_harmonic(l, m)
+
+
+@lru_cache(maxsize=None)
+def frozen_coefficient_gradient(l: int, m: int) -> Vector:
+    """grad_x F_l^m = c_l Ltilde_l(alpha(R)) grad_x Y_l^m(w(x)): the zonal factor is constant in x."""
+    H.check_lm(l, m)
+    return tuple(frozen_zonal(l) * g for g in direction_gradient(l, m))
+
+
+@lru_cache(maxsize=None)
+def frozen_coefficient_hessian(l: int, m: int) -> Matrix:
+    """H_x F_l^m = c_l Ltilde_l(alpha(R)) H_x Y_l^m(w(x))."""
+    H.check_lm(l, m)
+    return tuple(tuple(frozen_zonal(l) * h for h in row) for row in direction_hessian(l, m))
+
+
 # ------------------------------------------------------ numeric evaluation
 
 #: Decimal digits that :func:`evaluate` carries beyond ``dps``.  Its formulas
@@ -424,8 +460,11 @@ def _inside(lmax: int, level: Level) -> LightCoefficients:
 
 
 def evaluate(lmax: int, x: Sequence, y: Sequence, r, level: Level | str = Level.HESSIAN,
-             dps: int = 30) -> LightCoefficients:
+             dps: int = 30, frozen_at=None) -> LightCoefficients:
     """L_l^m, and by level its gradient and Hessian in x, for all l <= lmax.
+
+    ``frozen_at`` = R (> r, x != y): the frozen field F_l^m of :func:`frozen_coefficient` instead,
+    the zonal factor taken at distance R and the direction factor at the actual x.
 
     ``level`` is a :class:`~derive.conventions.Level` or its name ("value",
     "grad", "hessian"); any other raises ValueError naming the choices.
@@ -484,6 +523,8 @@ def evaluate(lmax: int, x: Sequence, y: Sequence, r, level: Level | str = Level.
         xs, ys, rr = _point("x", x), _point("y", y), _real("r", r)
     if rr <= 0:
         raise ValueError(f"light radius r must be positive, got r = {rr}")
+    if frozen_at is not None:   # the zonal factor at R: x may be anywhere but at the centre
+        return _evaluate_frozen(lmax, level, xs, ys, rr, frozen_at, dps)
     # Exact: the sign of q decides inside / on / outside without rounding.
     u = [mpmath.fsub(b, a, exact=True) for a, b in zip(xs, ys)]
     d2 = _exact_sum_of_squares(u)
@@ -526,6 +567,39 @@ def evaluate(lmax: int, x: Sequence, y: Sequence, r, level: Level | str = Level.
                         for i in range(3)
                     ])
     with mpmath.workdps(dps):  # round the guarded results to dps digits
+        values = [+v for v in values]
+        gradients = [[+v for v in g] for g in gradients]
+        hessians = [[[+v for v in row] for row in h] for h in hessians]
+    return LightCoefficients(values, gradients if size >= 4 else None, hessians if size == 13 else None)
+
+
+def _evaluate_frozen(lmax: int, level: Level, xs, ys, r, frozen_at, dps: int) -> LightCoefficients:
+    """:func:`evaluate` of the frozen field: c_l Ltilde_l(alpha(R)) Y_l^m(w), and its derivatives
+    c_l Ltilde_l(alpha(R)) grad_x Y, H_x Y (the zonal factor is constant in x)."""
+    with mpmath.workdps(dps):
+        R = _real("frozen_at", frozen_at)
+    if not R > r:
+        raise ValueError(f"frozen_at must exceed the light's radius r = {r}, got {R}")
+    size = level.per_coefficient
+    values, gradients, hessians = [], [], []
+    with mpmath.workdps(dps + GUARD_DIGITS):
+        u = [b - a for a, b in zip(xs, ys)]
+        d = mpmath.sqrt(sum(c * c for c in u))
+        if d == 0:
+            raise ValueError("the frozen field has no direction at the light's centre (x == y)")
+        w = [c / d for c in u]
+        rho = (r / R) ** 2
+        alpha = mpmath.sqrt(1 - rho)
+        zonal = _zonal_numeric(lmax, alpha, rho / (1 + alpha), hessian=False)
+        for l in range(lmax + 1):
+            f = mpmath.sqrt(4 * mpmath.pi / (2 * l + 1)) * zonal[l][0]
+            for yv, gy, hy in _direction(l, level, w, d):
+                values.append(f * yv)
+                if size >= 4:
+                    gradients.append([f * g for g in gy])
+                if size == 13:
+                    hessians.append([[f * h for h in row] for row in hy])
+    with mpmath.workdps(dps):
         values = [+v for v in values]
         gradients = [[+v for v in g] for g in gradients]
         hessians = [[[+v for v in row] for row in h] for h in hessians]

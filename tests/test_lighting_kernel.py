@@ -1,15 +1,21 @@
-"""shh::light_sum (generated/cpp/shh_lighting.hpp): the C++ lighting kernel of spherical lights.
+"""The lighting program (derive.codegen.lighting) and its emitted kernels: shh::light_sum
+(generated/cpp/shh_lighting.hpp over lighting/shh_lNN.hpp), the NumPy runtime
+shh_kernels.lighting, and the GLSL and HLSL shh_light_* functions.
 
-Every expectation is independent of the C++ code under test:
+Every expectation is independent of the code under test:
 
-* the mpmath evaluator of derive.spherical_light (30 digits, its own hard-case handling),
-  for single lights at every level, including the hard cases of
-  tests/test_hard_cases_lights.py (far lights to d/r = 1e12, tangency gaps to 1e-12);
-* the NumPy lighting of derive.scene.lighting for many lights with RGB radiance;
+* derive.spherical_light's symbolic forms (sh_coefficient*, frozen_coefficient*), against which
+  derive.codegen.lighting.prove_program runs the program as printed, exactly, at rational
+  geometries; and its mpmath evaluator at 40 digits, against which the program runs at 40 digits;
+* the same mpmath evaluator (30 digits, its own hard-case handling) for single lights at every
+  level in the emitted kernels, including the hard cases of tests/test_hard_cases_lights.py (far
+  lights to d/r = 1e12, tangency gaps to 1e-12), and for the guard shells (frozen_at);
+* for many lights with RGB radiance, the C++ kernel against the NumPy runtime (both printed from
+  the one program, in different arithmetic: different bytes, the same numbers to rounding);
 * the geometry of inside / on-the-surface pairs (decided exactly in binary), and a run
   without those pairs;
-* derive.codegen.lighting.prove: the printed recurrences, constants and expressions equal
-  the forms of derive.spherical_light, exactly (SymPy).
+* derive.codegen.lighting.prove: the recurrences, constants and factors equal the forms of
+  derive.spherical_light, exactly (SymPy).
 
 "Relative to scale": the error of every entry is bounded by tol times the largest |reference|
 of the same kind (value, gradient, Hessian) and degree l, so that vanishing entries are not
@@ -34,7 +40,8 @@ from derive import spherical_light as SL
 from derive.codegen import lighting as LK
 from derive.codegen.printers import nearest_float32
 from derive.conventions import MAX_BANDS, Level, degrees_of_coefficients
-from derive.scene import lighting as NL
+from derive.codegen.ir import X as WX, Y as WY, Z as WZ
+import shh_kernels.lighting as NL
 
 HEADER = S.GENERATED / "cpp" / "shh_lighting.hpp"
 FORMS = ("full", "packed", "diagonal")
@@ -58,30 +65,30 @@ using shh::Level;
 
 template <Level level, HessianForm form>
 std::size_t run(const T* p, std::size_t n, const T* c, const T* r, const T* rad, std::size_t m, const unsigned char* a,
-                T* v, T* g, T* h, std::size_t* fb) {
-    return shh::light_sum<L, T, level, form>(p, n, c, r, rad, m, a, v, g, h, fb);
+                T* v, T* g, T* h, std::size_t* fb, const shh::Shells<T>* sh) {
+    return shh::light_sum<L, T, level, form>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
 }
 
 std::size_t call(int level, int form, const T* p, std::size_t n, const T* c, const T* r, const T* rad, std::size_t m,
-                 const unsigned char* a, T* v, T* g, T* h, std::size_t* fb) {
-    if (level == 0) return run<Level::value, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb);
-    if (level == 1) return run<Level::grad, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb);
+                 const unsigned char* a, T* v, T* g, T* h, std::size_t* fb, const shh::Shells<T>* sh) {
+    if (level == 0) return run<Level::value, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
+    if (level == 1) return run<Level::grad, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
 #ifndef LS_FULL_ONLY
-    if (form == 1) return run<Level::hessian, HessianForm::packed>(p, n, c, r, rad, m, a, v, g, h, fb);
-    if (form == 2) return run<Level::hessian, HessianForm::diagonal>(p, n, c, r, rad, m, a, v, g, h, fb);
+    if (form == 1) return run<Level::hessian, HessianForm::packed>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
+    if (form == 2) return run<Level::hessian, HessianForm::diagonal>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
 #endif
     if (form != 0) std::exit(5);
-    return run<Level::hessian, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb);
+    return run<Level::hessian, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
 }
 
 int main(int argc, char** argv) {
     if (argc != 4) return 2;
     const int level = std::atoi(argv[1]), form = std::atoi(argv[2]), threads = std::atoi(argv[3]);
     std::size_t n, m;
-    int has_active;
-    if (std::scanf("%zu %zu %d", &n, &m, &has_active) != 3) return 3;
-    std::vector<T> pts(3 * n), c(3 * m), r(m), rad(3 * m);
-    for (auto* a : {&pts, &c, &r, &rad})
+    int has_active, has_shells;
+    if (std::scanf("%zu %zu %d %d", &n, &m, &has_active, &has_shells) != 4) return 3;
+    std::vector<T> pts(3 * n), c(3 * m), r(m), rad(3 * m), clearance(has_shells ? m : 0), support(has_shells ? n : 0);
+    for (auto* a : {&pts, &c, &r, &rad, &clearance, &support})
         for (auto& x : *a) {
             double d;
             if (std::scanf("%lf", &d) != 1) return 3;
@@ -100,9 +107,10 @@ int main(int argc, char** argv) {
     for (int t = 0; t < threads; ++t) {
         const std::size_t lo = n * t / threads, hi = n * (t + 1) / threads;
         pool.emplace_back([&, t, lo, hi] {
+            const shh::Shells<T> range_shells{clearance.data(), support.data() + lo, T(1.25)};
             bad[t] = call(level, form, pts.data() + 3 * lo, hi - lo, c.data(), r.data(), rad.data(), m,
                           has_active ? act.data() + lo * m : nullptr, v.data() + lo * 3 * N, g.data() + lo * 3 * N * 3,
-                          h.data() + lo * 3 * N * HE, &fb[t]);
+                          h.data() + lo * 3 * N * HE, &fb[t], has_shells ? &range_shells : nullptr);
             if (fb[t] != std::size_t(-1)) fb[t] += lo * m;
         });
     }
@@ -153,15 +161,20 @@ class Result:
 
 
 def light_sum(drivers, bands, precision, level, points, centers, radii, radiance, active=None, form="full",
-              threads=1) -> Result:
+              threads=1, clearance=None, support=None) -> Result:
     """Runs the driver; values (n, 3, B), grads (n, 3, B, 3), hess (n, 3, B, 3, 3) (full), (n, 3, B, 6)
-    (packed) or (n, 3, B, 3) (diagonal), B = bands^2."""
+    (packed) or (n, 3, B, 3) (diagonal), B = bands^2. ``clearance`` (and ``support``, default inf)
+    add the guard shells (floor 1.25)."""
     level = Level.parse(level)
     points, centers = np.asarray(points, float).reshape(-1, 3), np.asarray(centers, float).reshape(-1, 3)
     radii, radiance = np.asarray(radii, float).ravel(), np.asarray(radiance, float).reshape(-1, 3)
     n, m = len(points), len(radii)
-    lines = [f"{n} {m} {0 if active is None else 1}"]
-    lines += [" ".join(repr(float(v)) for v in a.ravel()) for a in (points, centers, radii, radiance)]
+    shells = []
+    if clearance is not None:
+        shells = [np.asarray(clearance, float).ravel(),
+                  np.full(n, np.inf) if support is None else np.asarray(support, float).ravel()]
+    lines = [f"{n} {m} {0 if active is None else 1} {1 if shells else 0}"]
+    lines += [" ".join(repr(float(v)) for v in a.ravel()) for a in (points, centers, radii, radiance, *shells)]
     if active is not None:
         lines.append(" ".join(str(int(bool(v))) for v in np.asarray(active).ravel()))
     proc = subprocess.run([str(drivers[bands, precision]), str(level.order), str(FORMS.index(form)), str(threads)],
@@ -366,30 +379,17 @@ def _scene(seed, n_points=6, n_lights=45):
     return points, np.array(centers), np.array(radii), rng.uniform(0, 2, (n_lights, 3))
 
 
-def _numpy_kernels():
-    """The NumPy SH kernels for derive.scene.lighting: its compiled path is this very C++ kernel
-    (where shh_kernels is built with it), which would make the comparison circular."""
-    try:
-        return NL.KernelCalls(backend="numpy")
-    except TypeError:   # a lighting module without the compiled path: NumPy only
-        return NL.KernelCalls()
-
-
-def _numpy_sum(points, centers, radii, radiance, bands, level, active=None):
-    """derive.scene.lighting.evaluate with the NumPy kernels, one point at a time with its active lights."""
-    kernels = _numpy_kernels()
-    out = []
-    for p in range(len(points)):
-        keep = np.ones(len(radii), bool) if active is None else active[p]
-        lights = NL.Lights(centers[keep], radii[keep], radiance[keep])
-        out.append(NL.evaluate(kernels, lights, points[p:p + 1], bands, level))
-    stack = lambda name: None if getattr(out[0], name) is None else np.concatenate([getattr(o, name) for o in out])
-    return stack("values"), stack("gradients"), stack("hessians")
+def _numpy_sum(points, centers, radii, radiance, bands, level, active=None, clearance=None, support=None):
+    """The NumPy runtime shh_kernels.lighting.light_sum: the same program printed for NumPy."""
+    values, grads, hess, bad, first = NL.light_sum(points, centers, radii, radiance, bands, str(level), "full", active,
+                                                   clearance, support)
+    assert bad == 0
+    return values, grads, hess
 
 
 @pytest.mark.parametrize("bands", [4, 8])
 @pytest.mark.parametrize("masked", [False, True])
-def test_many_lights_match_numpy_lighting(drivers, bands, masked):
+def test_many_lights_match_the_numpy_runtime(drivers, bands, masked):
     points, centers, radii, radiance = _scene(11 + bands)
     active = np.random.default_rng(5).random((len(points), len(radii))) < 0.6 if masked else None
     if masked:
@@ -515,33 +515,70 @@ def test_just_outside_the_surface_is_a_light(drivers):
 
 
 def test_printed_forms_are_proved():
-    """The recurrences, constants, tangency polynomials and product-rule factors the header
-    prints equal derive.spherical_light's forms for every l < MAX_BANDS, exactly."""
-    assert LK.prove(MAX_BANDS) > 300
+    """The recurrences, constants, tangency polynomials and product-rule factors equal
+    derive.spherical_light's forms for every l < MAX_BANDS, exactly."""
+    assert LK.prove(MAX_BANDS) > 130
 
 
-def _table(text, scalar, name):
-    block = re.search(r"struct Degrees<%s> \{(.*?)\n\};" % scalar, text, re.S).group(1)
-    body = re.search(r"static constexpr T %s\[\d+\] = \{(.*?)\};" % name, block, re.S).group(1)
-    parse = np.float64 if scalar == "double" else np.float32
-    return [parse(v.strip().rstrip("f")) for v in body.split(",")]
+def test_the_program_as_printed_is_the_derivation_exactly():
+    """The lighting program's steps (what every backend prints), run exactly at rational
+    geometries on every branch of its switches, give spherical_light's sh_coefficient, gradient
+    and Hessian, and with slope = 0 its frozen_coefficient's, for l <= 3."""
+    assert LK.prove_program(3) == 3 * 2 * 16 * 13
 
 
-def test_header_prints_the_derived_constants_correctly_rounded():
-    text = HEADER.read_text()
-    bands = MAX_BANDS
-    exact = {"zonal": [LK.zonal_constant(l) for l in range(bands)],
-             "slope": [LK.slope_constant(l) for l in range(bands)],
-             "rec_a": [0] + [LK.legendre_recurrence(n)[0] for n in range(1, bands + 1)],
-             "rec_b": [0] + [LK.legendre_recurrence(n)[1] for n in range(1, bands + 1)],
-             "rec_c": [0] + [LK.derivative_recurrence(n) for n in range(1, bands + 1)]}
-    # the values themselves, as spherical_light states them
-    assert all(sp.simplify(k - 2 * sp.pi / (2 * l + 1)) == 0 for l, k in enumerate(exact["zonal"]))
-    assert all(sp.simplify(k + 2 * sp.pi) == 0 for k in exact["slope"])
-    for name, values in exact.items():
-        assert _table(text, "double", name) == [float(sp.N(v, 50)) for v in values], name
-        assert _table(text, "float", name) == [nearest_float32(sp.sympify(v)) for v in values], name
-    assert "Generated by derive.codegen" in text and "DO NOT EDIT BY HAND" in text
+def _program_inputs(x, y, r, frozen=None):
+    u = [mpmath.mpf(b) - mpmath.mpf(a) for a, b in zip(x, y)]
+    d = mpmath.sqrt(sum(c * c for c in u))
+    rho = mpmath.mpf(r) ** 2 / (d if frozen is None else mpmath.mpf(frozen)) ** 2
+    return {WX: u[0] / d, WY: u[1] / d, WZ: u[2] / d, LK.INV_D: 1 / d, LK.RHO: rho, LK.ALPHA: mpmath.sqrt(1 - rho),
+            LK.SLOPE: 0 if frozen else 1}
+
+
+@pytest.mark.parametrize("bands", [2, 5, 8])
+def test_the_program_matches_the_mpmath_evaluator_at_40_digits(bands):
+    """The program run at 40 digits (ir.run_blocks in mpmath) against derive.spherical_light.evaluate
+    at 40 digits: values, gradients and Hessians within 1e-36 of scale, at a generic light, a far
+    small one, one near tangency (both switches' other branches) and a frozen one (a guard shell)."""
+    cases = [((0.1, -0.2, 0.3), (0.7, 0.4, 1.5), 0.4, None), (X0, Y0, D0 * 1e-3, None),
+             (X0, Y0, D0 / (1 + 1e-6), None), ((0.1, -0.2, 0.3), (0.7, 0.4, 1.5), 0.4, 1.7)]
+    with mpmath.workdps(40):
+        for x, y, r, frozen in cases:
+            got = LK.program_outputs(bands, "hessian", _program_inputs(x, y, r, frozen), number=LK.mp_number(40))
+            ref = SL.evaluate(bands - 1, x, y, r, "hessian", dps=40, frozen_at=frozen)
+            size = bands * bands
+            tables = [(np.array([got["y", i] for i in range(size)], dtype=object), np.array(ref.values, dtype=object)),
+                      (np.array([[got["g", i, a] for a in range(3)] for i in range(size)], dtype=object),
+                       np.array(ref.gradients, dtype=object)),
+                      (np.array([[[got["h", i, a, b] for b in range(3)] for a in range(3)] for i in range(size)],
+                                dtype=object), np.array(ref.hessians, dtype=object))]
+            for kind, (g, w) in zip(("values", "grads", "hess"), tables):
+                scale = max(abs(v) for v in w.ravel())
+                err = max(abs(a - b) for a, b in zip(g.ravel(), w.ravel()))
+                assert err <= mpmath.mpf("1e-36") * scale, (kind, x, y, r, frozen, float(err), float(scale))
+
+
+def _literal(value, precision):
+    from derive.codegen.printers import decimal_digits
+    return decimal_digits(value, precision) + ("f" if precision == "float" else "")
+
+
+def test_the_lighting_files_print_the_derived_constants_correctly_rounded():
+    """2 pi/(2l+1) and -2 pi (the zonal and slope constants derive.codegen.lighting solves for) appear
+    in each degree's C++ block as the correctly rounded double and float literals, and in the NumPy
+    kernel as the double one; every file names its generator."""
+    for l in (0, 3, 15):
+        text = (S.GENERATED / "cpp" / "lighting" / f"shh_l{l + 1:02d}.hpp").read_text()
+        zonal, slope = LK.zonal_constant(l), LK.slope_constant(l)
+        assert sp.simplify(zonal - 2 * sp.pi / (2 * l + 1)) == 0 and sp.simplify(slope + 2 * sp.pi) == 0
+        for precision in ("double", "float"):
+            assert _literal(zonal, precision) in text, (l, precision)
+            assert _literal(-slope, precision) in text, (l, precision)
+        assert "Generated by derive.codegen" in text and "DO NOT EDIT BY HAND" in text
+        py = (S.GENERATED / "python" / "shh_kernels" / "lighting" / f"l{l + 1:02d}.py").read_text()
+        assert _literal(zonal, "double") in py
+    runtime = (S.GENERATED / "cpp" / "shh_lighting.hpp").read_text()
+    assert "Copied by derive.codegen" in runtime and "DO NOT EDIT BY HAND" in runtime
 
 
 def test_the_tangency_switch_bounds_rounding():
@@ -564,10 +601,182 @@ def test_the_tangency_switch_bounds_rounding():
             assert 2 * mpmath.pi * abs(mpmath.legendre(l, near_zero)) / near_zero**3 / scale > 100   # why not direct
 
 
-def test_the_header_is_written_with_the_ssh_kernels_of_every_level():
+def test_the_lighting_program_is_emitted_wherever_ssh_is():
     from derive.codegen.emit import GenerateOptions
-    assert LK.wanted(GenerateOptions(bands=(1, 2, 3, 4)))
-    assert not LK.wanted(GenerateOptions(levels=("value", "grad")))
-    assert not LK.wanted(GenerateOptions(methods=("scd",)))
-    assert not LK.wanted(GenerateOptions(backends=("python",)))
-    assert LK.lighting_bands(GenerateOptions(bands=(2, 5))) == 5
+    assert "lighting" in GenerateOptions(bands=(1, 2)).programs
+    assert "lighting" not in GenerateOptions(methods=("scd",)).programs
+    files = LK_render(GenerateOptions(bands=(2,), backends=("python",)))
+    assert "python/shh_kernels/lighting/l02.py" in files and "cpp/shh_lighting.hpp" not in files
+
+
+def LK_render(options):
+    from derive.codegen.emit import render_all
+    return render_all(options, workers=1)
+
+
+# ------------------------------------------------------------- the NumPy runtime, guard shells
+
+
+@pytest.mark.parametrize("bands", [1, 4, 8])
+def test_the_numpy_runtime_matches_mpmath(bands):
+    """shh_kernels.lighting (the program printed for NumPy, and its own gap_squared by TwoSum and
+    TwoProduct) against the mpmath evaluator in every hard case, at the Hessian level (its values
+    and gradients are those of the lower levels' kernels, the same program)."""
+    for name, (x, y, r) in CASES.items():
+        got = _numpy_sum([x], [y], [r], [RGB], bands, "hessian")
+        ref = _mp_reference(bands, x, y, r, "hessian")
+        for c, k in enumerate(RGB):
+            assert_relative_to_scale(got[0][0, c], k * ref[0], bands, TOL["double"], f"values {name}")
+            assert_relative_to_scale(got[1][0, c], k * ref[1], bands, TOL["double"], f"grads {name}")
+            assert_relative_to_scale(got[2][0, c].reshape(-1, 9), k * ref[2].reshape(-1, 9), bands, TOL["double"],
+                                     f"hess {name}")
+
+
+def _frozen_reference(bands, x, y, r, R):
+    ref = SL.evaluate(bands - 1, list(x), list(y), r, "hessian", dps=30, frozen_at=R)
+    as_float = lambda v: np.array(v, dtype=object).astype(float)
+    return as_float(ref.values), as_float(ref.gradients), as_float(ref.hessians)
+
+
+def test_guard_shells_give_the_light_as_seen_from_the_shell(drivers):
+    """Points at 0 (the centre: direction +z), 0.3 r, 1.1 r (inside the light) and 1.9 r (outside
+    it, inside the shell) of a light with clearance 2.5 r: each takes F = f_l(R) Y(w(x)) with
+    R = max(1.25 r, min(clearance, support)) (spherical_light.evaluate(frozen_at=R)); a point at
+    3 r, outside the shell, the light itself; support 1.5 r shrinks the shell (R = 1.5 r).  C++ and
+    the NumPy runtime alike; nothing is counted as inside."""
+    y, r = np.array([0.4, -0.3, 0.9]), 0.2
+    clearance = 2.5 * r
+    direction = S.unit([0.3, -0.6, 0.74])
+    distances = [0.0, 0.3 * r, 1.1 * r, 1.9 * r, 3.0 * r]
+    points = np.array([y - t * direction for t in distances])
+    for support, R in ((None, clearance), (1.5 * r, 1.5 * r)):
+        sup = None if support is None else np.full(len(points), support)
+        got = light_sum(drivers, 4, "double", "hessian", points, [y], [r], [RGB], clearance=[clearance], support=sup)
+        numpy = _numpy_sum(points, [y], [r], [RGB], 4, "hessian", clearance=[clearance], support=sup)
+        assert got.bad == 0
+        for k, t in enumerate(distances):
+            x = points[k] if t > 0 else y - np.array([0.0, 0.0, R])       # the centre: as if on the shell along +z
+            ref = _frozen_reference(4, x, y, r, R) if t < R else _mp_reference(4, points[k], y, r, "hessian")
+            for values, grads, hess in ((got.values, got.grads, got.hess), numpy):
+                assert_relative_to_scale(values[k, 2], 2.0 * ref[0], 4, TOL["double"], f"values t={t}")
+                assert_relative_to_scale(grads[k, 2], 2.0 * ref[1], 4, TOL["double"], f"grads t={t}")
+                assert_relative_to_scale(hess[k, 2].reshape(-1, 9), 2.0 * ref[2].reshape(-1, 9), 4, TOL["double"],
+                                         f"hess t={t}")
+
+
+# ----------------------------------------------------------------- the shading languages
+
+GLSL_LIGHT = """#version 450
+{source}
+layout(local_size_x = 1) in;
+layout(std430, binding = 0) readonly buffer Pairs {{ {S} pairs[]; }};
+layout(std430, binding = 1) writeonly buffer Results {{ {S} results[]; }};
+void main() {{
+    uint p = gl_GlobalInvocationID.x;
+    {V} x = {V}(pairs[7u * p], pairs[7u * p + 1u], pairs[7u * p + 2u]);
+    {V} c = {V}(pairs[7u * p + 3u], pairs[7u * p + 4u], pairs[7u * p + 5u]);
+    {V} w;
+    {S} inv_d, rho, alpha;
+    shh_light_geometry{fn}(x, c, pairs[7u * p + 6u], w, inv_d, rho, alpha);
+    {S} L[{n}];
+    {V} grad[{n}];
+    {M} hess[{n}];
+    shh_light_hessian_{bands}{fn}(w, inv_d, rho, alpha, {S}(1), L, grad, hess);
+    for (uint i = 0u; i < {n}u; ++i) {{
+        results[13u * ({n}u * p + i)] = L[i];
+        for (uint a = 0u; a < 3u; ++a) results[13u * ({n}u * p + i) + 1u + a] = grad[i][a];
+        for (uint a = 0u; a < 3u; ++a)
+            for (uint b = 0u; b < 3u; ++b) results[13u * ({n}u * p + i) + 4u + 3u * a + b] = hess[i][a][b];
+    }}
+}}
+"""
+
+SHADER_CASES = ("generic", "pole", "alpha_0.49", "alpha_0.19", "far_1e3")
+
+
+def _shader_reference(bands, precision):
+    pairs, refs = [], []
+    for name in SHADER_CASES:
+        x, y, r = CASES[name]
+        if precision == "float":
+            x, y = (tuple(float(np.float32(c)) for c in v) for v in (x, y))
+            r = float(np.float32(r))
+        pairs.append(list(x) + list(y) + [r])
+        refs.append(_mp_reference(bands, x, y, r, "hessian"))
+    return np.array(pairs), refs
+
+
+def _check_shader_results(results, refs, bands, precision, what):
+    size = bands * bands
+    out = np.asarray(results, float).reshape(len(refs), size, 13)
+    for (values, grads, hess), got, name in zip(refs, out, SHADER_CASES):
+        tol = dict(tol=TOL[precision] * (1 if precision == "double" else 10), per_degree=precision == "double")
+        assert_relative_to_scale(got[:, 0], values, bands, what=f"{what} values {name}", **tol)
+        assert_relative_to_scale(got[:, 1:4], grads, bands, what=f"{what} grads {name}", **tol)
+        assert_relative_to_scale(got[:, 4:].reshape(-1, 9), hess.reshape(-1, 9), bands, what=f"{what} hess {name}", **tol)
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_the_glsl_lighting_kernel_runs_on_llvmpipe(precision):
+    moderngl = pytest.importorskip("moderngl")
+    bands = 4
+    dtype = np.float64 if precision == "double" else np.float32
+    types = {"float": ("float", "vec3", "mat3", ""), "double": ("double", "dvec3", "dmat3", "_d")}[precision]
+    source = (S.GENERATED / "glsl" / f"shh_light_l{bands:02d}{'_double' if precision == 'double' else ''}.glsl").read_text()
+    shader = GLSL_LIGHT.format(source=source, S=types[0], V=types[1], M=types[2], fn=types[3], bands=bands,
+                               n=bands * bands)
+    pairs, refs = _shader_reference(bands, precision)
+    ctx = moderngl.create_standalone_context(backend="egl", require=450)
+    try:
+        program = ctx.compute_shader(shader)
+        src = ctx.buffer(np.ascontiguousarray(pairs, dtype=dtype).tobytes())
+        dst = ctx.buffer(reserve=len(pairs) * bands * bands * 13 * np.dtype(dtype).itemsize)
+        src.bind_to_storage_buffer(0)
+        dst.bind_to_storage_buffer(1)
+        program.run(len(pairs))
+        results = np.frombuffer(dst.read(), dtype=dtype)
+    finally:
+        ctx.release()
+    _check_shader_results(results, refs, bands, precision, "GLSL")
+
+
+HLSL_LIGHT = """{source}
+[[vk::push_constant]] cbuffer Params {{ uint count; }};
+[[vk::binding(0)]] StructuredBuffer<{S}> pairs;
+[[vk::binding(1)]] RWStructuredBuffer<{S}> results;
+[numthreads(1, 1, 1)] void entry(uint3 id : SV_DispatchThreadID) {{
+    uint p = id.x;
+    if (p >= count) return;
+    {V} x = {V}(pairs[7 * p], pairs[7 * p + 1], pairs[7 * p + 2]);
+    {V} c = {V}(pairs[7 * p + 3], pairs[7 * p + 4], pairs[7 * p + 5]);
+    {V} w;
+    {S} inv_d, rho, alpha;
+    shh_light_geometry{fn}(x, c, pairs[7 * p + 6], w, inv_d, rho, alpha);
+    {S} L[{n}];
+    {V} grad[{n}];
+    {M} hess[{n}];
+    shh_light_hessian_{bands}{fn}(w, inv_d, rho, alpha, ({S})1, L, grad, hess);
+    for (uint i = 0; i < {n}; ++i) {{
+        results[13 * ({n} * p + i)] = L[i];
+        for (uint a = 0; a < 3; ++a) results[13 * ({n} * p + i) + 1 + a] = grad[i][a];
+        for (uint a = 0; a < 3; ++a)
+            for (uint b = 0; b < 3; ++b) results[13 * ({n} * p + i) + 4 + 3 * a + b] = hess[i][a][b];
+    }}
+}}
+"""
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_the_hlsl_lighting_kernel_runs_on_lavapipe(precision):
+    import vulkan_support as VK
+    bands = 4
+    dtype = np.float64 if precision == "double" else np.float32
+    types = {"float": ("float", "float3", "float3x3", ""), "double": ("double", "double3", "double3x3", "_d")}[precision]
+    include = S.GENERATED / "hlsl" / f"shh_light_l{bands:02d}{'_double' if precision == 'double' else ''}.hlsl"
+    source = HLSL_LIGHT.format(source=include.read_text(), S=types[0], V=types[1], M=types[2], fn=types[3], bands=bands,
+                               n=bands * bands)
+    pairs, refs = _shader_reference(bands, precision)
+    spirv = VK.compile_hlsl(source, "entry")
+    out = VK.run(spirv, "entry", [np.ascontiguousarray(pairs, dtype=dtype)],
+                 len(pairs) * bands * bands * 13 * np.dtype(dtype).itemsize, len(pairs), 1)
+    _check_shader_results(out.view(dtype), refs, bands, precision, "HLSL")

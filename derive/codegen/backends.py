@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..conventions import Level
+from . import lookup
 from .printers import CppPrinter, GlslPrinter, HlslPrinter, NumpyPrinter
 
 
@@ -39,6 +40,7 @@ class FileRule:
     template: str
     when: Callable = always    # (GenerateOptions, Method or None) -> bool
     context: Callable = no_context  # (GenerateOptions) -> dict
+    copy: bool = False         # a plain source file (no Jinja), copied as it is
 
     def target(self, method=None, tag: str = "", suffix: str = "") -> str:
         sub = method.subfolder + "/" if method is not None and method.subfolder else ""
@@ -72,15 +74,20 @@ def _glm_wanted(options, method) -> bool:
     return Level.HESSIAN in options.levels and "float" in options.precisions
 
 
-# The lighting kernel's context is derived with SymPy: imported only when a generation renders it.
-def _lighting_wanted(options, method) -> bool:
-    from . import lighting
-    return lighting.wanted(options)
-
-
-def _lighting_context(options) -> dict:
-    from . import lighting
-    return lighting.template_context(options)
+def lighting_files() -> dict:
+    """The lighting program's files per backend, (per band count, once): in C++ one file per
+    degree (cpp/lighting/), its entry points and the runtime shh_lighting.hpp (shh::light_sum); in
+    the shading languages and NumPy one file per band count, and the NumPy runtime."""
+    return {
+        "cpp": ((FileRule("cpp/{sub}shh_{tag}.hpp", "cpp/band.hpp.jinja"),),
+                (FileRule("cpp/{sub}shh_entries.hpp", "cpp/light_entries.hpp.jinja"),
+                 FileRule("cpp/{method.cpp_header}", "cpp/umbrella.hpp.jinja"),
+                 FileRule("cpp/shh_lighting.hpp", "cpp/shh_lighting.hpp", copy=True))),
+        "glsl": ((FileRule("glsl/shh_light_{tag}{suffix}.glsl", "glsl/light.glsl.jinja"),), ()),
+        "hlsl": ((FileRule("hlsl/shh_light_{tag}{suffix}.hlsl", "hlsl/light.hlsl.jinja"),), ()),
+        "python": ((FileRule("python/shh_kernels/{sub}{tag}.py", "python/light.py.jinja"),),
+                   (FileRule("python/shh_kernels/{sub}__init__.py", "python/lighting_runtime.py", copy=True),)),
+    }
 
 
 CPP = Backend(
@@ -91,8 +98,7 @@ CPP = Backend(
                   FileRule("cpp/{method.cpp_header}", "cpp/umbrella.hpp.jinja")),
     shared_files=(FileRule("cpp/shh_runtime.hpp", "cpp/shh_runtime.hpp.jinja"),
                   FileRule("cpp/shh_glm.hpp", "cpp/glm.hpp.jinja", when=_glm_wanted),
-                  FileRule("cpp/shh_lighting.hpp", "cpp/lighting.hpp.jinja", when=_lighting_wanted,
-                           context=_lighting_context),
+                  *lookup.FILES["cpp"],
                   FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
                   FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja")),
     composes_degrees=True, extension=".hpp")
@@ -102,6 +108,7 @@ GLSL = Backend(
     {"float": {"scalar": "float", "vec3": "vec3", "mat3": "mat3", "suffix": "", "fn": ""},
      "double": {"scalar": "double", "vec3": "dvec3", "mat3": "dmat3", "suffix": "_double", "fn": "_d"}},
     band_files=(FileRule("glsl/shh_{tag}{suffix}.glsl", "glsl/kernels.glsl.jinja"),),
+    shared_files=lookup.FILES["glsl"],
     per_precision_files=True, extension=".glsl", harness="glsl/harness.comp.jinja")
 
 HLSL = Backend(
@@ -109,6 +116,7 @@ HLSL = Backend(
     {"float": {"scalar": "float", "vec3": "float3", "mat3": "float3x3", "suffix": "", "fn": ""},
      "double": {"scalar": "double", "vec3": "double3", "mat3": "double3x3", "suffix": "_double", "fn": "_d"}},
     band_files=(FileRule("hlsl/shh_{tag}{suffix}.hlsl", "hlsl/kernels.hlsl.jinja"),),
+    shared_files=lookup.FILES["hlsl"],
     per_precision_files=True, extension=".hlsl", harness="hlsl/harness.hlsl.jinja")
 
 NATIVE_INSTALL_BANDS = tuple(range(1, 9))

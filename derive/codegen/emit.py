@@ -33,7 +33,7 @@ from ..opcount import OpCount, count_spec
 from ..progress import bar
 from .backends import BACKENDS, Backend
 from .ir import Block, Output, coefficient_of
-from .methods import METHODS, build_program
+from .methods import LIGHTING, METHODS, PROGRAMS, build_program
 
 MANIFEST = "MANIFEST"
 """The file that marks a folder as written by ``shh generate``: every file with its SHA-256."""
@@ -65,10 +65,16 @@ class GenerateOptions:
         if bad:
             raise ValueError(f"precision must be among {', '.join(PRECISIONS)}, got {', '.join(bad)}")
 
+    @property
+    def programs(self) -> tuple:
+        """The programs emitted: the methods, and the lighting program wherever SSH is (it runs
+        SSH's degree steps)."""
+        return self.methods + ((LIGHTING.name,) if "ssh" in self.methods else ())
+
     def bands_for(self, method: str, backend: str) -> tuple:
-        """The band counts emitted for ``method`` on ``backend``.  A composing backend (C++)
+        """The band counts emitted for program ``method`` on ``backend``.  A composing backend (C++)
         emits every band count up to the largest requested: L needs the degrees below it."""
-        m, b = METHODS[method], BACKENDS[backend]
+        m, b = PROGRAMS[method], BACKENDS[backend]
         if backend not in m.backends:
             return ()
         wanted = m.bands(self.bands)
@@ -137,7 +143,7 @@ class PrintedBlock:
 
     @property
     def name(self) -> str:
-        return self.level.kernel
+        return PROGRAMS[self.method].kernel(self.level)
 
     @property
     def scalar(self) -> str:
@@ -165,7 +171,8 @@ class PrintedKernel:
 
 def print_block(block: Block, backend: Backend, precision: str) -> PrintedBlock:
     members = set(block.state_defined)
-    printer = backend.printer(precision, block.constants, members | set(block.state_read))
+    inputs = set(PROGRAMS[block.options.method].inputs)   # C++: in the state's base, like earlier degrees' terms
+    printer = backend.printer(precision, block.constants, members | set(block.state_read) | inputs)
     stores: dict = {}
     for st in block.stores:
         out = Output.of(st)
@@ -179,7 +186,7 @@ def print_block(block: Block, backend: Backend, precision: str) -> PrintedBlock:
             if step.target in members:
                 raise ValueError(f"{step.target} is a constant read by later degrees: the state holds vectors only")
             constant.add(step.target)
-        reads = tuple(sorted(s.name for s in free if s not in block.constants))
+        reads = tuple(sorted(s.name for s in free if s not in block.constants and s not in inputs))
         lines.append(Line(printer.doprint(step.target), printer.doprint(step.expr), step.section,
                           step.target in members, coefficient_of(step.target), stores.get(step.target, []), reads,
                           step.target in constant))
@@ -241,7 +248,7 @@ def environment() -> jinja2.Environment:
 def _printed_blocks(options: GenerateOptions, progress: bool, workers: int | None) -> dict:
     """{(method, level): {(backend, degree, precision): PrintedBlock}} for every block needed."""
     # Hessian programs first: they take the longest, and the slowest job should not start last
-    jobs = sorted(((m, level) for m in options.methods if options.horizon(m) for level in options.levels),
+    jobs = sorted(((m, level) for m in options.programs if options.horizon(m) for level in options.levels),
                   key=lambda j: (-j[1].order, j[0]))
     workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
     results = {}
@@ -270,13 +277,13 @@ def render_all(options: GenerateOptions, progress: bool = False, workers: int | 
                   levels=options.levels, all_levels=LEVELS)
     files: dict[str, str] = {}
     for backend in (BACKENDS[name] for name in options.backends):
-        methods = [METHODS[m] for m in options.methods if options.bands_for(m, backend.name)]
+        methods = [PROGRAMS[m] for m in options.programs if options.bands_for(m, backend.name)]
         for method in methods:
             files.update(_render_method(env, common, options, printed, backend, method))
         for rule in backend.shared_files if methods else ():
             if rule.when(options, None):
-                files[rule.target()] = env.get_template(rule.template).render(backend=backend, methods=methods,
-                                                                              **common, **rule.context(options))
+                files[rule.target()] = _render(env, rule, backend=backend, methods=methods, **common,
+                                               **rule.context(options))
     files[MANIFEST] = manifest(files, options)
     return dict(sorted(files.items()))
 
@@ -285,12 +292,14 @@ def _render_method(env, common: dict, options: GenerateOptions, printed: dict, b
     """The band files and method files of one method on one backend."""
     files = {}
     band_list = options.bands_for(method.name, backend.name)
-    where = dict(common, method=method, backend=backend, band_list=band_list)
+    where = dict(common, method=method, backend=backend, band_list=band_list,
+                 kernel_names=[method.kernel(level) for level in options.levels])
     precisions = backend.precisions_for(options.precisions)
 
     def block(level, degree, precision):
         return printed[(method.name, level)][(backend.name, degree, precision)]
 
+    band_rules, method_rules = method.files.get(backend.name, (backend.band_files, backend.method_files))
     per_band = []
     for bands in band_list:
         kernels = [flatten([block(level, d, p) for d in range(bands)]) for level in options.levels for p in precisions]
@@ -302,14 +311,21 @@ def _render_method(env, common: dict, options: GenerateOptions, printed: dict, b
             if backend.composes_degrees:  # the file of degree L-1: its blocks and the state they add
                 blocks = [block(level, bands - 1, p) for level in options.levels for p in precisions]
                 context.update(degree=bands - 1, blocks=blocks, state=_state_members(blocks))
-            for rule in backend.band_files:
+            for rule in band_rules:
                 if rule.when(options, method):
                     path = rule.target(method, band_tag(bands), group[0].types["suffix"])
-                    files[path] = env.get_template(rule.template).render(**context)
-    for rule in backend.method_files:
+                    files[path] = _render(env, rule, **context)
+    for rule in method_rules:
         if rule.when(options, method):
-            files[rule.target(method)] = env.get_template(rule.template).render(per_band=per_band, **where)
+            files[rule.target(method)] = _render(env, rule, per_band=per_band, **where)
     return files
+
+
+def _render(env, rule, **context) -> str:
+    """A rule's file: its template rendered, or a plain source file copied (``rule.copy``)."""
+    if rule.copy:
+        return (templates_folder() / rule.template).read_text(encoding="utf-8")
+    return env.get_template(rule.template).render(**context)
 
 
 def _state_members(blocks) -> list[str]:

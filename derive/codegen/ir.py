@@ -216,6 +216,8 @@ class ConstantTable:
                     coeff, sign = -coeff, -1
                 return sign * self.placeholder(coeff) * self.tag(rest)
             return sp.Mul(*[self.tag(a) for a in expr.args])
+        if isinstance(expr, sp.Piecewise):  # the lighting kernel's stable branches carry constants too
+            return sp.Piecewise(*[(self.tag(e), c) for e, c in expr.args])
         return expr
 
 
@@ -230,9 +232,14 @@ def finish_program(method: str, level: Level, condon_shortley: bool, degrees) ->
     block reads is its ``state_defined``: the C++ band files keep it in the kernel's state."""
     table = ConstantTable()
     outputs, degree_of = [], {}
+    # state steps keep their form (no CSE), their irrational constants become placeholders too
+    degrees = [([Step(st.target, table.tag(st.expr), st.section) for st in state], out, stores)
+               for state, out, stores in degrees]
     for l, (_, out, stores) in enumerate(degrees):
         outputs += out
-        degree_of.update({st.local: l for st in stores})
+        # by the output steps, not the stores: a program may compute locals that it only reads
+        # (the lighting kernel's Y_i, dY_i, HY_i), which belong to their degree all the same
+        degree_of.update({st.target: l for st in out})
     temps = sp.numbered_symbols("t", real=True)
     replacements, reduced = sp.cse([table.tag(st.expr) for st in outputs], symbols=temps, optimizations=None,
                                    order="canonical")
@@ -301,3 +308,66 @@ def _just_in_time(shared, outputs) -> list[Step]:
         need(expr)
         steps.append(Step(target, expr, "output"))
     return steps
+
+
+# --- running a program (the proofs of what is printed) -------------------------------
+
+def run_blocks(blocks, inputs: dict, number=None) -> dict:
+    """Run the straight-line program of ``blocks`` (degrees in order) on ``inputs`` ({Symbol:
+    value}); returns every local and stored value by name.  ``number`` None runs it exactly (SymPy
+    numbers; Piecewise branches chosen exactly); else ``number`` converts each exact constant and
+    input to the arithmetic to run in (e.g. ``mpmath.mpf`` under a working precision), and the
+    expression tree is walked with that arithmetic: the program as printed, at any precision."""
+    env = dict(inputs)
+    constants = {}
+    for block in blocks:
+        constants.update(block.constants)
+    if number is None:
+        table = {k: v for k, v in constants.items()}
+        for block in blocks:
+            for step in block.steps:
+                env[step.target] = sp.sympify(step.expr.xreplace(table).xreplace(env))
+        return {s.name: v for s, v in env.items()}
+    env = {k: number(v) for k, v in env.items()}
+    numbers = {k: number(v) for k, v in constants.items()}
+
+    def walk(expr):
+        if expr.is_Symbol:
+            return numbers[expr] if expr in numbers else env[expr]
+        if expr.is_Number:
+            return number(expr)
+        if expr.is_Add:
+            total = walk(expr.args[0])
+            for a in expr.args[1:]:
+                total = total + walk(a)
+            return total
+        if expr.is_Mul:
+            total = walk(expr.args[0])
+            for a in expr.args[1:]:
+                total = total * walk(a)
+            return total
+        if expr.is_Pow:
+            base, exp = expr.as_base_exp()
+            b = walk(base)
+            if exp.is_Integer:
+                return b ** int(exp)
+            if exp == sp.S.Half:
+                return b ** number(sp.S.Half)
+            raise ValueError(f"run_blocks: no power {expr}")
+        if isinstance(expr, sp.Piecewise):
+            for e, c in expr.args:
+                if c == sp.true or _holds(c, walk):
+                    return walk(e)
+            raise ValueError(f"run_blocks: no branch of {expr} holds")
+        raise ValueError(f"run_blocks: cannot run {type(expr).__name__} {expr}")
+
+    for block in blocks:
+        for step in block.steps:
+            env[step.target] = walk(step.expr)
+    return {s.name: v for s, v in env.items()}
+
+
+def _holds(condition, walk) -> bool:
+    lhs, rhs = walk(condition.lhs), walk(condition.rhs)
+    ops = {"<": lhs < rhs, "<=": lhs <= rhs, ">": lhs > rhs, ">=": lhs >= rhs}
+    return ops[condition.rel_op]

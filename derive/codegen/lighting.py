@@ -1,54 +1,56 @@
-"""The spherical-light lighting kernel (C++ ``shh::light_sum``): its template context, derived
-from :mod:`derive.spherical_light`, and the proof that what is printed is what was derived.
+"""The spherical-light lighting program: per (point, light) pair, the light's SH coefficients and
+their gradients and Hessians in the receiver, derived from :mod:`derive.spherical_light` and
+emitted through the same IR, printers and op counter as the SH kernels (``methods.LIGHTING``:
+C++ ``lighting/shh_lNN.hpp`` driven by ``shh::light_sum``, GLSL and HLSL ``shh_light_lNN``, NumPy
+``shh_kernels.lighting``).
 
-Per (point x, light y, r) pair, with u = y - x, d = |u|, w = u/d, rho = r^2/d^2 and the cap
-cosine alpha = sqrt(1 - rho) (Eq. 2), the coefficient L_l^m = c_l Ltilde_l(alpha) Y_l^m(w)
-(Eq. 1 rotated to w) and its x-derivatives are assembled from four kinds of pieces:
+Per pair, with u = y - x, d = |u|, w = u/d, rho = r^2/d^2 and the cap cosine alpha = sqrt(1 - rho)
+(Eq. 2), the coefficient L_l^m = c_l Ltilde_l(alpha) Y_l^m(w) (Eq. 1 rotated to w) and its
+x-derivatives come from four kinds of pieces, each solved for or collected from
+:mod:`~derive.spherical_light`'s forms and checked there:
 
-* **per-degree constants** (tables, one per precision, ``Degrees<T>`` in the header):
-  ``zonal[l]`` = c_l Ltilde_l / (P_{l-1} - P_{l+1}) and ``slope[l]`` = c_l dLtilde_l/dalpha / P_l,
-  each the quotient of the :mod:`~derive.spherical_light` forms (``_rotation_factor``,
-  ``zh_coefficient``, ``zh_alpha_derivative``), simplified to a number and checked to be one;
-* **the Legendre recurrences** ``rec_a[n] alpha P_n - rec_b[n] P_{n-1}`` (and ``rec_c`` for P'),
-  their coefficients solved for from ``spherical_light.legendre`` / ``legendre_prime``; the
-  values use the stable form q_n = 1 - P_n, q_{n+1} = rec_a (t + alpha q_n) - rec_b q_{n-1}
-  with t = 1 - alpha = rho/(1 + alpha) (no cancellation for small caps), for alpha >= 1/2
-  (``DIFFERENCE_SWITCH``, as ``spherical_light._zonal_numeric``);
+* **per-degree constants**: c_l Ltilde_l / (P_{l-1} - P_{l+1}) = 2 pi/(2l+1) (``zonal_constant``)
+  and c_l dLtilde_l/dalpha / P_l = -2 pi (``slope_constant``), each the quotient of the
+  spherical_light forms simplified to a number and checked to be one;
+* **the Legendre recurrences** P_{n+1} = a alpha P_n - b P_{n-1}, P'_{n+1} = P'_{n-1} + c P_n, their
+  coefficients solved for from ``spherical_light.legendre`` / ``legendre_prime``; the values use
+  q_n = 1 - P_n, q_{n+1} = a (t + alpha q_n) - b q_{n-1} with t = 1 - alpha = rho/(1 + alpha) (no
+  cancellation for small caps), for alpha >= 1/2 (``DIFFERENCE_SWITCH``, as
+  ``spherical_light._zonal_numeric``);
 * **the tangency coefficient** c3_l = c_l (alpha Ltilde_l'' - Ltilde_l')/alpha^3 of the Hessian
   (``spherical_light._cap_cosine_parts``): directly from P_l, P'_l, except for odd l below
-  ``TANGENCY_SWITCH``, where it is the exact polynomial in beta = alpha^2 (Horner form): the
-  polynomial c_l (alpha Ltilde_l'' - Ltilde_l') of ``zh_alpha_*derivative`` divided by alpha^3
-  term by term (no cancellation as alpha -> 0);
+  ``TANGENCY_SWITCH``, where it is the exact polynomial in beta = alpha^2 (Horner form), the
+  polynomial c_l (alpha Ltilde_l'' - Ltilde_l') divided by alpha^3 term by term;
 * **the product-rule factors** (``factors``): grad_x L = gw w Y + gy grad Y and
   H_x L = (hI I + hww w w^T) Y + hwg (w grad Y^T + grad Y w^T) + hh H Y, with Y and its
-  unit-sphere derivatives from the generated SSH kernels at w.  The six factors are the
-  coefficients sympy collects from ``_cap_cosine_parts`` (grad alpha = G/alpha,
-  H alpha = M/alpha - G G^T/alpha^3) and the product rule of ``sh_coefficient_hessian``.
+  unit-sphere derivatives from the SSH method's degree steps at w (shared with them by one CSE).
 
-Numbers are printed by :class:`~derive.codegen.printers.CppPrinter` (17 digits for double, the
-nearest float32 for float), expressions by the same printer.  :func:`prove` re-runs every
-printed recurrence and expression symbolically and checks it against
-:mod:`~derive.spherical_light` exactly, and the assembled coefficient, gradient and Hessian
-against ``sh_coefficient*`` at rational geometries (:func:`prove_assembly`);
-``tests/test_lighting_kernel.py`` calls it.
+The program's inputs are w, 1/d, rho, alpha and ``slope`` (``INPUTS``): slope = 0 freezes the
+zonal factor, which gives the field of a light seen from a fixed distance R
+(``spherical_light.frozen_coefficient``), what a lighting grid's vertex inside a guard shell
+takes.  :func:`prove` checks the recurrences, constants and factors exactly;
+:func:`prove_program` runs the program itself (``ir.run_blocks``, the steps as printed) exactly at
+rational geometries against ``sh_coefficient*`` and ``frozen_coefficient*``; ``tests/
+test_lighting_kernel.py`` runs it at 40 digits against the mpmath evaluator for every L, and the
+printed kernels of every backend against both.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import sympy as sp
 
 from .. import harmonics as H
 from .. import spherical_light as S
-from ..conventions import MAX_BANDS, Level
-from .printers import CppPrinter
+from ..conventions import MAX_BANDS, Level, sh_index
+from .ir import X, Y, Z, Step, Store, grad_local, hess_local, run_blocks, value_local
 
 ALPHA = sp.Symbol("alpha", positive=True)       # cap cosine
 BETA = sp.Symbol("beta", positive=True)         # alpha^2
 RHO = sp.Symbol("rho", positive=True)           # r^2 / d^2
 INV_D = sp.Symbol("inv_d", positive=True)       # 1 / d
 INV_ALPHA = sp.Symbol("inv_alpha", positive=True)
+SLOPE = sp.Symbol("slope", nonnegative=True)   # 1, or 0 where the zonal factor is frozen (a guard shell)
 W = sp.symbols("w_x w_y w_z", real=True)        # unit direction to the light's centre
 # per degree: c_l Ltilde_l, c_l dLtilde_l/dalpha, c_l d2Ltilde_l/dalpha2, the tangency coefficient
 F, DF, D2F, C3 = sp.symbols("f df d2f c3", real=True)
@@ -235,59 +237,151 @@ def factors() -> dict:
     return {name: out[name] for name in FACTORS}
 
 
-# ------------------------------------------------------------------- template context
+# ------------------------------------------------------------------- the program
 
 
-@dataclass(frozen=True)
-class Printed:
-    """One precision's constants and expressions, as C++ text."""
-    scalar: str          # the C++ type: float or double
-    zonal: list          # per degree l
-    slope: list
-    rec_a: list          # per n = 0 .. bands (index n; n = 0 unused by the recurrences)
-    rec_b: list
-    rec_c: list
-    tangency_switch: str
-    difference_switch: str
-    one_minus_alpha: str
-    c3_direct: str
-    c3_near: list        # (l, expression in beta) for odd l
-    factors: dict        # name -> expression
+def P_name(n):
+    return sp.Symbol(f"P_{n}", real=True)
 
 
-def printed(precision: str, bands: int) -> Printed:
-    p = CppPrinter(precision)
-    lit = p.literal
-    zero = sp.Integer(0)
-    rec = [(zero, zero, zero)] + [(*legendre_recurrence(n), derivative_recurrence(n)) for n in range(1, bands + 1)]
-    near = []
-    for l in range(1, bands, 2):
-        expr, constants = horner(tangency_polynomial(l), BETA)
-        near.append((l, CppPrinter(precision, constants).doprint(expr)))
-    return Printed(
-        precision,
-        [lit(zonal_constant(l)) for l in range(bands)], [lit(slope_constant(l)) for l in range(bands)],
-        [lit(a) for a, _, _ in rec], [lit(b) for _, b, _ in rec], [lit(c) for _, _, c in rec],
-        lit(TANGENCY_SWITCH), lit(DIFFERENCE_SWITCH), p.doprint(one_minus_alpha()), p.doprint(direct_tangency()),
-        near, {name: p.doprint(expr) for name, expr in factors().items()})
+def q_name(n):
+    return sp.Symbol(f"q_{n}", real=True)
 
 
-def lighting_bands(options) -> int:
-    """The most bands light_sum supports: those of the SSH kernels emitted for C++."""
-    return max(options.bands_for("ssh", "cpp"), default=0)
+def dP_name(n):
+    return sp.Symbol(f"dP_{n}", real=True)
 
 
-def wanted(options, method=None) -> bool:
-    """shh_lighting.hpp is written with the SSH C++ kernels of every level (it runs each)."""
-    return ("ssh" in options.methods and "cpp" in options.backends and lighting_bands(options) > 0
-            and set(options.levels) == set(Level))
+def degree_symbol(name: str, l: int) -> sp.Symbol:
+    """A per-degree scalar of the zonal part: f_l, df_l, c3_l and the factors (FACTORS)."""
+    return sp.Symbol(f"{name}_{l}", real=True)
 
 
-def template_context(options) -> dict:
-    bands = lighting_bands(options)
-    return dict(lighting_bands=bands, lighting=[printed(p, bands) for p in options.precisions],
-                lighting_factors=FACTORS,
-                lighting_switches={"tangency": str(TANGENCY_SWITCH), "difference": str(DIFFERENCE_SWITCH)})
+#: The program's inputs besides the direction w = (x, y, z): 1/d, rho = r^2/d^2 and alpha at the
+#: distance the zonal factor is taken at, and slope: 1, or 0 where the zonal factor is frozen.
+INPUTS = (INV_D, RHO, ALPHA, SLOPE)
+ONE_MINUS_ALPHA = sp.Symbol("one_minus_alpha", positive=True)
+
+
+def _legendre_steps(l: int) -> list[Step]:
+    """P_{l+1}, q_{l+1} = 1 - P_{l+1} (from t = 1 - alpha) and P'_l: what degree l adds to the
+    recurrences, with the coefficients solved for from spherical_light (legendre_recurrence,
+    derivative_recurrence).  P_0 = 1, P_1 = alpha, q_0 = 0, q_1 = t, P'_0 = 0, P'_1 = 1."""
+    steps = []
+    if l == 0:
+        steps.append(Step(ONE_MINUS_ALPHA, one_minus_alpha(), "state"))
+        steps.append(Step(INV_ALPHA, 1 / ALPHA, "state"))
+        steps.append(Step(BETA, ALPHA * ALPHA, "state"))
+        return steps
+    a, b = legendre_recurrence(l)
+    steps.append(Step(P_name(l + 1), sp.expand(a * ALPHA * P(l) - b * P(l - 1)), "state"))
+    steps.append(Step(q_name(l + 1), sp.expand(a * (ONE_MINUS_ALPHA + ALPHA * q(l)) - b * q(l - 1)), "state"))
+    if l >= 2:
+        steps.append(Step(dP_name(l), dP(l - 2) + derivative_recurrence(l - 1) * P(l - 1), "state"))
+    return steps
+
+
+def P(n):
+    """P_n(alpha) in the program: 1, alpha, or the recurrence's term."""
+    return sp.Integer(1) if n == 0 else (ALPHA if n == 1 else P_name(n))
+
+
+def q(n):
+    """1 - P_n(alpha) in the program."""
+    return sp.Integer(0) if n == 0 else (ONE_MINUS_ALPHA if n == 1 else q_name(n))
+
+
+def dP(n):
+    """P'_n(alpha) in the program."""
+    return sp.Integer(0) if n == 0 else (sp.Integer(1) if n == 1 else dP_name(n))
+
+
+def zonal_steps(l: int, level: Level) -> list[Step]:
+    """Degree l's zonal factor f_l = c_l Ltilde_l, and by level the product-rule factors of
+    ``factors()`` from df_l = slope c_l Ltilde_l' and c3_l = slope c_l (alpha Ltilde_l'' -
+    Ltilde_l')/alpha^3.  The numerically stable branches: the values from q_n for alpha >=
+    DIFFERENCE_SWITCH, c3 of odd l from its polynomial in alpha^2 below TANGENCY_SWITCH."""
+    lo = max(l - 1, 0)   # P_{-1} := P_0
+    difference = sp.Piecewise((q(l + 1) - q(lo), sp.GreaterThan(ALPHA, DIFFERENCE_SWITCH)),
+                              (P(lo) - P(l + 1), True))
+    steps = [Step(degree_symbol("f", l), zonal_constant(l) * difference, "state")]
+    if level == Level.VALUE:
+        return steps
+    df = slope_constant(l) * P(l)
+    steps.append(Step(degree_symbol("df", l), SLOPE * df, "state"))
+    if level == Level.HESSIAN:
+        d2f = slope_constant(l) * dP(l)
+        c3 = direct_tangency().subs({DF: df, D2F: d2f})
+        if tangency_numerator(l) == 0:   # l = 1: exactly 0 (the direct form would round to ~eps/alpha^2)
+            c3 = sp.Integer(0)
+        elif l % 2 == 1:
+            coeffs = tangency_polynomial(l)
+            near = coeffs[-1]
+            for c in reversed(coeffs[:-1]):          # Horner in beta = alpha^2
+                near = c + BETA * near
+            c3 = sp.Piecewise((near, sp.StrictLessThan(ALPHA, TANGENCY_SWITCH)), (c3, True))
+        steps.append(Step(degree_symbol("c3", l), SLOPE * c3, "state"))
+    names = {F: degree_symbol("f", l), DF: degree_symbol("df", l), C3: degree_symbol("c3", l)}
+    wanted = ("gw", "gy") if level == Level.GRAD else FACTORS
+    for name in wanted:
+        steps.append(Step(degree_symbol(name, l), factors()[name].xreplace(names), "state"))
+    return steps
+
+
+def light_value_local(i):
+    return sp.Symbol(f"L_{i}", real=True)
+
+
+def light_grad_local(i, a):
+    return sp.Symbol(f"L_{i}_{'xyz'[a]}", real=True)
+
+
+def light_hess_local(i, a, b):
+    a, b = min(a, b), max(a, b)
+    return sp.Symbol(f"L_{i}_{'xyz'[a]}{'xyz'[b]}", real=True)
+
+
+def degree_steps(l: int, level: Level, condon_shortley: bool):
+    """(state steps, output steps, stores) of degree l of the lighting program: per (point,
+    light) pair, L_l^m = f_l Y_l^m(w) and, by level, its gradient and Hessian in the receiver,
+
+        grad_a = gw_l w_a Y + gy_l G_a,
+        hess_ab = (hI_l [a = b] + hww_l w_a w_b) Y + hwg_l (w_a G_b + G_a w_b) + hh_l H_ab,
+
+    with Y, G, H the SSH method's value, gradient and Hessian of Y(v/|v|) at w (its degree
+    steps, kept as locals the outputs read and one CSE shares).  slope = 0 freezes the zonal
+    factor: the outputs are then those of f_l(R) Y(w(x)) (spherical_light.frozen_coefficient)."""
+    from .methods import ssh as ssh_method   # here: the methods registry imports this module
+    ssh_state, ssh_outputs, _ = ssh_method.degree_steps(l, level, condon_shortley)
+    state = _legendre_steps(l) + ssh_state + zonal_steps(l, level)
+    # the SSH outputs that are numbers (Y_0^0, its derivatives, ...) go into the lighting outputs as such
+    numbers = {st.target: st.expr for st in ssh_outputs if st.expr.is_number}
+    outputs, stores = [st for st in ssh_outputs if st.target not in numbers], []
+    f, w = degree_symbol("f", l), (X, Y, Z)
+    for m in range(-l, l + 1):
+        i = sh_index(l, m)
+        Yi = value_local(i)
+        outputs.append(Step(light_value_local(i), f * Yi, "output"))
+        stores.append(Store("ylm", i, light_value_local(i)))
+        if level == Level.VALUE:
+            continue
+        gw, gy = degree_symbol("gw", l), degree_symbol("gy", l)
+        for a in range(3):
+            outputs.append(Step(light_grad_local(i, a), gw * w[a] * Yi + gy * grad_local(i, a), "output"))
+            stores.append(Store("grad", 3 * i + a, light_grad_local(i, a)))
+        if level == Level.GRAD:
+            continue
+        hI, hww, hwg, hh = (degree_symbol(n, l) for n in ("hI", "hww", "hwg", "hh"))
+        for a in range(3):
+            for b in range(a, 3):
+                diagonal = hI if a == b else 0
+                expr = ((diagonal + hww * w[a] * w[b]) * Yi + hwg * (w[a] * grad_local(i, b) + grad_local(i, a) * w[b])
+                        + hh * hess_local(i, a, b))
+                outputs.append(Step(light_hess_local(i, a, b), expr, "output"))
+        for a in range(3):
+            for b in range(3):
+                stores.append(Store("hess", 9 * i + 3 * a + b, light_hess_local(i, a, b)))
+    return state, [Step(st.target, st.expr.xreplace(numbers), st.section) for st in outputs], stores
 
 
 # ------------------------------------------------------------------------------- proof
@@ -317,7 +411,7 @@ def prove(bands: int = MAX_BANDS) -> int:
       c_l (alpha Ltilde'' - Ltilde')/alpha^3;
     * t = rho/(1 + alpha) is 1 - cap_cosine(); the product-rule factors reassemble grad L and
       H L (in :func:`factors`), and those equal spherical_light's sh_coefficient_gradient /
-      sh_coefficient_hessian at rational geometries for l <= 2 (:func:`prove_assembly`)."""
+      sh_coefficient_hessian in :func:`prove_program`)."""
     checked = 0
     P, q, dP = _run_recurrences(bands + 1)
     for n in range(bands + 1):
@@ -349,50 +443,84 @@ def prove(bands: int = MAX_BANDS) -> int:
     _check(sp.cancel(one_minus_alpha().subs({ALPHA: alpha, RHO: rho}) * (1 + alpha) - rho) == 0)
     _check(sp.expand(rho - (1 - alpha) * (1 + alpha)) == 0)
     factors()
-    return checked + 1 + prove_assembly()
+    return checked + 1
 
 
-# (x, u = y - x, r): alpha = 12/13 rational, and alpha = sqrt(40)/7 irrational
-_GEOMETRIES = (((sp.Rational(1, 2), sp.Rational(-1, 3), sp.Integer(2)), (3, 4, 12), 5),
-               ((sp.Rational(-3, 2), sp.Rational(1, 4), sp.Integer(0)), (2, -3, 6), 3))
+# (unit w, d, r) with alpha rational: 12/13 (above DIFFERENCE_SWITCH), 7/25 (between the switches),
+# 20/101 (below TANGENCY_SWITCH); w = (2/7, 3/7, 6/7), (-2/3, 1/3, 2/3), (0, 3/5, 4/5)
+_GEOMETRIES = (((sp.Rational(2, 7), sp.Rational(3, 7), sp.Rational(6, 7)), sp.Integer(13), sp.Integer(5)),
+               ((sp.Rational(-2, 3), sp.Rational(1, 3), sp.Rational(2, 3)), sp.Integer(25), sp.Integer(24)),
+               ((sp.Integer(0), sp.Rational(3, 5), sp.Rational(4, 5)), sp.Integer(101), sp.Integer(99)))
 
 
-def prove_assembly(lmax: int = 2) -> int:
-    """The printed assembly (constants, factors) against spherical_light's sh_coefficient,
-    sh_coefficient_gradient and sh_coefficient_hessian, exactly, for every (l, m) with l <= lmax
-    at the rational geometries ``_GEOMETRIES``; Y and its unit-sphere derivatives from
-    derive.harmonics at w.  Returns the number of identities checked."""
+def program_inputs(w, d, r, slope=1) -> dict:
+    """The program's inputs for a pair at distance d in direction w (exact or not)."""
+    rho = (r / d) ** 2
+    return {X: w[0], Y: w[1], Z: w[2], INV_D: 1 / d, RHO: rho, ALPHA: sp.sqrt(1 - rho) if isinstance(rho, sp.Expr)
+            else (1 - rho) ** 0.5, SLOPE: slope}
+
+
+def _program(bands: int, level: Level):
+    from .methods import build_program
+    return build_program("lighting", Level.parse(level), True, bands)
+
+
+def mp_number(dps: int):
+    """``number`` for :func:`program_outputs` in mpmath at ``dps`` digits: SymPy constants evaluated
+    to dps + 10 digits first (the working precision is the caller's mpmath.workdps)."""
+    import mpmath
+
+    def number(value):
+        if isinstance(value, sp.Basic):
+            return mpmath.mpf(str(sp.N(value, dps + 10)))
+        return mpmath.mpf(value)
+    return number
+
+
+def program_outputs(bands: int, level, inputs: dict, number=None) -> dict:
+    """{(kind, i[, a[, b]]): value} of the lighting program of ``bands`` at ``level`` run on
+    ``inputs`` (``ir.run_blocks``: exactly, or in the arithmetic of ``number``)."""
+    blocks = _program(bands, level)
+    env = run_blocks(blocks, inputs, number)
+    out = {}
+    for block in blocks:
+        for store in block.stores:
+            value = env[store.local.name]
+            if store.array == "ylm":
+                out[("y", store.index)] = value
+            elif store.array == "grad":
+                out[("g",) + divmod(store.index, 3)] = value
+            else:
+                i, ab = divmod(store.index, 9)
+                out[("h", i) + divmod(ab, 3)] = value
+    return out
+
+
+def prove_program(lmax: int = 3) -> int:
+    """The lighting program as printed, run exactly at the rational geometries ``_GEOMETRIES``
+    (every branch of its switches), equals spherical_light's sh_coefficient, its gradient and
+    Hessian (slope = 1) and frozen_coefficient's (slope = 0, R = d) for every (l, m) with
+    l <= lmax.  Returns the number of identities checked; raises AssertionError."""
     checked = 0
-    fs = factors()
-    for x, u, r in _GEOMETRIES:
-        y = [a + b for a, b in zip(x, u)]
-        at = {**dict(zip(S.X, x)), **dict(zip(S.Y_CENTRE, y)), S.RADIUS: sp.Integer(r)}
-        d = sp.sqrt(sum(sp.Integer(c) ** 2 for c in u))
-        w = [sp.Integer(c) / d for c in u]
-        alpha = S.cap_cosine().xreplace(at)
-        rho = sp.Integer(r) ** 2 / d**2
-        geometry = {INV_D: 1 / d, INV_ALPHA: 1 / alpha, RHO: rho, **dict(zip(W, w))}
-        on_w = dict(zip(H.XYZ, w))
-        for l in range(lmax + 1):
-            rot = S._rotation_factor(l)
-            zonal = {F: rot * S.zh_coefficient(l, alpha),
-                     DF: rot * S.zh_alpha_derivative(l, alpha),
-                     C3: tangency_expression(l).subs(ALPHA, alpha)}
-            values = {name: expr.xreplace(zonal).xreplace(geometry) for name, expr in fs.items()}
-            for m in range(-l, l + 1):
-                Y = H.zero_homogeneous(l, m).xreplace(on_w)
-                G = [g.xreplace(on_w) for g in H.zero_homogeneous_gradient(l, m)]
-                Hm = [[h.xreplace(on_w) for h in row] for row in H.zero_homogeneous_hessian(l, m)]
-                got = zonal[F] * Y
-                _check(sp.simplify(got - S.sh_coefficient(l, m).xreplace(at)) == 0, ("value", l, m))
-                want_g = S.sh_coefficient_gradient(l, m)
-                want_h = S.sh_coefficient_hessian(l, m)
-                for a in range(3):
-                    got = values["gw"] * w[a] * Y + values["gy"] * G[a]
-                    _check(sp.simplify(got - want_g[a].xreplace(at)) == 0, ("grad", l, m, a))
-                    for b in range(3):
-                        got = ((values["hI"] * (1 if a == b else 0) + values["hww"] * w[a] * w[b]) * Y
-                               + values["hwg"] * (w[a] * G[b] + G[a] * w[b]) + values["hh"] * Hm[a][b])
-                        _check(sp.simplify(got - want_h[a][b].xreplace(at)) == 0, ("hess", l, m, a, b))
-                checked += 13
+    for w, d, r in _GEOMETRIES:
+        x = (sp.Integer(0),) * 3
+        y = tuple(d * c for c in w)
+        at = {**dict(zip(S.X, x)), **dict(zip(S.Y_CENTRE, y)), S.RADIUS: r, S.FROZEN_DISTANCE: d}
+        for slope in (1, 0):
+            got = program_outputs(lmax + 1, Level.HESSIAN, program_inputs(w, d, r, slope))
+            for l in range(lmax + 1):
+                for m in range(-l, l + 1):
+                    i = sh_index(l, m)
+                    if slope:
+                        want = (S.sh_coefficient(l, m), S.sh_coefficient_gradient(l, m), S.sh_coefficient_hessian(l, m))
+                    else:
+                        want = (S.frozen_coefficient(l, m), S.frozen_coefficient_gradient(l, m),
+                                S.frozen_coefficient_hessian(l, m))
+                    _check(sp.simplify(got["y", i] - want[0].xreplace(at)) == 0, ("value", w, slope, l, m))
+                    for a in range(3):
+                        _check(sp.simplify(got["g", i, a] - want[1][a].xreplace(at)) == 0, ("grad", w, slope, l, m, a))
+                        for b in range(3):
+                            _check(sp.simplify(got["h", i, a, b] - want[2][a][b].xreplace(at)) == 0,
+                                   ("hess", w, slope, l, m, a, b))
+                    checked += 13
     return checked

@@ -89,6 +89,16 @@ class LiteralRules:
 
     sqrt_function = "sqrt"
 
+    def _print_Piecewise(self, expr):
+        # One line, (c ? a : b): SymPy's C printers break the ternary over lines; the lighting
+        # kernel's numerically stable branches are selections, and a SIMD vector type selects per lane.
+        if expr.args[-1].cond != True:  # noqa: E712 (SymPy's true)
+            raise ValueError(f"a kernel's Piecewise must end with a True branch: {expr}")
+        text = self._print(expr.args[-1].expr)
+        for e, c in reversed(expr.args[:-1]):
+            text = f"({self._print(c)} ? {self._print(e)} : {text})"
+        return text
+
     def _print_Pow(self, expr):
         base, exp = expr.as_base_exp()
         b = self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"])
@@ -106,6 +116,12 @@ class LiteralRules:
 class CppPrinter(LiteralRules, CXX17CodePrinter):
     sqrt_function = "std::sqrt"
     state_prefix = "r."  # C++ degree blocks share the recurrence terms through the state r
+
+    def _print_Piecewise(self, expr):
+        # a branch that is a number is broadcast to V (the blocks' template type, a SIMD vector
+        # or T): GCC's vector ?: wants both branches of the vector type
+        args = [(sp.Symbol(f"(V{{}} + {self.literal(e)})") if e.is_number else e, c) for e, c in expr.args]
+        return super()._print_Piecewise(sp.Piecewise(*args, evaluate=False))
 
     def __init__(self, precision="double", constants=None, state=()):
         super().__init__({"strict": False})
@@ -141,6 +157,15 @@ class NumpyPrinter(LiteralRules, PythonCodePrinter):
     """Plain arithmetic on NumPy arrays: +, -, * (and np.sqrt, a reciprocal in SCD kernels)."""
 
     sqrt_function = "np.sqrt"
+
+    def _print_Piecewise(self, expr):
+        # np.where, not Python's "a if c else b": the condition is an array
+        if expr.args[-1].cond != True:  # noqa: E712
+            raise ValueError(f"a kernel's Piecewise must end with a True branch: {expr}")
+        text = self._print(expr.args[-1].expr)
+        for e, c in reversed(expr.args[:-1]):
+            text = f"np.where({self._print(c)}, {self._print(e)}, {text})"
+        return text
 
     def __init__(self, precision="double", constants=None, state=()):
         super().__init__({"strict": False})

@@ -8,7 +8,7 @@
 # or install it:      cmake -S generated/cpp -B build && cmake --install build --prefix PREFIX
 #                     and find_package(shh CONFIG REQUIRED) with PREFIX on CMAKE_PREFIX_PATH
 # or without install: find_package(shh CONFIG REQUIRED PATHS path/to/generated/cpp) (shhConfig.cmake here).
-# Headers: shh.hpp (shh.hpp, shh_scd.hpp, shh_closed_form.hpp); -DSHH_MAX_BANDS=N selects the bands parsed.
+# Headers: shh.hpp (shh.hpp, shh_scd.hpp, shh_closed_form.hpp, shh_light_kernels.hpp); -DSHH_MAX_BANDS=N selects the bands parsed.
 cmake_minimum_required(VERSION 3.15)
 project(shh LANGUAGES CXX)
 

@@ -58,9 +58,11 @@ std::size_t hessian_packed(const T* xyz, std::size_t n, T* ylm, T* grad, T* hess
 template <shh::Level level, shh::HessianForm form>
 std::size_t light(const double* points, std::size_t n_points, const double* centers, const double* radii,
                   const double* radiance, std::size_t n_lights, const unsigned char* active, double* values,
-                  double* grads, double* hess, std::size_t* first_bad) {
+                  double* grads, double* hess, std::size_t* first_bad, const double* clearance, const double* support,
+                  double floor) {
+    const shh::Shells<double> shells{clearance, support, floor};
     return shh::light_sum<15, double, level, form>(points, n_points, centers, radii, radiance, n_lights, active,
-                                                          values, grads, hess, first_bad);
+                                                          values, grads, hess, first_bad, clearance ? &shells : nullptr);
 }
 #define SHH_NATIVE_LIGHTS                                                                                          \
     {&light<shh::Level::value, shh::HessianForm::full>, &light<shh::Level::grad, shh::HessianForm::full>,          \

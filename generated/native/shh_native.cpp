@@ -274,7 +274,8 @@ void contract_typed(py::array xyz_array, int bands, int slot, bool normalize, bo
 // or on a light, the first such p * n_lights + j or -1).
 py::tuple light_sum(py::array points_array, int bands, int slot, py::array centers_array, py::array radii_array,
                     py::array radiance_array, py::object active_object, int threads, py::object values_array,
-                    py::object grads_array, py::object hess_array) {
+                    py::object grads_array, py::object hess_array, py::object clearance_object,
+                    py::object support_object, double floor) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (slot < 0 || slot >= SHH_NATIVE_LIGHT_SLOTS) throw py::value_error("shh_native: no lighting slot " + std::to_string(slot));
     const auto fn = lights[bands][slot].load();
@@ -294,6 +295,10 @@ py::tuple light_sum(py::array points_array, int bands, int slot, py::array cente
             throw py::value_error("shh_native: active must be a C-contiguous bool array of n_points * n_lights");
         active = static_cast<const unsigned char*>(a.data());
     }
+    const double* clearance = clearance_object.is_none() ? nullptr
+                                                         : input<double>(py::cast<py::array>(clearance_object), m, "clearance");
+    const double* support = support_object.is_none() ? nullptr
+                                                     : input<double>(py::cast<py::array>(support_object), n, "support");
     const std::size_t hw = slot < 2 ? 0 : slot == 2 ? 9 : slot == 3 ? 6 : 3;
     double* values = pointer<double>(values_array, n * 3 * size, "values");
     double* grads = pointer<double>(grads_array, slot >= 1 ? n * 3 * size * 3 : 0, "grads");
@@ -307,7 +312,8 @@ py::tuple light_sum(py::array points_array, int bands, int slot, py::array cente
             const std::size_t count = fn(points + 3 * begin, end - begin, centers, radii, radiance, m,
                                          active ? active + begin * m : nullptr, values + begin * 3 * size,
                                          grads ? grads + begin * 3 * size * 3 : nullptr,
-                                         hess ? hess + begin * 3 * size * hw : nullptr, &first_here);
+                                         hess ? hess + begin * 3 * size * hw : nullptr, &first_here, clearance,
+                                         support ? support + begin : nullptr, floor);
             if (count) {
                 bad += count;
                 const std::size_t global = first_here + begin * m;
@@ -347,7 +353,7 @@ PYBIND11_MODULE(shh_native, module) {
     }, py::arg("table_function"), "Adds the kernels of a table function (its address) compiled on first use.");
     module.def("light_sum", &light_sum, py::arg("points"), py::arg("bands"), py::arg("slot"), py::arg("centers"),
                py::arg("radii"), py::arg("radiance"), py::arg("active"), py::arg("threads"), py::arg("values"),
-               py::arg("grads"), py::arg("hess"));
+               py::arg("grads"), py::arg("hess"), py::arg("clearance"), py::arg("support"), py::arg("floor"));
     module.def("light_available", [](int bands, int slot) {
         if (bands < 1 || bands > max_bands || slot < 0 || slot >= SHH_NATIVE_LIGHT_SLOTS) return false;
         return lights[bands][slot].load() != nullptr;

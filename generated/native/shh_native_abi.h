@@ -25,10 +25,13 @@ enum { SHH_NATIVE_VALUE = 0, SHH_NATIVE_GRAD = 1, SHH_NATIVE_HESSIAN = 2, SHH_NA
 // The lighting kernel (shh::light_sum, shh_lighting.hpp), double: sums over lights of their SH
 // coefficients (and gradients, Hessians in the receiver) at points; returns the included pairs
 // with the point inside or on the light (left out; *first_bad = p * n_lights + j of the first).
+// clearance (per light) and support (per point) are the guard shells of shh::Shells (either may be
+// null: no shells without a clearance), floor their smallest radius in light radii.
 typedef std::size_t (*shh_native_light)(const double* points, std::size_t n_points, const double* centers,
                                         const double* radii, const double* radiance, std::size_t n_lights,
                                         const unsigned char* active, double* values, double* grads, double* hess,
-                                        std::size_t* first_bad);
+                                        std::size_t* first_bad, const double* clearance, const double* support,
+                                        double floor);
 
 // Slots of the lighting table: value, grad, hessian full, packed, diagonal.
 enum { SHH_NATIVE_LIGHT_SLOTS = 5 };

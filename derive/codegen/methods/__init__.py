@@ -10,7 +10,7 @@ one program; ``build_kernel`` takes a kernel's blocks from it.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
 
@@ -21,6 +21,9 @@ from . import closed_form, scd, ssh
 
 @dataclass(frozen=True)
 class Method:
+    """A program of degree blocks.  The SH methods (``METHODS``) compute Y_l^m and its
+    derivatives at a unit x, y, z; the lighting program (``LIGHTING``) computes a spherical
+    light's SH coefficients and their derivatives from the direction x, y, z = w and ``inputs``."""
     name: str
     title: str                 # one line, for banners and reports
     degree_steps: Callable     # (degree, level, condon_shortley) -> (state, outputs, stores)
@@ -30,6 +33,13 @@ class Method:
     max_bands: int
     backends: tuple[str, ...]  # names in derive.codegen.backends.BACKENDS
     simd: bool                 # C++ block loops may run it on SIMD vectors (no sqrt, no division)
+    kernel_prefix: str = "sh"  # its kernels are <prefix>, <prefix>_grad, <prefix>_hessian
+    inputs: tuple = ()         # symbols the blocks read besides x, y, z (C++: members of the state's base)
+    files: dict = field(default_factory=dict)  # backend name -> (band FileRules, method FileRules), if not the backend's
+
+    def kernel(self, level) -> str:
+        """The name of its kernel at ``level`` (sh_grad, light_hessian, ...)."""
+        return self.kernel_prefix + Level.parse(level).kernel[len("sh"):]
 
     def bands(self, requested) -> tuple[int, ...]:
         """The requested band counts this method supports."""
@@ -48,12 +58,28 @@ CLOSED_FORM = Method("closed_form", "SymPy's closed-form derivatives with CSE, n
                      subfolder="closed_form", max_bands=8, backends=("cpp", "python"), simd=False)
 
 METHODS: dict[str, Method] = {m.name: m for m in (SSH, SCD, CLOSED_FORM)}
+"""The methods that compute SH: what --methods chooses, and what the op counter and bench compare."""
+
+
+def _lighting() -> Method:
+    from .. import lighting
+    from ..backends import lighting_files
+    return Method("lighting", "SH coefficients of spherical lights with their gradients and Hessians (SSH)",
+                  lighting.degree_steps, cpp_namespace="shh::lighting", cpp_header="shh_light_kernels.hpp",
+                  subfolder="lighting", max_bands=MAX_BANDS, backends=("cpp", "glsl", "hlsl", "python"), simd=True,
+                  kernel_prefix="light", inputs=lighting.INPUTS, files=lighting_files())
+
+
+LIGHTING = _lighting()
+"""The lighting program: emitted wherever the SSH method is (it runs SSH's degree steps)."""
+
+PROGRAMS: dict[str, Method] = {**METHODS, LIGHTING.name: LIGHTING}
 
 
 def method(name: str) -> Method:
-    """The method called ``name``; ValueError names the choices."""
+    """The program called ``name`` (a method or the lighting program); ValueError names the choices."""
     try:
-        return METHODS[name]
+        return PROGRAMS[name]
     except KeyError:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {name!r}") from None
 

@@ -313,7 +313,29 @@ def sh_hessian_contract(xyz, coeffs, normalize=False, packed=False, *, out=None,
     return _contracted("sh_hessian", xyz, coeffs, normalize, packed, out, threads, backend, condon_shortley)
 
 
-light_sum = native.light_sum   # the spherical-light lighting kernel (compiled only); see its docstring
+def light_sum(points, centers, radii, radiance, bands, level="value", form="full", active=None, *, threads=1,
+              clearance=None, support=None, floor=1.25, backend=None):
+    """The SH lighting of spherical lights at ``points`` (n, 3), summed over the lights (centres
+    (m, 3), radii (m,), RGB radiance (m, 3)), by ``level`` with its gradient and Hessian in the point:
+    (values (n, 3, L*L), grads (n, 3, L*L, 3) or None, hess or None); hess (n, 3, L*L, 3, 3) for
+    ``form`` "full", (..., 6) "packed" (xx xy xz yy yz zz), (..., 3) "diagonal" (xx yy zz).
+    ``active`` (n, m) bool selects the pairs summed; ``clearance`` (m,) and ``support`` (n,) add guard
+    shells (see shh_kernels.lighting).  ``backend``: None (compiled where built, else NumPy), "native"
+    or "numpy" (shh_kernels.lighting.light_sum: the same generated kernels, the same results to
+    rounding).  Double precision.  Without shells, a point inside or on an included light is a
+    ValueError naming it."""
+    if _native(backend):
+        return native.light_sum(points, centers, radii, radiance, bands, level, form, active, threads,
+                                clearance, support, floor)
+    from . import lighting
+    native.check_threads(threads)
+    order, points, centers, radii, radiance, active, clearance, support, floor = native.light_arrays(
+        points, centers, radii, radiance, level, form, active, clearance, support, floor)
+    values, grads, hess, bad, first = lighting.light_sum(points, centers, radii, radiance, native.check_bands(bands),
+                                                         str(level), form, active, clearance, support, floor)
+    if bad:
+        raise native.inside_error(points, centers, radii, bad, first)
+    return values, grads, hess
 
 
 for _entry in (sh, sh_grad, sh_hessian, sh_contract, sh_grad_contract, sh_hessian_contract):

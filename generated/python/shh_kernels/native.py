@@ -248,17 +248,9 @@ def _real_array(name, value, shape_tail, rows=None) -> np.ndarray:
     return array
 
 
-def light_sum(points, centers, radii, radiance, bands, level="value", form="full", active=None, threads=1):
-    """The SH lighting of spherical lights at ``points`` (n, 3), summed over the lights (centres
-    (m, 3), radii (m,), RGB radiance (m, 3)), with its gradient and Hessian in the point at
-    ``level`` "grad" / "hessian": (values (n, 3, L*L), grads (n, 3, L*L, 3) or None, hess or None),
-    hess (n, 3, L*L, 3, 3) for ``form`` "full", (..., 6) "packed" (xx xy xz yy yz zz), (..., 3)
-    "diagonal" (xx yy zz). ``active`` (n, m) bool selects the (point, light) pairs summed (None:
-    all). Double precision; the generated C++ lighting kernel (shh::light_sum, shh_lighting.hpp).
-    A point inside or on an included light is a ValueError naming it."""
-    if not available():
-        raise RuntimeError(f"light_sum needs the compiled extension shh_native ({IMPORT_ERROR})")
-    bands, threads = check_bands(bands), check_threads(threads)
+def light_arrays(points, centers, radii, radiance, level, form, active, clearance, support, floor):
+    """The checked arrays of a light_sum call (native and NumPy alike): (order, points, centers, radii,
+    radiance, active, clearance, support, floor); ValueError names what is wrong."""
     order = {"value": 0, "grad": 1, "hessian": 2}.get(str(level))
     if order is None:
         raise ValueError(f"level must be one of value, grad, hessian, got {level!r}")
@@ -276,16 +268,55 @@ def light_sum(points, centers, radii, radiance, bands, level="value", form="full
         if active.dtype != np.bool_ or active.shape != (len(points), m):
             raise ValueError(f"active must be a bool array of shape {(len(points), m)}, got {active.dtype} {active.shape}")
         active = np.ascontiguousarray(active)
+    if clearance is None and support is not None:
+        raise ValueError("support needs clearance: the guard shells are sized by the lights' clearances")
+    if clearance is not None:
+        clearance = _real_array("clearance", clearance, (), rows=m)
+        if (clearance <= 0).any():
+            raise ValueError(f"clearance must be > 0 (each light's distance to the nearest receiver), got "
+                             f"{clearance[clearance <= 0][:5].tolist()}")
+        floor = float(floor)
+        if not floor > 1 or not np.isfinite(floor):
+            raise ValueError(f"floor must be a finite number > 1 (the smallest shell, in light radii), got {floor!r}")
+    if support is not None:
+        support = _real_array("support", support, (), rows=len(points))
+        if (support < 0).any():
+            raise ValueError(f"support must be >= 0, got {support[support < 0][:5].tolist()}")
+    return order, points, centers, radii, radiance, active, clearance, support, float(floor)
+
+
+def inside_error(points, centers, radii, bad, first) -> ValueError:
+    """The error of a light_sum call that met points inside or on lights without guard shells."""
+    p, j = divmod(first, len(centers))
+    return ValueError(f"point {points[p].tolist()} is inside or on the light at {centers[j].tolist()} "
+                      f"(radius {radii[j]}); the lighting is defined outside the lights only "
+                      f"(point {p}, light {j}; {bad} such pair{'s' if bad > 1 else ''})")
+
+
+def light_sum(points, centers, radii, radiance, bands, level="value", form="full", active=None, threads=1,
+              clearance=None, support=None, floor=1.25):
+    """The SH lighting of spherical lights at ``points`` (n, 3), summed over the lights (centres
+    (m, 3), radii (m,), RGB radiance (m, 3)), with its gradient and Hessian in the point at
+    ``level`` "grad" / "hessian": (values (n, 3, L*L), grads (n, 3, L*L, 3) or None, hess or None),
+    hess (n, 3, L*L, 3, 3) for ``form`` "full", (..., 6) "packed" (xx xy xz yy yz zz), (..., 3)
+    "diagonal" (xx yy zz). ``active`` (n, m) bool selects the (point, light) pairs summed (None:
+    all). ``clearance`` (m,) and ``support`` (n,) add guard shells (shh_lighting.hpp: a pair closer
+    than max(floor r, min(clearance, support)) takes the light as seen from that distance).
+    Double precision; the generated C++ lighting kernel (shh::light_sum, shh_lighting.hpp).
+    Without shells, a point inside or on an included light is a ValueError naming it."""
+    if not available():
+        raise RuntimeError(f"light_sum needs the compiled extension shh_native ({IMPORT_ERROR})")
+    bands, threads = check_bands(bands), check_threads(threads)
+    order, points, centers, radii, radiance, active, clearance, support, floor = light_arrays(
+        points, centers, radii, radiance, level, form, active, clearance, support, floor)
     slot = order if order < 2 else 2 + LIGHT_FORMS.index(form)
     ensure_lighting(bands, slot)
     n, size = len(points), bands * bands
     values = np.empty((n, 3, size))
     grads = np.empty((n, 3, size, 3)) if order >= 1 else None
     hess = np.empty((n, 3, size) + _HESSIAN_WIDTH[form]) if order == 2 else None
-    bad, first = _extension.light_sum(points, bands, slot, centers, radii, radiance, active, threads, values, grads, hess)
+    bad, first = _extension.light_sum(points, bands, slot, centers, radii, radiance, active, threads, values, grads, hess,
+                                      clearance, support, floor)
     if bad:
-        p, j = divmod(first, m)
-        raise ValueError(f"point {points[p].tolist()} is inside or on the light at {centers[j].tolist()} "
-                         f"(radius {radii[j]}); the lighting is defined outside the lights only "
-                         f"(point {p}, light {j}; {bad} such pair{'s' if bad > 1 else ''})")
+        raise inside_error(points, centers, radii, bad, first)
     return values, grads, hess
