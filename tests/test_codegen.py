@@ -16,7 +16,7 @@ import support as S
 from derive.codegen.backends import BACKENDS
 from derive.codegen.emit import GenerateOptions, format_bands, render_all
 from derive.codegen.ir import KernelOptions
-from derive.codegen.methods import METHODS, build_kernel, build_program
+from derive.codegen.methods import METHODS, PROGRAMS, build_kernel, build_program
 from derive.codegen.printers import CppPrinter, decimal_digits, nearest_float32
 from derive.conventions import LEVELS, MAX_BANDS, Level, sh_index
 
@@ -109,11 +109,12 @@ def test_a_kernel_computes_each_Q_once_and_stores_each_output_once(bands):
         assert idx == list(range(size * bands * bands))
 
 
-@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("method", list(PROGRAMS))
 def test_blocks_are_cut_by_degree_with_no_dead_code(method):
     """Block l stores exactly the outputs of degree l; each block reads only what earlier blocks
-    define (their state); no kernel of L bands computes what it does not use."""
-    horizon = min(6, METHODS[method].max_bands)
+    define (their state) and the program's inputs; no kernel of L bands computes what it does not use."""
+    horizon = min(6, PROGRAMS[method].max_bands)
+    inputs = {"x", "y", "z"} | {s.name for s in PROGRAMS[method].inputs}
     blocks = build_program(method, Level.HESSIAN, True, horizon)
     defined: dict = {}
     for l, block in enumerate(blocks):
@@ -122,7 +123,7 @@ def test_blocks_are_cut_by_degree_with_no_dead_code(method):
         mine = {st.target for st in block.steps}
         for st in block.steps:
             for sym in st.expr.free_symbols - mine - set(block.constants):
-                if sym.name not in ("x", "y", "z"):
+                if sym.name not in inputs:
                     assert defined.get(sym, l) < l, (method, l, sym)
         assert set(block.state_read) == {s for st in block.steps for s in st.expr.free_symbols if s in defined}
         defined.update({t: l for t in mine})
@@ -153,9 +154,12 @@ def test_the_top_kernel_of_a_program_is_the_kernel_of_its_own_program():
 def test_only_the_requested_files_are_generated():
     files = render_all(GenerateOptions(bands=(3,), levels=("grad",), backends=("cpp", "glsl"), precisions=("float",)))
     # C++ composes L = 3 from the band files of degrees 0, 1, 2; GLSL has one file per L
-    assert sorted(files) == ["MANIFEST", "cpp/CMakeLists.txt", "cpp/shh.hpp", "cpp/shhConfig.cmake",
-                             "cpp/shh_entries.hpp", "cpp/shh_l01.hpp", "cpp/shh_l02.hpp", "cpp/shh_l03.hpp",
-                             "cpp/shh_runtime.hpp", "glsl/shh_l03.glsl"]
+    # the lighting program with them (it runs SSH's degree steps); the grid lookups need the value level
+    assert sorted(files) == ["MANIFEST", "cpp/CMakeLists.txt", "cpp/lighting/shh_entries.hpp", "cpp/lighting/shh_l01.hpp",
+                             "cpp/lighting/shh_l02.hpp", "cpp/lighting/shh_l03.hpp", "cpp/shh.hpp",
+                             "cpp/shhConfig.cmake", "cpp/shh_entries.hpp", "cpp/shh_l01.hpp", "cpp/shh_l02.hpp",
+                             "cpp/shh_l03.hpp", "cpp/shh_light_kernels.hpp", "cpp/shh_lighting.hpp",
+                             "cpp/shh_runtime.hpp", "glsl/shh_l03.glsl", "glsl/shh_light_l03.glsl"]
     text = files["cpp/shh_l03.hpp"]
     assert "sh_grad<3, float>" in text and "Scalar<double>" not in text and "At<Level::hessian>" not in text
     assert format_bands((1, 2, 3, 4, 8, 10, 11)) == "1-4,8,10-11"
@@ -207,12 +211,12 @@ _BLOCK = re.compile(r"void degree\(shh::detail::Degree<(\d+)>")
 _STORE = re.compile(r"out\.[ygh]\((\d+),")
 
 
-@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("method", list(PROGRAMS))
 def test_band_files_do_not_restate_lower_bands(method):
     """shh_lNN.hpp defines the blocks of degree NN-1 only and stores only that degree's outputs."""
-    folder = S.GENERATED / "cpp" / METHODS[method].subfolder
+    folder = S.GENERATED / "cpp" / PROGRAMS[method].subfolder
     paths = sorted(folder.glob("shh_l[0-9][0-9].hpp"))
-    assert len(paths) == METHODS[method].max_bands
+    assert len(paths) == PROGRAMS[method].max_bands
     for path in paths:
         degree = int(path.stem[-2:]) - 1
         text = path.read_text()

@@ -12,9 +12,11 @@ no kept leaf holds (outside the domain, in empty air, NaN) ride along with the s
 * C++ in double equals the reference to 1e-12 of the largest value (norm-wise: |a - b|max <=
   1e-12 |b|max), coefficients and shaded RGB; its bytes do not depend on the thread count;
 * C++ in float, GLSL and HLSL (float; llvmpipe and lavapipe) agree with the double reference to
-  1e-5 norm-wise: the pixels' positions carry float32 rounding (2.4e-7 absolute at |p| ~ 2,
-  cells of 0.06 to 0.25), which moves the lighting by about 1e-6 of its largest value here;
-* glslang accepts every band count's lookup (1 .. 16) in both languages;
+  1e-5 norm-wise: the pixels' positions carry float32 rounding (2.4e-7 absolute at |p| ~ 2, in
+  cells of 0.06 to 0.25), which moves the lighting by a few 1e-7 of its largest value here (the
+  bound leaves room for other scenes; a leaf found in float may differ from double's only within
+  rounding of a face, and the leaves are asserted equal);
+* glslang accepts every committed lookup file (generated/, L = 1 .. 16) in both languages;
 * the Hermite bases printed are interpolation.py's; the op count follows the code's structure.
 """
 import dataclasses
@@ -23,6 +25,7 @@ import subprocess
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import support as S
 from derive.codegen import lookup as emitted
@@ -74,7 +77,8 @@ def cases():
     for scheme in P.SCHEMES:
         scene = _scene(scheme)
         plan = make_plan(scene, compare=True)
-        assert plan.bands == 4 and {(m.diffuse_bands, m.glossy_bands) for m in plan.materials.values()} == {(3, 0), (3, 4)}
+        bands = {(m.diffuse_bands, m.glossy_bands) for m in plan.materials.values()}
+        assert plan.bands == 4 and bands == {(3, 0), (3, 4)}
         builder = simulate._builder(scene, plan, KERNELS, None)
         hits = render.trace(scene)
         shader = render.Shader(scene, plan, KERNELS)
@@ -119,16 +123,23 @@ def test_the_node_table_holds_every_leaf_once(case):
     assert len(nodes) == roots + 8 * len(internal)
 
 
-def test_packed_traversal_finds_grid_locates_leaves(case):
-    grid, dom = case.grid, case.grid.domain
+def _hard_points(case) -> np.ndarray:
+    """The pixels, points in and around the domain, and the ties: the finest lattice's points
+    (every cell's faces, edges and corners), one ulp above them, and the domain's faces."""
+    dom = case.grid.domain
     rng = np.random.default_rng(5)
     finest = dom.cell_size(dom.max_depth)
     lattice = dom.lo + rng.integers(0, np.array(dom.root) << dom.max_depth, (3000, 3), endpoint=True) * finest
     faces = rng.uniform(dom.lo, dom.hi, (300, 3))
     axis = rng.integers(0, 3, 300)
     faces[np.arange(300), axis] = np.where(rng.random(300) < 0.5, dom.lo[axis], dom.hi[axis])
-    points = np.concatenate([case.pixels.geometry[:, :3], rng.uniform(dom.lo - 0.1, dom.hi + 0.1, (20000, 3)),
-                             lattice, faces, np.nextafter(lattice, lattice + 1)])
+    return np.concatenate([case.pixels.geometry[:, :3], rng.uniform(dom.lo - 0.1, dom.hi + 0.1, (20000, 3)),
+                           lattice, faces, np.nextafter(lattice, lattice + 1)])
+
+
+def test_packed_traversal_finds_grid_locates_leaves(case):
+    grid, dom = case.grid, case.grid.domain
+    points = _hard_points(case)
     want = grid.locate(points)
     leaf, level, ijk = P.locate(case.packed, points)
     assert np.array_equal(leaf, want)
@@ -157,6 +168,14 @@ def test_cpp_double_lookup_equals_python(case):
     one = lookup.cpp_shade(case.packed, case.pixels, "double", threads=1, cache_dir=S.BUILD)
     for a, b in ((got.rgb, one.rgb), (got.coefficients, one.coefficients), (got.leaves, one.leaves)):
         assert a.tobytes() == b.tobytes()
+
+
+def test_cpp_traversal_finds_grid_locates_leaves(case):
+    points = _hard_points(case)
+    up = np.tile([0.0, 0.0, 1.0], (len(points), 2))
+    pixels = P.PackedPixels(np.hstack([points, up]), np.zeros(len(points), np.int32), case.pixels.materials)
+    got = lookup.cpp_shade(case.packed, pixels, "double", threads=2, cache_dir=S.BUILD)
+    assert np.array_equal(got.leaves, case.grid.locate(points))
 
 
 def test_cpp_refuses_a_material_out_of_range(cases):
@@ -200,7 +219,8 @@ def test_glslang_validates_every_lookup_file(tmp_path):
         for backend, flags in (("glsl", []), ("hlsl", ["-D", "-V", "-S", "comp", "-e", "main"])):
             stub = None if bands in WITH_KERNELS else STUB[backend].format(L=bands, K=bands * bands)
             path = tmp_path / f"grid_{bands}.{'comp' if backend == 'glsl' else 'hlsl'}"
-            path.write_text(emitted.compute_shader(backend, bands, S.GENERATED, kernel=stub))
+            committed = (S.GENERATED / emitted.shader_path(backend, bands)).read_text()
+            path.write_text(emitted.compute_shader(backend, bands, S.GENERATED, lookup=committed, kernel=stub))
             out = ["-o", str(tmp_path / "grid.spv")] if backend == "hlsl" else []
             r = subprocess.run(["glslangValidator", *flags, str(path), *out], capture_output=True, text=True)
             assert r.returncode == 0, f"{backend} L={bands}: {r.stdout}{r.stderr}"
@@ -215,7 +235,8 @@ def test_lookup_files_are_registered_per_band_count():
     for backend in ("glsl", "hlsl"):
         assert [r.path for r in files[backend]] == [emitted.shader_path(backend, b) for b in range(1, MAX_BANDS + 1)]
         some = GenerateOptions(bands=(3, 5))
-        assert [r.path for r in files[backend] if r.when(some, None)] == [emitted.shader_path(backend, b) for b in (3, 5)]
+        wanted = [r.path for r in files[backend] if r.when(some, None)]
+        assert wanted == [emitted.shader_path(backend, b) for b in (3, 5)]
         assert not any(r.when(GenerateOptions(precisions=("double",)), None) for r in files[backend])
 
 
@@ -224,7 +245,8 @@ def test_render_is_what_shh_generate_writes():
     options = GenerateOptions(bands=(1, 2), levels=("value",), backends=("cpp", "glsl", "hlsl"))
     files = render_all(options, workers=1)
     rendered = {"cpp/shh_grid_lookup.hpp": emitted.render("cpp", options=options)}
-    rendered.update({emitted.shader_path(b, n): emitted.render(b, n, options) for b in ("glsl", "hlsl") for n in (1, 2)})
+    for backend in ("glsl", "hlsl"):
+        rendered.update({emitted.shader_path(backend, n): emitted.render(backend, n, options) for n in (1, 2)})
     assert sorted(p for p in files if "grid" in p) == sorted(rendered)
     for path, text in rendered.items():
         assert files[path] == text, path
@@ -251,9 +273,14 @@ def test_the_printed_hermite_bases_are_interpolations():
     t = np.linspace(0.0, 1.0, 101)
     value, slope = I._value_bases(t[:, None])[:, :, 0], I._slope_bases(t[:, None])[:, :, 0]
     for name, want in zip(emitted.BASES, (value[:, 0], value[:, 1], slope[:, 0], slope[:, 1], slope.sum(axis=1))):
-        form = emitted.printed_form(bases[name])
-        got = np.array([float(form.subs({emitted.S: 1 - x, emitted.T: x})) for x in t])
+        got = sp.lambdify((emitted.T, emitted.S), emitted.printed_form(bases[name]), "numpy")(t, 1 - t)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+    # and each is the cubic of its end conditions: value 1 at one end or slope 1 at one end, all else 0
+    for k, name in enumerate(emitted.BASES[:4]):
+        p = bases[name]
+        ends = [p.subs(emitted.T, 0), p.subs(emitted.T, 1), sp.diff(p, emitted.T).subs(emitted.T, 0),
+                sp.diff(p, emitted.T).subs(emitted.T, 1)]
+        assert ends == [int(j == k) for j in range(4)]
 
 
 def test_the_op_count_follows_the_code():

@@ -74,6 +74,16 @@ def _glm_wanted(options, method) -> bool:
     return Level.HESSIAN in options.levels and "float" in options.precisions
 
 
+def _grid_wanted(options, method) -> bool:
+    from . import grid
+    return grid.wanted(options, method)
+
+
+def _grid_context(options) -> dict:
+    from . import grid
+    return grid.context(options)
+
+
 def lighting_files() -> dict:
     """The lighting program's files per backend, (per band count, once): in C++ one file per
     degree (cpp/lighting/), its entry points and the runtime shh_lighting.hpp (shh::light_sum); in
@@ -99,6 +109,7 @@ CPP = Backend(
     shared_files=(FileRule("cpp/shh_runtime.hpp", "cpp/shh_runtime.hpp.jinja"),
                   FileRule("cpp/shh_glm.hpp", "cpp/glm.hpp.jinja", when=_glm_wanted),
                   *lookup.FILES["cpp"],
+                  FileRule("cpp/shh_grid.hpp", "cpp/grid.hpp.jinja", when=_grid_wanted, context=_grid_context),
                   FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
                   FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja")),
     composes_degrees=True, extension=".hpp")

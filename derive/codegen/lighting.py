@@ -271,8 +271,9 @@ def _legendre_steps(l: int) -> list[Step]:
     if l == 0:
         steps.append(Step(ONE_MINUS_ALPHA, one_minus_alpha(), "state"))
         steps.append(Step(INV_ALPHA, 1 / ALPHA, "state"))
-        steps.append(Step(BETA, ALPHA * ALPHA, "state"))
         return steps
+    if l == 5:   # the first degree whose c3 is a polynomial of degree >= 1 in beta (l = 1: 0, l = 3: a constant)
+        steps.append(Step(BETA, ALPHA * ALPHA, "state"))
     a, b = legendre_recurrence(l)
     steps.append(Step(P_name(l + 1), sp.expand(a * ALPHA * P(l) - b * P(l - 1)), "state"))
     steps.append(Step(q_name(l + 1), sp.expand(a * (ONE_MINUS_ALPHA + ALPHA * q(l)) - b * q(l - 1)), "state"))

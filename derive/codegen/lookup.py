@@ -43,12 +43,13 @@ RESULTS = 4
 """Scalars per pixel in the harness's results before the coefficients: rgb, then the leaf (as a float)."""
 
 SHADERS = {
-    "glsl": dict(vec3="vec3", ivec3="ivec3", extension="glsl", kernel="glsl/shh_{tag}.glsl",
-                 lookup_template="glsl/grid_lookup.glsl.jinja", harness="glsl/grid_harness.comp.jinja"),
-    "hlsl": dict(vec3="float3", ivec3="int3", extension="hlsl", kernel="hlsl/shh_{tag}.hlsl",
-                 lookup_template="hlsl/grid_lookup.hlsl.jinja", harness="hlsl/grid_harness.hlsl.jinja"),
+    "glsl": dict(extension="glsl", lookup_template="glsl/grid_lookup.glsl.jinja",
+                 harness="glsl/grid_harness.comp.jinja"),
+    "hlsl": dict(extension="hlsl", lookup_template="hlsl/grid_lookup.hlsl.jinja",
+                 harness="hlsl/grid_harness.hlsl.jinja"),
 }
-"""What differs between the shading languages' lookups, besides their printers and templates."""
+"""The shading languages' lookup files: their templates (type names and printers come from
+derive.codegen.backends; the file name's extension is needed before that module is complete)."""
 
 CPP_HEADER = "cpp/shh_grid_lookup.hpp"
 CPP_TEMPLATE = "cpp/grid_lookup.hpp.jinja"
@@ -203,14 +204,22 @@ def _cpp_context(options) -> dict:
                 body=(templates_folder() / CPP_BODY).read_text(), body_path=f"templates/{CPP_BODY}")
 
 
+def _kernel_file(backend: str, bands: int) -> str:
+    """The float SSH kernel file of ``bands`` bands that a shader lookup is pasted after (glsl/shh_l03.glsl)."""
+    from .backends import backend as backend_named
+    from .methods import SSH
+    b = backend_named(backend)
+    return b.band_files[0].target(SSH, band_tag(bands), b.types["float"]["suffix"])
+
+
 def _shader_context(backend: str, bands: int):
     def context(options) -> dict:
+        from .backends import backend as backend_named
         printer = _printer(backend, "float")
         s_code, codes = printed_bases(backend, "float")
         return dict(_common(options), bands=bands, size=bands * bands, s_code=s_code, bases=codes,
-                    num=lambda v: printer.literal(sp.sympify(v)), types=SHADERS[backend],
-                    kernel_file=SHADERS[backend]["kernel"].format(tag=band_tag(bands)),
-                    operations=operations_lines(bands))
+                    num=lambda v: printer.literal(sp.sympify(v)), types=backend_named(backend).types["float"],
+                    kernel_file=_kernel_file(backend, bands), operations=operations_lines(bands))
     return context
 
 
@@ -227,9 +236,8 @@ def _shader_wanted(backend: str, bands: int):
     return wanted
 
 
+@lru_cache(maxsize=None)
 def _rules() -> dict:
-    # backends.py imports this module before it defines FileRule, and reads FILES after: so the
-    # rules are made on first use (module __getattr__), when FileRule exists
     from .backends import FileRule
     rules = {"cpp": (FileRule(CPP_HEADER, CPP_TEMPLATE, when=_cpp_wanted, context=_cpp_context),)}
     for backend, names in SHADERS.items():
@@ -240,16 +248,16 @@ def _rules() -> dict:
 
 
 def __getattr__(name: str):
+    # FILES: backends.py imports this module before it defines FileRule and reads FILES after,
+    # so the rules are made on first use, when FileRule exists
     if name == "FILES":
-        files = _rules()
-        globals()["FILES"] = files
-        return files
+        return _rules()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _rule(backend: str, bands: int | None):
     path = CPP_HEADER if backend == "cpp" else shader_path(backend, bands)
-    for rule in __getattr__("FILES")[backend]:
+    for rule in _rules()[backend]:
         if rule.path == path:
             return rule
     raise ValueError(f"no lookup file {path!r} for backend {backend!r}")
@@ -281,11 +289,11 @@ def compute_shader(backend: str, bands: int, generated, lookup: str | None = Non
     generate wrote), the lookup (``lookup``, default :func:`render`), and the harness template.
     Bindings: :data:`BUFFERS` then :data:`HARNESS_BUFFERS`; results per pixel: rgb, the leaf (-1:
     not located), the 3 x L^2 coefficients."""
+    from .backends import backend as backend_named
     from .emit import environment
-    names = SHADERS[backend]
     if kernel is None:
-        kernel = (Path(generated) / names["kernel"].format(tag=band_tag(bands))).read_text()
-    return environment().get_template(names["harness"]).render(
+        kernel = (Path(generated) / _kernel_file(backend, bands)).read_text()
+    return environment().get_template(SHADERS[backend]["harness"]).render(
         kernel=kernel, lookup=lookup if lookup is not None else render(backend, bands), bands=bands,
-        size=bands * bands, stride=RESULTS + 3 * bands * bands, types=names,
+        size=bands * bands, stride=RESULTS + 3 * bands * bands, types=backend_named(backend).types["float"],
         first_binding=len(BUFFERS), harness_buffers=HARNESS_BUFFERS)

@@ -28,7 +28,19 @@ Only cells that meet a receiver surface are kept: no other cell is ever shaded. 
 adaptive grid starts from the root cells and splits the leaves with the largest estimate
 until every estimate is below the tolerance, or the vertex or time budget is spent, or the
 maximum depth is reached.  The uniform grid splits every kept cell to a fixed depth and needs
-no Hessian at all.
+no Hessian at all.  Schemes and metrics are named strategies (:mod:`derive.scene.strategies`).
+
+Near lights (the paper's regime: many small lights close to geometry), two rules keep a grid
+bounded (measured, paper_checks/stability.md):
+
+* guard shells (:mod:`derive.scene.lighting`): a vertex samples a light no closer than
+  max(1.25 r, min(clearance, support)), the light as seen from that distance in the actual
+  direction: no vertex holds more of a light than a receiver, or the grid's resolution, can see;
+* the slope limiter (:func:`limit_slopes`): where a cell cannot resolve the falloff, a vertex's
+  derivative data are scaled down to the bound under which its scheme stays positive.
+
+:class:`GridBuilder` is the NumPy form of the C++ builder (generated/cpp/shh_grid.hpp), which
+``shh scene`` runs (:mod:`derive.scene.native_grid`); this one is its test oracle at small sizes.
 """
 from __future__ import annotations
 
@@ -40,7 +52,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..conventions import Level
-from . import interpolation, lighting
+from . import interpolation, lighting, strategies
 
 CORNERS = interpolation.CORNERS   # the 8 corners of a cell, x fastest
 _KEY_BITS = 21
@@ -82,6 +94,9 @@ class GridStats:
     skipped_pairs: int
     stopped_by: str
     constrained_vertices: int = 0   # hanging vertices set from a coarser leaf (constrain_hanging_vertices)
+    limited_vertices: int = 0       # vertices whose derivative data the slope limiter scaled (limit_slopes)
+    lighting_seconds: float = 0.0   # of build_seconds, in the lighting kernel
+    builder: str = "numpy"          # "numpy" (derive.scene.grid, the oracle) or "cpp" (shh_grid.hpp)
 
 
 @dataclass
@@ -97,14 +112,14 @@ class Grid:
     leaf_corners: np.ndarray             # (n, 8) vertex indices
     leaf_estimate: Optional[np.ndarray]  # (n,) or None (uniform)
     stats: GridStats = field(default=None)
-    scheme: str = interpolation.DEFAULT   # the interpolation scheme interpolate() uses unless told
+    scheme: str = strategies.DEFAULT_SCHEME   # the interpolation scheme interpolate() uses unless told
     twists: Optional[np.ndarray] = None  # (V, 3, B, 3) [f_yz, f_xz, f_xy]: hermite grids built with Hessians
 
     def storage_bytes(self) -> int:
-        """What rendering from the grid needs: vertex lighting, gradients (unless trilinear), twists
-        (where hermite stored them) and the leaf table."""
-        gradients = 0 if self.scheme == "trilinear" else self.gradients.nbytes
-        twists = self.twists.nbytes if self.twists is not None and self.scheme == "hermite" else 0
+        """What rendering from the grid needs: vertex lighting, gradients (where the scheme reads
+        them), twists (where stored) and the leaf table."""
+        gradients = self.gradients.nbytes if strategies.scheme(self.scheme).uses_gradients else 0
+        twists = self.twists.nbytes if self.twists is not None and strategies.scheme(self.scheme).stores_twists else 0
         return int(self.values.nbytes + gradients + twists + self.positions.nbytes
                    + self.leaf_level.astype(np.int8).nbytes + self.leaf_ijk.astype(np.int32).nbytes
                    + self.leaf_corners.astype(np.int32).nbytes)
@@ -142,14 +157,14 @@ class Grid:
         :mod:`derive.scene.interpolation`)."""
         if np.any(leaves < 0):
             raise ValueError(f"{int((leaves < 0).sum())} points lie in no cell of the grid")
-        scheme = interpolation.check_scheme(scheme or self.scheme)
+        chosen = strategies.scheme(scheme or self.scheme)
         h = self.domain.cell_size(self.leaf_level[leaves])
         lo = self.domain.lo + self.leaf_ijk[leaves] * h
         t = np.clip((points - lo) / h, 0.0, 1.0)
         corners = self.leaf_corners[leaves]                                   # (P, 8)
-        gradients = None if scheme == "trilinear" else self.gradients[corners]
-        twists = self.twists[corners] if scheme == "hermite" and self.twists is not None else None
-        return interpolation.interpolate(scheme, t, h, self.values[corners], gradients, twists)
+        gradients = self.gradients[corners] if chosen.uses_gradients else None
+        twists = self.twists[corners] if chosen.stores_twists and self.twists is not None else None
+        return chosen.interpolate(t, h, self.values[corners], gradients, twists)
 
     def lattice(self) -> np.ndarray:
         """(V, 3) the vertices on the finest lattice (integer coordinates at ``max_depth``)."""
@@ -208,11 +223,13 @@ def constrain_hanging_vertices(grid: Grid) -> int:
     stored at the vertices (a grid built with Hessians); the per-cell estimate from gradients
     differs between a coarse face and its fine parts.  ``taylor_blend`` is left as it is: its
     face restriction is not reproduced by the fine faces, whatever the vertex data."""
-    if grid.scheme == "taylor_blend":
+    scheme = strategies.scheme(grid.scheme)
+    if not scheme.continuous:
         return 0
     vertices, leaves = hanging_vertices(grid)
-    if grid.scheme == "hermite" and len(vertices) and grid.twists is None:
-        raise ValueError("a hermite grid with hanging vertices needs twists at its vertices (build it with Hessians)")
+    if scheme.uses_gradients and len(vertices) and grid.twists is None:
+        raise ValueError(f"a {grid.scheme} grid with hanging vertices needs twists at its vertices (build it with "
+                         "Hessians)")
     levels = grid.leaf_level[leaves]
     for level in np.unique(levels):
         rows = levels == level
@@ -221,7 +238,7 @@ def constrain_hanging_vertices(grid: Grid) -> int:
         lo = grid.domain.lo + grid.leaf_ijk[leaf] * h
         t = np.clip((grid.positions[v] - lo) / h, 0.0, 1.0)
         corners = grid.leaf_corners[leaf]
-        if grid.scheme == "trilinear":
+        if not scheme.uses_gradients:
             grid.values[v] = interpolation.trilinear(t, grid.values[corners])
             continue
         jet = interpolation.hermite_jet(t, h, grid.values[corners], grid.gradients[corners], grid.twists[corners],
@@ -232,57 +249,32 @@ def constrain_hanging_vertices(grid: Grid) -> int:
     return len(vertices)
 
 
-def _band_sizes(band_weights: np.ndarray):
-    """(W_cl sqrt((2l+1)/(4 pi)), the first index of each band): what every reducer below weights
-    a band's coefficients with, and where the band starts (band l holds i = l^2 .. (l+1)^2 - 1)."""
-    bands = band_weights.shape[1]
-    return band_weights * np.sqrt((2 * np.arange(bands) + 1) / (4 * math.pi))[None, :], np.arange(bands) ** 2
+def limit_slopes(grid: Grid, band_weights: np.ndarray) -> int:
+    """The slope limiter (strategies.SCHEMES, slope_bound): where the grid cannot resolve the field
+    (a light's falloff steeper than its cells), a vertex's derivative data are scaled down so that
+    its scheme cannot overshoot into negative or far excessive lighting: per vertex v and channel c,
 
+        theta = min(1, bound S_vc / sum_a h_a G_vca),
 
-def hessian_reducer(band_weights: np.ndarray):
-    """Map Hessian diagonals (m, 3, B, 3) to (m, 3 channels, 3 axes):
-    sum_l W_cl sqrt((2l+1)/(4 pi)) |H_aa,l.,c|_2, the per-vertex factor of the estimate."""
-    scale, starts = _band_sizes(band_weights)
-
-    def reduce(diag: np.ndarray) -> np.ndarray:                 # (m, 3, B, 3)
-        per_band = np.add.reduceat(diag * diag, starts, axis=2)
-        return np.einsum("cl,mcla->mca", scale, np.sqrt(per_band))
-    return reduce
-
-
-def eigenvalue_reducer(band_weights: np.ndarray):
-    """Map full Hessians (m, 3, B, 3, 3) to (m, 3 channels, 1): sum_l W_cl sqrt((2l+1)/(4 pi))
-    |lambda_l.,c|_2, lambda the largest-magnitude eigenvalue of each coefficient's Hessian (the
-    paper's metric, weighted band by band as the diagonal estimate is)."""
-    scale, starts = _band_sizes(band_weights)
-
-    def reduce(hessians: np.ndarray) -> np.ndarray:             # (m, 3, B, 3, 3)
-        largest = np.abs(np.linalg.eigvalsh(hessians)).max(axis=-1)     # (m, 3, B)
-        per_band = np.add.reduceat(largest * largest, starts, axis=2)
-        return np.einsum("cl,mcl->mc", scale, np.sqrt(per_band))[:, :, None]
-    return reduce
-
-
-def value_reducer(band_weights: np.ndarray):
-    """Map values (m, 3, B) to (m, 3): sum_l W_cl sqrt((2l+1)/(4 pi)) |L_l.,c|_2, the shaded size
-    of the lighting that the relative metric divides by."""
-    scale, starts = _band_sizes(band_weights)
-
-    def reduce(values: np.ndarray) -> np.ndarray:
-        return np.einsum("cl,mcl->mc", scale, np.sqrt(np.add.reduceat(values * values, starts, axis=2)))
-    return reduce
-
-
-# The error estimates an adaptive grid can split by (grid.metric in a scene file):
-#   diagonal:       1/8 sum_a |H_aa| h_a^2 (the module docstring; the default)
-#   eigen_absolute: the paper's, |lambda|_max |dx|^2 / 2 with |dx| the cell's diagonal
-#   eigen_relative: the same divided by the shaded size of L at the corner, floored at
-#                   RELATIVE_FLOOR times the largest over the root cells' vertices (so that dark
-#                   regions do not split without end); its tolerance is a fraction, not radiance
-METRICS = ("diagonal", "eigen_absolute", "eigen_relative")
-RELATIVE_FLOOR = 1e-3
-# packed (xx xy xz yy yz zz) to full 3x3: the packed entry at each (row, column)
-_UNPACK = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+    S the shaded size of its value and G_a of its a-derivative (strategies.shaded_size: bounds on
+    the shaded radiance and its a-derivative over every normal and material), h the size of the
+    largest leaf using v; gradients and twists are multiplied by theta.  A resolved field has
+    h G <~ S and is untouched, so the scheme's order is kept; the blotches of an unresolved light
+    go (their measured cause, paper_checks/stability.md).  Returns the vertices limited."""
+    scheme = strategies.scheme(grid.scheme)
+    if scheme.slope_bound is None or not len(grid.positions):
+        return 0
+    coarsest = np.full(len(grid.positions), grid.domain.max_depth + 1)
+    np.minimum.at(coarsest, grid.leaf_corners.ravel(), np.repeat(grid.leaf_level, 8))
+    h = grid.domain.cell_size(coarsest)                                         # (V, 3)
+    size = strategies.shaded_size(band_weights, grid.values)                    # (V, 3 channels)
+    reach = np.einsum("va,vca->vc", h, strategies.shaded_size(band_weights, grid.gradients))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        theta = np.where(reach > 0, np.minimum(1.0, scheme.slope_bound * size / reach), 1.0)
+    grid.gradients *= theta[:, :, None, None]
+    if grid.twists is not None:
+        grid.twists *= theta[:, :, None, None]
+    return int((theta < 1).any(axis=1).sum())
 
 
 class _Growable:
@@ -307,54 +299,36 @@ class _Growable:
 
 
 class GridBuilder:
-    """Builds grids over ``domain`` for the lighting of ``lights`` at ``bands`` bands.
+    """Builds grids over ``domain`` for the lighting of ``lights`` at ``bands`` bands: the NumPy
+    form of the C++ builder (generated/cpp/shh_grid.hpp, derive.scene.native_grid), kept as its
+    test oracle for small scenes (tests/test_grid_builder.py): the same steps in the same order.
 
-    ``keep(lo, hi)`` says which cells (boxes, (n, 3) each) meet a receiver;
-    ``cull`` = (light peaks, tolerance) and the vertex support decide which lights are skipped
-    (:func:`lighting.skipped_lights`); None evaluates every light everywhere. ``scheme`` is the
-    interpolation of the grids it builds (:mod:`derive.scene.interpolation`).
+    ``keep(lo, hi)`` says which cells (boxes, (n, 3) each) meet a receiver; ``cull`` = (light peaks,
+    tolerance) and the vertex support decide which lights are skipped (:func:`lighting.skipped_lights`);
+    None evaluates every light everywhere.  ``scheme`` and ``metric`` name strategies
+    (:mod:`derive.scene.strategies`).  Vertices sample the lights with guard shells where the lights
+    carry clearances (``lights.clearance``: always, from a scene).
     """
 
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
                  bands: int, band_weights: np.ndarray, keep: Callable, cull: Optional[tuple],
-                 progress=None, scheme: str = interpolation.DEFAULT, metric: str = "diagonal", threads: int = 1):
+                 progress=None, scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC,
+                 threads: int = 1):
         domain.check()
-        self.scheme = interpolation.check_scheme(scheme)
-        if metric not in METRICS:
-            raise ValueError(f"metric must be one of {', '.join(METRICS)}, got {metric!r}")
-        self.metric = metric
+        self.scheme, self.metric = strategies.scheme(scheme), strategies.metric(metric)
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
         self.progress, self.threads = progress, threads
-        # what finishing a grid (hanging-vertex constraints, the grid's arrays) cost per vertex in
-        # this builder's last build: an adaptive build with a time budget keeps that much back
+        self.shells = lights.clearance is not None
+        # what finishing a grid (limiter, hanging-vertex constraints, the grid's arrays) cost per vertex
+        # in this builder's last build: an adaptive build with a time budget keeps that much back
         self.finish_seconds_per_vertex = 0.0
-        # lights reaching into the domain: vertices may fall inside or next to them (lighting.evaluate's guard)
-        self.guard = lighting.lights_reaching(lights, domain.lo, domain.hi)
-        self._reduce_metric = hessian_reducer(band_weights) if metric == "diagonal" else eigenvalue_reducer(band_weights)
-        self._reduce_values = value_reducer(band_weights)
-        # hermite grids keep each vertex's twists (f_yz, f_xz, f_xy) from its full Hessian: exact,
-        # where a gradient-only grid estimates them per cell, and what makes hanging vertices
-        # continuous (constrain_hanging_vertices)
-        self.stores_twists = self.scheme == "hermite"
         self._reset()
 
-    def hessian_request(self) -> dict:
-        """The keywords (reduce_hessian, hessian_form) of :func:`lighting.evaluate` at the Hessian
-        level: what a vertex of this builder's adaptive grids needs of its Hessians."""
-        if self.stores_twists:
-            return dict(reduce_hessian=self._reduce_with_twists, hessian_form="packed")
-        return dict(reduce_hessian=self._reduce_metric, hessian_form="diagonal" if self.metric == "diagonal" else "full")
-
-    def _reduce_with_twists(self, packed: np.ndarray) -> np.ndarray:
-        """Packed Hessians (m, 3, B, 6: xx xy xz yy yz zz) to (m, metric factor + twists), flattened
-        side by side; the twists are (yz, xz, xy), entries 4, 2, 1."""
-        if self.metric == "diagonal":
-            factor = self._reduce_metric(packed[..., [0, 3, 5]])
-        else:
-            factor = self._reduce_metric(packed[..., _UNPACK])
-        mixed = packed[..., [4, 2, 1]]                                              # (m, 3, B, 3)
-        return np.concatenate([factor.reshape(len(packed), -1), mixed.reshape(len(packed), -1)], axis=1)
+    @property
+    def hessian_form(self) -> str:
+        """What an adaptive vertex accumulates of its Hessians (strategies.hessian_form)."""
+        return strategies.hessian_form(self.metric, self.scheme)
 
     def _reset(self):
         b = self.bands * self.bands
@@ -364,7 +338,7 @@ class GridBuilder:
         self._values = _Growable((3, b))
         self._gradients = _Growable((3, b, 3))
         self._twists = _Growable((3, b, 3))
-        self._hess_factor = _Growable((3, 3 if self.metric == "diagonal" else 1))
+        self._factor = _Growable((3, self.metric.factor_width))
         self._value_size = _Growable((3,))
         self._value_floor = None
         self.evaluated = self.skipped = 0
@@ -375,7 +349,7 @@ class GridBuilder:
     values = property(lambda self: self._values.view)
     gradients = property(lambda self: self._gradients.view)
     twists = property(lambda self: self._twists.view)
-    hess_factor = property(lambda self: self._hess_factor.view)
+    factor = property(lambda self: self._factor.view)
 
     # ---------------------------------------------------------- cells
 
@@ -418,9 +392,8 @@ class GridBuilder:
     def _lookup(self, keys: np.ndarray) -> np.ndarray:
         order, sorted_keys = self._sorted_keys()
         pos = np.minimum(np.searchsorted(sorted_keys, keys), max(len(sorted_keys) - 1, 0))
-        found = len(sorted_keys) > 0
         idx = np.full(len(keys), -1, np.int64)
-        if found:
+        if len(sorted_keys):
             hit = sorted_keys[pos] == keys
             idx[hit] = order[pos[hit]]
         return idx
@@ -430,7 +403,9 @@ class GridBuilder:
         return int((self._lookup(keys) < 0).sum())
 
     def ensure_vertices(self, level: np.ndarray, ijk: np.ndarray, lighting_level: Level) -> np.ndarray:
-        """Evaluate the corners of the cells that are new; return the (n, 8) corner indices."""
+        """Light the corners of the cells that are new (in the order of their lattice keys); return
+        the (n, 8) corner indices.  Of the Hessians a vertex keeps only what the metric and the
+        scheme read: the metric's factor, the shaded value size and (hermite) the twists."""
         lattice = self._lattice_corners(level, ijk)
         keys = _key(lattice)
         unique, first = np.unique(keys.ravel(), return_index=True)
@@ -439,40 +414,32 @@ class GridBuilder:
             new_lattice = lattice.reshape(-1, 3)[first[missing]]
             positions = self.domain.lo + new_lattice * self.domain.cell_size(self.domain.max_depth)
             start = time.perf_counter()
+            form = self.hessian_form if lighting_level is Level.HESSIAN else "full"
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
-                                       support=self._support(new_lattice), cull=self.cull,
-                                       progress=self.progress, threads=self.threads, guard=self.guard,
-                                       **self.hessian_request())
-            self.vertex_seconds += time.perf_counter() - start
-            self.evaluated += sample.evaluated_pairs
-            self.skipped += sample.skipped_pairs
+                                       support=self._support(new_lattice), cull=self.cull, hessian_form=form,
+                                       progress=self.progress, threads=self.threads, shells=self.shells)
             self._keys.append(unique[missing])
             self._positions.append(positions)
             self._values.append(sample.values)
             self._gradients.append(sample.gradients if sample.gradients is not None else
                                    np.zeros(sample.values.shape + (3,)))
             if sample.hessians is not None:
-                kept = sample.hessians
-                if self.stores_twists:
-                    factor_size = 3 * self._hess_factor.view.shape[-1]
-                    self._twists.append(kept[:, factor_size:].reshape((len(kept),) + self._twists.view.shape[1:]))
-                    kept = kept[:, :factor_size].reshape((len(kept),) + self._hess_factor.view.shape[1:])
-                self._hess_factor.append(kept)
-                self._value_size.append(self._reduce_values(sample.values))
+                self._factor.append(self.metric.factor(self.band_weights, sample.hessians))
+                self._value_size.append(strategies.shaded_size(self.band_weights, sample.values))
+                if self.scheme.stores_twists:
+                    self._twists.append(sample.hessians[..., [4, 2, 1]])       # f_yz, f_xz, f_xy of the packed form
+            self.vertex_seconds += time.perf_counter() - start
+            self.evaluated += sample.evaluated_pairs
+            self.skipped += sample.skipped_pairs
         return self._lookup(keys.ravel()).reshape(keys.shape)
 
     def estimate(self, level: np.ndarray, corners: np.ndarray) -> np.ndarray:
-        """The error estimate of each cell by the builder's metric (see METRICS)."""
+        """The error estimate of each cell by the builder's metric (strategies.Metric.estimate)."""
         h2 = self.domain.cell_size(level) ** 2                       # (n, 3)
-        if self.metric == "diagonal":                                 # the module docstring's bound
-            worst = self.hess_factor[corners].max(axis=1)             # (n, 3 channels, 3 axes)
-            return np.einsum("na,nca->nc", h2 / 8, worst).max(axis=1)
-        factor = self.hess_factor[corners][..., 0]                    # (n, 8, 3 channels)
-        if self.metric == "eigen_relative":
-            if self._value_floor is None:                             # the first (root) vertices set it
-                self._value_floor = RELATIVE_FLOOR * max(float(self._value_size.view.max(initial=0.0)), 1e-300)
-            factor = factor / np.maximum(self._value_size.view[corners], self._value_floor)
-        return h2.sum(axis=1) / 2 * factor.max(axis=(1, 2))
+        if self.metric.relative and self._value_floor is None:       # the first (root) vertices set it
+            self._value_floor = strategies.RELATIVE_FLOOR * max(float(self._value_size.view.max(initial=0.0)), 1e-300)
+        sizes = self._value_size.view[corners] if self.metric.relative else None
+        return self.metric.estimate(h2, self.factor[corners], sizes, self._value_floor or 0.0)
 
     # ---------------------------------------------------------- grids
 
@@ -482,11 +449,12 @@ class GridBuilder:
         # (e.g. its upper corners above a floor); fancy indexing copies, so the grid owns its arrays
         used, corners = np.unique(corners, return_inverse=True)
         corners = corners.reshape(-1, 8)
-        # twists exist where every vertex was lit with its Hessian (an adaptive hermite grid)
         finish_start = time.perf_counter()
-        twists = self.twists[used] if self.stores_twists and len(self.twists) == len(self.positions) else None
+        # twists exist where every vertex was lit with its Hessian (an adaptive grid of a scheme keeping them)
+        twists = self.twists[used] if self.scheme.stores_twists and len(self.twists) == len(self.positions) else None
         grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], self.gradients[used],
-                    level, ijk, corners, estimate, scheme=self.scheme, twists=twists)
+                    level, ijk, corners, estimate, scheme=self.scheme.name, twists=twists)
+        limited = limit_slopes(grid, self.band_weights)
         constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
         seconds = time.perf_counter() - start
         self.finish_seconds_per_vertex = (time.perf_counter() - finish_start) / max(len(self.positions), 1)
@@ -497,7 +465,7 @@ class GridBuilder:
             bytes=grid.storage_bytes(), build_seconds=seconds,
             max_estimate=float(estimate.max()) if estimate is not None and len(estimate) else float("nan"),
             evaluated_pairs=self.evaluated, skipped_pairs=self.skipped, stopped_by=stopped_by,
-            constrained_vertices=constrained)
+            constrained_vertices=constrained, limited_vertices=limited, lighting_seconds=self.vertex_seconds)
         return grid
 
     def _split(self, level: np.ndarray, ijk: np.ndarray):
@@ -508,7 +476,7 @@ class GridBuilder:
         return kid_level, np.concatenate(kids)
 
     def uniform(self, depth: int) -> Grid:
-        """Every kept cell split to ``depth``; vertices at the gradient level (no Hessian)."""
+        """Every kept cell split to ``depth``; vertices at the scheme's uniform level (no Hessian)."""
         if not 0 <= depth <= self.domain.max_depth:
             raise ValueError(f"uniform depth must be in 0..{self.domain.max_depth}, got {depth}")
         self._reset()
@@ -517,8 +485,7 @@ class GridBuilder:
         for level in range(depth):
             ijk = self.children(level, ijk)
         level = np.full(len(ijk), depth)
-        # trilinear interpolation reads values only: no gradient is evaluated (they are stored as 0)
-        corners = self.ensure_vertices(level, ijk, Level.VALUE if self.scheme == "trilinear" else Level.GRAD)
+        corners = self.ensure_vertices(level, ijk, self.scheme.uniform_level)
         return self._grid(level, ijk, corners, None, start, f"depth {depth}")
 
     def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:

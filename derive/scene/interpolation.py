@@ -1,6 +1,7 @@
 """How a grid cell turns its 8 corners' SH coefficients (and their gradients) into a value inside.
 
-Three schemes, by name (``grid.interpolation`` in a scene file):
+Three schemes, by name (``grid.interpolation`` in a scene file; registered, with what each needs of
+a grid, in :mod:`derive.scene.strategies`):
 
 * ``trilinear``: the corners' values only, w_v(t) = prod_a (t_a or 1 - t_a). Error O(h^2).
 * ``taylor_blend`` (the default, what the grids have always done): the trilinear blend of the
@@ -36,17 +37,8 @@ from __future__ import annotations
 
 import numpy as np
 
-SCHEMES = ("taylor_blend", "trilinear", "hermite")
-DEFAULT = "taylor_blend"
-
 # the 8 corners of a cell, corner k = i + 2 j + 4 l (x fastest): its bit on each axis
 CORNERS = np.array([[k & 1, (k >> 1) & 1, (k >> 2) & 1] for k in range(8)], np.int64)
-
-
-def check_scheme(scheme: str) -> str:
-    if scheme not in SCHEMES:
-        raise ValueError(f"interpolation must be one of {', '.join(SCHEMES)}, got {scheme!r}")
-    return scheme
 
 
 def _linear_weights(t: np.ndarray) -> np.ndarray:
@@ -181,14 +173,3 @@ def hermite_jet(t, h, values, gradients, corner_twists=None, derivatives=JET) ->
 def hermite(t, h, values, gradients, corner_twists=None) -> np.ndarray:
     """Tricubic Hermite from corner values and gradients (and twists where the grid stored them)."""
     return hermite_jet(t, h, values, gradients, corner_twists, derivatives=JET[:1])[..., 0]
-
-
-def interpolate(scheme: str, t, h, values, gradients=None, corner_twists=None) -> np.ndarray:
-    """The interpolant of ``scheme`` at local coordinates ``t`` (P, 3) of cells of size ``h`` (P, 3)
-    with corner ``values`` (P, 8, ...), ``gradients`` (P, 8, ..., 3) and, for hermite only,
-    ``corner_twists`` (P, 8, ..., 3) where the grid stored them."""
-    if check_scheme(scheme) == "trilinear":
-        return trilinear(t, values)
-    if scheme == "taylor_blend":
-        return taylor_blend(t, h, values, gradients)
-    return hermite(t, h, values, gradients, corner_twists)

@@ -11,14 +11,22 @@ hit point and its barycentric coordinates are then recomputed in double precisio
 triangle (Moller-Trumbore), so that shading positions carry no float32 error into the
 lighting.  Without embreex (a platform it has no wheels for), trimesh's own ray-triangle
 code is used, with a warning: the same hits, more slowly.
+
+Distances: :class:`Proximity` gives the exact distance from points to the mesh, measuring only
+the triangles that a k-d tree of their centroids (scipy) and three lower bounds leave in
+question; :func:`distance_within` asks it only about the surface within a radius (does a light
+touch the mesh?), which is faster still.
 """
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from . import occupancy
 
 SHAPES = ("icosphere", "torus")
 SUFFIXES = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
@@ -38,6 +46,11 @@ class TriangleSoup:
     @property
     def triangles(self) -> np.ndarray:
         return self.vertices[self.faces]                     # (F, 3 corners, 3)
+
+    @functools.cached_property
+    def proximity(self) -> Proximity:
+        """Exact point-to-surface distances (built on first use, then kept with the soup)."""
+        return Proximity(self.triangles)
 
 
 def _trimesh():
@@ -163,106 +176,100 @@ def first_hits(meshes, eye, dirs):
     which[ray_id] = owner[tri_id]
     position[ray_id] = eye + tt[:, None] * dirs[ray_id]
     w = np.stack([1 - u - v, u, v], axis=1)
-    nrm = np.einsum("ic,icj->ij", w, smooth[faces[tri_id]])
+    normal[ray_id] = smooth_normals(tri, smooth[faces[tri_id]], w)
+    return t, which, position, normal
+
+
+def smooth_normals(tri: np.ndarray, corner_normals: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Unit normals (n, 3) at the points of triangles ``tri`` (n, 3, 3) with barycentric
+    ``weights`` (n, 3): the interpolation of the vertex normals ``corner_normals`` (n, 3, 3)."""
+    nrm = np.einsum("ic,icj->ij", weights, corner_normals)
     length = np.linalg.norm(nrm, axis=1, keepdims=True)
     flat = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     flat /= np.linalg.norm(flat, axis=1, keepdims=True)
     # smoothed normals cancel only on a knife edge; there the face normal is the defined answer
-    normal[ray_id] = np.where(length > 1e-12, nrm / np.maximum(length, 1e-300), flat)
-    return t, which, position, normal
+    return np.where(length > 1e-12, nrm / np.maximum(length, 1e-300), flat)
 
 
 # ------------------------------------------------------------------ cells and lights
 
-def _box_meets_triangle(centre, half, tri, normal, slack):
-    """Separating-axis test of boxes (centre (n, 3), half extents (3,)) against triangles
-    (n, 3, 3) whose bounding boxes they already meet: the triangle's normal and the nine cross
-    products of box axes and triangle edges (Akenine-Moller), each with ``slack``."""
-    v = tri - centre[:, None, :]
-    reach = lambda axis: np.abs(axis) @ half + slack * np.linalg.norm(axis, axis=1)
-    meets = np.abs(np.einsum("ij,ij->i", v[:, 0], normal)) <= reach(normal)
-    for j in range(3):
-        edge = v[:, (j + 1) % 3] - v[:, j]
-        for i in range(3):
-            axis = np.zeros_like(edge)                      # e_i x edge
-            axis[:, (i + 1) % 3] = -edge[:, (i + 2) % 3]
-            axis[:, (i + 2) % 3] = edge[:, (i + 1) % 3]
-            p = np.einsum("ikj,ij->ik", v, axis)
-            r = reach(axis)
-            meets &= (p.min(axis=1) <= r) & (p.max(axis=1) >= -r)
-    return meets
-
-
 def cells_meeting(soup: TriangleSoup, lo: np.ndarray, hi: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
     """bool (n,): the boxes lo..hi (all of one size, on one lattice) that meet a triangle (closed
-    sets, with a relative slack of 1e-9): candidate pairs from the triangles' bounding boxes,
-    then the separating-axis test."""
-    out = np.zeros(len(lo), bool)
-    if not len(lo):
-        return out
-    h = hi[0] - lo[0]
-    origin = lo.min(axis=0)
-    box = np.rint((lo - origin) / h).astype(np.int64)           # integer lattice coordinates
-    if not np.allclose(origin + box * h, lo, rtol=0, atol=1e-9 * np.abs(h).max()) \
-            or not np.allclose(hi - lo, h, rtol=1e-9, atol=0):
-        raise ValueError("cells_meeting: the boxes are not on one lattice of one cell size")
-    bmin, bmax = box.min(axis=0), box.max(axis=0)
-    span = bmax - bmin + 1
-    box_key = ((box - bmin) * np.array([span[1] * span[2], span[2], 1])).sum(axis=1)
-    order = np.argsort(box_key)
-    sorted_keys = box_key[order]
-    tri = soup.triangles
-    slack = 1e-9 * np.linalg.norm(h)
-    tmin = np.floor((tri.min(axis=1) - slack - origin) / h).astype(np.int64)
-    tmax = np.floor((tri.max(axis=1) + slack - origin) / h).astype(np.int64)
-    tmin, tmax = np.maximum(tmin, bmin), np.minimum(tmax, bmax)
-    live = np.flatnonzero(np.all(tmin <= tmax, axis=1))
-    if not len(live):
-        return out
-    counts = np.prod(tmax[live] - tmin[live] + 1, axis=1)
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    starts = np.concatenate([[0], np.cumsum(counts)])
-    # candidate (triangle, cell) pairs, a bounded number at a time
-    first = 0
-    while first < len(live):
-        last = int(np.searchsorted(starts, starts[first] + chunk, side="right")) - 1
-        last = max(last, first + 1)
-        sel, cnt = live[first:last], counts[first:last]
-        tri_of = np.repeat(sel, cnt)
-        local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        size = tmax[sel] - tmin[sel] + 1
-        s = np.repeat(size, cnt, axis=0)
-        cell = np.repeat(tmin[sel], cnt, axis=0) + np.stack(
-            [local // (s[:, 1] * s[:, 2]), (local // s[:, 2]) % s[:, 1], local % s[:, 2]], axis=1)
-        key = ((cell - bmin) * np.array([span[1] * span[2], span[2], 1])).sum(axis=1)
-        pos = np.minimum(np.searchsorted(sorted_keys, key), len(sorted_keys) - 1)
-        hit = sorted_keys[pos] == key
-        tri_of, cell, pos = tri_of[hit], cell[hit], pos[hit]
-        meets = _box_meets_triangle(origin + (cell + 0.5) * h, h / 2, tri[tri_of], normal[tri_of], slack)
-        out[order[pos[meets]]] = True
-        first = last
-    return out
+    sets, with a relative slack of 1e-9): :func:`derive.scene.occupancy.cells_meeting`."""
+    return occupancy.cells_meeting(occupancy.Occupancy.of_triangles(soup.triangles), lo, hi, chunk)
 
 
 def distance_within(soup: TriangleSoup, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(n,): the distance from each centre to the mesh where it is at most the radius, and inf
-    where the mesh stays farther away.  Only the triangles whose bounding box meets the ball's
-    are measured (trimesh's exact point-triangle closest point); they are found in the slab of
-    triangles sorted by their lowest x."""
-    trimesh = _trimesh()
-    centres, radii = np.asarray(centres, float).reshape(-1, 3), np.asarray(radii, float).reshape(-1)
-    tri = soup.triangles
-    tmin, tmax = tri.min(axis=1), tri.max(axis=1)
-    order = np.argsort(tmin[:, 0], kind="stable")
-    tri, tmin, tmax = tri[order], tmin[order], tmax[order]
-    widest = float((tmax[:, 0] - tmin[:, 0]).max())
-    out = np.full(len(centres), np.inf)
-    for k, (c, r) in enumerate(zip(centres, radii)):
-        a, b = np.searchsorted(tmin[:, 0], [c[0] - r - widest, c[0] + r], side="left")
-        near = a + np.flatnonzero(np.all((tmin[a:b] <= c + r) & (tmax[a:b] >= c - r), axis=1))
-        if len(near):
-            d = np.linalg.norm(trimesh.triangles.closest_point(tri[near], np.broadcast_to(c, (len(near), 3))) - c,
-                               axis=1).min()
-            if d <= r:
-                out[k] = d
-    return out
+    where the mesh stays farther away.  Only the triangles that may come within the radius are
+    measured (:class:`Proximity`), which is what makes "does any light touch the mesh?" fast."""
+    return soup.proximity.distance(centres, within=radii)
+
+
+class Proximity:
+    """Exact distances from points to triangles (n, 3, 3) (trimesh's point-triangle closest point),
+    without measuring every triangle.  An upper bound first: the nearest of the triangles whose
+    centroids are nearest.  Then only the triangles that may come closer are measured: those
+    whose centroid lies within the bound plus their size (a k-d tree query, scipy) and whose
+    bounding sphere, bounding box and plane all come within the bound.  Triangles are grouped by
+    size (bounding-sphere radii within a factor of 2), one tree each, so that a few large
+    triangles do not widen every query."""
+
+    NEAREST = 8            # triangles measured for the upper bound, per size group
+    POINTS_PER_BATCH = 1024
+
+    def __init__(self, triangles: np.ndarray):
+        from scipy.spatial import cKDTree
+        self.triangles = tri = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
+        self.centroid = tri.mean(axis=1)
+        self.reach = np.linalg.norm(tri - self.centroid[:, None], axis=2).max(axis=1)
+        self.low, self.high = tri.min(axis=1), tri.max(axis=1)
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        self.normal = normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        size = np.frexp(self.reach)[1]
+        self.groups = []
+        for s in np.unique(size):
+            members = np.flatnonzero(size == s)
+            tree = cKDTree(self.centroid[members], balanced_tree=False, compact_nodes=False)
+            self.groups.append((members, tree, float(self.reach[members].max())))
+
+    def distance(self, points: np.ndarray, within=None) -> np.ndarray:
+        """(n,): the distance from each point (n, 3) to the nearest triangle; with ``within`` (a
+        number or (n,)), only where it is at most that, and inf elsewhere."""
+        points = np.asarray(points, np.float64).reshape(-1, 3)
+        bound = np.broadcast_to(np.inf if within is None else np.asarray(within, np.float64), len(points))
+        out = np.empty(len(points))
+        for start in range(0, len(points), self.POINTS_PER_BATCH):
+            rows = slice(start, start + self.POINTS_PER_BATCH)
+            out[rows] = self._distance(points[rows], bound[rows])
+        return out
+
+    def _measure(self, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+        trimesh = _trimesh()
+        return np.linalg.norm(trimesh.triangles.closest_point(self.triangles[faces], points) - points, axis=1)
+
+    def _distance(self, points: np.ndarray, within: np.ndarray) -> np.ndarray:
+        n = len(points)
+        best = np.full(n, np.inf)
+        for members, tree, _ in self.groups:
+            k = min(self.NEAREST, len(members))
+            _, near = tree.query(points, k=k)
+            faces = members[np.asarray(near).reshape(n, k)]
+            best = np.minimum(best, self._measure(faces.ravel(), np.repeat(points, k, axis=0)).reshape(n, k).min(axis=1))
+        upper = np.minimum(best, within)
+        for members, tree, widest in self.groups:
+            found = tree.query_ball_point(points, upper + widest)
+            counts = np.fromiter(map(len, found), np.int64, n)
+            if not counts.sum():
+                continue
+            faces = members[np.concatenate(found).astype(np.int64)]
+            owner = np.repeat(np.arange(n), counts)
+            q = points[owner]
+            lower = np.maximum.reduce([
+                np.linalg.norm(q - self.centroid[faces], axis=1) - self.reach[faces],
+                np.linalg.norm(np.maximum(np.maximum(self.low[faces] - q, q - self.high[faces]), 0), axis=1),
+                np.abs(np.einsum("ij,ij->i", q - self.triangles[faces, 0], self.normal[faces])),
+            ])
+            close = lower <= upper[owner]
+            np.minimum.at(best, owner[close], self._measure(faces[close], q[close]))
+        return np.where(best <= within, best, np.inf)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conventions import Level
-from . import interpolation, lighting
+from . import interpolation, lighting, strategies
 
 # Two lights above a 1 x 1 x 1 box of receivers: the nearest light surface is 1.0 away from it
 LIGHTS = lighting.Lights(centers=np.array([[0.0, 0.0, 2.0], [1.4, -0.6, 1.6]]), radii=np.array([0.5, 0.3]),
@@ -25,7 +25,7 @@ SIZES = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
 # What is measured: every scheme from values and gradients, and hermite again with the corners'
 # exact twists (f_yz, f_xz, f_xy from their Hessians), what an adaptive grid stores
 HERMITE_HESSIAN = "hermite_hessian_twists"
-VARIANTS = interpolation.SCHEMES + (HERMITE_HESSIAN,)
+VARIANTS = tuple(strategies.SCHEMES) + (HERMITE_HESSIAN,)
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ def measure(bands: int = 4, sizes=SIZES, cells: int = 2000, seed: int = 0, kerne
             if scheme == HERMITE_HESSIAN:
                 got = interpolation.hermite(t, sizes_h, values, gradients, twists)
             else:
-                got = interpolation.interpolate(scheme, t, sizes_h, values, gradients)
+                got = strategies.scheme(scheme).interpolate(t, sizes_h, values, gradients, None)
             err = np.abs(got - exact) / scale
             rows.append(OrderRow(scheme, h, float(err.max()), float(np.sqrt(np.mean(err ** 2)))))
     return rows

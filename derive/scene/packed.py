@@ -36,9 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import interpolation
+from . import interpolation, strategies
+from .grid import _key
 
-SCHEMES = ("trilinear", "taylor_blend", "hermite")
+SCHEMES = tuple(strategies.SCHEMES)   # the ids: the registry's order
 """The scheme ids of the flat format: id = index here (the emitted lookups print this table)."""
 
 HEADER = ("root_x", "root_y", "root_z", "max_depth", "bands", "scheme", "stored_twists")
@@ -81,10 +82,6 @@ class PackedGrid:
         """lo then hi, (6,)."""
         return np.concatenate([self.lo, self.hi]).astype(dtype)
 
-    @property
-    def nbytes(self) -> int:
-        return int(sum(a.nbytes for a in (self.nodes, self.leaf_corners, self.values, self.gradients, self.twists)))
-
 
 @dataclass(frozen=True)
 class PackedPixels:
@@ -98,7 +95,6 @@ class PackedPixels:
 
 def _nodes(domain, level: np.ndarray, ijk: np.ndarray) -> np.ndarray:
     """The node table of the leaves (level, ijk), breadth first; a level's internal nodes in key order."""
-    from .grid import _key
     root = np.array(domain.root, np.int64)
     level = np.asarray(level, np.int64)
     ijk = np.asarray(ijk, np.int64)
@@ -136,7 +132,7 @@ def _nodes(domain, level: np.ndarray, ijk: np.ndarray) -> np.ndarray:
 
 def pack(grid, dtype=np.float64) -> PackedGrid:
     """The flat form of ``grid`` (:class:`derive.scene.grid.Grid`), its lighting as ``dtype``."""
-    scheme = SCHEMES.index(interpolation.check_scheme(grid.scheme))
+    scheme = SCHEMES.index(strategies.scheme(grid.scheme).name)
     stored = grid.scheme == "hermite" and grid.twists is not None
     b = grid.bands * grid.bands
     empty = np.zeros((0, 3, b, 3), dtype)

@@ -1,7 +1,8 @@
 """Camera rays, receivers, shading from SH lighting, tone mapping and image files.
 
-Receivers are analytic planes and spheres, and triangle meshes (:mod:`.meshes`: Embree rays,
-hit points recomputed in double precision, interpolated vertex normals).  A pixel is shaded when its first hit is a
+Receivers (:mod:`.receivers`) are analytic planes and spheres, and triangle meshes (Embree rays,
+hit points recomputed in double precision, interpolated vertex normals); each intersects the
+camera rays itself.  A pixel is shaded when its first hit is a
 receiver point inside the grid domain; pixels that see a light show its radiance, and all
 others are background.  Only shaded pixels enter the error figures.
 
@@ -20,10 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import lighting, meshes
-from .schema import Mesh, Plane, Sphere
-
-_EPS = 1e-9
+from . import lighting, occupancy
+from .receivers import ray_sphere_distance
 
 
 @dataclass
@@ -57,48 +56,19 @@ def camera_rays(camera):
     return eye, dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
 
 
-def _sphere_hit(eye, dirs, center, radius):
-    oc = eye - np.asarray(center, float)
-    b = dirs @ oc
-    c = oc @ oc - radius * radius
-    disc = b * b - c
-    t = np.full(len(dirs), np.inf)
-    ok = disc >= 0
-    root = np.sqrt(np.where(ok, disc, 0))
-    near, far = -b - root, -b + root
-    t = np.where(ok & (near > _EPS), near, np.where(ok & (far > _EPS), far, np.inf))
-    return t
-
-
-def _plane_hit(eye, dirs, point, normal):
-    n = np.asarray(normal, float)
-    denom = dirs @ n
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = ((np.asarray(point, float) - eye) @ n) / denom
-    return np.where((np.abs(denom) > 1e-12) & (t > _EPS), t, np.inf)
-
-
 def trace(scene) -> Hits:
     cam = scene.camera
     eye, dirs = camera_rays(cam)
     n_pix = len(dirs)
     best = np.full(n_pix, np.inf)
     what = np.full(n_pix, -1)                         # receiver k, or -(light j) - 2
+    normal = np.zeros((n_pix, 3))
     for k, rec in enumerate(scene.receivers):
-        if isinstance(rec, Mesh):
-            continue
-        t = _sphere_hit(eye, dirs, rec.center, rec.radius) if isinstance(rec, Sphere) else \
-            _plane_hit(eye, dirs, rec.point, rec.normal)
+        t, rec_normal = rec.intersect(eye, dirs)
         closer = t < best
-        best[closer], what[closer] = t[closer], k
-    mesh_ids = [k for k, rec in enumerate(scene.receivers) if isinstance(rec, Mesh)]
-    t, which, _, mesh_normal = meshes.first_hits(
-        [scene.receivers[k].soup for k in mesh_ids], eye, dirs)
-    on_mesh_first = t < best
-    best[on_mesh_first] = t[on_mesh_first]
-    what[on_mesh_first] = np.asarray(mesh_ids, np.int64)[which[on_mesh_first]]
+        best[closer], what[closer], normal[closer] = t[closer], k, rec_normal[closer]
     for j, light in enumerate(scene.lights):
-        t = _sphere_hit(eye, dirs, light.center, light.radius)
+        t = ray_sphere_distance(eye, dirs, light.center, light.radius)
         closer = t < best
         best[closer], what[closer] = t[closer], -j - 2
     lo, hi = np.array(scene.grid.min), np.array(scene.grid.max)
@@ -107,16 +77,7 @@ def trace(scene) -> Hits:
     inside = np.all((p >= lo) & (p <= hi), axis=1)
     shaded, p = on_receiver[inside], p[inside]
     receiver = what[shaded]
-    normal = np.empty_like(p)
-    for k, rec in enumerate(scene.receivers):
-        sel = receiver == k
-        if isinstance(rec, Sphere):
-            nk = p[sel] - np.asarray(rec.center)
-            normal[sel] = nk / np.linalg.norm(nk, axis=1, keepdims=True)
-        elif isinstance(rec, Mesh):
-            normal[sel] = mesh_normal[shaded[sel]]
-        else:
-            normal[sel] = np.asarray(rec.normal, float)
+    normal = normal[shaded]
     view = dirs[shaded]
     facing = np.einsum("ij,ij->i", view, normal)
     normal[facing > 0] *= -1                           # planes and meshes are lit on the side the camera sees
@@ -128,24 +89,21 @@ def trace(scene) -> Hits:
 
 
 def cells_meeting_receivers(receivers):
-    """keep(lo, hi) -> bool (n,): the boxes that meet a receiver surface (conservatively)."""
+    """keep(lo, hi) -> bool (n,): the boxes (one lattice of one size per call, as the grid asks)
+    that meet a receiver surface, conservatively (:func:`occupancy.cells_meeting`).  The
+    receivers' occupancy is taken over the box that bounds the boxes asked about, and kept for
+    later calls whose boxes lie inside it: the grid's first call asks for its root cells."""
+    held: dict = {}
+
     def keep(lo, hi):
-        centre, half = (lo + hi) / 2, (hi - lo) / 2
-        slack = 1e-9 * np.linalg.norm(half, axis=1)
-        out = np.zeros(len(lo), bool)
-        for rec in receivers:
-            if isinstance(rec, Plane):
-                n = np.asarray(rec.normal, float)
-                dist = np.abs((centre - np.asarray(rec.point)) @ n)
-                out |= dist <= np.abs(half) @ np.abs(n) + slack
-            elif isinstance(rec, Mesh):
-                out[~out] = meshes.cells_meeting(rec.soup, lo[~out], hi[~out])
-            else:
-                c = np.asarray(rec.center, float)
-                nearest = np.linalg.norm(np.clip(c, lo, hi) - c, axis=1)
-                farthest = np.linalg.norm(np.maximum(np.abs(lo - c), np.abs(hi - c)), axis=1)
-                out |= (nearest <= rec.radius + slack) & (farthest >= rec.radius - slack)
-        return out
+        lo, hi = np.asarray(lo, float).reshape(-1, 3), np.asarray(hi, float).reshape(-1, 3)
+        if not len(lo):
+            return np.zeros(0, bool)
+        box_lo, box_hi = lo.min(axis=0), hi.max(axis=0)
+        if not held or np.any(box_lo < held["lo"]) or np.any(box_hi > held["hi"]):
+            held.update(lo=box_lo, hi=box_hi, occupancy=occupancy.Occupancy.merge(
+                rec.occupancy(box_lo, box_hi) for rec in receivers))
+        return occupancy.cells_meeting(held["occupancy"], lo, hi)
     return keep
 
 

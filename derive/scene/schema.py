@@ -3,9 +3,10 @@
 A scene file has a ``[camera]``, an optional ``[sh]`` (SH band selection),
 a ``[grid]`` (the adaptive interpolation grid's box and refinement
 settings), optional ``[outputs]``, spherical lights given one by one in
-``[[lights]]`` and/or as lattices in ``[[light_arrays]]``, and receivers
-(planes, spheres and triangle meshes with a Phong material) in ``[[receivers]]``.  Every key,
-type, default and constraint is listed in ``scenes/schema.md``.
+``[[lights]]``, as lattices in ``[[light_arrays]]`` and/or scattered around a receiver in
+``[[light_scatter]]``, and receivers (planes, spheres and triangle meshes with a Phong
+material, :mod:`derive.scene.receivers`; each reads its own table) in ``[[receivers]]``.
+Every key, type, default and constraint is listed in ``scenes/schema.md``.
 
 Validation is strict: unknown keys are errors (with a spelling suggestion),
 booleans are never numbers, vectors are exactly 3 finite numbers, and
@@ -24,14 +25,15 @@ import difflib
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path, PurePath
-from typing import Any, Final, Union
+from typing import Any, Final
 
 import numpy as np
 
 from ..conventions import MAX_BANDS
 from . import interpolation
+from .receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere
 
 try:
     import tomllib
@@ -54,8 +56,6 @@ MAX_DEPTH: Final = 10
 MAX_IMAGE_SIZE: Final = 4096
 GRID_MODES: Final = ("adaptive", "uniform", "none")
 METRICS: Final = ("diagonal", "eigen_absolute", "eigen_relative")   # derive.scene.grid.METRICS
-RECEIVER_TYPES: Final = ("plane", "sphere", "mesh")
-MESH_SHAPES: Final = ("icosphere", "torus")                         # derive.scene.meshes.SHAPES
 # sin of the angle below which camera.up counts as parallel to the view
 # direction: the camera basis (up x forward) would be numerically meaningless.
 PARALLEL_SIN_TOLERANCE: Final = 1e-6
@@ -90,39 +90,6 @@ class Material:
     @property
     def glossy(self) -> bool:
         return any(s > 0 for s in self.specular)
-
-
-@dataclass(frozen=True)
-class Plane:
-    name: str
-    point: Vec3
-    normal: Vec3  # unit length
-    material: Material
-
-
-@dataclass(frozen=True)
-class Sphere:
-    name: str
-    center: Vec3
-    radius: float
-    material: Material
-
-
-@dataclass(frozen=True)
-class Mesh:
-    """A triangle mesh (:mod:`derive.scene.meshes`): ``source`` says where it came from (the
-    resolved file path, or the shape and its parameters); ``soup`` holds the triangles."""
-    name: str
-    source: str
-    soup: Any = field(compare=False, repr=False)
-    material: Material
-
-    @property
-    def triangles(self) -> int:
-        return len(self.soup.faces)
-
-
-Receiver = Union[Plane, Sphere, Mesh]
 
 
 @dataclass(frozen=True)
@@ -181,7 +148,7 @@ class Scene:
     sh: SHSettings
     grid: GridSettings
     outputs: Outputs
-    lights: tuple[Light, ...]  # explicit lights first, then light_arrays
+    lights: tuple[Light, ...]  # explicit lights first, then light_arrays, then light_scatter
     receivers: tuple[Receiver, ...]
 
 
@@ -446,10 +413,6 @@ def _sub(a: Vec3, b: Vec3) -> Vec3:
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-def _dot(a: Vec3, b: Vec3) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
 def _cross(a: Vec3, b: Vec3) -> Vec3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
@@ -485,15 +448,14 @@ OUTPUT_KEYS: Final = ("image", "grid_stats", "irradiance")
 IRRADIANCE_KEYS: Final = ("position", "normal")
 LIGHT_KEYS: Final = ("center", "radius", "radiance")
 LIGHT_ARRAY_KEYS: Final = ("min", "max", "count", "radius", "radiance")
+LIGHT_SCATTER_KEYS: Final = ("around", "count", "radius", "distance", "seed", "radiance")
 MATERIAL_KEYS: Final = ("albedo", "specular", "exponent")
-RECEIVER_KEYS: Final = {
-    "plane": ("type", "name", "point", "normal", "material"),
-    "sphere": ("type", "name", "center", "radius", "material"),
-    "mesh": ("type", "name", "file", "shape", "subdivisions", "minor_radius", "sections",
-             "scale", "translate", "material"),
-}
 TOP_KEYS: Final = ("name", "description", "camera", "sh", "grid", "outputs",
-                   "lights", "light_arrays", "receivers")
+                   "lights", "light_arrays", "light_scatter", "receivers")
+# [[light_scatter]]: candidates drawn per light asked for before giving up, and how many of its
+# radii a scattered light keeps clear of every receiver
+SCATTER_CANDIDATES_PER_LIGHT: Final = 50
+SCATTER_CLEARANCE_RADII: Final = 1.5
 
 
 def _read_camera(top: _Table) -> Camera:
@@ -609,8 +571,9 @@ class _LightArray:
         return out
 
 
-def _read_array_radiances(t: _Table, count: Int3) -> tuple[Vec3, ...]:
-    """One radiance for all lights, or a list cycled over the lattice."""
+def _read_radiances(t: _Table, size: int, count: str) -> tuple[Vec3, ...]:
+    """One radiance for all ``size`` lights, or a list cycled over them (``count`` is how the
+    section asked for them, for the message)."""
     expected = f"{VEC3_EXPECTED} or a non-empty list of such lists"
     if "radiance" not in t:
         t.default("radiance", REQUIRED, expected)
@@ -619,11 +582,10 @@ def _read_array_radiances(t: _Table, count: Int3) -> tuple[Vec3, ...]:
         raise where.error(f"must be {expected}, got []")
     if not (isinstance(value, list) and any(isinstance(v, list) for v in value)):
         return (_as_radiance(value, where),)
-    size = count[0] * count[1] * count[2]
     if len(value) > size:
         # Cycling would leave the surplus unused: refuse rather than drop it.
         raise where.error(f"lists {len(value)} radiances for only {size} lights "
-                          f"(count {_show(list(count))}); the surplus would be unused")
+                          f"(count {count}); the surplus would be unused")
     return tuple(_as_radiance(v, where.item(i)) for i, v in enumerate(value))
 
 
@@ -646,7 +608,89 @@ def _read_light_array(entry: Any, where: _Where) -> _LightArray:
         raise t.at("count").error(
             f"the product of the counts must be <= {MAX_LIGHTS}, got {_show(list(count))} = {size}")
     radius = _number(t, "radius", POSITIVE)
-    return _LightArray(where, lo, hi, count, radius, _read_array_radiances(t, count))
+    return _LightArray(where, lo, hi, count, radius, _read_radiances(t, size, _show(list(count))))
+
+
+@dataclass(frozen=True)
+class _LightScatter:
+    """A validated [[light_scatter]] entry, placed by :meth:`lights` once the receivers are read."""
+    where: _Where
+    around: str
+    size: int
+    radius: float
+    distance: tuple[float, float]
+    seed: int
+    radiances: tuple[Vec3, ...]
+
+    def lights(self, receivers: tuple[Receiver, ...], grid: GridSettings) -> list[Light]:
+        """Points drawn on ``around``'s surface (inside the grid box for a plane), each moved along
+        its normal by a distance uniform in ``distance``; a candidate is kept where it lies in the
+        grid box and every receiver is at least min and 1.5 radii away.  Deterministic: one
+        ``numpy.random.default_rng(seed)`` draws every candidate, in batches of ``count``."""
+        names = [r.name for r in receivers]
+        if self.around not in names:
+            raise self.where.key("around").error(
+                f"must name a receiver ({', '.join(_show(n) for n in names)}), got {_show(self.around)}")
+        index = names.index(self.around)
+        around = receivers[index]
+        lo, hi = np.array(grid.min), np.array(grid.max)
+        clear = max(self.distance[0], SCATTER_CLEARANCE_RADII * self.radius)
+        rng = np.random.default_rng(self.seed)
+        placed: list[np.ndarray] = []
+        outside = too_close = 0
+        for _ in range(SCATTER_CANDIDATES_PER_LIGHT):
+            try:
+                points, normals = around.sample_surface(self.size, rng, lo, hi)
+            except ValueError:
+                raise self.where.key("around").error(
+                    f"receivers[{index}] ({around.describe()}) has no surface inside the grid box "
+                    f"to place lights around") from None
+            centres = points + rng.uniform(*self.distance, self.size)[:, None] * normals
+            inside = np.all((centres >= lo) & (centres <= hi), axis=1)
+            kept = inside.copy()
+            for receiver in receivers:
+                rows = np.flatnonzero(kept)
+                kept[rows] = receiver.clearance(centres[rows], within=clear) >= clear
+            outside += int((~inside).sum())
+            too_close += int((inside & ~kept).sum())
+            placed.extend(centres[kept][:self.size - len(placed)])
+            if len(placed) == self.size:
+                break
+        else:
+            raise self.where.error(
+                f"placed only {len(placed)} of {self.size} lights after "
+                f"{SCATTER_CANDIDATES_PER_LIGHT * self.size} candidates ({outside} outside the grid box, "
+                f"{too_close} closer than {clear:.6g} to a receiver); widen distance, make radius or "
+                f"count smaller, or enlarge the grid box")
+        return [Light(center=(float(c[0]), float(c[1]), float(c[2])), radius=self.radius,
+                      radiance=self.radiances[j % len(self.radiances)]) for j, c in enumerate(placed)]
+
+
+def _read_distance_band(t: _Table, radius: float) -> tuple[float, float]:
+    expected = "a list [min, max] of 2 finite numbers with 0 < min <= max"
+    if "distance" not in t:
+        return t.default("distance", REQUIRED, expected)
+    value, where = t.data["distance"], t.at("distance")
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(_is_number(v) and math.isfinite(v) for v in value)
+            or not 0 < value[0] <= value[1]):
+        raise where.error(f"must be {expected}, got {_show(value)}")
+    band = (float(value[0]), float(value[1]))
+    if band[1] < SCATTER_CLEARANCE_RADII * radius:
+        # every light must stay 1.5 radii clear of the surface: none could be placed
+        raise where.error(f"max must be >= {SCATTER_CLEARANCE_RADII} * radius = "
+                          f"{SCATTER_CLEARANCE_RADII * radius:.6g}, got {_show(value)}")
+    return band
+
+
+def _read_light_scatter(entry: Any, where: _Where) -> _LightScatter:
+    t = _table(entry, where, LIGHT_SCATTER_KEYS)
+    around = _string(t, "around", non_empty=True)
+    count = _integer(t, "count", 1, MAX_LIGHTS)
+    radius = _number(t, "radius", POSITIVE)
+    distance = _read_distance_band(t, radius)
+    seed = _integer(t, "seed", 0, None, 0)
+    return _LightScatter(where, around, count, radius, distance, seed, _read_radiances(t, count, _show(count)))
 
 
 def _read_material(receiver: _Table) -> Material:
@@ -668,7 +712,16 @@ def _read_material(receiver: _Table) -> Material:
     return Material(albedo=albedo, specular=specular, exponent=exponent if glossy else None)
 
 
-RECEIVER_TYPES_EXPECTED: Final = '"plane", "sphere" or "mesh"'
+def _alternatives(choices) -> str:
+    quoted = [json.dumps(c) for c in choices]
+    return ", ".join(quoted[:-1]) + " or " + quoted[-1] if len(quoted) > 1 else quoted[0]
+
+
+RECEIVER_TYPES_EXPECTED: Final = _alternatives(RECEIVER_TYPES)
+
+
+def _receiver_keys(kind: str) -> tuple[str, ...]:
+    return ("type", "name", *RECEIVER_TYPES[kind].table_keys, "material")
 
 
 def _other_kinds_hints(kind: str) -> dict[str, str]:
@@ -676,51 +729,11 @@ def _other_kinds_hints(kind: str) -> dict[str, str]:
     owners: dict[str, list[str]] = {}
     for other in RECEIVER_TYPES:
         if other != kind:
-            for k in RECEIVER_KEYS[other]:
-                if k not in RECEIVER_KEYS[kind]:
+            for k in _receiver_keys(other):
+                if k not in _receiver_keys(kind):
                     owners.setdefault(k, []).append(other)
     return {k: f"not a key of a {kind} receiver; it belongs to {' and '.join(o)} receivers"
             for k, o in owners.items()}
-
-
-def _read_mesh(t: _Table, name: str, base_dir: Path) -> Mesh:
-    from . import meshes
-    has_file, has_shape = "file" in t, "shape" in t
-    if has_file == has_shape:
-        raise t.where.error('a mesh needs exactly one of "file" (a mesh file) and "shape" '
-                            f'({" or ".join(json.dumps(s) for s in MESH_SHAPES)}), got '
-                            + ("both" if has_file else "neither"))
-    scale = _number(t, "scale", POSITIVE, 1.0)
-    translate = _vec3(t, "translate", (0.0, 0.0, 0.0))
-    if has_file:
-        for key in ("subdivisions", "minor_radius", "sections"):
-            if key in t:
-                raise t.at(key).error('a parameter of procedural shapes; a mesh from a "file" takes '
-                                      'only "scale" and "translate"')
-        relative = _string(t, "file", non_empty=True)
-        path = Path(relative) if Path(relative).is_absolute() else base_dir / relative
-        if path.suffix.lower() not in meshes.SUFFIXES:
-            raise t.at("file").error(f"must name a mesh file ({', '.join(meshes.SUFFIXES)}), got "
-                                     f"{_show(relative)}")
-        try:
-            soup = meshes.load_file(path, scale, translate)
-        except meshes.MeshLoadError as exc:
-            raise t.at("file").error(str(exc)) from None
-        source = str(path)
-    else:
-        shape = _choice(t, "shape", MESH_SHAPES)
-        allowed = {"icosphere": ("subdivisions",), "torus": ("minor_radius", "sections")}[shape]
-        for key in ("subdivisions", "minor_radius", "sections"):
-            if key in t and key not in allowed:
-                raise t.at(key).error(f"not a parameter of the {shape} (it takes {', '.join(allowed)})")
-        subdivisions = _integer(t, "subdivisions", 0, 7, 3)
-        minor = _number(t, "minor_radius", _Range(0.0, 1.0), 0.25)
-        sections = _integer(t, "sections", 3, 1024, 64)
-        soup = meshes.procedural(shape, subdivisions, minor, sections, scale, translate)
-        params = f"subdivisions={subdivisions}" if shape == "icosphere" else \
-            f"minor_radius={minor!r}, sections={sections}"
-        source = f"{shape}({params}), scale {scale!r}, translate {_show(list(translate))}"
-    return Mesh(name=name, source=source, soup=soup, material=_read_material(t))
 
 
 def _read_receiver(entry: Any, where: _Where, index: int, base_dir: Path) -> Receiver:
@@ -729,18 +742,11 @@ def _read_receiver(entry: Any, where: _Where, index: int, base_dir: Path) -> Rec
     if "type" not in entry:
         raise where.key("type").error(f"required key missing (expected {RECEIVER_TYPES_EXPECTED})")
     kind = entry["type"]
-    if kind not in RECEIVER_TYPES or not isinstance(kind, str):
+    if not isinstance(kind, str) or kind not in RECEIVER_TYPES:
         raise where.key("type").error(f"must be {RECEIVER_TYPES_EXPECTED}, got {_show(kind)}")
-    t = _Table(entry, where, RECEIVER_KEYS[kind], _other_kinds_hints(kind))
+    t = _Table(entry, where, _receiver_keys(kind), _other_kinds_hints(kind))
     name = _string(t, "name", f"{kind}{index}", non_empty=True)
-    if kind == "mesh":
-        return _read_mesh(t, name, base_dir)
-    if kind == "plane":
-        return Plane(name=name, point=_vec3(t, "point"),
-                     normal=_unit(_vec3(t, "normal"), t.at("normal")),
-                     material=_read_material(t))
-    return Sphere(name=name, center=_vec3(t, "center"),
-                  radius=_number(t, "radius", POSITIVE), material=_read_material(t))
+    return RECEIVER_TYPES[kind].read(t, name, base_dir)
 
 
 def _read_receivers(top: _Table, base_dir: Path) -> tuple[Receiver, ...]:
@@ -763,48 +769,51 @@ def _read_receivers(top: _Table, base_dir: Path) -> tuple[Receiver, ...]:
 # --------------------------------------------------------------------------
 # Lights as a whole and geometry
 
-def _read_all_lights(top: _Table) -> list[tuple[Light, _Where]]:
-    """Explicit lights, then array lights, each with the label that names it
-    in errors (``lights[3]`` or ``light_arrays[1] light 5``)."""
+def _read_all_lights(top: _Table) -> tuple[list[tuple[Light, _Where]], list[_LightScatter]]:
+    """Explicit lights, then array lights, each with the label that names it in errors
+    (``lights[3]`` or ``light_arrays[1] light 5``); and the [[light_scatter]] sections, whose
+    lights follow once the receivers they are placed around are read."""
     explicit = [(_read_light(e, w), w) for e, w in _table_array(top, "lights")]
     arrays = [_read_light_array(e, w) for e, w in _table_array(top, "light_arrays")]
-    total = len(explicit) + sum(a.size for a in arrays)
+    scatters = [_read_light_scatter(e, w) for e, w in _table_array(top, "light_scatter")]
+    from_arrays, scattered = sum(a.size for a in arrays), sum(s.size for s in scatters)
+    total = len(explicit) + from_arrays + scattered
     if total == 0:
         raise top.at("lights").error(
-            "the scene needs at least one light ([[lights]] or [[light_arrays]]), got none")
+            "the scene needs at least one light ([[lights]], [[light_arrays]] or [[light_scatter]]), "
+            "got none")
     if total > MAX_LIGHTS:
-        raise top.at("lights").error(
-            f"at most {MAX_LIGHTS} lights are allowed in total, got {total} "
-            f"({len(explicit)} in lights + {total - len(explicit)} from light_arrays)")
+        parts = f"{len(explicit)} in lights + {from_arrays} from light_arrays" + \
+            (f" + {scattered} from light_scatter" if scatters else "")
+        raise top.at("lights").error(f"at most {MAX_LIGHTS} lights are allowed in total, got {total} ({parts})")
     labelled = list(explicit)
     for array in arrays:
-        for j, light in enumerate(array.lights()):
-            labelled.append((light, _Where(array.where.source, f"{array.where.path} light {j}")))
-    return labelled
+        labelled.extend(_labelled(array.where, array.lights()))
+    return labelled, scatters
+
+
+def _labelled(section: _Where, lights: list[Light]) -> list[tuple[Light, _Where]]:
+    return [(light, _Where(section.source, f"{section.path} light {j}")) for j, light in enumerate(lights)]
 
 
 def _describe_light(light: Light) -> str:
     return f"the light (center {_show(list(light.center))}, radius {_show(light.radius)})"
 
 
-def _check_light_clear_of_receiver(light: Light, where: _Where,
-                                   receiver: Receiver, index: int) -> None:
-    if isinstance(receiver, Plane):
-        d = abs(_dot(_sub(light.center, receiver.point), receiver.normal))
-        if not d > light.radius:
-            raise where.error(
-                f"{_describe_light(light)} intersects receivers[{index}] (plane "
-                f"{_show(receiver.name)} through {_show(list(receiver.point))} with normal "
-                f"{_show(list(receiver.normal))}; distance {d:.6g} <= radius); "
-                f"lights must not touch receivers")
-    elif isinstance(receiver, Sphere):
-        d = math.dist(light.center, receiver.center)
-        if not d > light.radius + receiver.radius:
-            raise where.error(
-                f"{_describe_light(light)} intersects receivers[{index}] (sphere "
-                f"{_show(receiver.name)}, center {_show(list(receiver.center))}, radius "
-                f"{_show(receiver.radius)}; centre distance {d:.6g} <= sum of radii); "
-                f"lights must not touch receivers")
+def _check_lights_clear_of_receivers(lights: list[tuple[Light, _Where]],
+                                     receivers: tuple[Receiver, ...]) -> None:
+    """Every light farther from every receiver's surface than its radius; the first light (then
+    receiver) that is not is named.  Only surface within a light's radius is measured."""
+    centres = np.array([light.center for light, _ in lights])
+    radii = np.array([light.radius for light, _ in lights])
+    distance = np.stack([receiver.clearance(centres, within=radii) for receiver in receivers], axis=1)
+    touching = np.argwhere(~(distance > radii[:, None]))
+    if len(touching):
+        i, k = touching[0]
+        light, where = lights[i]
+        raise where.error(
+            f"{_describe_light(light)} intersects receivers[{k}] ({receivers[k].describe()}; "
+            f"distance {distance[i, k]:.6g} <= radius); lights must not touch receivers")
 
 
 # --------------------------------------------------------------------------
@@ -813,17 +822,6 @@ def _check_light_clear_of_receiver(light: Light, where: _Where,
 def _default_name(source: str) -> str:
     # "<string>" and the like are not file names: no stem to take.
     return "scene" if source.startswith("<") else PurePath(source).stem
-
-
-def _check_lights_clear_of_mesh(lights: list[tuple[Light, _Where]], receiver: Mesh, index: int) -> None:
-    from . import meshes
-    d = meshes.distance_within(receiver.soup, [l.center for l, _ in lights], [l.radius for l, _ in lights])
-    touching = np.flatnonzero(np.isfinite(d))
-    if len(touching):
-        light, where = lights[touching[0]]
-        raise where.error(
-            f"{_describe_light(light)} intersects receivers[{index}] (mesh {_show(receiver.name)}, "
-            f"{receiver.source}; distance {d[touching[0]]:.6g} <= radius); lights must not touch receivers")
 
 
 def parse_scene(text: str, source: str = "<string>", base_dir: str | os.PathLike[str] | None = None) -> Scene:
@@ -844,15 +842,11 @@ def parse_scene(text: str, source: str = "<string>", base_dir: str | os.PathLike
     sh = _read_sh(top)
     grid = _read_grid(top)
     outputs = _read_outputs(top)
-    lights = _read_all_lights(top)
+    lights, scatters = _read_all_lights(top)
     receivers = _read_receivers(top, base_dir)
-    for light, where in lights:
-        for index, receiver in enumerate(receivers):
-            if not isinstance(receiver, Mesh):
-                _check_light_clear_of_receiver(light, where, receiver, index)
-    for index, receiver in enumerate(receivers):
-        if isinstance(receiver, Mesh):
-            _check_lights_clear_of_mesh(lights, receiver, index)
+    for scatter in scatters:
+        lights.extend(_labelled(scatter.where, scatter.lights(receivers, grid)))
+    _check_lights_clear_of_receivers(lights, receivers)
     return Scene(name=name, description=description, source=source, camera=camera,
                  sh=sh, grid=grid, outputs=outputs,
                  lights=tuple(light for light, _ in lights), receivers=receivers)

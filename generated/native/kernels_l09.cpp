@@ -10,6 +10,7 @@
 // precision; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level and
 // Hessian form). A first call compiles only what it needs.
 #define SHH_MAX_BANDS 9
+#include "shh.hpp"
 #include "shh_lighting.hpp"
 #include "shh_native_abi.h"
 

@@ -1,9 +1,7 @@
-// shh_lighting.hpp: SH lighting of spherical lights with RGB radiance, summed over lights, with its
-// gradient and Hessian in the receiver (shh::light_sum, shh::light_sum_rows).
+// shh_lighting.hpp: SH lighting of spherical lights, summed over lights, with gradients and Hessians (shh::light_sum).
 //
-// Copied by derive.codegen from templates/cpp/shh_lighting.hpp -- DO NOT EDIT BY HAND: the per-pair
-// arithmetic is generated (shh_light_kernels.hpp, lighting/shh_lNN.hpp), this file only drives it.
-// Regenerate with: shh generate (generated/MANIFEST names the full command).
+// The per-pair arithmetic is generated (shh_light_kernels.hpp, lighting/shh_lNN.hpp); this file drives it:
+// shh::light_sum and shh::light_sum_rows sum the lights, with their RGB radiance, at receiver points.
 //
 // Per light (centre y, radius r) seen from a receiver x, u = y - x, d = |u| > r, w = u/d,
 // rho = r^2/d^2, alpha = sqrt(1 - rho) (supplement Eqs. 1-3):

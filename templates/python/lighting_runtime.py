@@ -1,8 +1,6 @@
 # shh_kernels.lighting: SH lighting of spherical lights with RGB radiance, vectorised over pairs (NumPy).
 #
-# Copied by derive.codegen from templates/python/lighting_runtime.py -- DO NOT EDIT BY HAND: the per-pair
-# arithmetic is generated (lighting/lNN.py, from derive.codegen.lighting), this file only drives it.
-# Regenerate with: shh generate (generated/MANIFEST names the full command).
+# The per-pair arithmetic is generated (lighting/lNN.py, from derive.codegen.lighting); this file drives it.
 """SH lighting of spherical lights with RGB radiance, summed over lights, with its gradient and
 Hessian in the receiver: the NumPy form of the C++ ``shh::light_sum`` (shh_lighting.hpp), the same
 inputs, rules and outputs.

@@ -1,0 +1,28 @@
+"""The C++ lighting grid builder (``generated/cpp/shh_grid.hpp``, namespace ``shh::grid``).
+
+What varies is printed from the strategy registries (:mod:`derive.scene.strategies`): the metric
+ids and what each metric and scheme needs (factors per axis, relative sizes, Hessian entries,
+twists, constraints, the slope limiter's bound).  The algorithm is static C++, the plain header
+``templates/cpp/grid_build_body.hpp``, copied after them: the step-for-step port of
+``derive.scene.grid.GridBuilder``, which tests/test_grid_builder.py holds it to.
+"""
+from __future__ import annotations
+
+from ..conventions import Level
+
+HEADER = "cpp/shh_grid.hpp"
+TEMPLATE = "cpp/grid.hpp.jinja"
+BODY = "cpp/grid_build_body.hpp"
+
+
+def wanted(options, method=None) -> bool:
+    """Written with the C++ lighting kernels of every level (a builder runs each) and the lookup."""
+    return ("ssh" in options.methods and "cpp" in options.backends and set(options.levels) == set(Level))
+
+
+def context(options) -> dict:
+    from ..scene import strategies
+    from .emit import templates_folder
+    return dict(metrics=list(strategies.METRICS.values()), schemes=list(strategies.SCHEMES.values()),
+                relative_floor=repr(strategies.RELATIVE_FLOOR), body_path=f"templates/{BODY}",
+                body=(templates_folder() / BODY).read_text(encoding="utf-8"))
