@@ -287,6 +287,18 @@ def array(**keys: str) -> str:
     return scene_text(extra="[[light_arrays]]\n" + body)
 
 
+# a plane inside the grid box [-1, 1]^3, for [[light_scatter]] around it
+INNER_PLANE = _replace(PLANE, "[0, 0, -2]", "[0, 0, -0.5]")
+
+
+def scatter(receivers: str = INNER_PLANE, **keys: str | None) -> str:
+    """A scene with one [[light_scatter]] section; a key given as None is left out."""
+    fields = {"around": '"plane0"', "count": "4", "radius": "0.05", "distance": "[0.2, 0.5]",
+              "radiance": "[1, 1, 1]", **keys}
+    body = "".join(f"{k} = {v}\n" for k, v in fields.items() if v is not None)
+    return scene_text(extra="[[light_scatter]]\n" + body, receivers=receivers)
+
+
 BAD_SCENES = [
     # (id, scene text, substrings the message must contain)
     ("syntax-error", "[camera\nfov = 1\n", ["scene.toml: invalid TOML", "line 1"]),
@@ -420,6 +432,55 @@ BAD_SCENES = [
     ("array-radiance-item-bad", array(radiance="[[1, 1, 1], [1, 1]]"),
      ["light_arrays[0].radiance[1]: must be a list of 3 finite numbers, got [1, 1]"]),
     ("array-radiance-empty", array(radiance="[]"), ["light_arrays[0].radiance", "got []"]),
+    ("scatter-not-array", scene_text(top="light_scatter = 3\n"),
+     ["light_scatter: must be an array of tables ([[light_scatter]]), got 3"]),
+    ("scatter-unknown-key", scatter(zzz="1"),
+     ["light_scatter[0].zzz: unknown key (expected one of: around, count, radius, distance, seed, radiance)"]),
+    ("scatter-around-missing", scatter(around=None),
+     ["light_scatter[0].around: required key missing (expected a non-empty string)"]),
+    ("scatter-around-unknown", scatter(around='"table"'),
+     ['light_scatter[0].around: must name a receiver ("plane0"), got "table"']),
+    ("scatter-count-zero", scatter(count="0"), ["light_scatter[0].count: must be an integer in 1..4096, got 0"]),
+    ("scatter-count-float", scatter(count="2.0"), ["light_scatter[0].count: must be an integer in 1..4096, got 2.0"]),
+    ("scatter-radius-negative", scatter(radius="-0.1"), ["light_scatter[0].radius: must be > 0, got -0.1"]),
+    ("scatter-distance-missing", scatter(distance=None),
+     ["light_scatter[0].distance: required key missing (expected a list [min, max] of 2 finite numbers "
+      "with 0 < min <= max)"]),
+    ("scatter-distance-number", scatter(distance="0.3"),
+     ["light_scatter[0].distance: must be a list [min, max] of 2 finite numbers with 0 < min <= max, got 0.3"]),
+    ("scatter-distance-three", scatter(distance="[0.1, 0.2, 0.3]"),
+     ["light_scatter[0].distance: must be a list [min, max]", "got [0.1, 0.2, 0.3]"]),
+    ("scatter-distance-reversed", scatter(distance="[0.5, 0.2]"),
+     ["light_scatter[0].distance: must be a list [min, max]", "got [0.5, 0.2]"]),
+    ("scatter-distance-zero", scatter(distance="[0, 0.2]"),
+     ["light_scatter[0].distance: must be a list [min, max]", "got [0, 0.2]"]),
+    ("scatter-distance-bool", scatter(distance="[true, 0.2]"),
+     ["light_scatter[0].distance: must be a list [min, max]", "got [true, 0.2]"]),
+    ("scatter-distance-inside-the-light", scatter(radius="0.2", distance="[0.1, 0.25]"),
+     ["light_scatter[0].distance: max must be >= 1.5 * radius = 0.3, got [0.1, 0.25]"]),
+    ("scatter-seed-negative", scatter(seed="-1"), ["light_scatter[0].seed: must be an integer >= 0, got -1"]),
+    ("scatter-seed-bool", scatter(seed="true"), ["light_scatter[0].seed: must be an integer >= 0, got true"]),
+    ("scatter-radiance-surplus", scatter(count="2", radiance="[[1, 1, 1], [1, 1, 1], [2, 2, 2]]"),
+     ["light_scatter[0].radiance: lists 3 radiances for only 2 lights (count 2); the surplus would be unused"]),
+    ("scatter-dark", scatter(radiance="[0, 0, 0]"), ["light_scatter[0].radiance: must have at least one component > 0"]),
+    ("scatter-too-many-lights", scatter(count="4096"),
+     ["scene.toml: lights: at most 4096 lights are allowed in total, got 4097 "
+      "(1 in lights + 0 from light_arrays + 4096 from light_scatter)"]),
+    ("scatter-around-a-plane-outside-the-grid", scatter(receivers=PLANE),
+     ['light_scatter[0].around: receivers[0] (plane "plane0" through [0.0, 0.0, -2.0] with normal '
+      '[0.0, 0.0, 1.0]) has no surface inside the grid box to place lights around']),
+    ("scatter-gives-up", scatter(receivers=_replace(PLANE, "[0, 0, -2]", "[0, 0, 0.9]")),
+     ["scene.toml: light_scatter[0]: placed only 0 of 4 lights after 200 candidates (200 outside the grid box, "
+      "0 closer than 0.2 to a receiver)"]),
+    ("scatter-crowded-by-another-receiver",
+     scatter(receivers=INNER_PLANE + _replace(INNER_PLANE, "[0, 0, -0.5]", "[0, 0, -0.3]"), distance="[0.1, 0.15]"),
+     ["light_scatter[0]: placed only 0 of 4 lights after 200 candidates (0 outside the grid box, "
+      "200 closer than 0.1 to a receiver)"]),
+    ("light-touches-a-sphere-from-inside", scene_text(
+        lights=LIGHT.replace("[0, 0, 3]", "[0, 0, 0.3]").replace("0.5", "0.1", 1),
+        receivers=_replace(SPHERE, "radius = 0.5", "radius = 0.35")),
+     ['lights[0]: the light (center [0.0, 0.0, 0.3], radius 0.1) intersects receivers[0] (sphere "sphere0", '
+      "center [0.0, 0.0, 0.0], radius 0.35; distance 0.05 <= radius); lights must not touch receivers"]),
 ]
 
 
@@ -505,8 +566,24 @@ def test_packaged_scenes_are_valid(name: str):
     assert all(math.isfinite(c) for light in scene.lights for c in light.center)
 
 
-def test_schema_reference_example_parses():
+def _reference_example(section: str) -> str:
     reference = (Path(schema.__file__).parent / "scenes" / "schema.md").read_text(encoding="utf-8")
-    example = reference.split("```toml\n", 1)[1].split("```", 1)[0]
-    scene = parse(example)
+    return reference.split(f"## {section}", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
+
+
+def test_schema_reference_example_parses():
+    scene = parse(_reference_example("Minimal example"))
     assert len(scene.lights) == 1 and isinstance(scene.receivers[0], Plane)
+
+
+def test_schema_reference_light_scatter_example_parses():
+    scene = parse(_reference_example("`[[light_scatter]]`"))
+    assert len(scene.lights) == 2500 and {light.radius for light in scene.lights} == {0.01}
+    assert [r.name for r in scene.receivers] == ["floor", "ring"]
+
+
+def test_a_light_inside_a_sphere_receiver_may_stay_clear_of_its_surface():
+    # the rule is the distance to the surface, as for a closed mesh
+    scene = parse(scene_text(lights=LIGHT.replace("[0, 0, 3]", "[0, 0, 0.1]").replace("0.5", "0.1", 1),
+                             receivers=SPHERE))
+    assert scene.lights[0].center == (0.0, 0.0, 0.1)

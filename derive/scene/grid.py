@@ -96,6 +96,8 @@ class GridStats:
     constrained_vertices: int = 0   # hanging vertices set from a coarser leaf (constrain_hanging_vertices)
     limited_vertices: int = 0       # vertices whose derivative data the slope limiter scaled (limit_slopes)
     lighting_seconds: float = 0.0   # of build_seconds, in the lighting kernel
+    occupancy_seconds: float = 0.0  # of build_seconds, in the cells' receiver tests (C++ builder)
+    finish_seconds: float = 0.0     # of build_seconds, in the limiter, the constraints and the grid's arrays
     builder: str = "numpy"          # "numpy" (derive.scene.grid, the oracle) or "cpp" (shh_grid.hpp)
 
 
@@ -114,6 +116,7 @@ class Grid:
     stats: GridStats = field(default=None)
     scheme: str = strategies.DEFAULT_SCHEME   # the interpolation scheme interpolate() uses unless told
     twists: Optional[np.ndarray] = None  # (V, 3, B, 3) [f_yz, f_xz, f_xy]: hermite grids built with Hessians
+    constrained: Optional[np.ndarray] = None   # the hanging vertices set from a coarser leaf (the C++ builder says)
 
     def storage_bytes(self) -> int:
         """What rendering from the grid needs: vertex lighting, gradients (where the scheme reads
@@ -452,7 +455,9 @@ class GridBuilder:
         finish_start = time.perf_counter()
         # twists exist where every vertex was lit with its Hessian (an adaptive grid of a scheme keeping them)
         twists = self.twists[used] if self.scheme.stores_twists and len(self.twists) == len(self.positions) else None
-        grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], self.gradients[used],
+        # what the scheme reads: a values-only scheme keeps no gradients (zero), as the C++ builder
+        gradients = self.gradients[used] if self.scheme.uses_gradients else np.zeros_like(self.gradients[used])
+        grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], gradients,
                     level, ijk, corners, estimate, scheme=self.scheme.name, twists=twists)
         limited = limit_slopes(grid, self.band_weights)
         constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
@@ -465,7 +470,8 @@ class GridBuilder:
             bytes=grid.storage_bytes(), build_seconds=seconds,
             max_estimate=float(estimate.max()) if estimate is not None and len(estimate) else float("nan"),
             evaluated_pairs=self.evaluated, skipped_pairs=self.skipped, stopped_by=stopped_by,
-            constrained_vertices=constrained, limited_vertices=limited, lighting_seconds=self.vertex_seconds)
+            constrained_vertices=constrained, limited_vertices=limited, lighting_seconds=self.vertex_seconds,
+            finish_seconds=time.perf_counter() - finish_start)
         return grid
 
     def _split(self, level: np.ndarray, ijk: np.ndarray):

@@ -215,8 +215,8 @@ class Proximity:
     size (bounding-sphere radii within a factor of 2), one tree each, so that a few large
     triangles do not widen every query."""
 
-    NEAREST = 8            # triangles measured for the upper bound, per size group
-    POINTS_PER_BATCH = 1024
+    NEAREST = 8                       # triangles measured for the upper bound, per size group
+    PAIRS_PER_BATCH = 1 << 21         # (point, triangle) candidates held at once
 
     def __init__(self, triangles: np.ndarray):
         from scipy.spatial import cKDTree
@@ -237,19 +237,8 @@ class Proximity:
         """(n,): the distance from each point (n, 3) to the nearest triangle; with ``within`` (a
         number or (n,)), only where it is at most that, and inf elsewhere."""
         points = np.asarray(points, np.float64).reshape(-1, 3)
-        bound = np.broadcast_to(np.inf if within is None else np.asarray(within, np.float64), len(points))
-        out = np.empty(len(points))
-        for start in range(0, len(points), self.POINTS_PER_BATCH):
-            rows = slice(start, start + self.POINTS_PER_BATCH)
-            out[rows] = self._distance(points[rows], bound[rows])
-        return out
-
-    def _measure(self, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
-        trimesh = _trimesh()
-        return np.linalg.norm(trimesh.triangles.closest_point(self.triangles[faces], points) - points, axis=1)
-
-    def _distance(self, points: np.ndarray, within: np.ndarray) -> np.ndarray:
         n = len(points)
+        within = np.broadcast_to(np.inf if within is None else np.asarray(within, np.float64), n)
         best = np.full(n, np.inf)
         for members, tree, _ in self.groups:
             k = min(self.NEAREST, len(members))
@@ -258,18 +247,29 @@ class Proximity:
             best = np.minimum(best, self._measure(faces.ravel(), np.repeat(points, k, axis=0)).reshape(n, k).min(axis=1))
         upper = np.minimum(best, within)
         for members, tree, widest in self.groups:
-            found = tree.query_ball_point(points, upper + widest)
-            counts = np.fromiter(map(len, found), np.int64, n)
-            if not counts.sum():
-                continue
-            faces = members[np.concatenate(found).astype(np.int64)]
-            owner = np.repeat(np.arange(n), counts)
-            q = points[owner]
-            lower = np.maximum.reduce([
-                np.linalg.norm(q - self.centroid[faces], axis=1) - self.reach[faces],
-                np.linalg.norm(np.maximum(np.maximum(self.low[faces] - q, q - self.high[faces]), 0), axis=1),
-                np.abs(np.einsum("ij,ij->i", q - self.triangles[faces, 0], self.normal[faces])),
-            ])
-            close = lower <= upper[owner]
-            np.minimum.at(best, owner[close], self._measure(faces[close], q[close]))
+            radius = upper + widest
+            counts = tree.query_ball_point(points, radius, return_length=True)
+            # consecutive runs of points with about PAIRS_PER_BATCH candidates between them
+            ends = np.searchsorted(np.cumsum(counts), np.arange(1, counts.sum() // self.PAIRS_PER_BATCH + 1)
+                                   * self.PAIRS_PER_BATCH)
+            for rows in np.split(np.arange(n), np.unique(np.minimum(ends + 1, n))):
+                if len(rows) and counts[rows].sum():
+                    found = tree.query_ball_point(points[rows], radius[rows])
+                    self._measure_near(members[np.concatenate(found).astype(np.int64)],
+                                       np.repeat(rows, counts[rows]), points, upper, best)
         return np.where(best <= within, best, np.inf)
+
+    def _measure(self, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+        trimesh = _trimesh()
+        return np.linalg.norm(trimesh.triangles.closest_point(self.triangles[faces], points) - points, axis=1)
+
+    def _measure_near(self, faces, owner, points, upper, best) -> None:
+        """Lower ``best`` by the candidate triangles whose lower bounds come within ``upper``."""
+        q = points[owner]
+        lower = np.maximum.reduce([
+            np.linalg.norm(q - self.centroid[faces], axis=1) - self.reach[faces],
+            np.linalg.norm(np.maximum(np.maximum(self.low[faces] - q, q - self.high[faces]), 0), axis=1),
+            np.abs(np.einsum("ij,ij->i", q - self.triangles[faces, 0], self.normal[faces])),
+        ])
+        close = lower <= upper[owner]
+        np.minimum.at(best, owner[close], self._measure(faces[close], q[close]))

@@ -199,7 +199,8 @@ class Plane:
     def sample_surface(self, n, rng, lo, hi):
         tri = _fan(self.polygon(lo, hi))
         if not len(tri) or not _areas(tri).sum() > 0:
-            raise ValueError(f"the plane {self.name!r} does not cross the box {list(lo)}..{list(hi)}")
+            raise ValueError(f"the plane {self.name!r} does not cross the box "
+                             f"{np.asarray(lo).tolist()}..{np.asarray(hi).tolist()}")
         points = _sample_triangles(tri, n, rng)[2]
         return points, np.tile(np.asarray(self.normal, float), (n, 1))
 

@@ -32,8 +32,8 @@ from typing import Any, Final
 import numpy as np
 
 from ..conventions import MAX_BANDS
-from . import interpolation
-from .receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere
+from . import strategies
+from .receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere  # the receivers are part of the scene model
 
 try:
     import tomllib
@@ -55,7 +55,7 @@ MAX_LIGHTS: Final = 4096
 MAX_DEPTH: Final = 10
 MAX_IMAGE_SIZE: Final = 4096
 GRID_MODES: Final = ("adaptive", "uniform", "none")
-METRICS: Final = ("diagonal", "eigen_absolute", "eigen_relative")   # derive.scene.grid.METRICS
+METRICS: Final = tuple(strategies.METRICS)
 # sin of the angle below which camera.up counts as parallel to the view
 # direction: the camera basis (up x forward) would be numerically meaningless.
 PARALLEL_SIN_TOLERANCE: Final = 1e-6
@@ -515,8 +515,8 @@ def _read_grid(top: _Table) -> GridSettings:
         tolerance=_number(t, "tolerance", POSITIVE, 0.01),
         max_vertices=_integer(t, "max_vertices", 8, None, 200000),
         cull_tolerance=_number(t, "cull_tolerance", NON_NEGATIVE, 1e-3),
-        interpolation=_choice(t, "interpolation", interpolation.SCHEMES, interpolation.DEFAULT),
-        metric=_choice(t, "metric", METRICS, "diagonal"),
+        interpolation=_choice(t, "interpolation", tuple(strategies.SCHEMES), strategies.DEFAULT_SCHEME),
+        metric=_choice(t, "metric", METRICS, strategies.DEFAULT_METRIC),
     )
 
 
@@ -622,17 +622,19 @@ class _LightScatter:
     seed: int
     radiances: tuple[Vec3, ...]
 
+    def _around(self, receivers: tuple[Receiver, ...]) -> tuple[int, Receiver]:
+        names = [r.name for r in receivers]
+        if self.around not in names:
+            raise self.where.key("around").error(
+                f"must name a receiver ({', '.join(_show(n) for n in names)}), got {_show(self.around)}")
+        return names.index(self.around), receivers[names.index(self.around)]
+
     def lights(self, receivers: tuple[Receiver, ...], grid: GridSettings) -> list[Light]:
         """Points drawn on ``around``'s surface (inside the grid box for a plane), each moved along
         its normal by a distance uniform in ``distance``; a candidate is kept where it lies in the
         grid box and every receiver is at least min and 1.5 radii away.  Deterministic: one
         ``numpy.random.default_rng(seed)`` draws every candidate, in batches of ``count``."""
-        names = [r.name for r in receivers]
-        if self.around not in names:
-            raise self.where.key("around").error(
-                f"must name a receiver ({', '.join(_show(n) for n in names)}), got {_show(self.around)}")
-        index = names.index(self.around)
-        around = receivers[index]
+        index, around = self._around(receivers)
         lo, hi = np.array(grid.min), np.array(grid.max)
         clear = max(self.distance[0], SCATTER_CLEARANCE_RADII * self.radius)
         rng = np.random.default_rng(self.seed)
@@ -641,7 +643,7 @@ class _LightScatter:
         for _ in range(SCATTER_CANDIDATES_PER_LIGHT):
             try:
                 points, normals = around.sample_surface(self.size, rng, lo, hi)
-            except ValueError:
+            except ValueError:                       # a plane that misses the grid box
                 raise self.where.key("around").error(
                     f"receivers[{index}] ({around.describe()}) has no surface inside the grid box "
                     f"to place lights around") from None

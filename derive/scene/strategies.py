@@ -100,8 +100,8 @@ class Metric:
 
     def factor(self, band_weights: np.ndarray, hessians: np.ndarray) -> np.ndarray:
         """(m, 3, factor_width) from (m, 3, B, 3) diagonals or (m, 3, B, 6) packed Hessians."""
-        if self.hessian_form == "diagonal":
-            return shaded_size(band_weights, hessians)                       # per axis: |H_aa,l.|
+        if self.hessian_form == "diagonal":                                  # per axis: |H_aa,l.|
+            return shaded_size(band_weights, hessians if hessians.shape[-1] == 3 else hessians[..., [0, 3, 5]])
         full = hessians[..., [[0, 1, 2], [1, 3, 4], [2, 4, 5]]]              # (m, 3, B, 3, 3)
         largest = np.abs(np.linalg.eigvalsh(full)).max(axis=-1)              # (m, 3, B)
         return shaded_size(band_weights, largest)[..., None]

@@ -34,8 +34,8 @@ namespace shh::grid {
 
 // Scheme ids of the flat format (derive.scene.packed.SCHEMES).
 enum class Scheme : int {
-    trilinear = 0,
-    taylor_blend = 1,
+    taylor_blend = 0,
+    trilinear = 1,
     hermite = 2,
 };
 

@@ -14,8 +14,8 @@
 //   vec3 shh_grid_shade_coefficients_8(float c[192], vec3 normal, vec3 reflected, int material)
 //   vec3 shh_grid_shade_8(vec3 p, vec3 normal, vec3 reflected, int material)
 // Operations per shaded pixel besides the two shh_sh_8 calls (derive.codegen.lookup.operations):
-//   trilinear: 2073 mul, 1938 add, 15 div
 //   taylor_blend: 6711 mul, 6549 add, 15 div
+//   trilinear: 2073 mul, 1938 add, 15 div
 //   hermite: 6870 mul, 6603 add, 15 div
 //   hermite (stored twists): 11438 mul, 11187 add, 16 div
 #ifndef SHH_GRID_COMMON_GLSL
@@ -53,8 +53,8 @@ layout(std430, binding = SHH_GRID_BINDING_TWISTS) readonly buffer ShhGridTwists 
 #endif
 layout(std430, binding = SHH_GRID_BINDING_MATERIALS) readonly buffer ShhGridMaterials { float shh_grid_materials[]; };
 // Scheme ids (derive.scene.packed.SCHEMES) and the header's entries (derive.scene.packed.HEADER).
-#define SHH_GRID_SCHEME_TRILINEAR 0
-#define SHH_GRID_SCHEME_TAYLOR_BLEND 1
+#define SHH_GRID_SCHEME_TAYLOR_BLEND 0
+#define SHH_GRID_SCHEME_TRILINEAR 1
 #define SHH_GRID_SCHEME_HERMITE 2
 #define SHH_GRID_HEADER_ROOT_X 0
 #define SHH_GRID_HEADER_ROOT_Y 1

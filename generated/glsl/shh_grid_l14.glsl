@@ -14,8 +14,8 @@
 //   vec3 shh_grid_shade_coefficients_14(float c[588], vec3 normal, vec3 reflected, int material)
 //   vec3 shh_grid_shade_14(vec3 p, vec3 normal, vec3 reflected, int material)
 // Operations per shaded pixel besides the two shh_sh_14 calls (derive.codegen.lookup.operations):
-//   trilinear: 6297 mul, 5898 add, 15 div
 //   taylor_blend: 20439 mul, 20013 add, 15 div
+//   trilinear: 6297 mul, 5898 add, 15 div
 //   hermite: 20598 mul, 20067 add, 15 div
 //   hermite (stored twists): 34670 mul, 34155 add, 16 div
 #ifndef SHH_GRID_COMMON_GLSL
@@ -53,8 +53,8 @@ layout(std430, binding = SHH_GRID_BINDING_TWISTS) readonly buffer ShhGridTwists 
 #endif
 layout(std430, binding = SHH_GRID_BINDING_MATERIALS) readonly buffer ShhGridMaterials { float shh_grid_materials[]; };
 // Scheme ids (derive.scene.packed.SCHEMES) and the header's entries (derive.scene.packed.HEADER).
-#define SHH_GRID_SCHEME_TRILINEAR 0
-#define SHH_GRID_SCHEME_TAYLOR_BLEND 1
+#define SHH_GRID_SCHEME_TAYLOR_BLEND 0
+#define SHH_GRID_SCHEME_TRILINEAR 1
 #define SHH_GRID_SCHEME_HERMITE 2
 #define SHH_GRID_HEADER_ROOT_X 0
 #define SHH_GRID_HEADER_ROOT_Y 1

@@ -14,8 +14,8 @@
 //   vec3 shh_grid_shade_coefficients_16(float c[768], vec3 normal, vec3 reflected, int material)
 //   vec3 shh_grid_shade_16(vec3 p, vec3 normal, vec3 reflected, int material)
 // Operations per shaded pixel besides the two shh_sh_16 calls (derive.codegen.lookup.operations):
-//   trilinear: 8217 mul, 7698 add, 15 div
 //   taylor_blend: 26679 mul, 26133 add, 15 div
+//   trilinear: 8217 mul, 7698 add, 15 div
 //   hermite: 26838 mul, 26187 add, 15 div
 //   hermite (stored twists): 45230 mul, 44595 add, 16 div
 #ifndef SHH_GRID_COMMON_GLSL
@@ -53,8 +53,8 @@ layout(std430, binding = SHH_GRID_BINDING_TWISTS) readonly buffer ShhGridTwists 
 #endif
 layout(std430, binding = SHH_GRID_BINDING_MATERIALS) readonly buffer ShhGridMaterials { float shh_grid_materials[]; };
 // Scheme ids (derive.scene.packed.SCHEMES) and the header's entries (derive.scene.packed.HEADER).
-#define SHH_GRID_SCHEME_TRILINEAR 0
-#define SHH_GRID_SCHEME_TAYLOR_BLEND 1
+#define SHH_GRID_SCHEME_TAYLOR_BLEND 0
+#define SHH_GRID_SCHEME_TRILINEAR 1
 #define SHH_GRID_SCHEME_HERMITE 2
 #define SHH_GRID_HEADER_ROOT_X 0
 #define SHH_GRID_HEADER_ROOT_Y 1

@@ -65,14 +65,13 @@ void shh_light_grad_1(vec3 d, float inv_d, float rho, float alpha, float slope, 
 }
 
 
-// Operations (derive.opcount): 43 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_hessian_1(vec3 d, float inv_d, float rho, float alpha, float slope, out float ylm[1], out vec3 grad[1], out mat3 hess[1]) {
     float x = d.x;
     float y = d.y;
     float z = d.z;
     float one_minus_alpha = rho/(alpha + 1.0);
     float inv_alpha = 1.0/alpha;
-    float beta = alpha*alpha;
     float f_0 = 6.28318548*(alpha >= 0.5 ? one_minus_alpha : 1.0 - alpha);
     float df_0 = -6.28318548*slope;
     float c3_0 = 6.28318548*inv_alpha*inv_alpha*inv_alpha*slope;

@@ -631,14 +631,13 @@ void shh_light_grad_5_d(dvec3 d, double inv_d, double rho, double alpha, double 
 }
 
 
-// Operations (derive.opcount): 1647 mul, 889 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 1646 mul, 889 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_hessian_5_d(dvec3 d, double inv_d, double rho, double alpha, double slope, out double ylm[25], out dvec3 grad[25], out dmat3 hess[25]) {
     double x = d.x;
     double y = d.y;
     double z = d.z;
     double one_minus_alpha = rho/(alpha + 1.0lf);
     double inv_alpha = 1.0lf/alpha;
-    double beta = alpha*alpha;
     double f_0 = 6.2831853071795862lf*(alpha >= 0.5lf ? one_minus_alpha : 1.0lf - alpha);
     double df_0 = -6.2831853071795862lf*slope;
     double c3_0 = 6.2831853071795862lf*inv_alpha*inv_alpha*inv_alpha*slope;

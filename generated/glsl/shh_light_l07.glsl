@@ -1207,7 +1207,6 @@ void shh_light_hessian_7(vec3 d, float inv_d, float rho, float alpha, float slop
     float z = d.z;
     float one_minus_alpha = rho/(alpha + 1.0);
     float inv_alpha = 1.0/alpha;
-    float beta = alpha*alpha;
     float f_0 = 6.28318548*(alpha >= 0.5 ? one_minus_alpha : 1.0 - alpha);
     float df_0 = -6.28318548*slope;
     float c3_0 = 6.28318548*inv_alpha*inv_alpha*inv_alpha*slope;
@@ -2481,6 +2480,7 @@ void shh_light_hessian_7(vec3 d, float inv_d, float rho, float alpha, float slop
     hess[24][2][1] = L_24_yz;
     float L_24_zz = G_24_z*t347 + H_24_zz*hh_4 + Y_24*t348;
     hess[24][2][2] = L_24_zz;
+    float beta = alpha*alpha;
     float P_6 = -0.833333313*P_4 + 1.83333337*P_5*alpha;
     float q_6 = 1.83333337*alpha*q_5 + 1.83333337*one_minus_alpha - 0.833333313*q_4;
     float dP_5 = 9.0*P_4 + dP_3;

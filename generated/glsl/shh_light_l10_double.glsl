@@ -2412,7 +2412,6 @@ void shh_light_hessian_10_d(dvec3 d, double inv_d, double rho, double alpha, dou
     double z = d.z;
     double one_minus_alpha = rho/(alpha + 1.0lf);
     double inv_alpha = 1.0lf/alpha;
-    double beta = alpha*alpha;
     double f_0 = 6.2831853071795862lf*(alpha >= 0.5lf ? one_minus_alpha : 1.0lf - alpha);
     double df_0 = -6.2831853071795862lf*slope;
     double c3_0 = 6.2831853071795862lf*inv_alpha*inv_alpha*inv_alpha*slope;
@@ -3686,6 +3685,7 @@ void shh_light_hessian_10_d(dvec3 d, double inv_d, double rho, double alpha, dou
     hess[24][2][1] = L_24_yz;
     double L_24_zz = G_24_z*t347 + H_24_zz*hh_4 + Y_24*t348;
     hess[24][2][2] = L_24_zz;
+    double beta = alpha*alpha;
     double P_6 = -0.83333333333333337lf*P_4 + 1.8333333333333333lf*P_5*alpha;
     double q_6 = 1.8333333333333333lf*alpha*q_5 + 1.8333333333333333lf*one_minus_alpha - 0.83333333333333337lf*q_4;
     double dP_5 = 9.0lf*P_4 + dP_3;

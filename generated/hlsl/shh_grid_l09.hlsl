@@ -14,8 +14,8 @@
 //   float3 shh_grid_shade_coefficients_9(float c[243], float3 normal, float3 reflected, int material)
 //   float3 shh_grid_shade_9(float3 p, float3 normal, float3 reflected, int material)
 // Operations per shaded pixel besides the two shh_sh_9 calls (derive.codegen.lookup.operations):
-//   trilinear: 2617 mul, 2448 add, 15 div
 //   taylor_blend: 8479 mul, 8283 add, 15 div
+//   trilinear: 2617 mul, 2448 add, 15 div
 //   hermite: 8638 mul, 8337 add, 15 div
 //   hermite (stored twists): 14430 mul, 14145 add, 16 div
 #ifndef SHH_GRID_COMMON_HLSL
@@ -53,8 +53,8 @@
 #endif
 [[vk::binding(SHH_GRID_BINDING_MATERIALS)]] StructuredBuffer<float> shh_grid_materials;
 // Scheme ids (derive.scene.packed.SCHEMES) and the header's entries (derive.scene.packed.HEADER).
-#define SHH_GRID_SCHEME_TRILINEAR 0
-#define SHH_GRID_SCHEME_TAYLOR_BLEND 1
+#define SHH_GRID_SCHEME_TAYLOR_BLEND 0
+#define SHH_GRID_SCHEME_TRILINEAR 1
 #define SHH_GRID_SCHEME_HERMITE 2
 #define SHH_GRID_HEADER_ROOT_X 0
 #define SHH_GRID_HEADER_ROOT_Y 1

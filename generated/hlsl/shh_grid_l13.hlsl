@@ -14,8 +14,8 @@
 //   float3 shh_grid_shade_coefficients_13(float c[507], float3 normal, float3 reflected, int material)
 //   float3 shh_grid_shade_13(float3 p, float3 normal, float3 reflected, int material)
 // Operations per shaded pixel besides the two shh_sh_13 calls (derive.codegen.lookup.operations):
-//   trilinear: 5433 mul, 5088 add, 15 div
 //   taylor_blend: 17631 mul, 17259 add, 15 div
+//   trilinear: 5433 mul, 5088 add, 15 div
 //   hermite: 17790 mul, 17313 add, 15 div
 //   hermite (stored twists): 29918 mul, 29457 add, 16 div
 #ifndef SHH_GRID_COMMON_HLSL
@@ -53,8 +53,8 @@
 #endif
 [[vk::binding(SHH_GRID_BINDING_MATERIALS)]] StructuredBuffer<float> shh_grid_materials;
 // Scheme ids (derive.scene.packed.SCHEMES) and the header's entries (derive.scene.packed.HEADER).
-#define SHH_GRID_SCHEME_TRILINEAR 0
-#define SHH_GRID_SCHEME_TAYLOR_BLEND 1
+#define SHH_GRID_SCHEME_TAYLOR_BLEND 0
+#define SHH_GRID_SCHEME_TRILINEAR 1
 #define SHH_GRID_SCHEME_HERMITE 2
 #define SHH_GRID_HEADER_ROOT_X 0
 #define SHH_GRID_HEADER_ROOT_Y 1

@@ -14,8 +14,8 @@
 //   float3 shh_grid_shade_coefficients_15(float c[675], float3 normal, float3 reflected, int material)
 //   float3 shh_grid_shade_15(float3 p, float3 normal, float3 reflected, int material)
 // Operations per shaded pixel besides the two shh_sh_15 calls (derive.codegen.lookup.operations):
-//   trilinear: 7225 mul, 6768 add, 15 div
 //   taylor_blend: 23455 mul, 22971 add, 15 div
+//   trilinear: 7225 mul, 6768 add, 15 div
 //   hermite: 23614 mul, 23025 add, 15 div
 //   hermite (stored twists): 39774 mul, 39201 add, 16 div
 #ifndef SHH_GRID_COMMON_HLSL
@@ -53,8 +53,8 @@
 #endif
 [[vk::binding(SHH_GRID_BINDING_MATERIALS)]] StructuredBuffer<float> shh_grid_materials;
 // Scheme ids (derive.scene.packed.SCHEMES) and the header's entries (derive.scene.packed.HEADER).
-#define SHH_GRID_SCHEME_TRILINEAR 0
-#define SHH_GRID_SCHEME_TAYLOR_BLEND 1
+#define SHH_GRID_SCHEME_TAYLOR_BLEND 0
+#define SHH_GRID_SCHEME_TRILINEAR 1
 #define SHH_GRID_SCHEME_HERMITE 2
 #define SHH_GRID_HEADER_ROOT_X 0
 #define SHH_GRID_HEADER_ROOT_Y 1

@@ -76,14 +76,13 @@ void shh_light_grad_1_d(double3 d, double inv_d, double rho, double alpha, doubl
 }
 
 
-// Operations (derive.opcount): 43 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_hessian_1_d(double3 d, double inv_d, double rho, double alpha, double slope, out double ylm[1], out double3 grad[1], out double3x3 hess[1]) {
     double x = d.x;
     double y = d.y;
     double z = d.z;
     double one_minus_alpha = rho/(alpha + 1.0L);
     double inv_alpha = 1.0L/alpha;
-    double beta = alpha*alpha;
     double f_0 = 6.2831853071795862L*(alpha >= 0.5L ? one_minus_alpha : 1.0L - alpha);
     double df_0 = -6.2831853071795862L*slope;
     double c3_0 = 6.2831853071795862L*inv_alpha*inv_alpha*inv_alpha*slope;

@@ -634,14 +634,13 @@ void shh_light_grad_5(float3 d, float inv_d, float rho, float alpha, float slope
 }
 
 
-// Operations (derive.opcount): 1647 mul, 889 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 1646 mul, 889 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_hessian_5(float3 d, float inv_d, float rho, float alpha, float slope, out float ylm[25], out float3 grad[25], out float3x3 hess[25]) {
     float x = d.x;
     float y = d.y;
     float z = d.z;
     float one_minus_alpha = rho/(alpha + 1.0f);
     float inv_alpha = 1.0f/alpha;
-    float beta = alpha*alpha;
     float f_0 = 6.28318548f*(alpha >= 0.5f ? one_minus_alpha : 1.0f - alpha);
     float df_0 = -6.28318548f*slope;
     float c3_0 = 6.28318548f*inv_alpha*inv_alpha*inv_alpha*slope;

@@ -1218,7 +1218,6 @@ void shh_light_hessian_7_d(double3 d, double inv_d, double rho, double alpha, do
     double z = d.z;
     double one_minus_alpha = rho/(alpha + 1.0L);
     double inv_alpha = 1.0L/alpha;
-    double beta = alpha*alpha;
     double f_0 = 6.2831853071795862L*(alpha >= 0.5L ? one_minus_alpha : 1.0L - alpha);
     double df_0 = -6.2831853071795862L*slope;
     double c3_0 = 6.2831853071795862L*inv_alpha*inv_alpha*inv_alpha*slope;
@@ -2492,6 +2491,7 @@ void shh_light_hessian_7_d(double3 d, double inv_d, double rho, double alpha, do
     hess[24][2][1] = L_24_yz;
     double L_24_zz = G_24_z*t347 + H_24_zz*hh_4 + Y_24*t348;
     hess[24][2][2] = L_24_zz;
+    double beta = alpha*alpha;
     double P_6 = -0.83333333333333337L*P_4 + 1.8333333333333333L*P_5*alpha;
     double q_6 = 1.8333333333333333L*alpha*q_5 + 1.8333333333333333L*one_minus_alpha - 0.83333333333333337L*q_4;
     double dP_5 = 9.0L*P_4 + dP_3;

@@ -3454,7 +3454,6 @@ void shh_light_hessian_12(float3 d, float inv_d, float rho, float alpha, float s
     float z = d.z;
     float one_minus_alpha = rho/(alpha + 1.0f);
     float inv_alpha = 1.0f/alpha;
-    float beta = alpha*alpha;
     float f_0 = 6.28318548f*(alpha >= 0.5f ? one_minus_alpha : 1.0f - alpha);
     float df_0 = -6.28318548f*slope;
     float c3_0 = 6.28318548f*inv_alpha*inv_alpha*inv_alpha*slope;
@@ -4728,6 +4727,7 @@ void shh_light_hessian_12(float3 d, float inv_d, float rho, float alpha, float s
     hess[24][2][1] = L_24_yz;
     float L_24_zz = G_24_z*t347 + H_24_zz*hh_4 + Y_24*t348;
     hess[24][2][2] = L_24_zz;
+    float beta = alpha*alpha;
     float P_6 = -0.833333313f*P_4 + 1.83333337f*P_5*alpha;
     float q_6 = 1.83333337f*alpha*q_5 + 1.83333337f*one_minus_alpha - 0.833333313f*q_4;
     float dP_5 = 9.0f*P_4 + dP_3;

@@ -10,7 +10,10 @@
 // precision; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level and
 // Hessian form). A first call compiles only what it needs.
 #define SHH_MAX_BANDS 2
+#include <cstdio>
+
 #include "shh.hpp"
+#include "shh_grid.hpp"
 #include "shh_lighting.hpp"
 #include "shh_native_abi.h"
 
@@ -65,12 +68,77 @@ std::size_t light(const double* points, std::size_t n_points, const double* cent
     return shh::light_sum<2, double, level, form>(points, n_points, centers, radii, radiance, n_lights, active,
                                                           values, grads, hess, first_bad, clearance ? &shells : nullptr);
 }
+shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
+    shh::grid::Settings<double> s;
+    for (int a = 0; a < 3; ++a) s.lo[a] = in->lo[a], s.hi[a] = in->hi[a], s.root[a] = in->root[a];
+    s.max_depth = in->max_depth;
+    s.metric = static_cast<shh::grid::Metric>(in->metric);
+    s.scheme = static_cast<shh::grid::Scheme>(in->scheme);
+    s.band_weights = in->band_weights;
+    s.tolerance = in->tolerance, s.max_vertices = in->max_vertices, s.time_budget = in->time_budget;
+    s.finish_seconds_per_vertex = in->finish_seconds_per_vertex;
+    s.cull_peaks = in->cull_peaks, s.cull_tolerance = in->cull_tolerance, s.shell_floor = in->shell_floor;
+    s.threads = in->threads;
+    return s;
+}
+
+double grid_time(const shh_native_grid_inputs* in, const double* points, std::size_t n, int level, char* error,
+                 std::size_t error_size) {
+    try {
+        shh::grid::LightsView<double> lights{in->centers, in->radii, in->radiance, in->clearance, in->n_lights};
+        shh::grid::OccupancyView<double> occupancy{in->triangles, in->n_triangles, in->spheres, in->n_spheres};
+        return shh::grid::time_vertices<2, double>(lights, occupancy, grid_settings(in), points, n,
+                                                            static_cast<shh::Level>(level));
+    } catch (const std::exception& e) {
+        std::snprintf(error, error_size, "%s", e.what());
+        return -1;
+    }
+}
+
+// The grid builder of L = 2: a Grid<double> owned by the output until released.
+int grid(const shh_native_grid_inputs* in, shh_native_grid_output* out, char* error, std::size_t error_size) {
+    try {
+        shh::grid::LightsView<double> lights{in->centers, in->radii, in->radiance, in->clearance, in->n_lights};
+        shh::grid::OccupancyView<double> occupancy{in->triangles, in->n_triangles, in->spheres, in->n_spheres};
+        const shh::grid::Settings<double> s = grid_settings(in);
+        auto* g = new shh::grid::Grid<double>(
+            in->uniform_depth >= 0 ? shh::grid::build_uniform<2, double>(lights, occupancy, s, in->uniform_depth)
+                                   : shh::grid::build_adaptive<2, double>(lights, occupancy, s));
+        const auto data = [](const auto& v) { return v.empty() ? nullptr : v.data(); };
+        *out = shh_native_grid_output{};
+        out->n_vertices = g->positions.size() / 3, out->n_leaves = g->leaf_level.size();
+        out->n_constrained = g->constrained.size();
+        out->positions = data(g->positions), out->values = data(g->values), out->gradients = data(g->gradients);
+        out->twists = data(g->twists), out->leaf_estimate = data(g->leaf_estimate);
+        out->leaf_level = data(g->leaf_level), out->leaf_ijk = data(g->leaf_ijk);
+        out->leaf_corners = data(g->leaf_corners), out->constrained = data(g->constrained);
+        const auto& st = g->stats;
+        out->evaluated_vertices = st.evaluated_vertices, out->evaluated_pairs = st.evaluated_pairs;
+        out->skipped_pairs = st.skipped_pairs, out->limited_vertices = st.limited_vertices;
+        out->build_seconds = st.build_seconds, out->lighting_seconds = st.lighting_seconds;
+        out->occupancy_seconds = st.occupancy_seconds, out->finish_seconds = st.finish_seconds;
+        out->max_estimate = st.max_estimate, out->stopped_by = st.stopped_by.c_str();
+        out->owner = g;
+        return 0;
+    } catch (const std::exception& e) {
+        std::snprintf(error, error_size, "%s", e.what());
+        return 1;
+    }
+}
+
+void grid_release(shh_native_grid_output* out) {
+    delete static_cast<shh::grid::Grid<double>*>(out->owner);
+    out->owner = nullptr;
+}
+
 #define SHH_NATIVE_LIGHTS                                                                                          \
     {&light<shh::Level::value, shh::HessianForm::full>, &light<shh::Level::grad, shh::HessianForm::full>,          \
      &light<shh::Level::hessian, shh::HessianForm::full>, &light<shh::Level::hessian, shh::HessianForm::packed>,   \
      &light<shh::Level::hessian, shh::HessianForm::diagonal>}
+#define SHH_NATIVE_GRID &grid, &grid_release, &grid_time
 #else
 #define SHH_NATIVE_LIGHTS {}
+#define SHH_NATIVE_GRID nullptr, nullptr, nullptr
 #endif
 
 #if !defined(SHH_NATIVE_SCALAR)
@@ -89,7 +157,7 @@ std::size_t light(const double* points, std::size_t n_points, const double* cent
 #define SHH_NATIVE_FLOAT_double {}
 #endif
 
-const shh_native_kernels table = {2, SHH_NATIVE_F64, SHH_NATIVE_F32, SHH_NATIVE_LIGHTS};
+const shh_native_kernels table = {2, SHH_NATIVE_F64, SHH_NATIVE_F32, SHH_NATIVE_LIGHTS, SHH_NATIVE_GRID};
 
 }  // namespace
 

@@ -15,6 +15,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <thread>
@@ -44,6 +45,9 @@ std::atomic<shh_native_f64> kernels_f64[max_bands + 1][SHH_NATIVE_SLOTS];
 std::atomic<shh_native_f32> kernels_f32[max_bands + 1][SHH_NATIVE_SLOTS];
 
 std::atomic<shh_native_light> lights[max_bands + 1][SHH_NATIVE_LIGHT_SLOTS];
+std::atomic<shh_native_grid_build> grid_builders[max_bands + 1];
+std::atomic<shh_native_grid_release> grid_releases[max_bands + 1];
+std::atomic<shh_native_grid_time> grid_timers[max_bands + 1];
 
 void add_table(const shh_native_kernels* table) {
     if (!table || table->bands < 1 || table->bands > max_bands)
@@ -54,6 +58,11 @@ void add_table(const shh_native_kernels* table) {
     }
     for (int s = 0; s < SHH_NATIVE_LIGHT_SLOTS; ++s)
         if (table->light[s]) lights[table->bands][s].store(table->light[s]);
+    if (table->grid && table->grid_release && table->grid_time) {
+        grid_releases[table->bands].store(table->grid_release);
+        grid_timers[table->bands].store(table->grid_time);
+        grid_builders[table->bands].store(table->grid);
+    }
 }
 
 template <typename T>
@@ -326,6 +335,126 @@ py::tuple light_sum(py::array points_array, int bands, int slot, py::array cente
     return py::make_tuple(bad.load(), f == std::numeric_limits<std::size_t>::max() ? py::int_(-1) : py::int_(f));
 }
 
+// An optional array argument: its data (checked: C-contiguous, aligned, float64 or int32, `size`
+// elements), or null for None.
+template <typename T>
+const T* optional_input(py::object object, std::size_t size, const char* name) {
+    if (object.is_none()) return nullptr;
+    return input<T>(py::cast<py::array>(object), size, name);
+}
+
+template <typename T>
+py::array copied(const T* data, std::vector<py::ssize_t> shape) {
+    py::array_t<T> out(shape);
+    std::size_t n = 1;
+    for (auto d : shape) n *= std::size_t(d);
+    if (n) std::memcpy(out.mutable_data(), data, n * sizeof(T));
+    return std::move(out);
+}
+
+// A builder's inputs and the arrays they point into (kept alive with them).
+struct GridCall {
+    shh_native_grid_inputs in;
+    py::tuple arrays;
+};
+
+// The builder's inputs from the arrays of derive.scene.native_grid (checked).
+shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii, py::array radiance,
+                                   py::array clearance, py::array triangles, py::array spheres, py::array lo,
+                                   py::array hi, py::array root, int max_depth, int metric, int scheme,
+                                   int uniform_depth, int threads, py::array band_weights, double tolerance,
+                                   std::size_t max_vertices, double time_budget, double finish_seconds_per_vertex,
+                                   py::object cull_peaks, double cull_tolerance, double shell_floor) {
+    if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
+    if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
+    const std::size_t m = std::size_t(centers.shape(0));
+    if (triangles.ndim() != 3 || triangles.shape(1) != 3 || triangles.shape(2) != 3)
+        throw py::value_error("shh_native: triangles must be (T, 3, 3)");
+    if (spheres.ndim() != 2 || spheres.shape(1) != 4) throw py::value_error("shh_native: spheres must be (S, 4)");
+    shh_native_grid_inputs in{};
+    in.centers = m ? input<double>(centers, 3 * m, "centers") : nullptr;
+    in.radii = m ? input<double>(radii, m, "radii") : nullptr;
+    in.radiance = m ? input<double>(radiance, 3 * m, "radiance") : nullptr;
+    in.clearance = m ? input<double>(clearance, m, "clearance") : nullptr;
+    in.n_lights = m;
+    in.n_triangles = std::size_t(triangles.shape(0));
+    in.triangles = in.n_triangles ? input<double>(triangles, 9 * in.n_triangles, "triangles") : nullptr;
+    in.n_spheres = std::size_t(spheres.shape(0));
+    in.spheres = in.n_spheres ? input<double>(spheres, 4 * in.n_spheres, "spheres") : nullptr;
+    const double* lo_ = input<double>(lo, 3, "lo");
+    const double* hi_ = input<double>(hi, 3, "hi");
+    if (!py::isinstance<py::array_t<std::int32_t>>(root) || root.size() != 3)
+        throw py::value_error("shh_native: root must be 3 int32");
+    const auto* root_ = static_cast<const std::int32_t*>(root.data());
+    for (int a = 0; a < 3; ++a) in.lo[a] = lo_[a], in.hi[a] = hi_[a], in.root[a] = root_[a];
+    in.max_depth = max_depth, in.metric = metric, in.scheme = scheme, in.uniform_depth = uniform_depth;
+    in.threads = threads;
+    in.band_weights = input<double>(band_weights, 3 * std::size_t(bands), "band_weights");
+    in.tolerance = tolerance, in.max_vertices = max_vertices, in.time_budget = time_budget;
+    in.finish_seconds_per_vertex = finish_seconds_per_vertex;
+    in.cull_peaks = m ? optional_input<double>(cull_peaks, m, "cull_peaks") : nullptr;
+    in.cull_tolerance = cull_tolerance, in.shell_floor = shell_floor;
+    return in;
+}
+
+template <class F>
+F grid_function(std::atomic<F>* table, int bands) {
+    if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
+    const F f = table[bands].load();
+    if (!f) throw std::runtime_error("shh_native: no grid builder registered for " + std::to_string(bands) + " bands");
+    return f;
+}
+
+// The lighting grid builder (shh::grid::build_uniform / build_adaptive, shh_grid.hpp) of `bands`, the
+// GIL released while it builds: a dict of the grid's arrays and figures. A bad input is a ValueError
+// with the builder's message (nothing is built).
+py::dict grid_build(int bands, const GridCall& call) {
+    const auto build = grid_function(grid_builders, bands);
+    const auto release = grid_function(grid_releases, bands);
+    const shh_native_grid_inputs& in = call.in;
+    shh_native_grid_output out{};
+    char error[512] = {0};
+    int status;
+    {
+        py::gil_scoped_release unlocked;
+        status = build(&in, &out, error, sizeof error);
+    }
+    if (status != 0) throw py::value_error(std::string("grid builder: ") + error);
+    const auto V = py::ssize_t(out.n_vertices), n = py::ssize_t(out.n_leaves), B = py::ssize_t(bands) * bands;
+    py::dict result;
+    result["positions"] = copied(out.positions, {V, 3});
+    result["values"] = copied(out.values, {V, 3, B});
+    result["gradients"] = out.gradients ? py::object(copied(out.gradients, {V, 3, B, 3})) : py::object(py::none());
+    result["twists"] = out.twists ? py::object(copied(out.twists, {V, 3, B, 3})) : py::object(py::none());
+    result["leaf_estimate"] = out.leaf_estimate ? py::object(copied(out.leaf_estimate, {n})) : py::object(py::none());
+    result["leaf_level"] = copied(out.leaf_level, {n});
+    result["leaf_ijk"] = copied(out.leaf_ijk, {n, 3});
+    result["leaf_corners"] = copied(out.leaf_corners, {n, 8});
+    result["constrained"] = copied(out.constrained, {py::ssize_t(out.n_constrained)});
+    result["evaluated_vertices"] = out.evaluated_vertices, result["evaluated_pairs"] = out.evaluated_pairs;
+    result["skipped_pairs"] = out.skipped_pairs, result["limited_vertices"] = out.limited_vertices;
+    result["build_seconds"] = out.build_seconds, result["lighting_seconds"] = out.lighting_seconds;
+    result["occupancy_seconds"] = out.occupancy_seconds, result["finish_seconds"] = out.finish_seconds;
+    result["max_estimate"] = out.max_estimate, result["stopped_by"] = std::string(out.stopped_by);
+    release(&out);
+    return result;
+}
+
+// Seconds to light `points` (n, 3) as the builder lights its vertices at `level` (0, 1, 2).
+double grid_time(int bands, const GridCall& call, py::array points, int level) {
+    const auto time = grid_function(grid_timers, bands);
+    const std::size_t n = points_of(points);
+    const double* p = input<double>(points, 3 * n, "points");
+    char error[512] = {0};
+    double seconds;
+    {
+        py::gil_scoped_release unlocked;
+        seconds = time(&call.in, p, n, level, error, sizeof error);
+    }
+    if (seconds < 0) throw py::value_error(std::string("grid builder: ") + error);
+    return seconds;
+}
+
 bool is_double(const py::array& xyz) {
     if (py::isinstance<py::array_t<double>>(xyz)) return true;
     if (py::isinstance<py::array_t<float>>(xyz)) return false;
@@ -354,6 +483,27 @@ PYBIND11_MODULE(shh_native, module) {
     module.def("light_sum", &light_sum, py::arg("points"), py::arg("bands"), py::arg("slot"), py::arg("centers"),
                py::arg("radii"), py::arg("radiance"), py::arg("active"), py::arg("threads"), py::arg("values"),
                py::arg("grads"), py::arg("hess"), py::arg("clearance"), py::arg("support"), py::arg("floor"));
+    py::class_<GridCall>(module, "GridCall", "A lighting grid builder's inputs (derive.scene.native_grid).");
+    module.def("grid_inputs", [](int bands, py::array centers, py::array radii, py::array radiance, py::array clearance,
+                                 py::array triangles, py::array spheres, py::array lo, py::array hi, py::array root,
+                                 int max_depth, int metric, int scheme, int uniform_depth, int threads,
+                                 py::array band_weights, double tolerance, std::size_t max_vertices, double time_budget,
+                                 double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
+                                 double shell_floor) {
+        GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
+                                  metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
+                                  time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor),
+                      py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks)};
+        return call;
+    }, py::arg("bands"), py::arg("centers"), py::arg("radii"), py::arg("radiance"), py::arg("clearance"),
+       py::arg("triangles"), py::arg("spheres"), py::arg("lo"), py::arg("hi"), py::arg("root"), py::arg("max_depth"),
+       py::arg("metric"), py::arg("scheme"), py::arg("uniform_depth"), py::arg("threads"), py::arg("band_weights"),
+       py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
+       py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"));
+    module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
+               "Builds a lighting grid (shh::grid); use derive.scene.native_grid.");
+    module.def("grid_time", &grid_time, py::arg("bands"), py::arg("call"), py::arg("points"), py::arg("level"),
+               "Seconds to light points as a grid's vertices (shh::grid::time_vertices).");
     module.def("light_available", [](int bands, int slot) {
         if (bands < 1 || bands > max_bands || slot < 0 || slot >= SHH_NATIVE_LIGHT_SLOTS) return false;
         return lights[bands][slot].load() != nullptr;

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 
 extern "C" {
 
@@ -36,11 +37,58 @@ typedef std::size_t (*shh_native_light)(const double* points, std::size_t n_poin
 // Slots of the lighting table: value, grad, hessian full, packed, diagonal.
 enum { SHH_NATIVE_LIGHT_SLOTS = 5 };
 
+// The lighting grid builder (shh::grid, shh_grid.hpp), double: the inputs of build_uniform
+// (uniform_depth >= 0) or build_adaptive (uniform_depth < 0); metric and scheme are the ids of
+// shh::grid::Metric and shh::grid::Scheme. Null pointers: no culling (cull_peaks), no spheres.
+struct shh_native_grid_inputs {
+    const double* centers;
+    const double* radii;
+    const double* radiance;
+    const double* clearance;
+    std::size_t n_lights;
+    const double* triangles;
+    std::size_t n_triangles;
+    const double* spheres;
+    std::size_t n_spheres;
+    double lo[3], hi[3];
+    int root[3];
+    int max_depth, metric, scheme, uniform_depth, threads;
+    const double* band_weights;
+    double tolerance;
+    std::size_t max_vertices;
+    double time_budget, finish_seconds_per_vertex;
+    const double* cull_peaks;
+    double cull_tolerance, shell_floor;
+};
+
+// A built grid: views of the builder's arrays (null where absent), kept by `owner` until released.
+struct shh_native_grid_output {
+    std::size_t n_vertices, n_leaves, n_constrained;
+    const double *positions, *values, *gradients, *twists, *leaf_estimate;
+    const std::int32_t *leaf_level, *leaf_ijk, *leaf_corners, *constrained;
+    std::size_t evaluated_vertices, evaluated_pairs, skipped_pairs, limited_vertices;
+    double build_seconds, lighting_seconds, occupancy_seconds, finish_seconds, max_estimate;
+    const char* stopped_by;
+    void* owner;
+};
+
+// Returns 0 and fills `out`, or 1 with the reason in `error` (a bad input: nothing is built).
+typedef int (*shh_native_grid_build)(const shh_native_grid_inputs* in, shh_native_grid_output* out, char* error,
+                                     std::size_t error_size);
+typedef void (*shh_native_grid_release)(shh_native_grid_output* out);
+// Seconds to light `n` points as the builder lights a vertex at `level` (0 value, 1 grad, 2 Hessian),
+// or -1 with the reason in `error`.
+typedef double (*shh_native_grid_time)(const shh_native_grid_inputs* in, const double* points, std::size_t n, int level,
+                                       char* error, std::size_t error_size);
+
 struct shh_native_kernels {
     int bands;
     shh_native_f64 f64[SHH_NATIVE_SLOTS];  // null where a build left a level out
     shh_native_f32 f32[SHH_NATIVE_SLOTS];
     shh_native_light light[SHH_NATIVE_LIGHT_SLOTS];
+    shh_native_grid_build grid;             // with the lighting kernels (null without them)
+    shh_native_grid_release grid_release;
+    shh_native_grid_time grid_time;
 };
 
 typedef const shh_native_kernels* (*shh_native_table_function)(void);

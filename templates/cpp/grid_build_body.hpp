@@ -395,6 +395,22 @@ class Builder {
         return finish(leaves, corners, estimate, stopped_by);
     }
 
+    // The seconds it takes to light `n` points as the builder lights its vertices at `level` (Hessian:
+    // what the metric and scheme keep), with shells of support 0 and the settings' culling: what one
+    // vertex of a uniform (gradient) or an adaptive (Hessian) grid costs.
+    double time_vertices(const T* points, std::size_t n, Level level) {
+        keys_.clear(), index_.clear(), positions_.assign(points, points + 3 * n), supports_.assign(n, T(0));
+        data_ = VertexData<L, T>{};
+        data_.values.resize(n * 3 * B), data_.gradients.resize(n * 9 * B), data_.twists.resize(n * 9 * B);
+        data_.factor.resize(n * 3 * factor_width_), data_.value_size.resize(n * 3);
+        const auto start = std::chrono::steady_clock::now();
+        if (level == Level::value) light<Level::value, HessianForm::full>(0, n);
+        else if (level == Level::grad) light<Level::grad, HessianForm::full>(0, n);
+        else if (metric_.hessian_entries == 3 && !scheme_.stores_twists) light<Level::hessian, HessianForm::diagonal>(0, n);
+        else light<Level::hessian, HessianForm::packed>(0, n);
+        return seconds_since(start);
+    }
+
   private:
     struct Leaves {  // cells of the octree: level, coordinates at that level, and the triangles each meets
         std::vector<int> level;
@@ -966,6 +982,13 @@ Grid<T> build_uniform(const LightsView<T>& lights, const OccupancyView<T>& occup
 template <int L, typename T>
 Grid<T> build_adaptive(const LightsView<T>& lights, const OccupancyView<T>& occupancy, const Settings<T>& settings) {
     return detail::Builder<L, T>(lights, occupancy, settings).adaptive();
+}
+
+// Seconds to light `n` points as a vertex of a grid of these settings at `level` (see Builder::time_vertices).
+template <int L, typename T>
+double time_vertices(const LightsView<T>& lights, const OccupancyView<T>& occupancy, const Settings<T>& settings,
+                     const T* points, std::size_t n, Level level) {
+    return detail::Builder<L, T>(lights, occupancy, settings).time_vertices(points, n, level);
 }
 
 }  // namespace shh::grid

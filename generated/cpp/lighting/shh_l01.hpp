@@ -18,8 +18,8 @@
 //   light<1, double>: 2 mul, 2 add, 1 div, 0 sqrt, 0 trig
 //   light_grad<1, float>: 10 mul, 2 add, 2 div, 0 sqrt, 0 trig
 //   light_grad<1, double>: 10 mul, 2 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<1, float>: 43 mul, 6 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<1, double>: 43 mul, 6 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<1, float>: 42 mul, 6 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<1, double>: 42 mul, 6 add, 2 div, 0 sqrt, 0 trig
 #pragma once
 
 #include "shh_entries.hpp"
@@ -29,7 +29,7 @@ namespace shh::lighting::detail {
 // What degree 0 computes for later degrees.
 template <class V>
 struct State<0, V> : State<-1, V> {
-    V one_minus_alpha, inv_alpha, beta, t1, t2, t5, t6;
+    V one_minus_alpha, inv_alpha, t1, t2, t5, t6;
 };
 
 // light, degree 0, float. Operations (derive.opcount): 2 mul, 2 add, 1 div, 0 sqrt, 0 trig.
@@ -96,14 +96,13 @@ inline SHH_DEGREE_grad void degree(shh::detail::Degree<0>, shh::detail::Scalar<d
     out.g(0, 2, L_0_z);
 }
 
-// light_hessian, degree 0, float. Operations (derive.opcount): 43 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// light_hessian, degree 0, float. Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.one_minus_alpha = r.rho/(r.alpha + 1.0f);
     r.inv_alpha = 1.0f/r.alpha;
-    r.beta = r.alpha*r.alpha;
     const V f_0 = 6.28318548f*(r.alpha >= 0.5f ? r.one_minus_alpha : 1.0f - r.alpha);
     const V df_0 = -6.28318548f*r.slope;
     const V c3_0 = 6.28318548f*r.inv_alpha*r.inv_alpha*r.inv_alpha*r.slope;
@@ -139,14 +138,13 @@ inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scala
     out.h(0, 2, 2, L_0_zz);
 }
 
-// light_hessian, degree 0, double. Operations (derive.opcount): 43 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// light_hessian, degree 0, double. Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
     r.one_minus_alpha = r.rho/(r.alpha + 1.0);
     r.inv_alpha = 1.0/r.alpha;
-    r.beta = r.alpha*r.alpha;
     const V f_0 = 6.2831853071795862*(r.alpha >= 0.5 ? r.one_minus_alpha : 1.0 - r.alpha);
     const V df_0 = -6.2831853071795862*r.slope;
     const V c3_0 = 6.2831853071795862*r.inv_alpha*r.inv_alpha*r.inv_alpha*r.slope;

@@ -18,8 +18,8 @@
 //   light<2, double>: 14 mul, 5 add, 1 div, 0 sqrt, 0 trig
 //   light_grad<2, float>: 55 mul, 17 add, 2 div, 0 sqrt, 0 trig
 //   light_grad<2, double>: 55 mul, 17 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<2, float>: 230 mul, 97 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<2, double>: 230 mul, 97 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<2, float>: 229 mul, 97 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<2, double>: 229 mul, 97 add, 2 div, 0 sqrt, 0 trig
 #pragma once
 
 #include "shh_l01.hpp"

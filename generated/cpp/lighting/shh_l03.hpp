@@ -18,8 +18,8 @@
 //   light<3, double>: 38 mul, 11 add, 1 div, 0 sqrt, 0 trig
 //   light_grad<3, float>: 145 mul, 49 add, 2 div, 0 sqrt, 0 trig
 //   light_grad<3, double>: 145 mul, 49 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<3, float>: 532 mul, 246 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<3, double>: 532 mul, 246 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<3, float>: 531 mul, 246 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<3, double>: 531 mul, 246 add, 2 div, 0 sqrt, 0 trig
 #pragma once
 
 #include "shh_l02.hpp"

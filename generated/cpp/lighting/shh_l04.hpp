@@ -18,8 +18,8 @@
 //   light<4, double>: 72 mul, 20 add, 1 div, 0 sqrt, 0 trig
 //   light_grad<4, float>: 282 mul, 100 add, 2 div, 0 sqrt, 0 trig
 //   light_grad<4, double>: 282 mul, 100 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<4, float>: 1006 mul, 519 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<4, double>: 1006 mul, 519 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<4, float>: 1005 mul, 519 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<4, double>: 1005 mul, 519 add, 2 div, 0 sqrt, 0 trig
 #pragma once
 
 #include "shh_l03.hpp"

@@ -18,8 +18,8 @@
 //   light<5, double>: 114 mul, 30 add, 1 div, 0 sqrt, 0 trig
 //   light_grad<5, float>: 460 mul, 168 add, 2 div, 0 sqrt, 0 trig
 //   light_grad<5, double>: 460 mul, 168 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<5, float>: 1647 mul, 889 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<5, double>: 1647 mul, 889 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<5, float>: 1646 mul, 889 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<5, double>: 1646 mul, 889 add, 2 div, 0 sqrt, 0 trig
 #pragma once
 
 #include "shh_l04.hpp"

@@ -29,8 +29,8 @@ namespace shh::lighting::detail {
 // What degree 5 computes for later degrees.
 template <class V>
 struct State<5, V> : State<4, V> {
-    V P_6, q_6, c_5, s_5, Q_5_0, Q_5_1, Q_5_2, Q_5_3, Q_5_4, t105, t117, dP_5, t423, t426, t452, t467,
-      t476;
+    V P_6, q_6, c_5, s_5, Q_5_0, Q_5_1, Q_5_2, Q_5_3, Q_5_4, t105, t117, beta, dP_5, t423, t426, t452,
+      t467, t476;
 };
 
 // light, degree 5, float. Operations (derive.opcount): 50 mul, 11 add, 0 div, 0 sqrt, 0 trig.
@@ -583,11 +583,12 @@ inline SHH_DEGREE_grad void degree(shh::detail::Degree<5>, shh::detail::Scalar<d
     out.g(35, 2, L_35_z);
 }
 
-// light_hessian, degree 5, float. Operations (derive.opcount): 817 mul, 472 add, 0 div, 0 sqrt, 0 trig.
+// light_hessian, degree 5, float. Operations (derive.opcount): 818 mul, 472 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
+    r.beta = r.alpha*r.alpha;
     r.P_6 = -0.833333313f*r.P_4 + 1.83333337f*r.P_5*r.alpha;
     r.q_6 = 1.83333337f*r.alpha*r.q_5 + 1.83333337f*r.one_minus_alpha - 0.833333313f*r.q_4;
     r.dP_5 = 9.0f*r.P_4 + r.dP_3;
@@ -1123,11 +1124,12 @@ inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scala
     out.h(35, 2, 2, L_35_zz);
 }
 
-// light_hessian, degree 5, double. Operations (derive.opcount): 817 mul, 472 add, 0 div, 0 sqrt, 0 trig.
+// light_hessian, degree 5, double. Operations (derive.opcount): 818 mul, 472 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<5>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
                                      [[maybe_unused]] V z, [[maybe_unused]] State<s, V>& r, [[maybe_unused]] Out& out) {
+    r.beta = r.alpha*r.alpha;
     r.P_6 = -0.83333333333333337*r.P_4 + 1.8333333333333333*r.P_5*r.alpha;
     r.q_6 = 1.8333333333333333*r.alpha*r.q_5 + 1.8333333333333333*r.one_minus_alpha - 0.83333333333333337*r.q_4;
     r.dP_5 = 9.0*r.P_4 + r.dP_3;

@@ -320,3 +320,17 @@ def light_sum(points, centers, radii, radiance, bands, level="value", form="full
     if bad:
         raise inside_error(points, centers, radii, bad, first)
     return values, grads, hess
+
+
+def grid_builder(bands: int, **inputs):
+    """The C++ lighting grid builder of ``bands`` (shh::grid, shh_grid.hpp; compiled with the
+    lighting kernels, on first use beyond the bands built in): a GridCall of ``inputs`` (the
+    keywords of the extension's grid_inputs) and the functions to build and time with it:
+    (build() -> dict, time(points, level) -> seconds).  derive.scene.native_grid drives it."""
+    if not available():
+        raise RuntimeError(f"the grid builder needs the compiled extension shh_native ({IMPORT_ERROR})")
+    bands = check_bands(bands)
+    ensure_lighting(bands, 0)          # its library holds the builder of these bands
+    call = _extension.grid_inputs(bands, **inputs)
+    return (lambda: _extension.grid_build(bands, call),
+            lambda points, level: _extension.grid_time(bands, call, np.ascontiguousarray(points, np.float64), level))

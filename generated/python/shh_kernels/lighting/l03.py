@@ -312,11 +312,9 @@ def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
 
 
 def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
-    """Hessian level. Operations per pair (derive.opcount): 532 mul, 246 add, 2 div, 0 sqrt, 0 trig."""
+    """Hessian level. Operations per pair (derive.opcount): 531 mul, 246 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
-    beta = alpha*alpha
-    del beta
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
     df_0 = -6.2831853071795862*slope
     c3_0 = 6.2831853071795862*inv_alpha*inv_alpha*inv_alpha*slope

@@ -7636,7 +7636,6 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     """Hessian level. Operations per pair (derive.opcount): 18134 mul, 10322 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
-    beta = alpha*alpha
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
     df_0 = -6.2831853071795862*slope
     c3_0 = 6.2831853071795862*inv_alpha*inv_alpha*inv_alpha*slope
@@ -9221,6 +9220,7 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     L_24_zz = G_24_z*t347 + H_24_zz*hh_4 + Y_24*t348
     out.h(24, 2, 2, L_24_zz)
     del G_24_z, H_24_zz, L_24_zz, Y_24, hh_4, t347, t348
+    beta = alpha*alpha
     P_6 = -0.83333333333333337*P_4 + 1.8333333333333333*P_5*alpha
     q_6 = 1.8333333333333333*alpha*q_5 + 1.8333333333333333*one_minus_alpha - 0.83333333333333337*q_4
     dP_5 = 9.0*P_4 + dP_3
