@@ -641,7 +641,7 @@ def _frozen_reference(bands, x, y, r, R):
 def test_guard_shells_give_the_light_as_seen_from_the_shell(drivers):
     """Points at 0 (the centre: direction +z), 0.3 r, 1.1 r (inside the light) and 1.9 r (outside
     it, inside the shell) of a light with clearance 2.5 r: each takes F = f_l(R) Y(w(x)) with
-    R = max(1.25 r, min(clearance, support)) (spherical_light.evaluate(frozen_at=R)); a point at
+    R = min(clearance, max(1.25 r, support)) (spherical_light.evaluate(frozen_at=R)); a point at
     3 r, outside the shell, the light itself; support 1.5 r shrinks the shell (R = 1.5 r).  C++ and
     the NumPy runtime alike; nothing is counted as inside."""
     y, r = np.array([0.4, -0.3, 0.9]), 0.2

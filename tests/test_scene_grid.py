@@ -1,5 +1,6 @@
 """derive.scene.grid: gradient-based trilinear interpolation, point location, uniform and
-adaptive grids over a receiver, the Hessian reduction and the lattice check.
+adaptive grids over a receiver (the NumPy builder, the C++ builder's oracle), the shaded sizes
+the estimates reduce Hessians by, the slope limiter and the lattice check.
 
 Expectations come from hand-built grids with analytic fields (affine: reproduced exactly;
 quadratic: the closed-form error of the module docstring, derived again below), brute-force
@@ -15,7 +16,8 @@ import pytest
 from derive import shading
 from derive.conventions import Level, sh_index
 from derive.scene import lighting, render
-from derive.scene.grid import CORNERS, Grid, GridBuilder, GridDomain, hessian_reducer
+from derive.scene import strategies
+from derive.scene.grid import CORNERS, Grid, GridBuilder, GridDomain
 from derive.scene.schema import Material, Plane
 
 RNG_SEED = 7311
@@ -244,15 +246,26 @@ def test_uniform_grid_keeps_the_cells_on_the_plane(depth):
     assert len(np.unique(np.round(grid.positions, 12), axis=0)) == len(grid.positions)
     assert np.abs(grid.positions[grid.leaf_corners] - (lo[:, None] + CORNERS[None] * (hi - lo)[:, None])).max() <= 1e-12
     assert np.array_equal(np.unique(grid.leaf_corners), np.arange(len(grid.positions)))
-    # vertex lighting is the lighting there
+    # vertex lighting is the lighting there; gradients too, but where the slope limiter scaled them
     ref = _reference_sample(grid.positions, Level.GRAD)
     assert np.abs(grid.values - ref.values).max() <= 1e-13 * np.abs(ref.values).max()
-    assert np.abs(grid.gradients - ref.gradients).max() <= 1e-13 * np.abs(ref.gradients).max()
+    _check_limited_gradients(grid, ref.gradients)
     # no Hessian anywhere, gradients at exactly these bands
     assert builder.kernels.count("sh_hessian") == 0 and builder.kernels.count("sh") == 0
     assert set(builder.kernels.calls) == {("sh_grad", BANDS)}
     assert builder.kernels.points[("sh_grad", BANDS)] == len(grid.positions) * len(LIGHTS)
     assert grid.leaf_estimate is None and grid.stats.stopped_by == f"depth {depth}"
+
+
+def _check_limited_gradients(grid, exact):
+    """The grid's gradients are the exact ones times theta in (0, 1] per vertex and channel
+    (grid.limit_slopes), theta = 1 but at the grid's limited vertices."""
+    scale = np.abs(exact).max()
+    flat, want = grid.gradients.reshape(len(grid.positions), 3, -1), exact.reshape(len(grid.positions), 3, -1)
+    theta = np.einsum("vck,vck->vc", flat, want) / np.maximum(np.einsum("vck,vck->vc", want, want), 1e-300)
+    assert np.all(theta > 0) and np.all(theta <= 1 + 1e-12)
+    assert np.abs(flat - theta[..., None] * want).max() <= 1e-13 * scale
+    assert int((theta < 1 - 1e-12).any(axis=1).sum()) == grid.stats.limited_vertices
 
 
 def _independent_estimates(grid):
@@ -297,7 +310,7 @@ def test_adaptive_grid_with_a_loose_tolerance_stops_by_tolerance():
     assert np.all(lo[:, 2] <= 1e-12) and np.all(hi[:, 2] >= -1e-12)
     ref = _reference_sample(grid.positions, Level.GRAD)
     assert np.abs(grid.values - ref.values).max() <= 1e-13 * np.abs(ref.values).max()
-    assert np.abs(grid.gradients - ref.gradients).max() <= 1e-13 * np.abs(ref.gradients).max()
+    _check_limited_gradients(grid, ref.gradients)
     assert set(builder.kernels.calls) == {("sh_hessian", BANDS)}
     # refinement concentrates under the lights
     levels_feet = grid.leaf_level[grid.locate(FEET)]
@@ -348,12 +361,14 @@ def test_estimate_bounds_the_interpolation_error_of_the_finest_cells():
 # ------------------------------------------------------------------ reducer and lattice check
 
 
-def test_hessian_reducer_matches_a_direct_computation():
+def test_shaded_sizes_match_a_direct_computation():
+    """strategies.shaded_size, what the estimates and the limiter reduce coefficients by:
+    sum_l W_cl sqrt((2l+1)/(4 pi)) |c_l.,c|_2, here by explicit loops."""
     rng = np.random.default_rng(RNG_SEED + 5)
     bands = 4
     weights = rng.uniform(0, 2, (3, bands))
     h = rng.standard_normal((6, 3, bands * bands, 3))
-    got = hessian_reducer(weights)(h)
+    got = strategies.shaded_size(weights, h)
     want = np.zeros((6, 3, 3))
     for m, c, a in product(range(6), range(3), range(3)):
         for l in range(bands):

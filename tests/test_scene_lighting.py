@@ -1,9 +1,10 @@
-"""derive.scene.lighting: the NumPy lighting of spherical lights, its gradient and Hessian.
+"""derive.scene.lighting: the scene's one lighting source (shh_kernels.light_sum, the emitted
+lighting program, compiled and NumPy), with its culling, its chunks and its kernel accounting.
 
 Every expectation is independent of the code under test: the mpmath evaluator of
 derive.spherical_light (a separate derivation at 30 digits), Monte Carlo integration of
-the SH basis over the light's cap, finite differences, mpmath Legendre polynomials and
-mpmath differentiation, and hand-counted kernel calls.
+the SH basis over the light's cap, finite differences, brute-force culling, and hand-counted
+kernel calls.  tests/test_lighting_kernel.py proves the emitted kernels themselves.
 """
 import math
 
@@ -56,12 +57,27 @@ def _reference(bands, x, y, r):
 # ------------------------------------------------------------------ 1, 2: against mpmath
 
 
-# The far lights are where 1 - alpha must not be formed from the rounded alpha = sqrt(1 - rho):
-# that cancels to ~eps (d/r)^2 relative (6e-11 at r/d = 1e-3; at 1e-8, 1 - alpha rounds to 0
-# and L is wrong by O(1)).  lighting.cap_cosine passes rho / (1 + alpha) to zonal_terms.
+def _backends():
+    out = ["numpy"]
+    if lighting.shh_kernels.native.available():
+        out.append("native")
+    return out
+
+
+def _one(kernels, x, y, r, bands, level):
+    """(values (B,), gradients (B, 3) or None, Hessians (B, 3, 3) or None) of one light of unit radiance."""
+    lights = lighting.Lights(np.array([y], float), np.array([r], float), np.ones((1, 3)))
+    got = lighting.evaluate(kernels, lights, np.array([x], float), bands, level)
+    pick = lambda a: None if a is None else a[0, 0]
+    return pick(got.values), pick(got.gradients), pick(got.hessians)
+
+
+# far lights (r/d = 1e-3, 1e-8: 1 - alpha formed without cancellation), near tangency, the pole
+@pytest.mark.parametrize("backend", _backends())
 @pytest.mark.parametrize("bands", [1, 4, 9])
 @pytest.mark.parametrize("name", list(CONFIGS))
-def test_single_light_matches_mpmath_reference(kernels, name, bands):
+def test_single_light_matches_mpmath_reference(backend, name, bands):
+    kernels = lighting.KernelCalls(backend)
     x, y, r = CONFIGS[name]
     d = np.linalg.norm(np.subtract(y, x))
     if name == "near_tangent":
@@ -69,46 +85,38 @@ def test_single_light_matches_mpmath_reference(kernels, name, bands):
     if name in ("far", "very_far"):
         assert r / d == pytest.approx(1e-3 if name == "far" else 1e-8, rel=1e-12)
     rv, rg, rh = _reference(bands, x, y, r)
-    v, g, h = lighting.single_light(kernels, np.array([x], float), y, r, bands, "hessian")
-    assert v.shape == (1, bands**2) and g.shape == (1, bands**2, 3) and h.shape == (1, bands**2, 3, 3)
-    for got, want in ((v[0], rv), (g[0], rg), (h[0], rh)):
+    v, g, h = _one(kernels, x, y, r, bands, "hessian")
+    assert v.shape == (bands**2,) and g.shape == (bands**2, 3) and h.shape == (bands**2, 3, 3)
+    for got, want in ((v, rv), (g, rg), (h, rh)):
         scale = np.abs(want).max()
         assert scale > 0
         assert np.abs(got - want).max() <= 1e-13 * scale
     # the lower levels give the same numbers
-    v1, g1, _ = lighting.single_light(kernels, np.array([x], float), y, r, bands, Level.GRAD)
-    v0, g0, h0 = lighting.single_light(kernels, np.array([x], float), y, r, bands, "value")
+    v1, g1, _ = _one(kernels, x, y, r, bands, Level.GRAD)
+    v0, g0, h0 = _one(kernels, x, y, r, bands, "value")
     assert g0 is None and h0 is None
-    assert np.abs(v0[0] - rv).max() <= 1e-13 * np.abs(rv).max()
-    assert np.abs(v1[0] - rv).max() <= 1e-13 * np.abs(rv).max()
-    assert np.abs(g1[0] - rg).max() <= 1e-13 * np.abs(rg).max()
+    assert np.abs(v0 - rv).max() <= 1e-13 * np.abs(rv).max()
+    assert np.abs(v1 - rv).max() <= 1e-13 * np.abs(rv).max()
+    assert np.abs(g1 - rg).max() <= 1e-13 * np.abs(rg).max()
 
 
-def test_single_light_takes_one_light_per_point(kernels):
-    """centre (M, 3) and radius (M,) per point give what one call per light gives."""
-    names = ["generic", "near_tangent", "pole"]
-    pts = np.array([CONFIGS[n][0] for n in names], float)
-    centres = np.array([CONFIGS[n][1] for n in names], float)
-    radii = np.array([CONFIGS[n][2] for n in names], float)
-    v, g, h = lighting.single_light(kernels, pts, centres, radii, 4, "hessian")
-    for i, n in enumerate(names):
-        vi, gi, hi = lighting.single_light(kernels, pts[i:i + 1], centres[i], radii[i], 4, "hessian")
-        for got, want in ((v[i], vi[0]), (g[i], gi[0]), (h[i], hi[0])):
-            assert np.abs(got - want).max() <= 1e-15 * np.abs(want).max()
-
-
+@pytest.mark.parametrize("backend", _backends())
 @pytest.mark.parametrize("name", list(CONFIGS))
-def test_diagonal_hessian_is_the_full_hessians_diagonal(kernels, name):
+def test_packed_and_diagonal_hessians_are_the_full_ones_entries(backend, name):
+    kernels = lighting.KernelCalls(backend)
     x, y, r = CONFIGS[name]
     rng = np.random.default_rng(RNG_SEED)
     # a few receivers around x, all outside the light
     pts = np.asarray(x, float) + 0.002 * r * rng.standard_normal((5, 3))
     assert np.all(np.linalg.norm(pts - np.asarray(y), axis=1) > r)
-    _, _, full = lighting.single_light(kernels, pts, y, r, 6, "hessian")
-    v, g, diag = lighting.single_light(kernels, pts, y, r, 6, "hessian", diagonal=True)
-    assert diag.shape == (5, 36, 3)
-    want = np.diagonal(full, axis1=2, axis2=3)
+    lights = lighting.Lights(np.array([y], float), np.array([r]), np.ones((1, 3)))
+    full = lighting.evaluate(kernels, lights, pts, 6, "hessian").hessians
+    diag = lighting.evaluate(kernels, lights, pts, 6, "hessian", hessian_form="diagonal").hessians
+    packed = lighting.evaluate(kernels, lights, pts, 6, "hessian", hessian_form="packed").hessians
+    assert diag.shape == (5, 3, 36, 3) and packed.shape == (5, 3, 36, 6)
+    want = np.diagonal(full, axis1=3, axis2=4)
     assert np.abs(diag - want).max() <= 1e-15 * np.abs(want).max()
+    assert np.array_equal(packed, full[..., lighting.PACKED_ROWS, lighting.PACKED_COLS])
 
 
 # ------------------------------------------------------------------ 3: Monte Carlo over the cap
@@ -157,11 +165,11 @@ def test_single_light_matches_monte_carlo_over_the_cap(kernels, index):
     n = 200_000
     rng = np.random.default_rng(RNG_SEED + index)
     mc, std = _mc_coefficients(kernels, rng, x, y, r, 4, n)
-    v, _, _ = lighting.single_light(kernels, np.array([x], float), y, r, 4, "value")
+    v, _, _ = _one(kernels, x, y, r, 4, "value")
     tol = 5 * std / math.sqrt(n) + 1e-12
-    assert np.all(np.abs(mc - v[0]) <= tol), np.abs(mc - v[0]) / tol
+    assert np.all(np.abs(mc - v) <= tol), np.abs(mc - v) / tol
     # not vacuous: the caps are large, so several coefficients are far from zero
-    assert np.sum(np.abs(v[0]) > 20 * tol) >= 4
+    assert np.sum(np.abs(v) > 20 * tol) >= 4
 
 
 def test_many_lights_match_monte_carlo_sum(kernels):
@@ -230,7 +238,7 @@ def test_hessian_matches_finite_differences_of_gradients(kernels):
     assert got.hessians.shape == fd.shape == (3, 3, 25, 3, 3)
     assert np.abs(got.hessians - fd).max() <= FD_TOL * np.abs(got.hessians).max()
     assert np.abs(got.hessians - np.swapaxes(got.hessians, -1, -2)).max() <= 1e-15 * np.abs(got.hessians).max()
-    diag = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, "hessian", diagonal=True).hessians
+    diag = lighting.evaluate(kernels, FD_LIGHTS, FD_POINTS, 5, "hessian", hessian_form="diagonal").hessians
     assert diag.shape == (3, 3, 25, 3)
     assert np.abs(diag - np.diagonal(got.hessians, axis1=-2, axis2=-1)).max() <= 1e-15 * np.abs(diag).max()
 
@@ -351,8 +359,7 @@ def test_skipped_lights_stay_below_the_cull_tolerance(kernels):
     kept = np.zeros_like(full.values)
     for j in range(n_lights):
         rows = np.flatnonzero(~skip[:, j])
-        v, _, _ = lighting.single_light(kernels, pts[rows], SKIP_LIGHTS.centers[j], SKIP_LIGHTS.radii[j], bands, "value")
-        kept[rows] += SKIP_LIGHTS.radiance[j][None, :, None] * v[:, None, :]
+        kept[rows] += lighting.evaluate(kernels, SKIP_LIGHTS.subset([j]), pts[rows], bands, "value").values
     assert np.abs(kept - culled.values).max() <= 1e-14 * np.abs(full.values).max()
 
 
@@ -399,129 +406,39 @@ def test_kernel_calls_count_calls_and_points():
     assert sum(k.calls.values()) == 4
 
 
+@pytest.mark.parametrize("backend", _backends())
 @pytest.mark.parametrize("level, kernel", [(Level.VALUE, "sh"), ("grad", "sh_grad"), (Level.HESSIAN, "sh_hessian")])
-def test_each_level_calls_only_its_kernel(level, kernel):
-    """Points go in chunks; a chunk's (point, light) pairs that are not skipped go to the
-    kernel pair_batch at a time.  10 points in chunks of 4 (4, 4, 2) with 3 lights: 12, 12
-    and 6 pairs, so 3 + 3 + 2 calls of at most 5 pairs, and 30 points in all (the NumPy path;
-    the compiled lighting kernel takes a chunk in one call: 3 calls, the same 30 pairs)."""
-    k = lighting.KernelCalls("numpy")
+def test_each_level_calls_only_its_kernel(backend, level, kernel):
+    """Points go in chunks, each chunk one call of the lighting kernel, counted as a call of the
+    level's SH kernel over the chunk's light-point pairs: 10 points in chunks of 4 (4, 4, 2) with
+    3 lights make 3 calls and 30 pairs; the numbers do not depend on the chunks."""
+    k = lighting.KernelCalls(backend)
     m = 10
     pts = np.random.default_rng(RNG_SEED + 7).uniform(-0.3, 0.3, (m, 3))
-    sample = lighting.evaluate(k, FD_LIGHTS, pts, 4, level, chunk=4, pair_batch=5)
+    sample = lighting.evaluate(k, FD_LIGHTS, pts, 4, level, chunk=4)
     n_lights = len(FD_LIGHTS)
-    assert dict(k.calls) == {(kernel, 4): 8}
+    assert dict(k.calls) == {(kernel, 4): 3}
     assert dict(k.points) == {(kernel, 4): m * n_lights}
     assert sample.evaluated_pairs == m * n_lights and sample.skipped_pairs == 0
     for other in {"sh", "sh_grad", "sh_hessian"} - {kernel}:
         assert k.count(other) == 0
-    # the default batching: one call per chunk here; and the numbers do not depend on it
-    k2 = lighting.KernelCalls("numpy")
+    k2 = lighting.KernelCalls(backend)
     whole = lighting.evaluate(k2, FD_LIGHTS, pts, 4, level)
     assert dict(k2.calls) == {(kernel, 4): 1}
-    if lighting.shh_kernels.native.available():
-        kn = lighting.KernelCalls("native")
-        compiled = lighting.evaluate(kn, FD_LIGHTS, pts, 4, level, chunk=4)
-        assert dict(kn.calls) == {(kernel, 4): 3} and dict(kn.points) == {(kernel, 4): m * n_lights}
-        assert compiled.evaluated_pairs == m * n_lights and compiled.skipped_pairs == 0
-        for got, want in ((compiled.values, whole.values), (compiled.gradients, whole.gradients),
-                          (compiled.hessians, whole.hessians)):
-            if want is not None:
-                assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
-    assert np.abs(sample.values - whole.values).max() <= 1e-15 * np.abs(whole.values).max()
-    if level != "value":
-        assert np.abs(sample.gradients - whole.gradients).max() <= 1e-15 * np.abs(whole.gradients).max()
-    if level == "hessian":
-        assert np.abs(sample.hessians - whole.hessians).max() <= 1e-15 * np.abs(whole.hessians).max()
+    for got, want in ((sample.values, whole.values), (sample.gradients, whole.gradients),
+                      (sample.hessians, whole.hessians)):
+        assert (got is None) == (want is None)
+        if want is not None:
+            assert np.array_equal(got, want)          # a point's sum does not depend on the chunk
+    # the other backend: the same numbers, to the kernels' rounding
+    other = lighting.evaluate(lighting.KernelCalls("numpy"), FD_LIGHTS, pts, 4, level)
+    for got, want in ((whole.values, other.values), (whole.gradients, other.gradients),
+                      (whole.hessians, other.hessians)):
+        if want is not None:
+            assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
     # skipping: only the pairs not skipped reach the kernel
-    k3 = lighting.KernelCalls()
+    k3 = lighting.KernelCalls(backend)
     peaks = np.array([1.0, 0.0, 1.0])                          # light 1 is dark: skipped everywhere
     part = lighting.evaluate(k3, FD_LIGHTS, pts, 4, level, cull=(peaks, 1e-12))
     assert dict(k3.points) == {(kernel, 4): 2 * m}
     assert part.evaluated_pairs == 2 * m and part.skipped_pairs == m
-
-
-# ------------------------------------------------------------------ 7: zonal terms for small caps
-
-
-def _mp_ltilde(l, alpha):
-    lower = mpmath.legendre(max(l - 1, 0), alpha)
-    return mpmath.sqrt(mpmath.pi / (2 * l + 1)) * (lower - mpmath.legendre(l + 1, alpha))
-
-
-SMALL_CAPS = [1 - 1e-10, 1 - 1e-12, 1 - 1e-7, 1 - 1e-4]
-ZONAL_BANDS = 12
-
-
-def _mp_zonal(alpha):
-    with mpmath.workdps(50):
-        a = mpmath.mpf(alpha)                                   # the float, exactly
-        return [[float(fn(l)) for l in range(ZONAL_BANDS)] for fn in (
-            lambda l: _mp_ltilde(l, a),
-            lambda l: mpmath.diff(lambda s: _mp_ltilde(l, s), a),
-            lambda l: mpmath.diff(lambda s: _mp_ltilde(l, s), a, 2))]
-
-
-@pytest.mark.parametrize("alpha", SMALL_CAPS)
-def test_zonal_terms_for_small_caps_match_mpmath(alpha):
-    value, first, second = lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 2)
-    want_v, want_1, want_2 = (np.array(w) for w in _mp_zonal(alpha))
-    assert np.all(want_v > 0)
-    assert np.all(np.abs(value[0] - want_v) <= 1e-10 * want_v)         # elementwise relative
-    assert np.abs(first[0] - want_1).max() <= 1e-10 * np.abs(want_1).max()
-    assert np.abs(second[0] - want_2).max() <= 1e-10 * np.abs(want_2).max()
-    # the check discriminates: P_{l-1} - P_{l+1} formed from float Legendre values cancels
-    p = [1.0, alpha]
-    for n in range(1, ZONAL_BANDS + 1):
-        p.append(((2 * n + 1) * alpha * p[n] - n * p[n - 1]) / (n + 1))
-    naive = np.array([math.sqrt(math.pi / (2 * l + 1)) * (p[max(l - 1, 0)] - p[l + 1]) for l in range(ZONAL_BANDS)])
-    if alpha > 1 - 1e-9:
-        assert np.abs(naive - want_v).max() > 1e-8 * want_v.max()
-
-
-@pytest.mark.parametrize("t", [1e-17, 3e-20])
-def test_zonal_terms_take_one_minus_alpha_when_alpha_rounds_to_one(t):
-    """alpha = 1 - t with t below float64 resolution at 1: alpha is 1.0 and only the
-    separately passed 1 - alpha carries the cap (the far-light case, r/d ~ 1e-8)."""
-    alpha = 1.0 - t
-    assert alpha == 1.0
-    value, first, second = lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 2, one_minus_alpha=np.array([t]))
-    with mpmath.workdps(60):
-        exact = mpmath.mpf(1) - mpmath.mpf(t)
-        want_v = np.array([float(_mp_ltilde(l, exact)) for l in range(ZONAL_BANDS)])
-        want_1 = np.array([float(mpmath.diff(lambda s, l=l: _mp_ltilde(l, s), exact)) for l in range(ZONAL_BANDS)])
-    assert np.all(want_v > 0)
-    assert np.all(np.abs(value[0] - want_v) <= 1e-10 * want_v)
-    assert np.abs(first[0] - want_1).max() <= 1e-10 * np.abs(want_1).max()
-    # without it, the cap is lost entirely
-    assert np.all(lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 0)[0] == 0)
-
-
-@pytest.mark.parametrize("alpha", [0.0, 0.3, 0.75, 0.99])
-def test_zonal_terms_for_large_caps_match_mpmath(alpha):
-    terms = lighting.zonal_terms(np.array([alpha, alpha]), ZONAL_BANDS, 2)
-    for got, want in zip(terms, _mp_zonal(alpha)):
-        want = np.array(want)
-        assert got.shape == (2, ZONAL_BANDS)
-        assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
-    only_values = lighting.zonal_terms(np.array([alpha]), ZONAL_BANDS, 0)
-    assert len(only_values) == 1 and np.array_equal(only_values[0][0], terms[0][0])
-
-
-def test_cap_cosine_derivatives_are_the_symbolic_cores():
-    """lighting.cap_cosine's closed forms against derive.spherical_light's sympy.diff of
-    alpha = sqrt(1 - r^2/d^2) (Eqs. 2, 8), lambdified, at random receivers."""
-    import sympy as sp
-    from derive import spherical_light as S
-    args = (*S.X, *S.Y_CENTRE, S.RADIUS)
-    gradient = sp.lambdify(args, sp.Matrix(S.cap_cosine_gradient()), "numpy")
-    hessian = sp.lambdify(args, sp.Matrix(S.cap_cosine_hessian()), "numpy")
-    rng = np.random.default_rng(RNG_SEED + 11)
-    centre, radius = np.array([0.4, -0.3, 1.2]), 0.35
-    for x in rng.uniform(-1, 1, (5, 3)):
-        alpha, one_minus, grad, hess = lighting.cap_cosine((centre - x)[None, :], radius, 2)
-        g = np.array(gradient(*x, *centre, radius), float).ravel()
-        h = np.array(hessian(*x, *centre, radius), float)
-        assert np.allclose(grad[0], g, rtol=1e-13, atol=1e-15)
-        assert np.allclose(hess[0], h, rtol=1e-12, atol=1e-14)
-        assert np.isclose(alpha[0] + one_minus[0], 1.0, rtol=1e-15)

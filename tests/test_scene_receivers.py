@@ -22,7 +22,7 @@ from derive.scene.grid import GridBuilder, GridDomain
 from derive.scene.occupancy import Occupancy, cells_meeting
 from derive.scene.receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere
 from derive.scene.schema import Material, load_scene, packaged_scenes, parse_scene
-from test_scene_schema import CAMERA, LIGHT, scene_text
+from test_scene_schema import scene_text
 
 MATTE = Material((0.8, 0.8, 0.8), (0.0, 0.0, 0.0), None)
 

@@ -326,7 +326,25 @@ def zonal_steps(l: int, level: Level) -> list[Step]:
     wanted = ("gw", "gy") if level == Level.GRAD else FACTORS
     for name in wanted:
         steps.append(Step(degree_symbol(name, l), factors()[name].xreplace(names), "state"))
+    # the factors times the direction, once per degree: each output of the degree then costs
+    # 2 products (gradient) or 4 (Hessian entry), as degree_steps writes them
+    w = (X, Y, Z)
+    for a in range(3):
+        steps.append(Step(direction_factor("gw", l, a), degree_symbol("gw", l) * w[a], "state"))
+    if level == Level.HESSIAN:
+        for a in range(3):
+            steps.append(Step(direction_factor("hwg", l, a), degree_symbol("hwg", l) * w[a], "state"))
+        for a in range(3):
+            for b in range(a, 3):
+                diagonal = degree_symbol("hI", l) if a == b else 0
+                steps.append(Step(direction_factor("hB", l, a, b), diagonal + degree_symbol("hww", l) * w[a] * w[b],
+                                  "state"))
     return steps
+
+
+def direction_factor(name: str, l: int, *axes: int) -> sp.Symbol:
+    """gw_l w_a, hwg_l w_a and hB_l_ab = hI_l [a = b] + hww_l w_a w_b: degree l's factors times w."""
+    return sp.Symbol(f"{name}_{l}_{''.join('xyz'[a] for a in axes)}", real=True)
 
 
 def light_value_local(i):
@@ -349,7 +367,8 @@ def degree_steps(l: int, level: Level, condon_shortley: bool):
         grad_a = gw_l w_a Y + gy_l G_a,
         hess_ab = (hI_l [a = b] + hww_l w_a w_b) Y + hwg_l (w_a G_b + G_a w_b) + hh_l H_ab,
 
-    with Y, G, H the SSH method's value, gradient and Hessian of Y(v/|v|) at w (its degree
+    (the factors times w formed once per degree, ``direction_factor``), with Y, G, H the SSH
+    method's value, gradient and Hessian of Y(v/|v|) at w (its degree
     steps, kept as locals the outputs read and one CSE shares).  slope = 0 freezes the zonal
     factor: the outputs are then those of f_l(R) Y(w(x)) (spherical_light.frozen_coefficient)."""
     from .methods import ssh as ssh_method   # here: the methods registry imports this module
@@ -366,18 +385,18 @@ def degree_steps(l: int, level: Level, condon_shortley: bool):
         stores.append(Store("ylm", i, light_value_local(i)))
         if level == Level.VALUE:
             continue
-        gw, gy = degree_symbol("gw", l), degree_symbol("gy", l)
+        gy = degree_symbol("gy", l)
         for a in range(3):
-            outputs.append(Step(light_grad_local(i, a), gw * w[a] * Yi + gy * grad_local(i, a), "output"))
+            outputs.append(Step(light_grad_local(i, a), direction_factor("gw", l, a) * Yi + gy * grad_local(i, a),
+                                "output"))
             stores.append(Store("grad", 3 * i + a, light_grad_local(i, a)))
         if level == Level.GRAD:
             continue
-        hI, hww, hwg, hh = (degree_symbol(n, l) for n in ("hI", "hww", "hwg", "hh"))
+        hh = degree_symbol("hh", l)
         for a in range(3):
             for b in range(a, 3):
-                diagonal = hI if a == b else 0
-                expr = ((diagonal + hww * w[a] * w[b]) * Yi + hwg * (w[a] * grad_local(i, b) + grad_local(i, a) * w[b])
-                        + hh * hess_local(i, a, b))
+                expr = (direction_factor("hB", l, a, b) * Yi + direction_factor("hwg", l, a) * grad_local(i, b)
+                        + direction_factor("hwg", l, b) * grad_local(i, a) + hh * hess_local(i, a, b))
                 outputs.append(Step(light_hess_local(i, a, b), expr, "output"))
         for a in range(3):
             for b in range(3):

@@ -34,7 +34,7 @@ Near lights (the paper's regime: many small lights close to geometry), two rules
 bounded (measured, paper_checks/stability.md):
 
 * guard shells (:mod:`derive.scene.lighting`): a vertex samples a light no closer than
-  max(1.25 r, min(clearance, support)), the light as seen from that distance in the actual
+  min(clearance, max(1.25 r, support)), the light as seen from that distance in the actual
   direction: no vertex holds more of a light than a receiver, or the grid's resolution, can see;
 * the slope limiter (:func:`limit_slopes`): where a cell cannot resolve the falloff, a vertex's
   derivative data are scaled down to the bound under which its scheme stays positive.
@@ -52,7 +52,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ..conventions import Level
-from . import interpolation, lighting, strategies
+from . import interpolation, lighting, occupancy, strategies
 
 CORNERS = interpolation.CORNERS   # the 8 corners of a cell, x fastest
 _KEY_BITS = 21
@@ -306,7 +306,9 @@ class GridBuilder:
     form of the C++ builder (generated/cpp/shh_grid.hpp, derive.scene.native_grid), kept as its
     test oracle for small scenes (tests/test_grid_builder.py): the same steps in the same order.
 
-    ``keep(lo, hi)`` says which cells (boxes, (n, 3) each) meet a receiver; ``cull`` = (light peaks,
+    ``keep`` says which cells meet a receiver: an :class:`~derive.scene.occupancy.Occupancy` (the
+    receivers' triangles and spheres over the domain, tested on the domain's lattice exactly as the C++
+    builder tests them), or a function keep(lo, hi) -> bool of boxes (n, 3); ``cull`` = (light peaks,
     tolerance) and the vertex support decide which lights are skipped (:func:`lighting.skipped_lights`);
     None evaluates every light everywhere.  ``scheme`` and ``metric`` name strategies
     (:mod:`derive.scene.strategies`).  Vertices sample the lights with guard shells where the lights
@@ -359,6 +361,8 @@ class GridBuilder:
     def _kept(self, level: int, ijk: np.ndarray) -> np.ndarray:
         h = self.domain.cell_size(level)
         lo = self.domain.lo + ijk * h
+        if isinstance(self.keep, occupancy.Occupancy):
+            return ijk[occupancy.cells_meeting(self.keep, lo, lo + h, lattice=(self.domain.lo, h))]
         return ijk[self.keep(lo, lo + h)]
 
     def root_cells(self) -> np.ndarray:

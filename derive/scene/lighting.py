@@ -15,7 +15,7 @@ every kernel call, so that tests can prove, for instance, that a scene without a
 never evaluates a Hessian kernel.
 
 Guard shells (``shells=True``, grid vertices): a vertex may lie closer to a light than any
-receiver, or inside it.  A pair closer than R = max(GUARD_SHELL r, min(clearance, support)) takes the
+receiver, or inside it.  A pair closer than R = min(clearance, max(GUARD_SHELL r, support)) takes the
 light as seen from distance R in the actual direction (spherical_light.frozen_coefficient), where
 the clearance is the light's distance to the nearest receiver (no shaded point is closer) and the
 support the diagonal of the largest cell the vertex is a corner of (no such cell resolves a falloff

@@ -52,15 +52,19 @@ class Occupancy:
         return len(self.triangles) + len(self.spheres)
 
 
-def cells_meeting(occupancy: Occupancy, lo: np.ndarray, hi: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
+def cells_meeting(occupancy: Occupancy, lo: np.ndarray, hi: np.ndarray, chunk: int = 1 << 20,
+                  lattice: tuple | None = None) -> np.ndarray:
     """bool (m,): the boxes lo..hi (m, 3) that meet a triangle or a sphere's surface of
     ``occupancy``.  Boxes tested against triangles must all be of one size on one lattice (as
-    the grid asks, one level at a time); ``chunk`` bounds the (triangle, box) pairs held at once."""
+    the grid asks, one level at a time); ``chunk`` bounds the (triangle, box) pairs held at once.
+    ``lattice`` = (origin, cell size), each (3,), names that lattice exactly (a grid passes its
+    domain's lo and the level's cell size, as the C++ builder computes them: the same arithmetic,
+    the same cells); by default it is found from the boxes."""
     lo, hi = np.asarray(lo, np.float64).reshape(-1, 3), np.asarray(hi, np.float64).reshape(-1, 3)
     out = _spheres_meeting(occupancy.spheres, lo, hi)
     rest = np.flatnonzero(~out)
     if len(occupancy.triangles) and len(rest):
-        out[rest] = _triangles_meeting(occupancy.triangles, lo[rest], hi[rest], chunk)
+        out[rest] = _triangles_meeting(occupancy.triangles, lo[rest], hi[rest], chunk, lattice)
     return out
 
 
@@ -96,9 +100,12 @@ def _box_meets_triangle(centre, half, tri, normal, slack):
 class _Lattice:
     """Boxes of one size h on one lattice: integer coordinates and a sorted key per box."""
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray):
-        self.h = hi[0] - lo[0]
-        self.origin = lo.min(axis=0)
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, lattice: tuple | None = None):
+        if lattice is None:
+            self.h = hi[0] - lo[0]
+            self.origin = lo.min(axis=0)
+        else:
+            self.origin, self.h = (np.asarray(v, np.float64) for v in lattice)
         self.box = np.rint((lo - self.origin) / self.h).astype(np.int64)
         if not np.allclose(self.origin + self.box * self.h, lo, rtol=0, atol=1e-9 * np.abs(self.h).max()) \
                 or not np.allclose(hi - lo, self.h, rtol=1e-9, atol=0):
@@ -152,13 +159,14 @@ def _candidate_pairs(lattice: _Lattice, tmin: np.ndarray, tmax: np.ndarray, live
         yield tri_of[inside], index[inside]
 
 
-def _triangles_meeting(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, chunk: int) -> np.ndarray:
+def _triangles_meeting(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, chunk: int,
+                       lattice_of: tuple | None = None) -> np.ndarray:
     """bool (m,): the boxes (one lattice) that meet a triangle (closed sets, relative slack
     ``SLACK``): candidate pairs from the triangles' bounding boxes, then the separating-axis test."""
     out = np.zeros(len(lo), bool)
     if not len(lo) or not len(tri):
         return out
-    lattice = _Lattice(lo, hi)
+    lattice = _Lattice(lo, hi, lattice_of)
     h, origin = lattice.h, lattice.origin
     slack = SLACK * np.linalg.norm(h)
     tmin = np.floor((tri.min(axis=1) - slack - origin) / h).astype(np.int64)

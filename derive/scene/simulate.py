@@ -19,8 +19,9 @@ import numpy as np
 
 from .. import progress as progress_bars
 from ..conventions import Level
-from . import exact, figures, lighting, render
-from .grid import METRICS, GridBuilder, GridDomain
+from . import exact, figures, lighting, native_grid, occupancy, render
+from .grid import GridBuilder, GridDomain
+from .strategies import METRICS
 from .planner import Plan, make_plan
 from .results import (Claim, GridResult, GridStatistics, ImageError, IrradianceResult, MetricPoint, Runs,
                       SceneResult, SweepPoint, TruncationError, VertexCost)
@@ -62,13 +63,25 @@ class BuildProgress:
 _QUIET = BuildProgress(enabled=False)
 
 
-def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], threads: int = 1) -> GridBuilder:
+def grid_inputs(scene, plan: Plan) -> tuple:
+    """(domain, lights with their clearances, the receivers' occupancy of the domain): what a grid
+    builder needs of a scene besides the plan."""
     domain = GridDomain(np.array(scene.grid.min), np.array(scene.grid.max), tuple(scene.grid.root),
                         scene.grid.max_depth)
-    return GridBuilder(domain, kernels, lighting.Lights.from_scene(scene.lights), plan.bands,
-                       plan.band_weights, render.cells_meeting_receivers(scene.receivers),
-                       plan.cull, progress=None if progress is None else progress.advance,
-                       scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads)
+    lights = lighting.Lights.from_scene(scene.lights, scene.receivers)
+    occupied = occupancy.Occupancy.merge(rec.occupancy(domain.lo, domain.hi) for rec in scene.receivers)
+    return domain, lights, occupied
+
+
+def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], threads: int = 1,
+             oracle: bool = False):
+    """The scene's grid builder: the C++ one (derive.scene.native_grid), or with ``oracle`` its
+    NumPy form (derive.scene.grid.GridBuilder, for tests at small sizes)."""
+    domain, lights, occupied = grid_inputs(scene, plan)
+    kind = GridBuilder if oracle else native_grid.NativeGridBuilder
+    return kind(domain, kernels, lights, plan.bands, plan.band_weights, occupied, plan.cull,
+                progress=None if progress is None else progress.advance,
+                scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads)
 
 
 def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 1,
@@ -275,22 +288,14 @@ def truncation_error(scene, plan: Plan, hits, ref_radiance: np.ndarray) -> Trunc
 VERTEX_COST_POINTS = 2048
 
 
-def vertex_cost(builder: GridBuilder, positions: np.ndarray) -> VertexCost:
+def vertex_cost(builder, positions: np.ndarray) -> VertexCost:
     """The lighting of one grid vertex at the gradient level (what a uniform vertex needs) and at
-    the Hessian level (an adaptive vertex: with the Hessian the builder's metric reads), every
-    light, no skipping, on the builder's threads: timed on the same (at most
-    VERTEX_COST_POINTS) vertices, the better of two runs each."""
-    pts = positions[:VERTEX_COST_POINTS]
-    kernels = lighting.KernelCalls(builder.kernels.backend)     # not counted with the scene's calls
-    seconds = {}
-    for name, level in (("gradient", Level.GRAD), ("hessian", Level.HESSIAN)):
-        best = math.inf
-        for _ in range(2):
-            start = time.perf_counter()
-            lighting.evaluate(kernels, builder.lights, pts, builder.bands, level,
-                              threads=builder.threads, guard=builder.guard, **builder.hessian_request())
-            best = min(best, time.perf_counter() - start)
-        seconds[name] = best
+    the Hessian level (an adaptive vertex: of its Hessians what the builder's metric and scheme keep),
+    every light, no skipping, on the builder's threads, as the C++ builder lights its vertices:
+    timed on the same (at most VERTEX_COST_POINTS) vertices, the better of two runs each."""
+    pts = np.ascontiguousarray(positions[:VERTEX_COST_POINTS])
+    seconds = {name: min(builder.vertex_seconds(pts, level) for _ in range(2))
+               for name, level in (("gradient", Level.GRAD), ("hessian", Level.HESSIAN))}
     pairs = len(pts) * len(builder.lights)
     return VertexCost(vertices=len(pts), lights=len(builder.lights), threads=builder.threads,
                       gradient_us=seconds["gradient"] / len(pts) * 1e6, hessian_us=seconds["hessian"] / len(pts) * 1e6,
@@ -298,7 +303,7 @@ def vertex_cost(builder: GridBuilder, positions: np.ndarray) -> VertexCost:
                       hessian_pairs_per_second=pairs / seconds["hessian"])
 
 
-def _median_uniform(builder: GridBuilder, depth: int, repeats: int):
+def _median_uniform(builder, depth: int, repeats: int):
     """The uniform grid (deterministic), timed as the median of ``repeats`` builds; and the runs."""
     grids = [builder.uniform(depth) for _ in range(max(repeats, 1))]
     times = [g.stats.build_seconds for g in grids]
@@ -307,7 +312,7 @@ def _median_uniform(builder: GridBuilder, depth: int, repeats: int):
     return grid, Runs(build_seconds=times)
 
 
-def _median_adaptive(builder: GridBuilder, scene, budget, repeats: int, image: _Image):
+def _median_adaptive(builder, scene, budget, repeats: int, image: _Image):
     """Of ``repeats`` adaptive builds with the same time budget, the one of median error, with
     its shading (radiance, leaves, seconds) and the runs."""
     builds = []
@@ -347,12 +352,11 @@ def _sweep(scene, builder, depths, image: _Image, grids: dict, claim: Claim, bar
     return points
 
 
-def _uniform_vertex_estimate(builder: GridBuilder, scene, depth: Optional[int] = None) -> int:
+def _uniform_vertex_estimate(builder, scene, depth: Optional[int] = None) -> int:
+    """A progress bar's guess of a uniform grid's vertices: the root lattice's vertices refined to
+    ``depth`` (the occupied cells are fewer; the bar ends at what was lit)."""
     depth = scene.grid.uniform_depth if depth is None else depth
-    ijk = builder.root_cells()
-    for level in range(depth):
-        ijk = builder.children(level, ijk)
-    return builder.new_vertex_count(np.full(len(ijk), depth), ijk)
+    return int(np.prod([(r << depth) + 1 for r in builder.domain.root]))
 
 
 def irradiance_points(scene, plan: Plan, kernels, built: dict) -> list:

@@ -43,7 +43,7 @@ void shh_light_1(vec3 d, float inv_d, float rho, float alpha, float slope, out f
 }
 
 
-// Operations (derive.opcount): 10 mul, 2 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 12 mul, 2 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_grad_1(vec3 d, float inv_d, float rho, float alpha, float slope, out float ylm[1], out vec3 grad[1]) {
     float x = d.x;
     float y = d.y;
@@ -53,19 +53,21 @@ void shh_light_grad_1(vec3 d, float inv_d, float rho, float alpha, float slope, 
     float f_0 = 6.28318548*(alpha >= 0.5 ? one_minus_alpha : 1.0 - alpha);
     float df_0 = -6.28318548*slope;
     float gw_0 = -df_0*inv_alpha*inv_d*rho;
+    float gw_0_x = gw_0*x;
+    float gw_0_y = gw_0*y;
+    float gw_0_z = gw_0*z;
     float L_0 = 0.282094806*f_0;
     ylm[0] = L_0;
-    float t0 = 0.282094806*gw_0;
-    float L_0_x = t0*x;
+    float L_0_x = 0.282094806*gw_0_x;
     grad[0][0] = L_0_x;
-    float L_0_y = t0*y;
+    float L_0_y = 0.282094806*gw_0_y;
     grad[0][1] = L_0_y;
-    float L_0_z = t0*z;
+    float L_0_z = 0.282094806*gw_0_z;
     grad[0][2] = L_0_z;
 }
 
 
-// Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 47 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_hessian_1(vec3 d, float inv_d, float rho, float alpha, float slope, out float ylm[1], out vec3 grad[1], out mat3 hess[1]) {
     float x = d.x;
     float y = d.y;
@@ -78,34 +80,36 @@ void shh_light_hessian_1(vec3 d, float inv_d, float rho, float alpha, float slop
     float gw_0 = -df_0*inv_alpha*inv_d*rho;
     float hI_0 = df_0*inv_alpha*inv_d*inv_d*rho;
     float hww_0 = c3_0*inv_d*inv_d*rho*rho - 4.0*df_0*inv_alpha*inv_d*inv_d*rho;
+    float gw_0_x = gw_0*x;
+    float gw_0_y = gw_0*y;
+    float gw_0_z = gw_0*z;
+    float hB_0_xx = hI_0 + hww_0*x*x;
+    float hB_0_xy = hww_0*x*y;
+    float hB_0_xz = hww_0*x*z;
+    float hB_0_yy = hI_0 + hww_0*y*y;
+    float hB_0_yz = hww_0*y*z;
+    float hB_0_zz = hI_0 + hww_0*z*z;
     float L_0 = 0.282094806*f_0;
     ylm[0] = L_0;
-    float t0 = 0.282094806*gw_0;
-    float L_0_x = t0*x;
+    float L_0_x = 0.282094806*gw_0_x;
     grad[0][0] = L_0_x;
-    float L_0_y = t0*y;
+    float L_0_y = 0.282094806*gw_0_y;
     grad[0][1] = L_0_y;
-    float L_0_z = t0*z;
+    float L_0_z = 0.282094806*gw_0_z;
     grad[0][2] = L_0_z;
-    float t1 = x*x;
-    float L_0_xx = 0.282094806*(hI_0 + hww_0*t1);
+    float L_0_xx = 0.282094806*hB_0_xx;
     hess[0][0][0] = L_0_xx;
-    float t2 = x*y;
-    float t3 = 0.282094806*hww_0;
-    float L_0_xy = t2*t3;
+    float L_0_xy = 0.282094806*hB_0_xy;
     hess[0][0][1] = L_0_xy;
     hess[0][1][0] = L_0_xy;
-    float t4 = t3*z;
-    float L_0_xz = t4*x;
+    float L_0_xz = 0.282094806*hB_0_xz;
     hess[0][0][2] = L_0_xz;
     hess[0][2][0] = L_0_xz;
-    float t5 = y*y;
-    float L_0_yy = 0.282094806*(hI_0 + hww_0*t5);
+    float L_0_yy = 0.282094806*hB_0_yy;
     hess[0][1][1] = L_0_yy;
-    float L_0_yz = t4*y;
+    float L_0_yz = 0.282094806*hB_0_yz;
     hess[0][1][2] = L_0_yz;
     hess[0][2][1] = L_0_yz;
-    float t6 = z*z;
-    float L_0_zz = 0.282094806*(hI_0 + hww_0*t6);
+    float L_0_zz = 0.282094806*hB_0_zz;
     hess[0][2][2] = L_0_zz;
 }

@@ -54,7 +54,7 @@ void shh_light_1_d(double3 d, double inv_d, double rho, double alpha, double slo
 }
 
 
-// Operations (derive.opcount): 10 mul, 2 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 12 mul, 2 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_grad_1_d(double3 d, double inv_d, double rho, double alpha, double slope, out double ylm[1], out double3 grad[1]) {
     double x = d.x;
     double y = d.y;
@@ -64,19 +64,21 @@ void shh_light_grad_1_d(double3 d, double inv_d, double rho, double alpha, doubl
     double f_0 = 6.2831853071795862L*(alpha >= 0.5L ? one_minus_alpha : 1.0L - alpha);
     double df_0 = -6.2831853071795862L*slope;
     double gw_0 = -df_0*inv_alpha*inv_d*rho;
+    double gw_0_x = gw_0*x;
+    double gw_0_y = gw_0*y;
+    double gw_0_z = gw_0*z;
     double L_0 = 0.28209479177387814L*f_0;
     ylm[0] = L_0;
-    double t0 = 0.28209479177387814L*gw_0;
-    double L_0_x = t0*x;
+    double L_0_x = 0.28209479177387814L*gw_0_x;
     grad[0][0] = L_0_x;
-    double L_0_y = t0*y;
+    double L_0_y = 0.28209479177387814L*gw_0_y;
     grad[0][1] = L_0_y;
-    double L_0_z = t0*z;
+    double L_0_z = 0.28209479177387814L*gw_0_z;
     grad[0][2] = L_0_z;
 }
 
 
-// Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// Operations (derive.opcount): 47 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 void shh_light_hessian_1_d(double3 d, double inv_d, double rho, double alpha, double slope, out double ylm[1], out double3 grad[1], out double3x3 hess[1]) {
     double x = d.x;
     double y = d.y;
@@ -89,35 +91,37 @@ void shh_light_hessian_1_d(double3 d, double inv_d, double rho, double alpha, do
     double gw_0 = -df_0*inv_alpha*inv_d*rho;
     double hI_0 = df_0*inv_alpha*inv_d*inv_d*rho;
     double hww_0 = c3_0*inv_d*inv_d*rho*rho - 4.0L*df_0*inv_alpha*inv_d*inv_d*rho;
+    double gw_0_x = gw_0*x;
+    double gw_0_y = gw_0*y;
+    double gw_0_z = gw_0*z;
+    double hB_0_xx = hI_0 + hww_0*x*x;
+    double hB_0_xy = hww_0*x*y;
+    double hB_0_xz = hww_0*x*z;
+    double hB_0_yy = hI_0 + hww_0*y*y;
+    double hB_0_yz = hww_0*y*z;
+    double hB_0_zz = hI_0 + hww_0*z*z;
     double L_0 = 0.28209479177387814L*f_0;
     ylm[0] = L_0;
-    double t0 = 0.28209479177387814L*gw_0;
-    double L_0_x = t0*x;
+    double L_0_x = 0.28209479177387814L*gw_0_x;
     grad[0][0] = L_0_x;
-    double L_0_y = t0*y;
+    double L_0_y = 0.28209479177387814L*gw_0_y;
     grad[0][1] = L_0_y;
-    double L_0_z = t0*z;
+    double L_0_z = 0.28209479177387814L*gw_0_z;
     grad[0][2] = L_0_z;
-    double t1 = x*x;
-    double L_0_xx = 0.28209479177387814L*(hI_0 + hww_0*t1);
+    double L_0_xx = 0.28209479177387814L*hB_0_xx;
     hess[0][0][0] = L_0_xx;
-    double t2 = x*y;
-    double t3 = 0.28209479177387814L*hww_0;
-    double L_0_xy = t2*t3;
+    double L_0_xy = 0.28209479177387814L*hB_0_xy;
     hess[0][0][1] = L_0_xy;
     hess[0][1][0] = L_0_xy;
-    double t4 = t3*z;
-    double L_0_xz = t4*x;
+    double L_0_xz = 0.28209479177387814L*hB_0_xz;
     hess[0][0][2] = L_0_xz;
     hess[0][2][0] = L_0_xz;
-    double t5 = y*y;
-    double L_0_yy = 0.28209479177387814L*(hI_0 + hww_0*t5);
+    double L_0_yy = 0.28209479177387814L*hB_0_yy;
     hess[0][1][1] = L_0_yy;
-    double L_0_yz = t4*y;
+    double L_0_yz = 0.28209479177387814L*hB_0_yz;
     hess[0][1][2] = L_0_yz;
     hess[0][2][1] = L_0_yz;
-    double t6 = z*z;
-    double L_0_zz = 0.28209479177387814L*(hI_0 + hww_0*t6);
+    double L_0_zz = 0.28209479177387814L*hB_0_zz;
     hess[0][2][2] = L_0_zz;
 }
 

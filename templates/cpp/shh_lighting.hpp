@@ -17,7 +17,7 @@
 // Needs IEEE arithmetic: not -ffast-math (it would undo the error-free sums of gap_squared).
 //
 // Guard shells (optional, Shells<T>): a grid vertex may lie closer to a light than any receiver, or
-// inside it. With shells, a pair closer than R = max(floor r, min(clearance_j, support_p)) takes the
+// inside it. With shells, a pair closer than R = min(clearance_j, max(floor r, support_p)) takes the
 // light as seen from distance R in the actual direction: f_l(R) Y_l^m(w(x)), the zonal factor frozen
 // (the kernels' slope = 0), its gradient and Hessian those of that field (spherical_light.
 // frozen_coefficient). clearance_j is the light's distance to the nearest receiver (no shaded point
@@ -400,7 +400,7 @@ std::size_t light_sum_rows(const T* points, std::size_t n_points, const T* cente
             T s = ux * ux + uy * uy + uz * uz;
             const T r2 = r * r;
             T sz = s, qz, slope = T(1);
-            const T shell = shells ? std::max(shells->floor * r, std::min(shells->clearance[j], support)) : T(0);
+            const T shell = shells ? std::min(shells->clearance[j], std::max(shells->floor * r, support)) : T(0);
             if (s < shell * shell) {  // in the shell: the zonal factor at distance `shell`
                 sz = shell * shell, qz = sz - r2, slope = T(0);
                 if (s == T(0)) ux = uy = T(0), uz = shell, s = sz;  // at the centre: the direction +z

@@ -16,10 +16,10 @@
 // Kernels of L = 1, operations per point (derive.opcount):
 //   light<1, float>: 2 mul, 2 add, 1 div, 0 sqrt, 0 trig
 //   light<1, double>: 2 mul, 2 add, 1 div, 0 sqrt, 0 trig
-//   light_grad<1, float>: 10 mul, 2 add, 2 div, 0 sqrt, 0 trig
-//   light_grad<1, double>: 10 mul, 2 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<1, float>: 42 mul, 6 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<1, double>: 42 mul, 6 add, 2 div, 0 sqrt, 0 trig
+//   light_grad<1, float>: 12 mul, 2 add, 2 div, 0 sqrt, 0 trig
+//   light_grad<1, double>: 12 mul, 2 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<1, float>: 47 mul, 6 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<1, double>: 47 mul, 6 add, 2 div, 0 sqrt, 0 trig
 #pragma once
 
 #include "shh_entries.hpp"
@@ -29,7 +29,7 @@ namespace shh::lighting::detail {
 // What degree 0 computes for later degrees.
 template <class V>
 struct State<0, V> : State<-1, V> {
-    V one_minus_alpha, inv_alpha, t1, t2, t5, t6;
+    V one_minus_alpha, inv_alpha;
 };
 
 // light, degree 0, float. Operations (derive.opcount): 2 mul, 2 add, 1 div, 0 sqrt, 0 trig.
@@ -54,7 +54,7 @@ inline SHH_DEGREE_value void degree(shh::detail::Degree<0>, shh::detail::Scalar<
     out.y(0, L_0);
 }
 
-// light_grad, degree 0, float. Operations (derive.opcount): 10 mul, 2 add, 2 div, 0 sqrt, 0 trig.
+// light_grad, degree 0, float. Operations (derive.opcount): 12 mul, 2 add, 2 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_grad void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -64,18 +64,20 @@ inline SHH_DEGREE_grad void degree(shh::detail::Degree<0>, shh::detail::Scalar<f
     const V f_0 = 6.28318548f*(r.alpha >= 0.5f ? r.one_minus_alpha : 1.0f - r.alpha);
     const V df_0 = -6.28318548f*r.slope;
     const V gw_0 = -df_0*r.inv_alpha*r.inv_d*r.rho;
+    const V gw_0_x = gw_0*x;
+    const V gw_0_y = gw_0*y;
+    const V gw_0_z = gw_0*z;
     const V L_0 = 0.282094806f*f_0;
     out.y(0, L_0);
-    const V t0 = 0.282094806f*gw_0;
-    const V L_0_x = t0*x;
+    const V L_0_x = 0.282094806f*gw_0_x;
     out.g(0, 0, L_0_x);
-    const V L_0_y = t0*y;
+    const V L_0_y = 0.282094806f*gw_0_y;
     out.g(0, 1, L_0_y);
-    const V L_0_z = t0*z;
+    const V L_0_z = 0.282094806f*gw_0_z;
     out.g(0, 2, L_0_z);
 }
 
-// light_grad, degree 0, double. Operations (derive.opcount): 10 mul, 2 add, 2 div, 0 sqrt, 0 trig.
+// light_grad, degree 0, double. Operations (derive.opcount): 12 mul, 2 add, 2 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_grad void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -85,18 +87,20 @@ inline SHH_DEGREE_grad void degree(shh::detail::Degree<0>, shh::detail::Scalar<d
     const V f_0 = 6.2831853071795862*(r.alpha >= 0.5 ? r.one_minus_alpha : 1.0 - r.alpha);
     const V df_0 = -6.2831853071795862*r.slope;
     const V gw_0 = -df_0*r.inv_alpha*r.inv_d*r.rho;
+    const V gw_0_x = gw_0*x;
+    const V gw_0_y = gw_0*y;
+    const V gw_0_z = gw_0*z;
     const V L_0 = 0.28209479177387814*f_0;
     out.y(0, L_0);
-    const V t0 = 0.28209479177387814*gw_0;
-    const V L_0_x = t0*x;
+    const V L_0_x = 0.28209479177387814*gw_0_x;
     out.g(0, 0, L_0_x);
-    const V L_0_y = t0*y;
+    const V L_0_y = 0.28209479177387814*gw_0_y;
     out.g(0, 1, L_0_y);
-    const V L_0_z = t0*z;
+    const V L_0_z = 0.28209479177387814*gw_0_z;
     out.g(0, 2, L_0_z);
 }
 
-// light_hessian, degree 0, float. Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// light_hessian, degree 0, float. Operations (derive.opcount): 47 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -109,36 +113,38 @@ inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scala
     const V gw_0 = -df_0*r.inv_alpha*r.inv_d*r.rho;
     const V hI_0 = df_0*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
     const V hww_0 = c3_0*r.inv_d*r.inv_d*r.rho*r.rho - 4.0f*df_0*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
+    const V gw_0_x = gw_0*x;
+    const V gw_0_y = gw_0*y;
+    const V gw_0_z = gw_0*z;
+    const V hB_0_xx = hI_0 + hww_0*x*x;
+    const V hB_0_xy = hww_0*x*y;
+    const V hB_0_xz = hww_0*x*z;
+    const V hB_0_yy = hI_0 + hww_0*y*y;
+    const V hB_0_yz = hww_0*y*z;
+    const V hB_0_zz = hI_0 + hww_0*z*z;
     const V L_0 = 0.282094806f*f_0;
     out.y(0, L_0);
-    const V t0 = 0.282094806f*gw_0;
-    const V L_0_x = t0*x;
+    const V L_0_x = 0.282094806f*gw_0_x;
     out.g(0, 0, L_0_x);
-    const V L_0_y = t0*y;
+    const V L_0_y = 0.282094806f*gw_0_y;
     out.g(0, 1, L_0_y);
-    const V L_0_z = t0*z;
+    const V L_0_z = 0.282094806f*gw_0_z;
     out.g(0, 2, L_0_z);
-    r.t1 = x*x;
-    const V L_0_xx = 0.282094806f*(hI_0 + hww_0*r.t1);
+    const V L_0_xx = 0.282094806f*hB_0_xx;
     out.h(0, 0, 0, L_0_xx);
-    r.t2 = x*y;
-    const V t3 = 0.282094806f*hww_0;
-    const V L_0_xy = r.t2*t3;
+    const V L_0_xy = 0.282094806f*hB_0_xy;
     out.h(0, 0, 1, L_0_xy);
-    const V t4 = t3*z;
-    const V L_0_xz = t4*x;
+    const V L_0_xz = 0.282094806f*hB_0_xz;
     out.h(0, 0, 2, L_0_xz);
-    r.t5 = y*y;
-    const V L_0_yy = 0.282094806f*(hI_0 + hww_0*r.t5);
+    const V L_0_yy = 0.282094806f*hB_0_yy;
     out.h(0, 1, 1, L_0_yy);
-    const V L_0_yz = t4*y;
+    const V L_0_yz = 0.282094806f*hB_0_yz;
     out.h(0, 1, 2, L_0_yz);
-    r.t6 = z*z;
-    const V L_0_zz = 0.282094806f*(hI_0 + hww_0*r.t6);
+    const V L_0_zz = 0.282094806f*hB_0_zz;
     out.h(0, 2, 2, L_0_zz);
 }
 
-// light_hessian, degree 0, double. Operations (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig.
+// light_hessian, degree 0, double. Operations (derive.opcount): 47 mul, 6 add, 2 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -151,32 +157,34 @@ inline SHH_DEGREE_hessian void degree(shh::detail::Degree<0>, shh::detail::Scala
     const V gw_0 = -df_0*r.inv_alpha*r.inv_d*r.rho;
     const V hI_0 = df_0*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
     const V hww_0 = c3_0*r.inv_d*r.inv_d*r.rho*r.rho - 4.0*df_0*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
+    const V gw_0_x = gw_0*x;
+    const V gw_0_y = gw_0*y;
+    const V gw_0_z = gw_0*z;
+    const V hB_0_xx = hI_0 + hww_0*x*x;
+    const V hB_0_xy = hww_0*x*y;
+    const V hB_0_xz = hww_0*x*z;
+    const V hB_0_yy = hI_0 + hww_0*y*y;
+    const V hB_0_yz = hww_0*y*z;
+    const V hB_0_zz = hI_0 + hww_0*z*z;
     const V L_0 = 0.28209479177387814*f_0;
     out.y(0, L_0);
-    const V t0 = 0.28209479177387814*gw_0;
-    const V L_0_x = t0*x;
+    const V L_0_x = 0.28209479177387814*gw_0_x;
     out.g(0, 0, L_0_x);
-    const V L_0_y = t0*y;
+    const V L_0_y = 0.28209479177387814*gw_0_y;
     out.g(0, 1, L_0_y);
-    const V L_0_z = t0*z;
+    const V L_0_z = 0.28209479177387814*gw_0_z;
     out.g(0, 2, L_0_z);
-    r.t1 = x*x;
-    const V L_0_xx = 0.28209479177387814*(hI_0 + hww_0*r.t1);
+    const V L_0_xx = 0.28209479177387814*hB_0_xx;
     out.h(0, 0, 0, L_0_xx);
-    r.t2 = x*y;
-    const V t3 = 0.28209479177387814*hww_0;
-    const V L_0_xy = r.t2*t3;
+    const V L_0_xy = 0.28209479177387814*hB_0_xy;
     out.h(0, 0, 1, L_0_xy);
-    const V t4 = t3*z;
-    const V L_0_xz = t4*x;
+    const V L_0_xz = 0.28209479177387814*hB_0_xz;
     out.h(0, 0, 2, L_0_xz);
-    r.t5 = y*y;
-    const V L_0_yy = 0.28209479177387814*(hI_0 + hww_0*r.t5);
+    const V L_0_yy = 0.28209479177387814*hB_0_yy;
     out.h(0, 1, 1, L_0_yy);
-    const V L_0_yz = t4*y;
+    const V L_0_yz = 0.28209479177387814*hB_0_yz;
     out.h(0, 1, 2, L_0_yz);
-    r.t6 = z*z;
-    const V L_0_zz = 0.28209479177387814*(hI_0 + hww_0*r.t6);
+    const V L_0_zz = 0.28209479177387814*hB_0_zz;
     out.h(0, 2, 2, L_0_zz);
 }
 

@@ -16,10 +16,10 @@
 // Kernels of L = 2, operations per point (derive.opcount):
 //   light<2, float>: 14 mul, 5 add, 1 div, 0 sqrt, 0 trig
 //   light<2, double>: 14 mul, 5 add, 1 div, 0 sqrt, 0 trig
-//   light_grad<2, float>: 55 mul, 17 add, 2 div, 0 sqrt, 0 trig
-//   light_grad<2, double>: 55 mul, 17 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<2, float>: 229 mul, 97 add, 2 div, 0 sqrt, 0 trig
-//   light_hessian<2, double>: 229 mul, 97 add, 2 div, 0 sqrt, 0 trig
+//   light_grad<2, float>: 60 mul, 17 add, 2 div, 0 sqrt, 0 trig
+//   light_grad<2, double>: 60 mul, 17 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<2, float>: 255 mul, 106 add, 2 div, 0 sqrt, 0 trig
+//   light_hessian<2, double>: 255 mul, 106 add, 2 div, 0 sqrt, 0 trig
 #pragma once
 
 #include "shh_l01.hpp"
@@ -29,7 +29,7 @@ namespace shh::lighting::detail {
 // What degree 1 computes for later degrees.
 template <class V>
 struct State<1, V> : State<0, V> {
-    V P_2, q_2, Q_1_0, t10, t14, t17;
+    V P_2, q_2, Q_1_0, t0, t1, t2, t3, t4, t5;
 };
 
 // light, degree 1, float. Operations (derive.opcount): 12 mul, 3 add, 0 div, 0 sqrt, 0 trig.
@@ -78,7 +78,7 @@ inline SHH_DEGREE_value void degree(shh::detail::Degree<1>, shh::detail::Scalar<
     out.y(3, L_3);
 }
 
-// light_grad, degree 1, float. Operations (derive.opcount): 45 mul, 15 add, 0 div, 0 sqrt, 0 trig.
+// light_grad, degree 1, float. Operations (derive.opcount): 48 mul, 15 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -90,57 +90,51 @@ inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<f
     const V df_1 = -6.28318548f*r.alpha*r.slope;
     const V gw_1 = -df_1*r.inv_alpha*r.inv_d*r.rho;
     const V gy_1 = -f_1*r.inv_d;
+    const V gw_1_x = gw_1*x;
+    const V gw_1_y = gw_1*y;
+    const V gw_1_z = gw_1*z;
     // Y_1^-1
     const V Y_1 = -0.488602519f*y;
-    const V t1 = Y_1*x;
-    const V G_1_x = -t1;
-    const V t2 = Y_1*y;
-    const V G_1_y = -0.488602519f - t2;
-    const V t3 = Y_1*z;
-    const V G_1_z = -t3;
+    const V G_1_x = -Y_1*x;
+    const V G_1_y = -0.488602519f - Y_1*y;
+    const V G_1_z = -Y_1*z;
     // Y_1^0
     const V Y_2 = 0.488602519f*r.Q_1_0;
-    const V t4 = Y_2*x;
-    const V G_2_x = -t4;
-    const V t5 = Y_2*y;
-    const V G_2_y = -t5;
-    const V t6 = Y_2*z;
-    const V G_2_z = 0.488602519f - t6;
+    const V G_2_x = -Y_2*x;
+    const V G_2_y = -Y_2*y;
+    const V G_2_z = 0.488602519f - Y_2*z;
     // Y_1^1
     const V Y_3 = -0.488602519f*x;
-    const V t7 = Y_3*x;
-    const V G_3_x = -0.488602519f - t7;
-    const V t8 = Y_3*y;
-    const V G_3_y = -t8;
-    const V t9 = Y_3*z;
-    const V G_3_z = -t9;
+    const V G_3_x = -0.488602519f - Y_3*x;
+    const V G_3_y = -Y_3*y;
+    const V G_3_z = -Y_3*z;
     const V L_1 = Y_1*f_1;
     out.y(1, L_1);
-    const V L_1_x = G_1_x*gy_1 + gw_1*t1;
+    const V L_1_x = G_1_x*gy_1 + Y_1*gw_1_x;
     out.g(1, 0, L_1_x);
-    const V L_1_y = G_1_y*gy_1 + gw_1*t2;
+    const V L_1_y = G_1_y*gy_1 + Y_1*gw_1_y;
     out.g(1, 1, L_1_y);
-    const V L_1_z = G_1_z*gy_1 + gw_1*t3;
+    const V L_1_z = G_1_z*gy_1 + Y_1*gw_1_z;
     out.g(1, 2, L_1_z);
     const V L_2 = Y_2*f_1;
     out.y(2, L_2);
-    const V L_2_x = G_2_x*gy_1 + gw_1*t4;
+    const V L_2_x = G_2_x*gy_1 + Y_2*gw_1_x;
     out.g(2, 0, L_2_x);
-    const V L_2_y = G_2_y*gy_1 + gw_1*t5;
+    const V L_2_y = G_2_y*gy_1 + Y_2*gw_1_y;
     out.g(2, 1, L_2_y);
-    const V L_2_z = G_2_z*gy_1 + gw_1*t6;
+    const V L_2_z = G_2_z*gy_1 + Y_2*gw_1_z;
     out.g(2, 2, L_2_z);
     const V L_3 = Y_3*f_1;
     out.y(3, L_3);
-    const V L_3_x = G_3_x*gy_1 + gw_1*t7;
+    const V L_3_x = G_3_x*gy_1 + Y_3*gw_1_x;
     out.g(3, 0, L_3_x);
-    const V L_3_y = G_3_y*gy_1 + gw_1*t8;
+    const V L_3_y = G_3_y*gy_1 + Y_3*gw_1_y;
     out.g(3, 1, L_3_y);
-    const V L_3_z = G_3_z*gy_1 + gw_1*t9;
+    const V L_3_z = G_3_z*gy_1 + Y_3*gw_1_z;
     out.g(3, 2, L_3_z);
 }
 
-// light_grad, degree 1, double. Operations (derive.opcount): 45 mul, 15 add, 0 div, 0 sqrt, 0 trig.
+// light_grad, degree 1, double. Operations (derive.opcount): 48 mul, 15 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::grad>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -152,57 +146,51 @@ inline SHH_DEGREE_grad void degree(shh::detail::Degree<1>, shh::detail::Scalar<d
     const V df_1 = -6.2831853071795862*r.alpha*r.slope;
     const V gw_1 = -df_1*r.inv_alpha*r.inv_d*r.rho;
     const V gy_1 = -f_1*r.inv_d;
+    const V gw_1_x = gw_1*x;
+    const V gw_1_y = gw_1*y;
+    const V gw_1_z = gw_1*z;
     // Y_1^-1
     const V Y_1 = -0.48860251190291992*y;
-    const V t1 = Y_1*x;
-    const V G_1_x = -t1;
-    const V t2 = Y_1*y;
-    const V G_1_y = -0.48860251190291992 - t2;
-    const V t3 = Y_1*z;
-    const V G_1_z = -t3;
+    const V G_1_x = -Y_1*x;
+    const V G_1_y = -0.48860251190291992 - Y_1*y;
+    const V G_1_z = -Y_1*z;
     // Y_1^0
     const V Y_2 = 0.48860251190291992*r.Q_1_0;
-    const V t4 = Y_2*x;
-    const V G_2_x = -t4;
-    const V t5 = Y_2*y;
-    const V G_2_y = -t5;
-    const V t6 = Y_2*z;
-    const V G_2_z = 0.48860251190291992 - t6;
+    const V G_2_x = -Y_2*x;
+    const V G_2_y = -Y_2*y;
+    const V G_2_z = 0.48860251190291992 - Y_2*z;
     // Y_1^1
     const V Y_3 = -0.48860251190291992*x;
-    const V t7 = Y_3*x;
-    const V G_3_x = -0.48860251190291992 - t7;
-    const V t8 = Y_3*y;
-    const V G_3_y = -t8;
-    const V t9 = Y_3*z;
-    const V G_3_z = -t9;
+    const V G_3_x = -0.48860251190291992 - Y_3*x;
+    const V G_3_y = -Y_3*y;
+    const V G_3_z = -Y_3*z;
     const V L_1 = Y_1*f_1;
     out.y(1, L_1);
-    const V L_1_x = G_1_x*gy_1 + gw_1*t1;
+    const V L_1_x = G_1_x*gy_1 + Y_1*gw_1_x;
     out.g(1, 0, L_1_x);
-    const V L_1_y = G_1_y*gy_1 + gw_1*t2;
+    const V L_1_y = G_1_y*gy_1 + Y_1*gw_1_y;
     out.g(1, 1, L_1_y);
-    const V L_1_z = G_1_z*gy_1 + gw_1*t3;
+    const V L_1_z = G_1_z*gy_1 + Y_1*gw_1_z;
     out.g(1, 2, L_1_z);
     const V L_2 = Y_2*f_1;
     out.y(2, L_2);
-    const V L_2_x = G_2_x*gy_1 + gw_1*t4;
+    const V L_2_x = G_2_x*gy_1 + Y_2*gw_1_x;
     out.g(2, 0, L_2_x);
-    const V L_2_y = G_2_y*gy_1 + gw_1*t5;
+    const V L_2_y = G_2_y*gy_1 + Y_2*gw_1_y;
     out.g(2, 1, L_2_y);
-    const V L_2_z = G_2_z*gy_1 + gw_1*t6;
+    const V L_2_z = G_2_z*gy_1 + Y_2*gw_1_z;
     out.g(2, 2, L_2_z);
     const V L_3 = Y_3*f_1;
     out.y(3, L_3);
-    const V L_3_x = G_3_x*gy_1 + gw_1*t7;
+    const V L_3_x = G_3_x*gy_1 + Y_3*gw_1_x;
     out.g(3, 0, L_3_x);
-    const V L_3_y = G_3_y*gy_1 + gw_1*t8;
+    const V L_3_y = G_3_y*gy_1 + Y_3*gw_1_y;
     out.g(3, 1, L_3_y);
-    const V L_3_z = G_3_z*gy_1 + gw_1*t9;
+    const V L_3_z = G_3_z*gy_1 + Y_3*gw_1_z;
     out.g(3, 2, L_3_z);
 }
 
-// light_hessian, degree 1, float. Operations (derive.opcount): 187 mul, 91 add, 0 div, 0 sqrt, 0 trig.
+// light_hessian, degree 1, float. Operations (derive.opcount): 208 mul, 100 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<float>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -219,135 +207,123 @@ inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scala
     const V hww_1 = c3_1*r.inv_d*r.inv_d*r.rho*r.rho - 4.0f*df_1*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
     const V hwg_1 = df_1*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
     const V hh_1 = f_1*r.inv_d*r.inv_d;
+    const V gw_1_x = gw_1*x;
+    const V gw_1_y = gw_1*y;
+    const V gw_1_z = gw_1*z;
+    const V hwg_1_x = hwg_1*x;
+    const V hwg_1_y = hwg_1*y;
+    const V hwg_1_z = hwg_1*z;
+    const V hB_1_xx = hI_1 + hww_1*x*x;
+    const V hB_1_xy = hww_1*x*y;
+    const V hB_1_xz = hww_1*x*z;
+    const V hB_1_yy = hI_1 + hww_1*y*y;
+    const V hB_1_yz = hww_1*y*z;
+    const V hB_1_zz = hI_1 + hww_1*z*z;
     // Y_1^-1
     const V Y_1 = -0.488602519f*y;
-    const V t7 = Y_1*x;
-    const V G_1_x = -t7;
-    const V t8 = Y_1*y;
-    const V G_1_y = -0.488602519f - t8;
-    const V t9 = Y_1*z;
-    const V G_1_z = -t9;
-    r.t10 = 2.0f*x;
-    const V t11 = G_1_x*r.t10;
-    const V H_1_xx = Y_1*r.t1 - Y_1 - t11;
-    const V t12 = G_1_x*y + G_1_y*x;
-    const V H_1_xy = Y_1*x*y - t12;
-    const V t13 = G_1_x*z + G_1_z*x;
-    const V H_1_xz = Y_1*x*z - t13;
-    r.t14 = 2.0f*y;
-    const V t15 = G_1_y*r.t14;
-    const V H_1_yy = Y_1*r.t5 - Y_1 - t15;
-    const V t16 = G_1_y*z + G_1_z*y;
-    const V H_1_yz = Y_1*y*z - t16;
-    r.t17 = 2.0f*z;
-    const V t18 = G_1_z*r.t17;
-    const V H_1_zz = Y_1*r.t6 - Y_1 - t18;
+    const V G_1_x = -Y_1*x;
+    const V G_1_y = -0.488602519f - Y_1*y;
+    const V G_1_z = -Y_1*z;
+    r.t0 = 2.0f*x;
+    r.t1 = x*x;
+    const V H_1_xx = -G_1_x*r.t0 + Y_1*r.t1 - Y_1;
+    const V H_1_xy = -G_1_x*y - G_1_y*x + Y_1*x*y;
+    const V H_1_xz = -G_1_x*z - G_1_z*x + Y_1*x*z;
+    r.t2 = 2.0f*y;
+    r.t3 = y*y;
+    const V H_1_yy = -G_1_y*r.t2 + Y_1*r.t3 - Y_1;
+    const V H_1_yz = -G_1_y*z - G_1_z*y + Y_1*y*z;
+    r.t4 = 2.0f*z;
+    r.t5 = z*z;
+    const V H_1_zz = -G_1_z*r.t4 + Y_1*r.t5 - Y_1;
     // Y_1^0
     const V Y_2 = 0.488602519f*r.Q_1_0;
-    const V t19 = Y_2*x;
-    const V G_2_x = -t19;
-    const V t20 = Y_2*y;
-    const V G_2_y = -t20;
-    const V t21 = Y_2*z;
-    const V G_2_z = 0.488602519f - t21;
-    const V t22 = G_2_x*r.t10;
-    const V H_2_xx = Y_2*r.t1 - Y_2 - t22;
-    const V t23 = G_2_x*y + G_2_y*x;
-    const V H_2_xy = Y_2*x*y - t23;
-    const V t24 = G_2_x*z + G_2_z*x;
-    const V H_2_xz = Y_2*x*z - t24;
-    const V t25 = G_2_y*r.t14;
-    const V H_2_yy = Y_2*r.t5 - Y_2 - t25;
-    const V t26 = G_2_y*z + G_2_z*y;
-    const V H_2_yz = Y_2*y*z - t26;
-    const V t27 = G_2_z*r.t17;
-    const V H_2_zz = Y_2*r.t6 - Y_2 - t27;
+    const V G_2_x = -Y_2*x;
+    const V G_2_y = -Y_2*y;
+    const V G_2_z = 0.488602519f - Y_2*z;
+    const V H_2_xx = -G_2_x*r.t0 + Y_2*r.t1 - Y_2;
+    const V H_2_xy = -G_2_x*y - G_2_y*x + Y_2*x*y;
+    const V H_2_xz = -G_2_x*z - G_2_z*x + Y_2*x*z;
+    const V H_2_yy = -G_2_y*r.t2 + Y_2*r.t3 - Y_2;
+    const V H_2_yz = -G_2_y*z - G_2_z*y + Y_2*y*z;
+    const V H_2_zz = -G_2_z*r.t4 + Y_2*r.t5 - Y_2;
     // Y_1^1
     const V Y_3 = -0.488602519f*x;
-    const V t28 = Y_3*x;
-    const V G_3_x = -0.488602519f - t28;
-    const V t29 = Y_3*y;
-    const V G_3_y = -t29;
-    const V t30 = Y_3*z;
-    const V G_3_z = -t30;
-    const V t31 = G_3_x*r.t10;
-    const V H_3_xx = Y_3*r.t1 - Y_3 - t31;
-    const V t32 = G_3_x*y + G_3_y*x;
-    const V H_3_xy = Y_3*x*y - t32;
-    const V t33 = G_3_x*z + G_3_z*x;
-    const V H_3_xz = Y_3*x*z - t33;
-    const V t34 = G_3_y*r.t14;
-    const V H_3_yy = Y_3*r.t5 - Y_3 - t34;
-    const V t35 = G_3_y*z + G_3_z*y;
-    const V H_3_yz = Y_3*y*z - t35;
-    const V t36 = G_3_z*r.t17;
-    const V H_3_zz = Y_3*r.t6 - Y_3 - t36;
+    const V G_3_x = -0.488602519f - Y_3*x;
+    const V G_3_y = -Y_3*y;
+    const V G_3_z = -Y_3*z;
+    const V H_3_xx = -G_3_x*r.t0 + Y_3*r.t1 - Y_3;
+    const V H_3_xy = -G_3_x*y - G_3_y*x + Y_3*x*y;
+    const V H_3_xz = -G_3_x*z - G_3_z*x + Y_3*x*z;
+    const V H_3_yy = -G_3_y*r.t2 + Y_3*r.t3 - Y_3;
+    const V H_3_yz = -G_3_y*z - G_3_z*y + Y_3*y*z;
+    const V H_3_zz = -G_3_z*r.t4 + Y_3*r.t5 - Y_3;
     const V L_1 = Y_1*f_1;
     out.y(1, L_1);
-    const V L_1_x = G_1_x*gy_1 + gw_1*t7;
+    const V L_1_x = G_1_x*gy_1 + Y_1*gw_1_x;
     out.g(1, 0, L_1_x);
-    const V L_1_y = G_1_y*gy_1 + gw_1*t8;
+    const V L_1_y = G_1_y*gy_1 + Y_1*gw_1_y;
     out.g(1, 1, L_1_y);
-    const V L_1_z = G_1_z*gy_1 + gw_1*t9;
+    const V L_1_z = G_1_z*gy_1 + Y_1*gw_1_z;
     out.g(1, 2, L_1_z);
-    const V t37 = hI_1 + hww_1*r.t1;
-    const V L_1_xx = H_1_xx*hh_1 + Y_1*t37 + hwg_1*t11;
+    const V t6 = 2.0f*hwg_1_x;
+    const V L_1_xx = G_1_x*t6 + H_1_xx*hh_1 + Y_1*hB_1_xx;
     out.h(1, 0, 0, L_1_xx);
-    const V L_1_xy = H_1_xy*hh_1 + hwg_1*t12 + hww_1*t7*y;
+    const V L_1_xy = G_1_x*hwg_1_y + G_1_y*hwg_1_x + H_1_xy*hh_1 + Y_1*hB_1_xy;
     out.h(1, 0, 1, L_1_xy);
-    const V L_1_xz = H_1_xz*hh_1 + hwg_1*t13 + hww_1*t7*z;
+    const V L_1_xz = G_1_x*hwg_1_z + G_1_z*hwg_1_x + H_1_xz*hh_1 + Y_1*hB_1_xz;
     out.h(1, 0, 2, L_1_xz);
-    const V t38 = hI_1 + hww_1*r.t5;
-    const V L_1_yy = H_1_yy*hh_1 + Y_1*t38 + hwg_1*t15;
+    const V t7 = 2.0f*hwg_1_y;
+    const V L_1_yy = G_1_y*t7 + H_1_yy*hh_1 + Y_1*hB_1_yy;
     out.h(1, 1, 1, L_1_yy);
-    const V L_1_yz = H_1_yz*hh_1 + hwg_1*t16 + hww_1*t8*z;
+    const V L_1_yz = G_1_y*hwg_1_z + G_1_z*hwg_1_y + H_1_yz*hh_1 + Y_1*hB_1_yz;
     out.h(1, 1, 2, L_1_yz);
-    const V t39 = hI_1 + hww_1*r.t6;
-    const V L_1_zz = H_1_zz*hh_1 + Y_1*t39 + hwg_1*t18;
+    const V t8 = 2.0f*hwg_1_z;
+    const V L_1_zz = G_1_z*t8 + H_1_zz*hh_1 + Y_1*hB_1_zz;
     out.h(1, 2, 2, L_1_zz);
     const V L_2 = Y_2*f_1;
     out.y(2, L_2);
-    const V L_2_x = G_2_x*gy_1 + gw_1*t19;
+    const V L_2_x = G_2_x*gy_1 + Y_2*gw_1_x;
     out.g(2, 0, L_2_x);
-    const V L_2_y = G_2_y*gy_1 + gw_1*t20;
+    const V L_2_y = G_2_y*gy_1 + Y_2*gw_1_y;
     out.g(2, 1, L_2_y);
-    const V L_2_z = G_2_z*gy_1 + gw_1*t21;
+    const V L_2_z = G_2_z*gy_1 + Y_2*gw_1_z;
     out.g(2, 2, L_2_z);
-    const V L_2_xx = H_2_xx*hh_1 + Y_2*t37 + hwg_1*t22;
+    const V L_2_xx = G_2_x*t6 + H_2_xx*hh_1 + Y_2*hB_1_xx;
     out.h(2, 0, 0, L_2_xx);
-    const V L_2_xy = H_2_xy*hh_1 + hwg_1*t23 + hww_1*t19*y;
+    const V L_2_xy = G_2_x*hwg_1_y + G_2_y*hwg_1_x + H_2_xy*hh_1 + Y_2*hB_1_xy;
     out.h(2, 0, 1, L_2_xy);
-    const V L_2_xz = H_2_xz*hh_1 + hwg_1*t24 + hww_1*t19*z;
+    const V L_2_xz = G_2_x*hwg_1_z + G_2_z*hwg_1_x + H_2_xz*hh_1 + Y_2*hB_1_xz;
     out.h(2, 0, 2, L_2_xz);
-    const V L_2_yy = H_2_yy*hh_1 + Y_2*t38 + hwg_1*t25;
+    const V L_2_yy = G_2_y*t7 + H_2_yy*hh_1 + Y_2*hB_1_yy;
     out.h(2, 1, 1, L_2_yy);
-    const V L_2_yz = H_2_yz*hh_1 + hwg_1*t26 + hww_1*t20*z;
+    const V L_2_yz = G_2_y*hwg_1_z + G_2_z*hwg_1_y + H_2_yz*hh_1 + Y_2*hB_1_yz;
     out.h(2, 1, 2, L_2_yz);
-    const V L_2_zz = H_2_zz*hh_1 + Y_2*t39 + hwg_1*t27;
+    const V L_2_zz = G_2_z*t8 + H_2_zz*hh_1 + Y_2*hB_1_zz;
     out.h(2, 2, 2, L_2_zz);
     const V L_3 = Y_3*f_1;
     out.y(3, L_3);
-    const V L_3_x = G_3_x*gy_1 + gw_1*t28;
+    const V L_3_x = G_3_x*gy_1 + Y_3*gw_1_x;
     out.g(3, 0, L_3_x);
-    const V L_3_y = G_3_y*gy_1 + gw_1*t29;
+    const V L_3_y = G_3_y*gy_1 + Y_3*gw_1_y;
     out.g(3, 1, L_3_y);
-    const V L_3_z = G_3_z*gy_1 + gw_1*t30;
+    const V L_3_z = G_3_z*gy_1 + Y_3*gw_1_z;
     out.g(3, 2, L_3_z);
-    const V L_3_xx = H_3_xx*hh_1 + Y_3*t37 + hwg_1*t31;
+    const V L_3_xx = G_3_x*t6 + H_3_xx*hh_1 + Y_3*hB_1_xx;
     out.h(3, 0, 0, L_3_xx);
-    const V L_3_xy = H_3_xy*hh_1 + hwg_1*t32 + hww_1*t28*y;
+    const V L_3_xy = G_3_x*hwg_1_y + G_3_y*hwg_1_x + H_3_xy*hh_1 + Y_3*hB_1_xy;
     out.h(3, 0, 1, L_3_xy);
-    const V L_3_xz = H_3_xz*hh_1 + hwg_1*t33 + hww_1*t28*z;
+    const V L_3_xz = G_3_x*hwg_1_z + G_3_z*hwg_1_x + H_3_xz*hh_1 + Y_3*hB_1_xz;
     out.h(3, 0, 2, L_3_xz);
-    const V L_3_yy = H_3_yy*hh_1 + Y_3*t38 + hwg_1*t34;
+    const V L_3_yy = G_3_y*t7 + H_3_yy*hh_1 + Y_3*hB_1_yy;
     out.h(3, 1, 1, L_3_yy);
-    const V L_3_yz = H_3_yz*hh_1 + hwg_1*t35 + hww_1*t29*z;
+    const V L_3_yz = G_3_y*hwg_1_z + G_3_z*hwg_1_y + H_3_yz*hh_1 + Y_3*hB_1_yz;
     out.h(3, 1, 2, L_3_yz);
-    const V L_3_zz = H_3_zz*hh_1 + Y_3*t39 + hwg_1*t36;
+    const V L_3_zz = G_3_z*t8 + H_3_zz*hh_1 + Y_3*hB_1_zz;
     out.h(3, 2, 2, L_3_zz);
 }
 
-// light_hessian, degree 1, double. Operations (derive.opcount): 187 mul, 91 add, 0 div, 0 sqrt, 0 trig.
+// light_hessian, degree 1, double. Operations (derive.opcount): 208 mul, 100 add, 0 div, 0 sqrt, 0 trig.
 template <class V, int s, class Out>
 inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scalar<double>,
                                      shh::detail::At<Level::hessian>, [[maybe_unused]] V x, [[maybe_unused]] V y,
@@ -364,131 +340,119 @@ inline SHH_DEGREE_hessian void degree(shh::detail::Degree<1>, shh::detail::Scala
     const V hww_1 = c3_1*r.inv_d*r.inv_d*r.rho*r.rho - 4.0*df_1*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
     const V hwg_1 = df_1*r.inv_alpha*r.inv_d*r.inv_d*r.rho;
     const V hh_1 = f_1*r.inv_d*r.inv_d;
+    const V gw_1_x = gw_1*x;
+    const V gw_1_y = gw_1*y;
+    const V gw_1_z = gw_1*z;
+    const V hwg_1_x = hwg_1*x;
+    const V hwg_1_y = hwg_1*y;
+    const V hwg_1_z = hwg_1*z;
+    const V hB_1_xx = hI_1 + hww_1*x*x;
+    const V hB_1_xy = hww_1*x*y;
+    const V hB_1_xz = hww_1*x*z;
+    const V hB_1_yy = hI_1 + hww_1*y*y;
+    const V hB_1_yz = hww_1*y*z;
+    const V hB_1_zz = hI_1 + hww_1*z*z;
     // Y_1^-1
     const V Y_1 = -0.48860251190291992*y;
-    const V t7 = Y_1*x;
-    const V G_1_x = -t7;
-    const V t8 = Y_1*y;
-    const V G_1_y = -0.48860251190291992 - t8;
-    const V t9 = Y_1*z;
-    const V G_1_z = -t9;
-    r.t10 = 2.0*x;
-    const V t11 = G_1_x*r.t10;
-    const V H_1_xx = Y_1*r.t1 - Y_1 - t11;
-    const V t12 = G_1_x*y + G_1_y*x;
-    const V H_1_xy = Y_1*x*y - t12;
-    const V t13 = G_1_x*z + G_1_z*x;
-    const V H_1_xz = Y_1*x*z - t13;
-    r.t14 = 2.0*y;
-    const V t15 = G_1_y*r.t14;
-    const V H_1_yy = Y_1*r.t5 - Y_1 - t15;
-    const V t16 = G_1_y*z + G_1_z*y;
-    const V H_1_yz = Y_1*y*z - t16;
-    r.t17 = 2.0*z;
-    const V t18 = G_1_z*r.t17;
-    const V H_1_zz = Y_1*r.t6 - Y_1 - t18;
+    const V G_1_x = -Y_1*x;
+    const V G_1_y = -0.48860251190291992 - Y_1*y;
+    const V G_1_z = -Y_1*z;
+    r.t0 = 2.0*x;
+    r.t1 = x*x;
+    const V H_1_xx = -G_1_x*r.t0 + Y_1*r.t1 - Y_1;
+    const V H_1_xy = -G_1_x*y - G_1_y*x + Y_1*x*y;
+    const V H_1_xz = -G_1_x*z - G_1_z*x + Y_1*x*z;
+    r.t2 = 2.0*y;
+    r.t3 = y*y;
+    const V H_1_yy = -G_1_y*r.t2 + Y_1*r.t3 - Y_1;
+    const V H_1_yz = -G_1_y*z - G_1_z*y + Y_1*y*z;
+    r.t4 = 2.0*z;
+    r.t5 = z*z;
+    const V H_1_zz = -G_1_z*r.t4 + Y_1*r.t5 - Y_1;
     // Y_1^0
     const V Y_2 = 0.48860251190291992*r.Q_1_0;
-    const V t19 = Y_2*x;
-    const V G_2_x = -t19;
-    const V t20 = Y_2*y;
-    const V G_2_y = -t20;
-    const V t21 = Y_2*z;
-    const V G_2_z = 0.48860251190291992 - t21;
-    const V t22 = G_2_x*r.t10;
-    const V H_2_xx = Y_2*r.t1 - Y_2 - t22;
-    const V t23 = G_2_x*y + G_2_y*x;
-    const V H_2_xy = Y_2*x*y - t23;
-    const V t24 = G_2_x*z + G_2_z*x;
-    const V H_2_xz = Y_2*x*z - t24;
-    const V t25 = G_2_y*r.t14;
-    const V H_2_yy = Y_2*r.t5 - Y_2 - t25;
-    const V t26 = G_2_y*z + G_2_z*y;
-    const V H_2_yz = Y_2*y*z - t26;
-    const V t27 = G_2_z*r.t17;
-    const V H_2_zz = Y_2*r.t6 - Y_2 - t27;
+    const V G_2_x = -Y_2*x;
+    const V G_2_y = -Y_2*y;
+    const V G_2_z = 0.48860251190291992 - Y_2*z;
+    const V H_2_xx = -G_2_x*r.t0 + Y_2*r.t1 - Y_2;
+    const V H_2_xy = -G_2_x*y - G_2_y*x + Y_2*x*y;
+    const V H_2_xz = -G_2_x*z - G_2_z*x + Y_2*x*z;
+    const V H_2_yy = -G_2_y*r.t2 + Y_2*r.t3 - Y_2;
+    const V H_2_yz = -G_2_y*z - G_2_z*y + Y_2*y*z;
+    const V H_2_zz = -G_2_z*r.t4 + Y_2*r.t5 - Y_2;
     // Y_1^1
     const V Y_3 = -0.48860251190291992*x;
-    const V t28 = Y_3*x;
-    const V G_3_x = -0.48860251190291992 - t28;
-    const V t29 = Y_3*y;
-    const V G_3_y = -t29;
-    const V t30 = Y_3*z;
-    const V G_3_z = -t30;
-    const V t31 = G_3_x*r.t10;
-    const V H_3_xx = Y_3*r.t1 - Y_3 - t31;
-    const V t32 = G_3_x*y + G_3_y*x;
-    const V H_3_xy = Y_3*x*y - t32;
-    const V t33 = G_3_x*z + G_3_z*x;
-    const V H_3_xz = Y_3*x*z - t33;
-    const V t34 = G_3_y*r.t14;
-    const V H_3_yy = Y_3*r.t5 - Y_3 - t34;
-    const V t35 = G_3_y*z + G_3_z*y;
-    const V H_3_yz = Y_3*y*z - t35;
-    const V t36 = G_3_z*r.t17;
-    const V H_3_zz = Y_3*r.t6 - Y_3 - t36;
+    const V G_3_x = -0.48860251190291992 - Y_3*x;
+    const V G_3_y = -Y_3*y;
+    const V G_3_z = -Y_3*z;
+    const V H_3_xx = -G_3_x*r.t0 + Y_3*r.t1 - Y_3;
+    const V H_3_xy = -G_3_x*y - G_3_y*x + Y_3*x*y;
+    const V H_3_xz = -G_3_x*z - G_3_z*x + Y_3*x*z;
+    const V H_3_yy = -G_3_y*r.t2 + Y_3*r.t3 - Y_3;
+    const V H_3_yz = -G_3_y*z - G_3_z*y + Y_3*y*z;
+    const V H_3_zz = -G_3_z*r.t4 + Y_3*r.t5 - Y_3;
     const V L_1 = Y_1*f_1;
     out.y(1, L_1);
-    const V L_1_x = G_1_x*gy_1 + gw_1*t7;
+    const V L_1_x = G_1_x*gy_1 + Y_1*gw_1_x;
     out.g(1, 0, L_1_x);
-    const V L_1_y = G_1_y*gy_1 + gw_1*t8;
+    const V L_1_y = G_1_y*gy_1 + Y_1*gw_1_y;
     out.g(1, 1, L_1_y);
-    const V L_1_z = G_1_z*gy_1 + gw_1*t9;
+    const V L_1_z = G_1_z*gy_1 + Y_1*gw_1_z;
     out.g(1, 2, L_1_z);
-    const V t37 = hI_1 + hww_1*r.t1;
-    const V L_1_xx = H_1_xx*hh_1 + Y_1*t37 + hwg_1*t11;
+    const V t6 = 2.0*hwg_1_x;
+    const V L_1_xx = G_1_x*t6 + H_1_xx*hh_1 + Y_1*hB_1_xx;
     out.h(1, 0, 0, L_1_xx);
-    const V L_1_xy = H_1_xy*hh_1 + hwg_1*t12 + hww_1*t7*y;
+    const V L_1_xy = G_1_x*hwg_1_y + G_1_y*hwg_1_x + H_1_xy*hh_1 + Y_1*hB_1_xy;
     out.h(1, 0, 1, L_1_xy);
-    const V L_1_xz = H_1_xz*hh_1 + hwg_1*t13 + hww_1*t7*z;
+    const V L_1_xz = G_1_x*hwg_1_z + G_1_z*hwg_1_x + H_1_xz*hh_1 + Y_1*hB_1_xz;
     out.h(1, 0, 2, L_1_xz);
-    const V t38 = hI_1 + hww_1*r.t5;
-    const V L_1_yy = H_1_yy*hh_1 + Y_1*t38 + hwg_1*t15;
+    const V t7 = 2.0*hwg_1_y;
+    const V L_1_yy = G_1_y*t7 + H_1_yy*hh_1 + Y_1*hB_1_yy;
     out.h(1, 1, 1, L_1_yy);
-    const V L_1_yz = H_1_yz*hh_1 + hwg_1*t16 + hww_1*t8*z;
+    const V L_1_yz = G_1_y*hwg_1_z + G_1_z*hwg_1_y + H_1_yz*hh_1 + Y_1*hB_1_yz;
     out.h(1, 1, 2, L_1_yz);
-    const V t39 = hI_1 + hww_1*r.t6;
-    const V L_1_zz = H_1_zz*hh_1 + Y_1*t39 + hwg_1*t18;
+    const V t8 = 2.0*hwg_1_z;
+    const V L_1_zz = G_1_z*t8 + H_1_zz*hh_1 + Y_1*hB_1_zz;
     out.h(1, 2, 2, L_1_zz);
     const V L_2 = Y_2*f_1;
     out.y(2, L_2);
-    const V L_2_x = G_2_x*gy_1 + gw_1*t19;
+    const V L_2_x = G_2_x*gy_1 + Y_2*gw_1_x;
     out.g(2, 0, L_2_x);
-    const V L_2_y = G_2_y*gy_1 + gw_1*t20;
+    const V L_2_y = G_2_y*gy_1 + Y_2*gw_1_y;
     out.g(2, 1, L_2_y);
-    const V L_2_z = G_2_z*gy_1 + gw_1*t21;
+    const V L_2_z = G_2_z*gy_1 + Y_2*gw_1_z;
     out.g(2, 2, L_2_z);
-    const V L_2_xx = H_2_xx*hh_1 + Y_2*t37 + hwg_1*t22;
+    const V L_2_xx = G_2_x*t6 + H_2_xx*hh_1 + Y_2*hB_1_xx;
     out.h(2, 0, 0, L_2_xx);
-    const V L_2_xy = H_2_xy*hh_1 + hwg_1*t23 + hww_1*t19*y;
+    const V L_2_xy = G_2_x*hwg_1_y + G_2_y*hwg_1_x + H_2_xy*hh_1 + Y_2*hB_1_xy;
     out.h(2, 0, 1, L_2_xy);
-    const V L_2_xz = H_2_xz*hh_1 + hwg_1*t24 + hww_1*t19*z;
+    const V L_2_xz = G_2_x*hwg_1_z + G_2_z*hwg_1_x + H_2_xz*hh_1 + Y_2*hB_1_xz;
     out.h(2, 0, 2, L_2_xz);
-    const V L_2_yy = H_2_yy*hh_1 + Y_2*t38 + hwg_1*t25;
+    const V L_2_yy = G_2_y*t7 + H_2_yy*hh_1 + Y_2*hB_1_yy;
     out.h(2, 1, 1, L_2_yy);
-    const V L_2_yz = H_2_yz*hh_1 + hwg_1*t26 + hww_1*t20*z;
+    const V L_2_yz = G_2_y*hwg_1_z + G_2_z*hwg_1_y + H_2_yz*hh_1 + Y_2*hB_1_yz;
     out.h(2, 1, 2, L_2_yz);
-    const V L_2_zz = H_2_zz*hh_1 + Y_2*t39 + hwg_1*t27;
+    const V L_2_zz = G_2_z*t8 + H_2_zz*hh_1 + Y_2*hB_1_zz;
     out.h(2, 2, 2, L_2_zz);
     const V L_3 = Y_3*f_1;
     out.y(3, L_3);
-    const V L_3_x = G_3_x*gy_1 + gw_1*t28;
+    const V L_3_x = G_3_x*gy_1 + Y_3*gw_1_x;
     out.g(3, 0, L_3_x);
-    const V L_3_y = G_3_y*gy_1 + gw_1*t29;
+    const V L_3_y = G_3_y*gy_1 + Y_3*gw_1_y;
     out.g(3, 1, L_3_y);
-    const V L_3_z = G_3_z*gy_1 + gw_1*t30;
+    const V L_3_z = G_3_z*gy_1 + Y_3*gw_1_z;
     out.g(3, 2, L_3_z);
-    const V L_3_xx = H_3_xx*hh_1 + Y_3*t37 + hwg_1*t31;
+    const V L_3_xx = G_3_x*t6 + H_3_xx*hh_1 + Y_3*hB_1_xx;
     out.h(3, 0, 0, L_3_xx);
-    const V L_3_xy = H_3_xy*hh_1 + hwg_1*t32 + hww_1*t28*y;
+    const V L_3_xy = G_3_x*hwg_1_y + G_3_y*hwg_1_x + H_3_xy*hh_1 + Y_3*hB_1_xy;
     out.h(3, 0, 1, L_3_xy);
-    const V L_3_xz = H_3_xz*hh_1 + hwg_1*t33 + hww_1*t28*z;
+    const V L_3_xz = G_3_x*hwg_1_z + G_3_z*hwg_1_x + H_3_xz*hh_1 + Y_3*hB_1_xz;
     out.h(3, 0, 2, L_3_xz);
-    const V L_3_yy = H_3_yy*hh_1 + Y_3*t38 + hwg_1*t34;
+    const V L_3_yy = G_3_y*t7 + H_3_yy*hh_1 + Y_3*hB_1_yy;
     out.h(3, 1, 1, L_3_yy);
-    const V L_3_yz = H_3_yz*hh_1 + hwg_1*t35 + hww_1*t29*z;
+    const V L_3_yz = G_3_y*hwg_1_z + G_3_z*hwg_1_y + H_3_yz*hh_1 + Y_3*hB_1_yz;
     out.h(3, 1, 2, L_3_yz);
-    const V L_3_zz = H_3_zz*hh_1 + Y_3*t39 + hwg_1*t36;
+    const V L_3_zz = G_3_z*t8 + H_3_zz*hh_1 + Y_3*hB_1_zz;
     out.h(3, 2, 2, L_3_zz);
 }
 

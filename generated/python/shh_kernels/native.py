@@ -301,7 +301,7 @@ def light_sum(points, centers, radii, radiance, bands, level="value", form="full
     hess (n, 3, L*L, 3, 3) for ``form`` "full", (..., 6) "packed" (xx xy xz yy yz zz), (..., 3)
     "diagonal" (xx yy zz). ``active`` (n, m) bool selects the (point, light) pairs summed (None:
     all). ``clearance`` (m,) and ``support`` (n,) add guard shells (shh_lighting.hpp: a pair closer
-    than max(floor r, min(clearance, support)) takes the light as seen from that distance).
+    than min(clearance, max(floor r, support)) takes the light as seen from that distance).
     Double precision; the generated C++ lighting kernel (shh::light_sum, shh_lighting.hpp).
     Without shells, a point inside or on an included light is a ValueError naming it."""
     if not available():

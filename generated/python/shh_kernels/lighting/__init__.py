@@ -19,7 +19,7 @@ without cancellation (d^2 - r^2 near the surface by error-free transformations, 
 sums the pairs.
 
 Guard shells (``clearance``, per light; ``support``, per point; ``floor``): a pair closer than
-R = max(floor r, min(clearance_j, support_p)) takes the light as seen from distance R in the actual
+R = min(clearance_j, max(floor r, support_p)) takes the light as seen from distance R in the actual
 direction, f_l(R) Y_l^m(w(x)) (the zonal factor frozen), with that field's derivatives; a point at
 the centre takes the direction +z.  Without shells, a pair with the point inside or on the light is
 left out and counted (``bad``; ``first_bad`` = p * n_lights + j of the first, or -1).
@@ -123,7 +123,7 @@ def pair_inputs(x, y, r, clearance=None, support=None, floor=1.25):
         qz[near] = gap_squared(x[near], y[near], r[near])
     ok = qz > 0
     if clearance is not None:
-        shell = np.maximum(floor * r, np.minimum(clearance, np.inf if support is None else support))
+        shell = np.minimum(clearance, np.maximum(floor * r, np.inf if support is None else support))
         inside = s < shell * shell
         sz[inside] = shell[inside] ** 2
         qz[inside] = sz[inside] - r2[inside]

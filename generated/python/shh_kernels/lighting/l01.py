@@ -31,7 +31,7 @@ def light(x, y, z, inv_d, rho, alpha, slope, out):
 
 
 def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
-    """Grad level. Operations per pair (derive.opcount): 10 mul, 2 add, 2 div, 0 sqrt, 0 trig."""
+    """Grad level. Operations per pair (derive.opcount): 12 mul, 2 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
@@ -39,24 +39,26 @@ def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
     df_0 = -6.2831853071795862*slope
     gw_0 = -df_0*inv_alpha*inv_d*rho
     del df_0, inv_alpha
+    gw_0_x = gw_0*x
+    gw_0_y = gw_0*y
+    gw_0_z = gw_0*z
+    del gw_0
     L_0 = 0.28209479177387814*f_0
     out.y(0, L_0)
     del L_0, f_0
-    t0 = 0.28209479177387814*gw_0
-    del gw_0
-    L_0_x = t0*x
+    L_0_x = 0.28209479177387814*gw_0_x
     out.g(0, 0, L_0_x)
-    del L_0_x
-    L_0_y = t0*y
+    del L_0_x, gw_0_x
+    L_0_y = 0.28209479177387814*gw_0_y
     out.g(0, 1, L_0_y)
-    del L_0_y
-    L_0_z = t0*z
+    del L_0_y, gw_0_y
+    L_0_z = 0.28209479177387814*gw_0_z
     out.g(0, 2, L_0_z)
-    del L_0_z, t0
+    del L_0_z, gw_0_z
 
 
 def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
-    """Hessian level. Operations per pair (derive.opcount): 42 mul, 6 add, 2 div, 0 sqrt, 0 trig."""
+    """Hessian level. Operations per pair (derive.opcount): 47 mul, 6 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
@@ -67,42 +69,44 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hI_0 = df_0*inv_alpha*inv_d*inv_d*rho
     hww_0 = c3_0*inv_d*inv_d*rho*rho - 4.0*df_0*inv_alpha*inv_d*inv_d*rho
     del c3_0, df_0, inv_alpha
+    gw_0_x = gw_0*x
+    gw_0_y = gw_0*y
+    gw_0_z = gw_0*z
+    del gw_0
+    hB_0_xx = hI_0 + hww_0*x*x
+    hB_0_xy = hww_0*x*y
+    hB_0_xz = hww_0*x*z
+    hB_0_yy = hI_0 + hww_0*y*y
+    hB_0_yz = hww_0*y*z
+    hB_0_zz = hI_0 + hww_0*z*z
+    del hI_0, hww_0
     L_0 = 0.28209479177387814*f_0
     out.y(0, L_0)
     del L_0, f_0
-    t0 = 0.28209479177387814*gw_0
-    del gw_0
-    L_0_x = t0*x
+    L_0_x = 0.28209479177387814*gw_0_x
     out.g(0, 0, L_0_x)
-    del L_0_x
-    L_0_y = t0*y
+    del L_0_x, gw_0_x
+    L_0_y = 0.28209479177387814*gw_0_y
     out.g(0, 1, L_0_y)
-    del L_0_y
-    L_0_z = t0*z
+    del L_0_y, gw_0_y
+    L_0_z = 0.28209479177387814*gw_0_z
     out.g(0, 2, L_0_z)
-    del L_0_z, t0
-    t1 = x*x
-    L_0_xx = 0.28209479177387814*(hI_0 + hww_0*t1)
+    del L_0_z, gw_0_z
+    L_0_xx = 0.28209479177387814*hB_0_xx
     out.h(0, 0, 0, L_0_xx)
-    del L_0_xx, t1
-    t2 = x*y
-    t3 = 0.28209479177387814*hww_0
-    L_0_xy = t2*t3
+    del L_0_xx, hB_0_xx
+    L_0_xy = 0.28209479177387814*hB_0_xy
     out.h(0, 0, 1, L_0_xy)
-    del L_0_xy, t2
-    t4 = t3*z
-    del t3
-    L_0_xz = t4*x
+    del L_0_xy, hB_0_xy
+    L_0_xz = 0.28209479177387814*hB_0_xz
     out.h(0, 0, 2, L_0_xz)
-    del L_0_xz
-    t5 = y*y
-    L_0_yy = 0.28209479177387814*(hI_0 + hww_0*t5)
+    del L_0_xz, hB_0_xz
+    L_0_yy = 0.28209479177387814*hB_0_yy
     out.h(0, 1, 1, L_0_yy)
-    del L_0_yy, t5
-    L_0_yz = t4*y
+    del L_0_yy, hB_0_yy
+    L_0_yz = 0.28209479177387814*hB_0_yz
     out.h(0, 1, 2, L_0_yz)
-    del L_0_yz, t4
-    t6 = z*z
-    L_0_zz = 0.28209479177387814*(hI_0 + hww_0*t6)
+    del L_0_yz, hB_0_yz
+    L_0_zz = 0.28209479177387814*hB_0_zz
     out.h(0, 2, 2, L_0_zz)
-    del L_0_zz, hI_0, hww_0, t6
+    del L_0_zz, hB_0_zz

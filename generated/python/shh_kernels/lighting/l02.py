@@ -52,27 +52,29 @@ def light(x, y, z, inv_d, rho, alpha, slope, out):
 
 
 def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
-    """Grad level. Operations per pair (derive.opcount): 55 mul, 17 add, 2 div, 0 sqrt, 0 trig."""
+    """Grad level. Operations per pair (derive.opcount): 60 mul, 17 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
     df_0 = -6.2831853071795862*slope
     gw_0 = -df_0*inv_alpha*inv_d*rho
     del df_0
+    gw_0_x = gw_0*x
+    gw_0_y = gw_0*y
+    gw_0_z = gw_0*z
+    del gw_0
     L_0 = 0.28209479177387814*f_0
     out.y(0, L_0)
     del L_0, f_0
-    t0 = 0.28209479177387814*gw_0
-    del gw_0
-    L_0_x = t0*x
+    L_0_x = 0.28209479177387814*gw_0_x
     out.g(0, 0, L_0_x)
-    del L_0_x
-    L_0_y = t0*y
+    del L_0_x, gw_0_x
+    L_0_y = 0.28209479177387814*gw_0_y
     out.g(0, 1, L_0_y)
-    del L_0_y
-    L_0_z = t0*z
+    del L_0_y, gw_0_y
+    L_0_z = 0.28209479177387814*gw_0_z
     out.g(0, 2, L_0_z)
-    del L_0_z, t0
+    del L_0_z, gw_0_z
     P_2 = 1.5*alpha*alpha - 0.5
     q_2 = 1.5*alpha*one_minus_alpha + 1.5*one_minus_alpha
     del one_minus_alpha
@@ -83,71 +85,66 @@ def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
     gw_1 = -df_1*inv_alpha*inv_d*rho
     del df_1, inv_alpha
     gy_1 = -f_1*inv_d
+    gw_1_x = gw_1*x
+    gw_1_y = gw_1*y
+    gw_1_z = gw_1*z
+    del gw_1
     # Y_1^-1
     Y_1 = -0.48860251190291992*y
-    t1 = Y_1*x
-    G_1_x = -t1
-    t2 = Y_1*y
-    G_1_y = -0.48860251190291992 - t2
-    t3 = Y_1*z
-    G_1_z = -t3
+    G_1_x = -Y_1*x
+    G_1_y = -0.48860251190291992 - Y_1*y
+    G_1_z = -Y_1*z
     # Y_1^0
     Y_2 = 0.48860251190291992*Q_1_0
     del Q_1_0
-    t4 = Y_2*x
-    G_2_x = -t4
-    t5 = Y_2*y
-    G_2_y = -t5
-    t6 = Y_2*z
-    G_2_z = 0.48860251190291992 - t6
+    G_2_x = -Y_2*x
+    G_2_y = -Y_2*y
+    G_2_z = 0.48860251190291992 - Y_2*z
     # Y_1^1
     Y_3 = -0.48860251190291992*x
-    t7 = Y_3*x
-    G_3_x = -0.48860251190291992 - t7
-    t8 = Y_3*y
-    G_3_y = -t8
-    t9 = Y_3*z
-    G_3_z = -t9
+    G_3_x = -0.48860251190291992 - Y_3*x
+    G_3_y = -Y_3*y
+    G_3_z = -Y_3*z
     L_1 = Y_1*f_1
     out.y(1, L_1)
-    del L_1, Y_1
-    L_1_x = G_1_x*gy_1 + gw_1*t1
+    del L_1
+    L_1_x = G_1_x*gy_1 + Y_1*gw_1_x
     out.g(1, 0, L_1_x)
-    del G_1_x, L_1_x, t1
-    L_1_y = G_1_y*gy_1 + gw_1*t2
+    del G_1_x, L_1_x
+    L_1_y = G_1_y*gy_1 + Y_1*gw_1_y
     out.g(1, 1, L_1_y)
-    del G_1_y, L_1_y, t2
-    L_1_z = G_1_z*gy_1 + gw_1*t3
+    del G_1_y, L_1_y
+    L_1_z = G_1_z*gy_1 + Y_1*gw_1_z
     out.g(1, 2, L_1_z)
-    del G_1_z, L_1_z, t3
+    del G_1_z, L_1_z, Y_1
     L_2 = Y_2*f_1
     out.y(2, L_2)
-    del L_2, Y_2
-    L_2_x = G_2_x*gy_1 + gw_1*t4
+    del L_2
+    L_2_x = G_2_x*gy_1 + Y_2*gw_1_x
     out.g(2, 0, L_2_x)
-    del G_2_x, L_2_x, t4
-    L_2_y = G_2_y*gy_1 + gw_1*t5
+    del G_2_x, L_2_x
+    L_2_y = G_2_y*gy_1 + Y_2*gw_1_y
     out.g(2, 1, L_2_y)
-    del G_2_y, L_2_y, t5
-    L_2_z = G_2_z*gy_1 + gw_1*t6
+    del G_2_y, L_2_y
+    L_2_z = G_2_z*gy_1 + Y_2*gw_1_z
     out.g(2, 2, L_2_z)
-    del G_2_z, L_2_z, t6
+    del G_2_z, L_2_z, Y_2
     L_3 = Y_3*f_1
     out.y(3, L_3)
-    del L_3, Y_3, f_1
-    L_3_x = G_3_x*gy_1 + gw_1*t7
+    del L_3, f_1
+    L_3_x = G_3_x*gy_1 + Y_3*gw_1_x
     out.g(3, 0, L_3_x)
-    del G_3_x, L_3_x, t7
-    L_3_y = G_3_y*gy_1 + gw_1*t8
+    del G_3_x, L_3_x, gw_1_x
+    L_3_y = G_3_y*gy_1 + Y_3*gw_1_y
     out.g(3, 1, L_3_y)
-    del G_3_y, L_3_y, t8
-    L_3_z = G_3_z*gy_1 + gw_1*t9
+    del G_3_y, L_3_y, gw_1_y
+    L_3_z = G_3_z*gy_1 + Y_3*gw_1_z
     out.g(3, 2, L_3_z)
-    del G_3_z, L_3_z, gw_1, gy_1, t9
+    del G_3_z, L_3_z, Y_3, gw_1_z, gy_1
 
 
 def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
-    """Hessian level. Operations per pair (derive.opcount): 229 mul, 97 add, 2 div, 0 sqrt, 0 trig."""
+    """Hessian level. Operations per pair (derive.opcount): 255 mul, 106 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
@@ -157,45 +154,47 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hI_0 = df_0*inv_alpha*inv_d*inv_d*rho
     hww_0 = c3_0*inv_d*inv_d*rho*rho - 4.0*df_0*inv_alpha*inv_d*inv_d*rho
     del c3_0, df_0
+    gw_0_x = gw_0*x
+    gw_0_y = gw_0*y
+    gw_0_z = gw_0*z
+    del gw_0
+    hB_0_xx = hI_0 + hww_0*x*x
+    hB_0_xy = hww_0*x*y
+    hB_0_xz = hww_0*x*z
+    hB_0_yy = hI_0 + hww_0*y*y
+    hB_0_yz = hww_0*y*z
+    hB_0_zz = hI_0 + hww_0*z*z
+    del hI_0, hww_0
     L_0 = 0.28209479177387814*f_0
     out.y(0, L_0)
     del L_0, f_0
-    t0 = 0.28209479177387814*gw_0
-    del gw_0
-    L_0_x = t0*x
+    L_0_x = 0.28209479177387814*gw_0_x
     out.g(0, 0, L_0_x)
-    del L_0_x
-    L_0_y = t0*y
+    del L_0_x, gw_0_x
+    L_0_y = 0.28209479177387814*gw_0_y
     out.g(0, 1, L_0_y)
-    del L_0_y
-    L_0_z = t0*z
+    del L_0_y, gw_0_y
+    L_0_z = 0.28209479177387814*gw_0_z
     out.g(0, 2, L_0_z)
-    del L_0_z, t0
-    t1 = x*x
-    L_0_xx = 0.28209479177387814*(hI_0 + hww_0*t1)
+    del L_0_z, gw_0_z
+    L_0_xx = 0.28209479177387814*hB_0_xx
     out.h(0, 0, 0, L_0_xx)
-    del L_0_xx
-    t2 = x*y
-    t3 = 0.28209479177387814*hww_0
-    L_0_xy = t2*t3
+    del L_0_xx, hB_0_xx
+    L_0_xy = 0.28209479177387814*hB_0_xy
     out.h(0, 0, 1, L_0_xy)
-    del L_0_xy, t2
-    t4 = t3*z
-    del t3
-    L_0_xz = t4*x
+    del L_0_xy, hB_0_xy
+    L_0_xz = 0.28209479177387814*hB_0_xz
     out.h(0, 0, 2, L_0_xz)
-    del L_0_xz
-    t5 = y*y
-    L_0_yy = 0.28209479177387814*(hI_0 + hww_0*t5)
+    del L_0_xz, hB_0_xz
+    L_0_yy = 0.28209479177387814*hB_0_yy
     out.h(0, 1, 1, L_0_yy)
-    del L_0_yy
-    L_0_yz = t4*y
+    del L_0_yy, hB_0_yy
+    L_0_yz = 0.28209479177387814*hB_0_yz
     out.h(0, 1, 2, L_0_yz)
-    del L_0_yz, t4
-    t6 = z*z
-    L_0_zz = 0.28209479177387814*(hI_0 + hww_0*t6)
+    del L_0_yz, hB_0_yz
+    L_0_zz = 0.28209479177387814*hB_0_zz
     out.h(0, 2, 2, L_0_zz)
-    del L_0_zz, hI_0, hww_0
+    del L_0_zz, hB_0_zz
     P_2 = 1.5*alpha*alpha - 0.5
     q_2 = 1.5*alpha*one_minus_alpha + 1.5*one_minus_alpha
     del one_minus_alpha
@@ -212,166 +211,154 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hwg_1 = df_1*inv_alpha*inv_d*inv_d*rho
     del df_1, inv_alpha
     hh_1 = f_1*inv_d*inv_d
+    gw_1_x = gw_1*x
+    gw_1_y = gw_1*y
+    gw_1_z = gw_1*z
+    del gw_1
+    hwg_1_x = hwg_1*x
+    hwg_1_y = hwg_1*y
+    hwg_1_z = hwg_1*z
+    del hwg_1
+    hB_1_xx = hI_1 + hww_1*x*x
+    hB_1_xy = hww_1*x*y
+    hB_1_xz = hww_1*x*z
+    hB_1_yy = hI_1 + hww_1*y*y
+    hB_1_yz = hww_1*y*z
+    hB_1_zz = hI_1 + hww_1*z*z
+    del hI_1, hww_1
     # Y_1^-1
     Y_1 = -0.48860251190291992*y
-    t7 = Y_1*x
-    G_1_x = -t7
-    t8 = Y_1*y
-    G_1_y = -0.48860251190291992 - t8
-    t9 = Y_1*z
-    G_1_z = -t9
-    t10 = 2.0*x
-    t11 = G_1_x*t10
-    H_1_xx = Y_1*t1 - Y_1 - t11
-    t12 = G_1_x*y + G_1_y*x
-    H_1_xy = Y_1*x*y - t12
-    t13 = G_1_x*z + G_1_z*x
-    H_1_xz = Y_1*x*z - t13
-    t14 = 2.0*y
-    t15 = G_1_y*t14
-    H_1_yy = Y_1*t5 - Y_1 - t15
-    t16 = G_1_y*z + G_1_z*y
-    H_1_yz = Y_1*y*z - t16
-    t17 = 2.0*z
-    t18 = G_1_z*t17
-    H_1_zz = Y_1*t6 - Y_1 - t18
+    G_1_x = -Y_1*x
+    G_1_y = -0.48860251190291992 - Y_1*y
+    G_1_z = -Y_1*z
+    t0 = 2.0*x
+    t1 = x*x
+    H_1_xx = -G_1_x*t0 + Y_1*t1 - Y_1
+    H_1_xy = -G_1_x*y - G_1_y*x + Y_1*x*y
+    H_1_xz = -G_1_x*z - G_1_z*x + Y_1*x*z
+    t2 = 2.0*y
+    t3 = y*y
+    H_1_yy = -G_1_y*t2 + Y_1*t3 - Y_1
+    H_1_yz = -G_1_y*z - G_1_z*y + Y_1*y*z
+    t4 = 2.0*z
+    t5 = z*z
+    H_1_zz = -G_1_z*t4 + Y_1*t5 - Y_1
     # Y_1^0
     Y_2 = 0.48860251190291992*Q_1_0
     del Q_1_0
-    t19 = Y_2*x
-    G_2_x = -t19
-    t20 = Y_2*y
-    G_2_y = -t20
-    t21 = Y_2*z
-    G_2_z = 0.48860251190291992 - t21
-    t22 = G_2_x*t10
-    H_2_xx = Y_2*t1 - Y_2 - t22
-    t23 = G_2_x*y + G_2_y*x
-    H_2_xy = Y_2*x*y - t23
-    t24 = G_2_x*z + G_2_z*x
-    H_2_xz = Y_2*x*z - t24
-    t25 = G_2_y*t14
-    H_2_yy = Y_2*t5 - Y_2 - t25
-    t26 = G_2_y*z + G_2_z*y
-    H_2_yz = Y_2*y*z - t26
-    t27 = G_2_z*t17
-    H_2_zz = Y_2*t6 - Y_2 - t27
+    G_2_x = -Y_2*x
+    G_2_y = -Y_2*y
+    G_2_z = 0.48860251190291992 - Y_2*z
+    H_2_xx = -G_2_x*t0 + Y_2*t1 - Y_2
+    H_2_xy = -G_2_x*y - G_2_y*x + Y_2*x*y
+    H_2_xz = -G_2_x*z - G_2_z*x + Y_2*x*z
+    H_2_yy = -G_2_y*t2 + Y_2*t3 - Y_2
+    H_2_yz = -G_2_y*z - G_2_z*y + Y_2*y*z
+    H_2_zz = -G_2_z*t4 + Y_2*t5 - Y_2
     # Y_1^1
     Y_3 = -0.48860251190291992*x
-    t28 = Y_3*x
-    G_3_x = -0.48860251190291992 - t28
-    t29 = Y_3*y
-    G_3_y = -t29
-    t30 = Y_3*z
-    G_3_z = -t30
-    t31 = G_3_x*t10
-    del t10
-    H_3_xx = Y_3*t1 - Y_3 - t31
-    t32 = G_3_x*y + G_3_y*x
-    H_3_xy = Y_3*x*y - t32
-    t33 = G_3_x*z + G_3_z*x
-    H_3_xz = Y_3*x*z - t33
-    t34 = G_3_y*t14
-    del t14
-    H_3_yy = Y_3*t5 - Y_3 - t34
-    t35 = G_3_y*z + G_3_z*y
-    H_3_yz = Y_3*y*z - t35
-    t36 = G_3_z*t17
-    del t17
-    H_3_zz = Y_3*t6 - Y_3 - t36
+    G_3_x = -0.48860251190291992 - Y_3*x
+    G_3_y = -Y_3*y
+    G_3_z = -Y_3*z
+    H_3_xx = -G_3_x*t0 + Y_3*t1 - Y_3
+    del t0, t1
+    H_3_xy = -G_3_x*y - G_3_y*x + Y_3*x*y
+    H_3_xz = -G_3_x*z - G_3_z*x + Y_3*x*z
+    H_3_yy = -G_3_y*t2 + Y_3*t3 - Y_3
+    del t2, t3
+    H_3_yz = -G_3_y*z - G_3_z*y + Y_3*y*z
+    H_3_zz = -G_3_z*t4 + Y_3*t5 - Y_3
+    del t4, t5
     L_1 = Y_1*f_1
     out.y(1, L_1)
     del L_1
-    L_1_x = G_1_x*gy_1 + gw_1*t7
+    L_1_x = G_1_x*gy_1 + Y_1*gw_1_x
     out.g(1, 0, L_1_x)
-    del G_1_x, L_1_x
-    L_1_y = G_1_y*gy_1 + gw_1*t8
+    del L_1_x
+    L_1_y = G_1_y*gy_1 + Y_1*gw_1_y
     out.g(1, 1, L_1_y)
-    del G_1_y, L_1_y
-    L_1_z = G_1_z*gy_1 + gw_1*t9
+    del L_1_y
+    L_1_z = G_1_z*gy_1 + Y_1*gw_1_z
     out.g(1, 2, L_1_z)
-    del G_1_z, L_1_z, t9
-    t37 = hI_1 + hww_1*t1
-    del t1
-    L_1_xx = H_1_xx*hh_1 + Y_1*t37 + hwg_1*t11
+    del L_1_z
+    t6 = 2.0*hwg_1_x
+    L_1_xx = G_1_x*t6 + H_1_xx*hh_1 + Y_1*hB_1_xx
     out.h(1, 0, 0, L_1_xx)
-    del H_1_xx, L_1_xx, t11
-    L_1_xy = H_1_xy*hh_1 + hwg_1*t12 + hww_1*t7*y
+    del H_1_xx, L_1_xx
+    L_1_xy = G_1_x*hwg_1_y + G_1_y*hwg_1_x + H_1_xy*hh_1 + Y_1*hB_1_xy
     out.h(1, 0, 1, L_1_xy)
-    del H_1_xy, L_1_xy, t12
-    L_1_xz = H_1_xz*hh_1 + hwg_1*t13 + hww_1*t7*z
+    del H_1_xy, L_1_xy
+    L_1_xz = G_1_x*hwg_1_z + G_1_z*hwg_1_x + H_1_xz*hh_1 + Y_1*hB_1_xz
     out.h(1, 0, 2, L_1_xz)
-    del H_1_xz, L_1_xz, t13, t7
-    t38 = hI_1 + hww_1*t5
-    del t5
-    L_1_yy = H_1_yy*hh_1 + Y_1*t38 + hwg_1*t15
+    del G_1_x, H_1_xz, L_1_xz
+    t7 = 2.0*hwg_1_y
+    L_1_yy = G_1_y*t7 + H_1_yy*hh_1 + Y_1*hB_1_yy
     out.h(1, 1, 1, L_1_yy)
-    del H_1_yy, L_1_yy, t15
-    L_1_yz = H_1_yz*hh_1 + hwg_1*t16 + hww_1*t8*z
+    del H_1_yy, L_1_yy
+    L_1_yz = G_1_y*hwg_1_z + G_1_z*hwg_1_y + H_1_yz*hh_1 + Y_1*hB_1_yz
     out.h(1, 1, 2, L_1_yz)
-    del H_1_yz, L_1_yz, t16, t8
-    t39 = hI_1 + hww_1*t6
-    del hI_1, t6
-    L_1_zz = H_1_zz*hh_1 + Y_1*t39 + hwg_1*t18
+    del G_1_y, H_1_yz, L_1_yz
+    t8 = 2.0*hwg_1_z
+    L_1_zz = G_1_z*t8 + H_1_zz*hh_1 + Y_1*hB_1_zz
     out.h(1, 2, 2, L_1_zz)
-    del H_1_zz, L_1_zz, Y_1, t18
+    del G_1_z, H_1_zz, L_1_zz, Y_1
     L_2 = Y_2*f_1
     out.y(2, L_2)
     del L_2
-    L_2_x = G_2_x*gy_1 + gw_1*t19
+    L_2_x = G_2_x*gy_1 + Y_2*gw_1_x
     out.g(2, 0, L_2_x)
-    del G_2_x, L_2_x
-    L_2_y = G_2_y*gy_1 + gw_1*t20
+    del L_2_x
+    L_2_y = G_2_y*gy_1 + Y_2*gw_1_y
     out.g(2, 1, L_2_y)
-    del G_2_y, L_2_y
-    L_2_z = G_2_z*gy_1 + gw_1*t21
+    del L_2_y
+    L_2_z = G_2_z*gy_1 + Y_2*gw_1_z
     out.g(2, 2, L_2_z)
-    del G_2_z, L_2_z, t21
-    L_2_xx = H_2_xx*hh_1 + Y_2*t37 + hwg_1*t22
+    del L_2_z
+    L_2_xx = G_2_x*t6 + H_2_xx*hh_1 + Y_2*hB_1_xx
     out.h(2, 0, 0, L_2_xx)
-    del H_2_xx, L_2_xx, t22
-    L_2_xy = H_2_xy*hh_1 + hwg_1*t23 + hww_1*t19*y
+    del H_2_xx, L_2_xx
+    L_2_xy = G_2_x*hwg_1_y + G_2_y*hwg_1_x + H_2_xy*hh_1 + Y_2*hB_1_xy
     out.h(2, 0, 1, L_2_xy)
-    del H_2_xy, L_2_xy, t23
-    L_2_xz = H_2_xz*hh_1 + hwg_1*t24 + hww_1*t19*z
+    del H_2_xy, L_2_xy
+    L_2_xz = G_2_x*hwg_1_z + G_2_z*hwg_1_x + H_2_xz*hh_1 + Y_2*hB_1_xz
     out.h(2, 0, 2, L_2_xz)
-    del H_2_xz, L_2_xz, t19, t24
-    L_2_yy = H_2_yy*hh_1 + Y_2*t38 + hwg_1*t25
+    del G_2_x, H_2_xz, L_2_xz
+    L_2_yy = G_2_y*t7 + H_2_yy*hh_1 + Y_2*hB_1_yy
     out.h(2, 1, 1, L_2_yy)
-    del H_2_yy, L_2_yy, t25
-    L_2_yz = H_2_yz*hh_1 + hwg_1*t26 + hww_1*t20*z
+    del H_2_yy, L_2_yy
+    L_2_yz = G_2_y*hwg_1_z + G_2_z*hwg_1_y + H_2_yz*hh_1 + Y_2*hB_1_yz
     out.h(2, 1, 2, L_2_yz)
-    del H_2_yz, L_2_yz, t20, t26
-    L_2_zz = H_2_zz*hh_1 + Y_2*t39 + hwg_1*t27
+    del G_2_y, H_2_yz, L_2_yz
+    L_2_zz = G_2_z*t8 + H_2_zz*hh_1 + Y_2*hB_1_zz
     out.h(2, 2, 2, L_2_zz)
-    del H_2_zz, L_2_zz, Y_2, t27
+    del G_2_z, H_2_zz, L_2_zz, Y_2
     L_3 = Y_3*f_1
     out.y(3, L_3)
     del L_3, f_1
-    L_3_x = G_3_x*gy_1 + gw_1*t28
+    L_3_x = G_3_x*gy_1 + Y_3*gw_1_x
     out.g(3, 0, L_3_x)
-    del G_3_x, L_3_x
-    L_3_y = G_3_y*gy_1 + gw_1*t29
+    del L_3_x, gw_1_x
+    L_3_y = G_3_y*gy_1 + Y_3*gw_1_y
     out.g(3, 1, L_3_y)
-    del G_3_y, L_3_y
-    L_3_z = G_3_z*gy_1 + gw_1*t30
+    del L_3_y, gw_1_y
+    L_3_z = G_3_z*gy_1 + Y_3*gw_1_z
     out.g(3, 2, L_3_z)
-    del G_3_z, L_3_z, gw_1, gy_1, t30
-    L_3_xx = H_3_xx*hh_1 + Y_3*t37 + hwg_1*t31
+    del L_3_z, gw_1_z, gy_1
+    L_3_xx = G_3_x*t6 + H_3_xx*hh_1 + Y_3*hB_1_xx
     out.h(3, 0, 0, L_3_xx)
-    del H_3_xx, L_3_xx, t31, t37
-    L_3_xy = H_3_xy*hh_1 + hwg_1*t32 + hww_1*t28*y
+    del H_3_xx, L_3_xx, hB_1_xx, t6
+    L_3_xy = G_3_x*hwg_1_y + G_3_y*hwg_1_x + H_3_xy*hh_1 + Y_3*hB_1_xy
     out.h(3, 0, 1, L_3_xy)
-    del H_3_xy, L_3_xy, t32
-    L_3_xz = H_3_xz*hh_1 + hwg_1*t33 + hww_1*t28*z
+    del H_3_xy, L_3_xy, hB_1_xy
+    L_3_xz = G_3_x*hwg_1_z + G_3_z*hwg_1_x + H_3_xz*hh_1 + Y_3*hB_1_xz
     out.h(3, 0, 2, L_3_xz)
-    del H_3_xz, L_3_xz, t28, t33
-    L_3_yy = H_3_yy*hh_1 + Y_3*t38 + hwg_1*t34
+    del G_3_x, H_3_xz, L_3_xz, hB_1_xz, hwg_1_x
+    L_3_yy = G_3_y*t7 + H_3_yy*hh_1 + Y_3*hB_1_yy
     out.h(3, 1, 1, L_3_yy)
-    del H_3_yy, L_3_yy, t34, t38
-    L_3_yz = H_3_yz*hh_1 + hwg_1*t35 + hww_1*t29*z
+    del H_3_yy, L_3_yy, hB_1_yy, t7
+    L_3_yz = G_3_y*hwg_1_z + G_3_z*hwg_1_y + H_3_yz*hh_1 + Y_3*hB_1_yz
     out.h(3, 1, 2, L_3_yz)
-    del H_3_yz, L_3_yz, hww_1, t29, t35
-    L_3_zz = H_3_zz*hh_1 + Y_3*t39 + hwg_1*t36
+    del G_3_y, H_3_yz, L_3_yz, hB_1_yz, hwg_1_y, hwg_1_z
+    L_3_zz = G_3_z*t8 + H_3_zz*hh_1 + Y_3*hB_1_zz
     out.h(3, 2, 2, L_3_zz)
-    del H_3_zz, L_3_zz, Y_3, hh_1, hwg_1, t36, t39
+    del G_3_z, H_3_zz, L_3_zz, Y_3, hB_1_zz, hh_1, t8

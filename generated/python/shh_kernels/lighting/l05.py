@@ -206,27 +206,29 @@ def light(x, y, z, inv_d, rho, alpha, slope, out):
 
 
 def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
-    """Grad level. Operations per pair (derive.opcount): 460 mul, 168 add, 2 div, 0 sqrt, 0 trig."""
+    """Grad level. Operations per pair (derive.opcount): 453 mul, 168 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
     df_0 = -6.2831853071795862*slope
     gw_0 = -df_0*inv_alpha*inv_d*rho
     del df_0
+    gw_0_x = gw_0*x
+    gw_0_y = gw_0*y
+    gw_0_z = gw_0*z
+    del gw_0
     L_0 = 0.28209479177387814*f_0
     out.y(0, L_0)
     del L_0, f_0
-    t0 = 0.28209479177387814*gw_0
-    del gw_0
-    L_0_x = t0*x
+    L_0_x = 0.28209479177387814*gw_0_x
     out.g(0, 0, L_0_x)
-    del L_0_x
-    L_0_y = t0*y
+    del L_0_x, gw_0_x
+    L_0_y = 0.28209479177387814*gw_0_y
     out.g(0, 1, L_0_y)
-    del L_0_y
-    L_0_z = t0*z
+    del L_0_y, gw_0_y
+    L_0_z = 0.28209479177387814*gw_0_z
     out.g(0, 2, L_0_z)
-    del L_0_z, t0
+    del L_0_z, gw_0_z
     P_2 = 1.5*alpha*alpha - 0.5
     q_2 = 1.5*alpha*one_minus_alpha + 1.5*one_minus_alpha
     Q_1_0 = z
@@ -235,66 +237,61 @@ def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
     gw_1 = -df_1*inv_alpha*inv_d*rho
     del df_1
     gy_1 = -f_1*inv_d
+    gw_1_x = gw_1*x
+    gw_1_y = gw_1*y
+    gw_1_z = gw_1*z
+    del gw_1
     # Y_1^-1
     Y_1 = -0.48860251190291992*y
-    t1 = Y_1*x
-    G_1_x = -t1
-    t2 = Y_1*y
-    G_1_y = -0.48860251190291992 - t2
-    t3 = Y_1*z
-    G_1_z = -t3
+    G_1_x = -Y_1*x
+    G_1_y = -0.48860251190291992 - Y_1*y
+    G_1_z = -Y_1*z
     # Y_1^0
     Y_2 = 0.48860251190291992*Q_1_0
-    t4 = Y_2*x
-    G_2_x = -t4
-    t5 = Y_2*y
-    G_2_y = -t5
-    t6 = Y_2*z
-    G_2_z = 0.48860251190291992 - t6
+    G_2_x = -Y_2*x
+    G_2_y = -Y_2*y
+    G_2_z = 0.48860251190291992 - Y_2*z
     # Y_1^1
     Y_3 = -0.48860251190291992*x
-    t7 = Y_3*x
-    G_3_x = -0.48860251190291992 - t7
-    t8 = Y_3*y
-    G_3_y = -t8
-    t9 = Y_3*z
-    G_3_z = -t9
+    G_3_x = -0.48860251190291992 - Y_3*x
+    G_3_y = -Y_3*y
+    G_3_z = -Y_3*z
     L_1 = Y_1*f_1
     out.y(1, L_1)
-    del L_1, Y_1
-    L_1_x = G_1_x*gy_1 + gw_1*t1
+    del L_1
+    L_1_x = G_1_x*gy_1 + Y_1*gw_1_x
     out.g(1, 0, L_1_x)
-    del G_1_x, L_1_x, t1
-    L_1_y = G_1_y*gy_1 + gw_1*t2
+    del G_1_x, L_1_x
+    L_1_y = G_1_y*gy_1 + Y_1*gw_1_y
     out.g(1, 1, L_1_y)
-    del G_1_y, L_1_y, t2
-    L_1_z = G_1_z*gy_1 + gw_1*t3
+    del G_1_y, L_1_y
+    L_1_z = G_1_z*gy_1 + Y_1*gw_1_z
     out.g(1, 2, L_1_z)
-    del G_1_z, L_1_z, t3
+    del G_1_z, L_1_z, Y_1
     L_2 = Y_2*f_1
     out.y(2, L_2)
-    del L_2, Y_2
-    L_2_x = G_2_x*gy_1 + gw_1*t4
+    del L_2
+    L_2_x = G_2_x*gy_1 + Y_2*gw_1_x
     out.g(2, 0, L_2_x)
-    del G_2_x, L_2_x, t4
-    L_2_y = G_2_y*gy_1 + gw_1*t5
+    del G_2_x, L_2_x
+    L_2_y = G_2_y*gy_1 + Y_2*gw_1_y
     out.g(2, 1, L_2_y)
-    del G_2_y, L_2_y, t5
-    L_2_z = G_2_z*gy_1 + gw_1*t6
+    del G_2_y, L_2_y
+    L_2_z = G_2_z*gy_1 + Y_2*gw_1_z
     out.g(2, 2, L_2_z)
-    del G_2_z, L_2_z, t6
+    del G_2_z, L_2_z, Y_2
     L_3 = Y_3*f_1
     out.y(3, L_3)
-    del L_3, Y_3, f_1
-    L_3_x = G_3_x*gy_1 + gw_1*t7
+    del L_3, f_1
+    L_3_x = G_3_x*gy_1 + Y_3*gw_1_x
     out.g(3, 0, L_3_x)
-    del G_3_x, L_3_x, t7
-    L_3_y = G_3_y*gy_1 + gw_1*t8
+    del G_3_x, L_3_x, gw_1_x
+    L_3_y = G_3_y*gy_1 + Y_3*gw_1_y
     out.g(3, 1, L_3_y)
-    del G_3_y, L_3_y, t8
-    L_3_z = G_3_z*gy_1 + gw_1*t9
+    del G_3_y, L_3_y, gw_1_y
+    L_3_z = G_3_z*gy_1 + Y_3*gw_1_z
     out.g(3, 2, L_3_z)
-    del G_3_z, L_3_z, gw_1, gy_1, t9
+    del G_3_z, L_3_z, Y_3, gw_1_z, gy_1
     P_3 = 1.6666666666666667*P_2*alpha - 0.66666666666666663*alpha
     q_3 = 1.6666666666666667*alpha*q_2 + one_minus_alpha
     c_2 = x*x - y*y
@@ -306,117 +303,111 @@ def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
     gw_2 = -df_2*inv_alpha*inv_d*rho
     del df_2
     gy_2 = -f_2*inv_d
+    gw_2_x = gw_2*x
+    gw_2_y = gw_2*y
+    gw_2_z = gw_2*z
+    del gw_2
     # Y_2^-2
     Y_4 = 0.54627421529603959*s_2
-    t10 = 1.0925484305920792*y
-    t11 = 2.0*Y_4
-    G_4_x = t10 - t11*x
-    t12 = 1.0925484305920792*x
-    G_4_y = -t11*y + t12
-    G_4_z = -t11*z
-    del t11
-    t13 = 0.36418281019735971*Q_2_1
+    t0 = 1.0925484305920792*y
+    t1 = 2.0*Y_4
+    G_4_x = t0 - t1*x
+    t2 = 1.0925484305920792*x
+    G_4_y = -t1*y + t2
+    G_4_z = -t1*z
+    del t1
+    t3 = 0.36418281019735971*Q_2_1
     # Y_2^-1
-    Y_5 = t13*y
-    t14 = 2.0*Y_5
-    G_5_x = -t14*x
-    G_5_y = t13 - t14*y
-    G_5_z = -t10 - t14*z
-    del t14
+    Y_5 = t3*y
+    t4 = 2.0*Y_5
+    G_5_x = -t4*x
+    G_5_y = t3 - t4*y
+    G_5_z = -t0 - t4*z
+    del t4
     # Y_2^0
     Y_6 = 0.63078313050503998*Q_2_0
-    t15 = 2.0*Y_6
-    G_6_x = -0.63078313050503998*x - t15*x
-    G_6_y = -0.63078313050503998*y - t15*y
-    G_6_z = 1.26156626101008*Q_1_0 - t15*z
-    del t15
+    t5 = 2.0*Y_6
+    G_6_x = -0.63078313050503998*x - t5*x
+    G_6_y = -0.63078313050503998*y - t5*y
+    G_6_z = 1.26156626101008*Q_1_0 - t5*z
+    del t5
     # Y_2^1
-    Y_7 = t13*x
-    t16 = 2.0*Y_7
-    G_7_x = t13 - t16*x
-    del t13
-    G_7_y = -t16*y
-    G_7_z = -t12 - t16*z
-    del t16
+    Y_7 = t3*x
+    t6 = 2.0*Y_7
+    G_7_x = t3 - t6*x
+    del t3
+    G_7_y = -t6*y
+    G_7_z = -t2 - t6*z
+    del t6
     # Y_2^2
     Y_8 = 0.54627421529603959*c_2
-    t17 = 2.0*Y_8
-    G_8_x = t12 - t17*x
-    del t12
-    G_8_y = -t10 - t17*y
-    del t10
-    G_8_z = -t17*z
-    del t17
+    t7 = 2.0*Y_8
+    G_8_x = t2 - t7*x
+    del t2
+    G_8_y = -t0 - t7*y
+    del t0
+    G_8_z = -t7*z
+    del t7
     L_4 = Y_4*f_2
     out.y(4, L_4)
     del L_4
-    t18 = Y_4*gw_2
-    del Y_4
-    L_4_x = G_4_x*gy_2 + t18*x
+    L_4_x = G_4_x*gy_2 + Y_4*gw_2_x
     out.g(4, 0, L_4_x)
     del G_4_x, L_4_x
-    L_4_y = G_4_y*gy_2 + t18*y
+    L_4_y = G_4_y*gy_2 + Y_4*gw_2_y
     out.g(4, 1, L_4_y)
     del G_4_y, L_4_y
-    L_4_z = G_4_z*gy_2 + t18*z
+    L_4_z = G_4_z*gy_2 + Y_4*gw_2_z
     out.g(4, 2, L_4_z)
-    del G_4_z, L_4_z, t18
+    del G_4_z, L_4_z, Y_4
     L_5 = Y_5*f_2
     out.y(5, L_5)
     del L_5
-    t19 = Y_5*gw_2
-    del Y_5
-    L_5_x = G_5_x*gy_2 + t19*x
+    L_5_x = G_5_x*gy_2 + Y_5*gw_2_x
     out.g(5, 0, L_5_x)
     del G_5_x, L_5_x
-    L_5_y = G_5_y*gy_2 + t19*y
+    L_5_y = G_5_y*gy_2 + Y_5*gw_2_y
     out.g(5, 1, L_5_y)
     del G_5_y, L_5_y
-    L_5_z = G_5_z*gy_2 + t19*z
+    L_5_z = G_5_z*gy_2 + Y_5*gw_2_z
     out.g(5, 2, L_5_z)
-    del G_5_z, L_5_z, t19
+    del G_5_z, L_5_z, Y_5
     L_6 = Y_6*f_2
     out.y(6, L_6)
     del L_6
-    t20 = Y_6*gw_2
-    del Y_6
-    L_6_x = G_6_x*gy_2 + t20*x
+    L_6_x = G_6_x*gy_2 + Y_6*gw_2_x
     out.g(6, 0, L_6_x)
     del G_6_x, L_6_x
-    L_6_y = G_6_y*gy_2 + t20*y
+    L_6_y = G_6_y*gy_2 + Y_6*gw_2_y
     out.g(6, 1, L_6_y)
     del G_6_y, L_6_y
-    L_6_z = G_6_z*gy_2 + t20*z
+    L_6_z = G_6_z*gy_2 + Y_6*gw_2_z
     out.g(6, 2, L_6_z)
-    del G_6_z, L_6_z, t20
+    del G_6_z, L_6_z, Y_6
     L_7 = Y_7*f_2
     out.y(7, L_7)
     del L_7
-    t21 = Y_7*gw_2
-    del Y_7
-    L_7_x = G_7_x*gy_2 + t21*x
+    L_7_x = G_7_x*gy_2 + Y_7*gw_2_x
     out.g(7, 0, L_7_x)
     del G_7_x, L_7_x
-    L_7_y = G_7_y*gy_2 + t21*y
+    L_7_y = G_7_y*gy_2 + Y_7*gw_2_y
     out.g(7, 1, L_7_y)
     del G_7_y, L_7_y
-    L_7_z = G_7_z*gy_2 + t21*z
+    L_7_z = G_7_z*gy_2 + Y_7*gw_2_z
     out.g(7, 2, L_7_z)
-    del G_7_z, L_7_z, t21
+    del G_7_z, L_7_z, Y_7
     L_8 = Y_8*f_2
     out.y(8, L_8)
     del L_8, f_2
-    t22 = Y_8*gw_2
-    del Y_8, gw_2
-    L_8_x = G_8_x*gy_2 + t22*x
+    L_8_x = G_8_x*gy_2 + Y_8*gw_2_x
     out.g(8, 0, L_8_x)
-    del G_8_x, L_8_x
-    L_8_y = G_8_y*gy_2 + t22*y
+    del G_8_x, L_8_x, gw_2_x
+    L_8_y = G_8_y*gy_2 + Y_8*gw_2_y
     out.g(8, 1, L_8_y)
-    del G_8_y, L_8_y
-    L_8_z = G_8_z*gy_2 + t22*z
+    del G_8_y, L_8_y, gw_2_y
+    L_8_z = G_8_z*gy_2 + Y_8*gw_2_z
     out.g(8, 2, L_8_z)
-    del G_8_z, L_8_z, gy_2, t22
+    del G_8_z, L_8_z, Y_8, gw_2_z, gy_2
     P_4 = -0.75*P_2 + 1.75*P_3*alpha
     q_4 = 1.75*alpha*q_3 + 1.75*one_minus_alpha - 0.75*q_2
     c_3 = c_2*x - s_2*y
@@ -431,175 +422,165 @@ def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
     gw_3 = -df_3*inv_alpha*inv_d*rho
     del df_3
     gy_3 = -f_3*inv_d
+    gw_3_x = gw_3*x
+    gw_3_y = gw_3*y
+    gw_3_z = gw_3*z
+    del gw_3
     # Y_3^-3
     Y_9 = -0.59004358992664352*s_3
-    t23 = 1.7701307697799304*s_2
-    t24 = 3.0*Y_9
-    G_9_x = -t23 - t24*x
-    t25 = 1.7701307697799304*c_2
-    G_9_y = -t24*y - t25
-    G_9_z = -t24*z
-    del t24
-    t26 = 0.096353714754685141*Q_3_2
+    t8 = 1.7701307697799304*s_2
+    t9 = 3.0*Y_9
+    G_9_x = -t8 - t9*x
+    t10 = 1.7701307697799304*c_2
+    G_9_y = -t10 - t9*y
+    G_9_z = -t9*z
+    del t9
+    t11 = 0.096353714754685141*Q_3_2
     # Y_3^-2
-    Y_10 = s_2*t26
-    t27 = 3.0*Y_10
-    t28 = 0.19270742950937028*Q_3_2
-    t29 = t28*y
-    G_10_x = -t27*x + t29
-    t30 = t28*x
-    del t28
-    G_10_y = -t27*y + t30
-    G_10_z = 1.4453057213202771*s_2 - t27*z
-    del t27
-    t31 = 0.30469719964297715*Q_3_1
+    Y_10 = s_2*t11
+    t12 = 3.0*Y_10
+    t13 = 0.19270742950937028*Q_3_2
+    t14 = t13*y
+    G_10_x = -t12*x + t14
+    t15 = t13*x
+    del t13
+    G_10_y = -t12*y + t15
+    G_10_z = 1.4453057213202771*s_2 - t12*z
+    del t12
+    t16 = 0.30469719964297715*Q_3_1
     # Y_3^-1
-    Y_11 = t31*y
-    t32 = 3.0*Y_11
-    t33 = x*y
-    t34 = 0.91409159892893144*t33
-    G_11_x = -t32*x + t34
-    t35 = y*y
-    G_11_y = 0.91409159892893144*t35 + t31 - t32*y
-    t36 = Q_2_1*y
-    G_11_z = 1.2187887985719086*t36 - t32*z
-    del t32
+    Y_11 = t16*y
+    t17 = 3.0*Y_11
+    t18 = x*y
+    t19 = 0.91409159892893144*t18
+    G_11_x = -t17*x + t19
+    t20 = y*y
+    G_11_y = 0.91409159892893144*t20 + t16 - t17*y
+    t21 = Q_2_1*y
+    G_11_z = 1.2187887985719086*t21 - t17*z
+    del t17
     # Y_3^0
     Y_12 = 0.7463526651802308*Q_3_0
-    t37 = 3.0*Y_12
-    t38 = Q_2_1*x
-    G_12_x = 0.7463526651802308*t38 - t37*x
-    G_12_y = 0.7463526651802308*t36 - t37*y
-    del t36
-    G_12_z = 2.2390579955406924*Q_2_0 - t37*z
-    del t37
+    t22 = 3.0*Y_12
+    t23 = Q_2_1*x
+    G_12_x = 0.7463526651802308*t23 - t22*x
+    G_12_y = 0.7463526651802308*t21 - t22*y
+    del t21
+    G_12_z = 2.2390579955406924*Q_2_0 - t22*z
+    del t22
     # Y_3^1
-    Y_13 = t31*x
-    t39 = 3.0*Y_13
-    t40 = x*x
-    G_13_x = 0.91409159892893144*t40 + t31 - t39*x
-    del t31
-    G_13_y = t34 - t39*y
-    del t34
-    G_13_z = 1.2187887985719086*t38 - t39*z
-    del t38, t39
+    Y_13 = t16*x
+    t24 = 3.0*Y_13
+    t25 = x*x
+    G_13_x = 0.91409159892893144*t25 + t16 - t24*x
+    del t16
+    G_13_y = t19 - t24*y
+    del t19
+    G_13_z = 1.2187887985719086*t23 - t24*z
+    del t23, t24
     # Y_3^2
-    Y_14 = c_2*t26
+    Y_14 = c_2*t11
+    del t11
+    t26 = 3.0*Y_14
+    G_14_x = t15 - t26*x
+    del t15
+    G_14_y = -t14 - t26*y
+    del t14
+    G_14_z = 1.4453057213202771*c_2 - t26*z
     del t26
-    t41 = 3.0*Y_14
-    G_14_x = t30 - t41*x
-    del t30
-    G_14_y = -t29 - t41*y
-    del t29
-    G_14_z = 1.4453057213202771*c_2 - t41*z
-    del t41
     # Y_3^3
     Y_15 = -0.59004358992664352*c_3
-    t42 = 3.0*Y_15
-    G_15_x = -t25 - t42*x
-    del t25
-    G_15_y = t23 - t42*y
-    del t23
-    G_15_z = -t42*z
-    del t42
+    t27 = 3.0*Y_15
+    G_15_x = -t10 - t27*x
+    del t10
+    G_15_y = -t27*y + t8
+    del t8
+    G_15_z = -t27*z
+    del t27
     L_9 = Y_9*f_3
     out.y(9, L_9)
     del L_9
-    t43 = Y_9*gw_3
-    del Y_9
-    L_9_x = G_9_x*gy_3 + t43*x
+    L_9_x = G_9_x*gy_3 + Y_9*gw_3_x
     out.g(9, 0, L_9_x)
     del G_9_x, L_9_x
-    L_9_y = G_9_y*gy_3 + t43*y
+    L_9_y = G_9_y*gy_3 + Y_9*gw_3_y
     out.g(9, 1, L_9_y)
     del G_9_y, L_9_y
-    L_9_z = G_9_z*gy_3 + t43*z
+    L_9_z = G_9_z*gy_3 + Y_9*gw_3_z
     out.g(9, 2, L_9_z)
-    del G_9_z, L_9_z, t43
+    del G_9_z, L_9_z, Y_9
     L_10 = Y_10*f_3
     out.y(10, L_10)
     del L_10
-    t44 = Y_10*gw_3
-    del Y_10
-    L_10_x = G_10_x*gy_3 + t44*x
+    L_10_x = G_10_x*gy_3 + Y_10*gw_3_x
     out.g(10, 0, L_10_x)
     del G_10_x, L_10_x
-    L_10_y = G_10_y*gy_3 + t44*y
+    L_10_y = G_10_y*gy_3 + Y_10*gw_3_y
     out.g(10, 1, L_10_y)
     del G_10_y, L_10_y
-    L_10_z = G_10_z*gy_3 + t44*z
+    L_10_z = G_10_z*gy_3 + Y_10*gw_3_z
     out.g(10, 2, L_10_z)
-    del G_10_z, L_10_z, t44
+    del G_10_z, L_10_z, Y_10
     L_11 = Y_11*f_3
     out.y(11, L_11)
     del L_11
-    t45 = Y_11*gw_3
-    del Y_11
-    L_11_x = G_11_x*gy_3 + t45*x
+    L_11_x = G_11_x*gy_3 + Y_11*gw_3_x
     out.g(11, 0, L_11_x)
     del G_11_x, L_11_x
-    L_11_y = G_11_y*gy_3 + t45*y
+    L_11_y = G_11_y*gy_3 + Y_11*gw_3_y
     out.g(11, 1, L_11_y)
     del G_11_y, L_11_y
-    L_11_z = G_11_z*gy_3 + t45*z
+    L_11_z = G_11_z*gy_3 + Y_11*gw_3_z
     out.g(11, 2, L_11_z)
-    del G_11_z, L_11_z, t45
+    del G_11_z, L_11_z, Y_11
     L_12 = Y_12*f_3
     out.y(12, L_12)
     del L_12
-    t46 = Y_12*gw_3
-    del Y_12
-    L_12_x = G_12_x*gy_3 + t46*x
+    L_12_x = G_12_x*gy_3 + Y_12*gw_3_x
     out.g(12, 0, L_12_x)
     del G_12_x, L_12_x
-    L_12_y = G_12_y*gy_3 + t46*y
+    L_12_y = G_12_y*gy_3 + Y_12*gw_3_y
     out.g(12, 1, L_12_y)
     del G_12_y, L_12_y
-    L_12_z = G_12_z*gy_3 + t46*z
+    L_12_z = G_12_z*gy_3 + Y_12*gw_3_z
     out.g(12, 2, L_12_z)
-    del G_12_z, L_12_z, t46
+    del G_12_z, L_12_z, Y_12
     L_13 = Y_13*f_3
     out.y(13, L_13)
     del L_13
-    t47 = Y_13*gw_3
-    del Y_13
-    L_13_x = G_13_x*gy_3 + t47*x
+    L_13_x = G_13_x*gy_3 + Y_13*gw_3_x
     out.g(13, 0, L_13_x)
     del G_13_x, L_13_x
-    L_13_y = G_13_y*gy_3 + t47*y
+    L_13_y = G_13_y*gy_3 + Y_13*gw_3_y
     out.g(13, 1, L_13_y)
     del G_13_y, L_13_y
-    L_13_z = G_13_z*gy_3 + t47*z
+    L_13_z = G_13_z*gy_3 + Y_13*gw_3_z
     out.g(13, 2, L_13_z)
-    del G_13_z, L_13_z, t47
+    del G_13_z, L_13_z, Y_13
     L_14 = Y_14*f_3
     out.y(14, L_14)
     del L_14
-    t48 = Y_14*gw_3
-    del Y_14
-    L_14_x = G_14_x*gy_3 + t48*x
+    L_14_x = G_14_x*gy_3 + Y_14*gw_3_x
     out.g(14, 0, L_14_x)
     del G_14_x, L_14_x
-    L_14_y = G_14_y*gy_3 + t48*y
+    L_14_y = G_14_y*gy_3 + Y_14*gw_3_y
     out.g(14, 1, L_14_y)
     del G_14_y, L_14_y
-    L_14_z = G_14_z*gy_3 + t48*z
+    L_14_z = G_14_z*gy_3 + Y_14*gw_3_z
     out.g(14, 2, L_14_z)
-    del G_14_z, L_14_z, t48
+    del G_14_z, L_14_z, Y_14
     L_15 = Y_15*f_3
     out.y(15, L_15)
     del L_15, f_3
-    t49 = Y_15*gw_3
-    del Y_15, gw_3
-    L_15_x = G_15_x*gy_3 + t49*x
+    L_15_x = G_15_x*gy_3 + Y_15*gw_3_x
     out.g(15, 0, L_15_x)
-    del G_15_x, L_15_x
-    L_15_y = G_15_y*gy_3 + t49*y
+    del G_15_x, L_15_x, gw_3_x
+    L_15_y = G_15_y*gy_3 + Y_15*gw_3_y
     out.g(15, 1, L_15_y)
-    del G_15_y, L_15_y
-    L_15_z = G_15_z*gy_3 + t49*z
+    del G_15_y, L_15_y, gw_3_y
+    L_15_z = G_15_z*gy_3 + Y_15*gw_3_z
     out.g(15, 2, L_15_z)
-    del G_15_z, L_15_z, gy_3, t49
+    del G_15_z, L_15_z, Y_15, gw_3_z, gy_3
     P_5 = -0.80000000000000004*P_3 + 1.8*P_4*alpha
     q_5 = 1.8*alpha*q_4 + 1.8*one_minus_alpha - 0.80000000000000004*q_3
     del one_minus_alpha, q_4
@@ -618,239 +599,225 @@ def light_grad(x, y, z, inv_d, rho, alpha, slope, out):
     gw_4 = -df_4*inv_alpha*inv_d*rho
     del df_4, inv_alpha
     gy_4 = -f_4*inv_d
+    gw_4_x = gw_4*x
+    gw_4_y = gw_4*y
+    gw_4_z = gw_4*z
+    del gw_4
     # Y_4^-4
     Y_16 = 0.62583573544917614*s_4
     del s_4
-    t50 = 2.5033429417967046*s_3
-    t51 = 4.0*Y_16
-    G_16_x = t50 - t51*x
-    t52 = 2.5033429417967046*c_3
-    G_16_y = -t51*y + t52
-    G_16_z = -t51*z
-    del t51
-    t53 = 0.016858388283618388*Q_4_3
+    t28 = 2.5033429417967046*s_3
+    t29 = 4.0*Y_16
+    G_16_x = t28 - t29*x
+    t30 = 2.5033429417967046*c_3
+    G_16_y = -t29*y + t30
+    G_16_z = -t29*z
+    del t29
+    t31 = 0.016858388283618388*Q_4_3
     # Y_4^-3
-    Y_17 = s_3*t53
-    t54 = 4.0*Y_17
-    t55 = 0.050575164850855156*Q_4_3
+    Y_17 = s_3*t31
+    t32 = 4.0*Y_17
+    t33 = 0.050575164850855156*Q_4_3
     del Q_4_3
-    t56 = s_2*t55
-    G_17_x = -t54*x + t56
-    t57 = c_2*t55
-    del t55
-    G_17_y = -t54*y + t57
-    G_17_z = -1.7701307697799304*s_3 - t54*z
-    del s_3, t54
-    t58 = 0.063078313050504001*Q_4_2
+    t34 = s_2*t33
+    G_17_x = -t32*x + t34
+    t35 = c_2*t33
+    del t33
+    G_17_y = -t32*y + t35
+    G_17_z = -1.7701307697799304*s_3 - t32*z
+    del s_3, t32
+    t36 = 0.063078313050504001*Q_4_2
     # Y_4^-2
-    Y_18 = s_2*t58
-    t59 = 4.0*Y_18
-    t60 = 0.94617469575755997*s_2
-    t61 = 0.126156626101008*Q_4_2*y
-    G_18_x = -t59*x - t60*x + t61
-    t62 = -0.126156626101008*Q_4_2*x
+    Y_18 = s_2*t36
+    t37 = 4.0*Y_18
+    t38 = 0.94617469575755997*s_2
+    t39 = 0.126156626101008*Q_4_2*y
+    G_18_x = -t37*x - t38*x + t39
+    t40 = -0.126156626101008*Q_4_2*x
     del Q_4_2
-    G_18_y = -t59*y - t60*y - t62
-    del t60
-    t63 = 0.37846987830302403*Q_3_2
-    G_18_z = s_2*t63 - t59*z
-    del s_2, t59
-    t64 = 0.26761861742291565*Q_4_1
+    G_18_y = -t37*y - t38*y - t40
+    del t38
+    t41 = 0.37846987830302403*Q_3_2
+    G_18_z = s_2*t41 - t37*z
+    del s_2, t37
+    t42 = 0.26761861742291565*Q_4_1
     del Q_4_1
     # Y_4^-1
-    Y_19 = t64*y
-    t65 = 4.0*Y_19
-    t66 = 0.26761861742291565*Q_3_2
+    Y_19 = t42*y
+    t43 = 4.0*Y_19
+    t44 = 0.26761861742291565*Q_3_2
     del Q_3_2
-    t67 = t33*t66
-    del t33
-    G_19_x = -t65*x + t67
-    G_19_y = t35*t66 + t64 - t65*y
-    del t35
-    t68 = Q_3_1*y
-    G_19_z = 1.3380930871145784*t68 - t65*z
-    del t65
+    t45 = t18*t44
+    del t18
+    G_19_x = -t43*x + t45
+    G_19_y = t20*t44 + t42 - t43*y
+    del t20
+    t46 = Q_3_1*y
+    G_19_z = 1.3380930871145784*t46 - t43*z
+    del t43
     # Y_4^0
     Y_20 = 0.84628437532163447*Q_4_0
     del Q_4_0
-    t69 = 4.0*Y_20
-    t70 = Q_3_1*x
+    t47 = 4.0*Y_20
+    t48 = Q_3_1*x
     del Q_3_1
-    G_20_x = 0.84628437532163447*t70 - t69*x
-    G_20_y = 0.84628437532163447*t68 - t69*y
-    del t68
-    G_20_z = 3.3851375012865379*Q_3_0 - t69*z
-    del Q_3_0, t69
+    G_20_x = 0.84628437532163447*t48 - t47*x
+    G_20_y = 0.84628437532163447*t46 - t47*y
+    del t46
+    G_20_z = 3.3851375012865379*Q_3_0 - t47*z
+    del Q_3_0, t47
     # Y_4^1
-    Y_21 = t64*x
-    t71 = 4.0*Y_21
-    G_21_x = t40*t66 + t64 - t71*x
-    del t40, t64, t66
-    G_21_y = t67 - t71*y
-    del t67
-    G_21_z = 1.3380930871145784*t70 - t71*z
-    del t70, t71
+    Y_21 = t42*x
+    t49 = 4.0*Y_21
+    G_21_x = t25*t44 + t42 - t49*x
+    del t25, t42, t44
+    G_21_y = t45 - t49*y
+    del t45
+    G_21_z = 1.3380930871145784*t48 - t49*z
+    del t48, t49
     # Y_4^2
-    Y_22 = c_2*t58
-    del t58
-    t72 = 4.0*Y_22
-    t73 = 0.94617469575755997*c_2
-    G_22_x = -t62 - t72*x - t73*x
-    del t62
-    G_22_y = -t61 - t72*y - t73*y
-    del t61, t73
-    G_22_z = c_2*t63 - t72*z
-    del c_2, t63, t72
+    Y_22 = c_2*t36
+    del t36
+    t50 = 4.0*Y_22
+    t51 = 0.94617469575755997*c_2
+    G_22_x = -t40 - t50*x - t51*x
+    del t40
+    G_22_y = -t39 - t50*y - t51*y
+    del t39, t51
+    G_22_z = c_2*t41 - t50*z
+    del c_2, t41, t50
     # Y_4^3
-    Y_23 = c_3*t53
-    del t53
-    t74 = 4.0*Y_23
-    G_23_x = t57 - t74*x
-    del t57
-    G_23_y = -t56 - t74*y
-    del t56
-    G_23_z = -1.7701307697799304*c_3 - t74*z
-    del c_3, t74
+    Y_23 = c_3*t31
+    del t31
+    t52 = 4.0*Y_23
+    G_23_x = t35 - t52*x
+    del t35
+    G_23_y = -t34 - t52*y
+    del t34
+    G_23_z = -1.7701307697799304*c_3 - t52*z
+    del c_3, t52
     # Y_4^4
     Y_24 = 0.62583573544917614*c_4
     del c_4
-    t75 = 4.0*Y_24
-    G_24_x = t52 - t75*x
-    del t52
-    G_24_y = -t50 - t75*y
-    del t50
-    G_24_z = -t75*z
-    del t75
+    t53 = 4.0*Y_24
+    G_24_x = t30 - t53*x
+    del t30
+    G_24_y = -t28 - t53*y
+    del t28
+    G_24_z = -t53*z
+    del t53
     L_16 = Y_16*f_4
     out.y(16, L_16)
     del L_16
-    t76 = Y_16*gw_4
-    del Y_16
-    L_16_x = G_16_x*gy_4 + t76*x
+    L_16_x = G_16_x*gy_4 + Y_16*gw_4_x
     out.g(16, 0, L_16_x)
     del G_16_x, L_16_x
-    L_16_y = G_16_y*gy_4 + t76*y
+    L_16_y = G_16_y*gy_4 + Y_16*gw_4_y
     out.g(16, 1, L_16_y)
     del G_16_y, L_16_y
-    L_16_z = G_16_z*gy_4 + t76*z
+    L_16_z = G_16_z*gy_4 + Y_16*gw_4_z
     out.g(16, 2, L_16_z)
-    del G_16_z, L_16_z, t76
+    del G_16_z, L_16_z, Y_16
     L_17 = Y_17*f_4
     out.y(17, L_17)
     del L_17
-    t77 = Y_17*gw_4
-    del Y_17
-    L_17_x = G_17_x*gy_4 + t77*x
+    L_17_x = G_17_x*gy_4 + Y_17*gw_4_x
     out.g(17, 0, L_17_x)
     del G_17_x, L_17_x
-    L_17_y = G_17_y*gy_4 + t77*y
+    L_17_y = G_17_y*gy_4 + Y_17*gw_4_y
     out.g(17, 1, L_17_y)
     del G_17_y, L_17_y
-    L_17_z = G_17_z*gy_4 + t77*z
+    L_17_z = G_17_z*gy_4 + Y_17*gw_4_z
     out.g(17, 2, L_17_z)
-    del G_17_z, L_17_z, t77
+    del G_17_z, L_17_z, Y_17
     L_18 = Y_18*f_4
     out.y(18, L_18)
     del L_18
-    t78 = Y_18*gw_4
-    del Y_18
-    L_18_x = G_18_x*gy_4 + t78*x
+    L_18_x = G_18_x*gy_4 + Y_18*gw_4_x
     out.g(18, 0, L_18_x)
     del G_18_x, L_18_x
-    L_18_y = G_18_y*gy_4 + t78*y
+    L_18_y = G_18_y*gy_4 + Y_18*gw_4_y
     out.g(18, 1, L_18_y)
     del G_18_y, L_18_y
-    L_18_z = G_18_z*gy_4 + t78*z
+    L_18_z = G_18_z*gy_4 + Y_18*gw_4_z
     out.g(18, 2, L_18_z)
-    del G_18_z, L_18_z, t78
+    del G_18_z, L_18_z, Y_18
     L_19 = Y_19*f_4
     out.y(19, L_19)
     del L_19
-    t79 = Y_19*gw_4
-    del Y_19
-    L_19_x = G_19_x*gy_4 + t79*x
+    L_19_x = G_19_x*gy_4 + Y_19*gw_4_x
     out.g(19, 0, L_19_x)
     del G_19_x, L_19_x
-    L_19_y = G_19_y*gy_4 + t79*y
+    L_19_y = G_19_y*gy_4 + Y_19*gw_4_y
     out.g(19, 1, L_19_y)
     del G_19_y, L_19_y
-    L_19_z = G_19_z*gy_4 + t79*z
+    L_19_z = G_19_z*gy_4 + Y_19*gw_4_z
     out.g(19, 2, L_19_z)
-    del G_19_z, L_19_z, t79
+    del G_19_z, L_19_z, Y_19
     L_20 = Y_20*f_4
     out.y(20, L_20)
     del L_20
-    t80 = Y_20*gw_4
-    del Y_20
-    L_20_x = G_20_x*gy_4 + t80*x
+    L_20_x = G_20_x*gy_4 + Y_20*gw_4_x
     out.g(20, 0, L_20_x)
     del G_20_x, L_20_x
-    L_20_y = G_20_y*gy_4 + t80*y
+    L_20_y = G_20_y*gy_4 + Y_20*gw_4_y
     out.g(20, 1, L_20_y)
     del G_20_y, L_20_y
-    L_20_z = G_20_z*gy_4 + t80*z
+    L_20_z = G_20_z*gy_4 + Y_20*gw_4_z
     out.g(20, 2, L_20_z)
-    del G_20_z, L_20_z, t80
+    del G_20_z, L_20_z, Y_20
     L_21 = Y_21*f_4
     out.y(21, L_21)
     del L_21
-    t81 = Y_21*gw_4
-    del Y_21
-    L_21_x = G_21_x*gy_4 + t81*x
+    L_21_x = G_21_x*gy_4 + Y_21*gw_4_x
     out.g(21, 0, L_21_x)
     del G_21_x, L_21_x
-    L_21_y = G_21_y*gy_4 + t81*y
+    L_21_y = G_21_y*gy_4 + Y_21*gw_4_y
     out.g(21, 1, L_21_y)
     del G_21_y, L_21_y
-    L_21_z = G_21_z*gy_4 + t81*z
+    L_21_z = G_21_z*gy_4 + Y_21*gw_4_z
     out.g(21, 2, L_21_z)
-    del G_21_z, L_21_z, t81
+    del G_21_z, L_21_z, Y_21
     L_22 = Y_22*f_4
     out.y(22, L_22)
     del L_22
-    t82 = Y_22*gw_4
-    del Y_22
-    L_22_x = G_22_x*gy_4 + t82*x
+    L_22_x = G_22_x*gy_4 + Y_22*gw_4_x
     out.g(22, 0, L_22_x)
     del G_22_x, L_22_x
-    L_22_y = G_22_y*gy_4 + t82*y
+    L_22_y = G_22_y*gy_4 + Y_22*gw_4_y
     out.g(22, 1, L_22_y)
     del G_22_y, L_22_y
-    L_22_z = G_22_z*gy_4 + t82*z
+    L_22_z = G_22_z*gy_4 + Y_22*gw_4_z
     out.g(22, 2, L_22_z)
-    del G_22_z, L_22_z, t82
+    del G_22_z, L_22_z, Y_22
     L_23 = Y_23*f_4
     out.y(23, L_23)
     del L_23
-    t83 = Y_23*gw_4
-    del Y_23
-    L_23_x = G_23_x*gy_4 + t83*x
+    L_23_x = G_23_x*gy_4 + Y_23*gw_4_x
     out.g(23, 0, L_23_x)
     del G_23_x, L_23_x
-    L_23_y = G_23_y*gy_4 + t83*y
+    L_23_y = G_23_y*gy_4 + Y_23*gw_4_y
     out.g(23, 1, L_23_y)
     del G_23_y, L_23_y
-    L_23_z = G_23_z*gy_4 + t83*z
+    L_23_z = G_23_z*gy_4 + Y_23*gw_4_z
     out.g(23, 2, L_23_z)
-    del G_23_z, L_23_z, t83
+    del G_23_z, L_23_z, Y_23
     L_24 = Y_24*f_4
     out.y(24, L_24)
     del L_24, f_4
-    t84 = Y_24*gw_4
-    del Y_24, gw_4
-    L_24_x = G_24_x*gy_4 + t84*x
+    L_24_x = G_24_x*gy_4 + Y_24*gw_4_x
     out.g(24, 0, L_24_x)
-    del G_24_x, L_24_x
-    L_24_y = G_24_y*gy_4 + t84*y
+    del G_24_x, L_24_x, gw_4_x
+    L_24_y = G_24_y*gy_4 + Y_24*gw_4_y
     out.g(24, 1, L_24_y)
-    del G_24_y, L_24_y
-    L_24_z = G_24_z*gy_4 + t84*z
+    del G_24_y, L_24_y, gw_4_y
+    L_24_z = G_24_z*gy_4 + Y_24*gw_4_z
     out.g(24, 2, L_24_z)
-    del G_24_z, L_24_z, gy_4, t84
+    del G_24_z, L_24_z, Y_24, gw_4_z, gy_4
 
 
 def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
-    """Hessian level. Operations per pair (derive.opcount): 1646 mul, 889 add, 2 div, 0 sqrt, 0 trig."""
+    """Hessian level. Operations per pair (derive.opcount): 1604 mul, 898 add, 2 div, 0 sqrt, 0 trig."""
     one_minus_alpha = rho/(alpha + 1.0)
     inv_alpha = 1.0/alpha
     f_0 = 6.2831853071795862*np.where((alpha >= 0.5), one_minus_alpha, 1.0 - alpha)
@@ -860,45 +827,47 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hI_0 = df_0*inv_alpha*inv_d*inv_d*rho
     hww_0 = c3_0*inv_d*inv_d*rho*rho - 4.0*df_0*inv_alpha*inv_d*inv_d*rho
     del c3_0, df_0
+    gw_0_x = gw_0*x
+    gw_0_y = gw_0*y
+    gw_0_z = gw_0*z
+    del gw_0
+    hB_0_xx = hI_0 + hww_0*x*x
+    hB_0_xy = hww_0*x*y
+    hB_0_xz = hww_0*x*z
+    hB_0_yy = hI_0 + hww_0*y*y
+    hB_0_yz = hww_0*y*z
+    hB_0_zz = hI_0 + hww_0*z*z
+    del hI_0, hww_0
     L_0 = 0.28209479177387814*f_0
     out.y(0, L_0)
     del L_0, f_0
-    t0 = 0.28209479177387814*gw_0
-    del gw_0
-    L_0_x = t0*x
+    L_0_x = 0.28209479177387814*gw_0_x
     out.g(0, 0, L_0_x)
-    del L_0_x
-    L_0_y = t0*y
+    del L_0_x, gw_0_x
+    L_0_y = 0.28209479177387814*gw_0_y
     out.g(0, 1, L_0_y)
-    del L_0_y
-    L_0_z = t0*z
+    del L_0_y, gw_0_y
+    L_0_z = 0.28209479177387814*gw_0_z
     out.g(0, 2, L_0_z)
-    del L_0_z, t0
-    t1 = x*x
-    L_0_xx = 0.28209479177387814*(hI_0 + hww_0*t1)
+    del L_0_z, gw_0_z
+    L_0_xx = 0.28209479177387814*hB_0_xx
     out.h(0, 0, 0, L_0_xx)
-    del L_0_xx
-    t2 = x*y
-    t3 = 0.28209479177387814*hww_0
-    L_0_xy = t2*t3
+    del L_0_xx, hB_0_xx
+    L_0_xy = 0.28209479177387814*hB_0_xy
     out.h(0, 0, 1, L_0_xy)
-    del L_0_xy
-    t4 = t3*z
-    del t3
-    L_0_xz = t4*x
+    del L_0_xy, hB_0_xy
+    L_0_xz = 0.28209479177387814*hB_0_xz
     out.h(0, 0, 2, L_0_xz)
-    del L_0_xz
-    t5 = y*y
-    L_0_yy = 0.28209479177387814*(hI_0 + hww_0*t5)
+    del L_0_xz, hB_0_xz
+    L_0_yy = 0.28209479177387814*hB_0_yy
     out.h(0, 1, 1, L_0_yy)
-    del L_0_yy
-    L_0_yz = t4*y
+    del L_0_yy, hB_0_yy
+    L_0_yz = 0.28209479177387814*hB_0_yz
     out.h(0, 1, 2, L_0_yz)
-    del L_0_yz, t4
-    t6 = z*z
-    L_0_zz = 0.28209479177387814*(hI_0 + hww_0*t6)
+    del L_0_yz, hB_0_yz
+    L_0_zz = 0.28209479177387814*hB_0_zz
     out.h(0, 2, 2, L_0_zz)
-    del L_0_zz, hI_0, hww_0
+    del L_0_zz, hB_0_zz
     P_2 = 1.5*alpha*alpha - 0.5
     q_2 = 1.5*alpha*one_minus_alpha + 1.5*one_minus_alpha
     Q_1_0 = z
@@ -913,163 +882,153 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hwg_1 = df_1*inv_alpha*inv_d*inv_d*rho
     del df_1
     hh_1 = f_1*inv_d*inv_d
+    gw_1_x = gw_1*x
+    gw_1_y = gw_1*y
+    gw_1_z = gw_1*z
+    del gw_1
+    hwg_1_x = hwg_1*x
+    hwg_1_y = hwg_1*y
+    hwg_1_z = hwg_1*z
+    del hwg_1
+    hB_1_xx = hI_1 + hww_1*x*x
+    hB_1_xy = hww_1*x*y
+    hB_1_xz = hww_1*x*z
+    hB_1_yy = hI_1 + hww_1*y*y
+    hB_1_yz = hww_1*y*z
+    hB_1_zz = hI_1 + hww_1*z*z
+    del hI_1, hww_1
     # Y_1^-1
     Y_1 = -0.48860251190291992*y
-    t7 = Y_1*x
-    G_1_x = -t7
-    t8 = Y_1*y
-    G_1_y = -0.48860251190291992 - t8
-    t9 = Y_1*z
-    G_1_z = -t9
-    t10 = 2.0*x
-    t11 = G_1_x*t10
-    H_1_xx = Y_1*t1 - Y_1 - t11
-    t12 = G_1_x*y + G_1_y*x
-    H_1_xy = Y_1*x*y - t12
-    t13 = G_1_x*z + G_1_z*x
-    H_1_xz = Y_1*x*z - t13
-    t14 = 2.0*y
-    t15 = G_1_y*t14
-    H_1_yy = Y_1*t5 - Y_1 - t15
-    t16 = G_1_y*z + G_1_z*y
-    H_1_yz = Y_1*y*z - t16
-    t17 = 2.0*z
-    t18 = G_1_z*t17
-    H_1_zz = Y_1*t6 - Y_1 - t18
+    G_1_x = -Y_1*x
+    G_1_y = -0.48860251190291992 - Y_1*y
+    G_1_z = -Y_1*z
+    t0 = 2.0*x
+    t1 = x*x
+    H_1_xx = -G_1_x*t0 + Y_1*t1 - Y_1
+    H_1_xy = -G_1_x*y - G_1_y*x + Y_1*x*y
+    H_1_xz = -G_1_x*z - G_1_z*x + Y_1*x*z
+    t2 = 2.0*y
+    t3 = y*y
+    H_1_yy = -G_1_y*t2 + Y_1*t3 - Y_1
+    H_1_yz = -G_1_y*z - G_1_z*y + Y_1*y*z
+    t4 = 2.0*z
+    t5 = z*z
+    H_1_zz = -G_1_z*t4 + Y_1*t5 - Y_1
     # Y_1^0
     Y_2 = 0.48860251190291992*Q_1_0
-    t19 = Y_2*x
-    G_2_x = -t19
-    t20 = Y_2*y
-    G_2_y = -t20
-    t21 = Y_2*z
-    G_2_z = 0.48860251190291992 - t21
-    t22 = G_2_x*t10
-    H_2_xx = Y_2*t1 - Y_2 - t22
-    t23 = G_2_x*y + G_2_y*x
-    H_2_xy = Y_2*x*y - t23
-    t24 = G_2_x*z + G_2_z*x
-    H_2_xz = Y_2*x*z - t24
-    t25 = G_2_y*t14
-    H_2_yy = Y_2*t5 - Y_2 - t25
-    t26 = G_2_y*z + G_2_z*y
-    H_2_yz = Y_2*y*z - t26
-    t27 = G_2_z*t17
-    H_2_zz = Y_2*t6 - Y_2 - t27
+    G_2_x = -Y_2*x
+    G_2_y = -Y_2*y
+    G_2_z = 0.48860251190291992 - Y_2*z
+    H_2_xx = -G_2_x*t0 + Y_2*t1 - Y_2
+    H_2_xy = -G_2_x*y - G_2_y*x + Y_2*x*y
+    H_2_xz = -G_2_x*z - G_2_z*x + Y_2*x*z
+    H_2_yy = -G_2_y*t2 + Y_2*t3 - Y_2
+    H_2_yz = -G_2_y*z - G_2_z*y + Y_2*y*z
+    H_2_zz = -G_2_z*t4 + Y_2*t5 - Y_2
     # Y_1^1
     Y_3 = -0.48860251190291992*x
-    t28 = Y_3*x
-    G_3_x = -0.48860251190291992 - t28
-    t29 = Y_3*y
-    G_3_y = -t29
-    t30 = Y_3*z
-    G_3_z = -t30
-    t31 = G_3_x*t10
-    H_3_xx = Y_3*t1 - Y_3 - t31
-    t32 = G_3_x*y + G_3_y*x
-    H_3_xy = Y_3*x*y - t32
-    t33 = G_3_x*z + G_3_z*x
-    H_3_xz = Y_3*x*z - t33
-    t34 = G_3_y*t14
-    H_3_yy = Y_3*t5 - Y_3 - t34
-    t35 = G_3_y*z + G_3_z*y
-    H_3_yz = Y_3*y*z - t35
-    t36 = G_3_z*t17
-    H_3_zz = Y_3*t6 - Y_3 - t36
+    G_3_x = -0.48860251190291992 - Y_3*x
+    G_3_y = -Y_3*y
+    G_3_z = -Y_3*z
+    H_3_xx = -G_3_x*t0 + Y_3*t1 - Y_3
+    H_3_xy = -G_3_x*y - G_3_y*x + Y_3*x*y
+    H_3_xz = -G_3_x*z - G_3_z*x + Y_3*x*z
+    H_3_yy = -G_3_y*t2 + Y_3*t3 - Y_3
+    H_3_yz = -G_3_y*z - G_3_z*y + Y_3*y*z
+    H_3_zz = -G_3_z*t4 + Y_3*t5 - Y_3
     L_1 = Y_1*f_1
     out.y(1, L_1)
     del L_1
-    L_1_x = G_1_x*gy_1 + gw_1*t7
+    L_1_x = G_1_x*gy_1 + Y_1*gw_1_x
     out.g(1, 0, L_1_x)
-    del G_1_x, L_1_x
-    L_1_y = G_1_y*gy_1 + gw_1*t8
+    del L_1_x
+    L_1_y = G_1_y*gy_1 + Y_1*gw_1_y
     out.g(1, 1, L_1_y)
-    del G_1_y, L_1_y
-    L_1_z = G_1_z*gy_1 + gw_1*t9
+    del L_1_y
+    L_1_z = G_1_z*gy_1 + Y_1*gw_1_z
     out.g(1, 2, L_1_z)
-    del G_1_z, L_1_z, t9
-    t37 = hI_1 + hww_1*t1
-    L_1_xx = H_1_xx*hh_1 + Y_1*t37 + hwg_1*t11
+    del L_1_z
+    t6 = 2.0*hwg_1_x
+    L_1_xx = G_1_x*t6 + H_1_xx*hh_1 + Y_1*hB_1_xx
     out.h(1, 0, 0, L_1_xx)
-    del H_1_xx, L_1_xx, t11
-    L_1_xy = H_1_xy*hh_1 + hwg_1*t12 + hww_1*t7*y
+    del H_1_xx, L_1_xx
+    L_1_xy = G_1_x*hwg_1_y + G_1_y*hwg_1_x + H_1_xy*hh_1 + Y_1*hB_1_xy
     out.h(1, 0, 1, L_1_xy)
-    del H_1_xy, L_1_xy, t12
-    L_1_xz = H_1_xz*hh_1 + hwg_1*t13 + hww_1*t7*z
+    del H_1_xy, L_1_xy
+    L_1_xz = G_1_x*hwg_1_z + G_1_z*hwg_1_x + H_1_xz*hh_1 + Y_1*hB_1_xz
     out.h(1, 0, 2, L_1_xz)
-    del H_1_xz, L_1_xz, t13, t7
-    t38 = hI_1 + hww_1*t5
-    L_1_yy = H_1_yy*hh_1 + Y_1*t38 + hwg_1*t15
+    del G_1_x, H_1_xz, L_1_xz
+    t7 = 2.0*hwg_1_y
+    L_1_yy = G_1_y*t7 + H_1_yy*hh_1 + Y_1*hB_1_yy
     out.h(1, 1, 1, L_1_yy)
-    del H_1_yy, L_1_yy, t15
-    L_1_yz = H_1_yz*hh_1 + hwg_1*t16 + hww_1*t8*z
+    del H_1_yy, L_1_yy
+    L_1_yz = G_1_y*hwg_1_z + G_1_z*hwg_1_y + H_1_yz*hh_1 + Y_1*hB_1_yz
     out.h(1, 1, 2, L_1_yz)
-    del H_1_yz, L_1_yz, t16, t8
-    t39 = hI_1 + hww_1*t6
-    del hI_1
-    L_1_zz = H_1_zz*hh_1 + Y_1*t39 + hwg_1*t18
+    del G_1_y, H_1_yz, L_1_yz
+    t8 = 2.0*hwg_1_z
+    L_1_zz = G_1_z*t8 + H_1_zz*hh_1 + Y_1*hB_1_zz
     out.h(1, 2, 2, L_1_zz)
-    del H_1_zz, L_1_zz, Y_1, t18
+    del G_1_z, H_1_zz, L_1_zz, Y_1
     L_2 = Y_2*f_1
     out.y(2, L_2)
     del L_2
-    L_2_x = G_2_x*gy_1 + gw_1*t19
+    L_2_x = G_2_x*gy_1 + Y_2*gw_1_x
     out.g(2, 0, L_2_x)
-    del G_2_x, L_2_x
-    L_2_y = G_2_y*gy_1 + gw_1*t20
+    del L_2_x
+    L_2_y = G_2_y*gy_1 + Y_2*gw_1_y
     out.g(2, 1, L_2_y)
-    del G_2_y, L_2_y
-    L_2_z = G_2_z*gy_1 + gw_1*t21
+    del L_2_y
+    L_2_z = G_2_z*gy_1 + Y_2*gw_1_z
     out.g(2, 2, L_2_z)
-    del G_2_z, L_2_z, t21
-    L_2_xx = H_2_xx*hh_1 + Y_2*t37 + hwg_1*t22
+    del L_2_z
+    L_2_xx = G_2_x*t6 + H_2_xx*hh_1 + Y_2*hB_1_xx
     out.h(2, 0, 0, L_2_xx)
-    del H_2_xx, L_2_xx, t22
-    L_2_xy = H_2_xy*hh_1 + hwg_1*t23 + hww_1*t19*y
+    del H_2_xx, L_2_xx
+    L_2_xy = G_2_x*hwg_1_y + G_2_y*hwg_1_x + H_2_xy*hh_1 + Y_2*hB_1_xy
     out.h(2, 0, 1, L_2_xy)
-    del H_2_xy, L_2_xy, t23
-    L_2_xz = H_2_xz*hh_1 + hwg_1*t24 + hww_1*t19*z
+    del H_2_xy, L_2_xy
+    L_2_xz = G_2_x*hwg_1_z + G_2_z*hwg_1_x + H_2_xz*hh_1 + Y_2*hB_1_xz
     out.h(2, 0, 2, L_2_xz)
-    del H_2_xz, L_2_xz, t19, t24
-    L_2_yy = H_2_yy*hh_1 + Y_2*t38 + hwg_1*t25
+    del G_2_x, H_2_xz, L_2_xz
+    L_2_yy = G_2_y*t7 + H_2_yy*hh_1 + Y_2*hB_1_yy
     out.h(2, 1, 1, L_2_yy)
-    del H_2_yy, L_2_yy, t25
-    L_2_yz = H_2_yz*hh_1 + hwg_1*t26 + hww_1*t20*z
+    del H_2_yy, L_2_yy
+    L_2_yz = G_2_y*hwg_1_z + G_2_z*hwg_1_y + H_2_yz*hh_1 + Y_2*hB_1_yz
     out.h(2, 1, 2, L_2_yz)
-    del H_2_yz, L_2_yz, t20, t26
-    L_2_zz = H_2_zz*hh_1 + Y_2*t39 + hwg_1*t27
+    del G_2_y, H_2_yz, L_2_yz
+    L_2_zz = G_2_z*t8 + H_2_zz*hh_1 + Y_2*hB_1_zz
     out.h(2, 2, 2, L_2_zz)
-    del H_2_zz, L_2_zz, Y_2, t27
+    del G_2_z, H_2_zz, L_2_zz, Y_2
     L_3 = Y_3*f_1
     out.y(3, L_3)
     del L_3, f_1
-    L_3_x = G_3_x*gy_1 + gw_1*t28
+    L_3_x = G_3_x*gy_1 + Y_3*gw_1_x
     out.g(3, 0, L_3_x)
-    del G_3_x, L_3_x
-    L_3_y = G_3_y*gy_1 + gw_1*t29
+    del L_3_x, gw_1_x
+    L_3_y = G_3_y*gy_1 + Y_3*gw_1_y
     out.g(3, 1, L_3_y)
-    del G_3_y, L_3_y
-    L_3_z = G_3_z*gy_1 + gw_1*t30
+    del L_3_y, gw_1_y
+    L_3_z = G_3_z*gy_1 + Y_3*gw_1_z
     out.g(3, 2, L_3_z)
-    del G_3_z, L_3_z, gw_1, gy_1, t30
-    L_3_xx = H_3_xx*hh_1 + Y_3*t37 + hwg_1*t31
+    del L_3_z, gw_1_z, gy_1
+    L_3_xx = G_3_x*t6 + H_3_xx*hh_1 + Y_3*hB_1_xx
     out.h(3, 0, 0, L_3_xx)
-    del H_3_xx, L_3_xx, t31, t37
-    L_3_xy = H_3_xy*hh_1 + hwg_1*t32 + hww_1*t28*y
+    del H_3_xx, L_3_xx, hB_1_xx, t6
+    L_3_xy = G_3_x*hwg_1_y + G_3_y*hwg_1_x + H_3_xy*hh_1 + Y_3*hB_1_xy
     out.h(3, 0, 1, L_3_xy)
-    del H_3_xy, L_3_xy, t32
-    L_3_xz = H_3_xz*hh_1 + hwg_1*t33 + hww_1*t28*z
+    del H_3_xy, L_3_xy, hB_1_xy
+    L_3_xz = G_3_x*hwg_1_z + G_3_z*hwg_1_x + H_3_xz*hh_1 + Y_3*hB_1_xz
     out.h(3, 0, 2, L_3_xz)
-    del H_3_xz, L_3_xz, t28, t33
-    L_3_yy = H_3_yy*hh_1 + Y_3*t38 + hwg_1*t34
+    del G_3_x, H_3_xz, L_3_xz, hB_1_xz, hwg_1_x
+    L_3_yy = G_3_y*t7 + H_3_yy*hh_1 + Y_3*hB_1_yy
     out.h(3, 1, 1, L_3_yy)
-    del H_3_yy, L_3_yy, t34, t38
-    L_3_yz = H_3_yz*hh_1 + hwg_1*t35 + hww_1*t29*z
+    del H_3_yy, L_3_yy, hB_1_yy, t7
+    L_3_yz = G_3_y*hwg_1_z + G_3_z*hwg_1_y + H_3_yz*hh_1 + Y_3*hB_1_yz
     out.h(3, 1, 2, L_3_yz)
-    del H_3_yz, L_3_yz, hww_1, t29, t35
-    L_3_zz = H_3_zz*hh_1 + Y_3*t39 + hwg_1*t36
+    del G_3_y, H_3_yz, L_3_yz, hB_1_yz, hwg_1_y, hwg_1_z
+    L_3_zz = G_3_z*t8 + H_3_zz*hh_1 + Y_3*hB_1_zz
     out.h(3, 2, 2, L_3_zz)
-    del H_3_zz, L_3_zz, Y_3, hh_1, hwg_1, t36, t39
+    del G_3_z, H_3_zz, L_3_zz, Y_3, hB_1_zz, hh_1, t8
     P_3 = 1.6666666666666667*P_2*alpha - 0.66666666666666663*alpha
     q_3 = 1.6666666666666667*alpha*q_2 + one_minus_alpha
     dP_2 = 3.0*alpha
@@ -1088,294 +1047,254 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hwg_2 = df_2*inv_alpha*inv_d*inv_d*rho
     del df_2
     hh_2 = f_2*inv_d*inv_d
+    gw_2_x = gw_2*x
+    gw_2_y = gw_2*y
+    gw_2_z = gw_2*z
+    del gw_2
+    hwg_2_x = hwg_2*x
+    hwg_2_y = hwg_2*y
+    hwg_2_z = hwg_2*z
+    del hwg_2
+    hB_2_xx = hI_2 + hww_2*x*x
+    hB_2_xy = hww_2*x*y
+    hB_2_xz = hww_2*x*z
+    hB_2_yy = hI_2 + hww_2*y*y
+    hB_2_yz = hww_2*y*z
+    hB_2_zz = hI_2 + hww_2*z*z
+    del hI_2, hww_2
     # Y_2^-2
     Y_4 = 0.54627421529603959*s_2
-    t40 = 1.0925484305920792*y
-    t41 = 2.0*Y_4
-    G_4_x = t40 - t41*x
-    t42 = 1.0925484305920792*x
-    G_4_y = -t41*y + t42
-    G_4_z = -t41*z
-    t43 = 4.0*x
-    H_4_xx = -G_4_x*t43 - t41
-    t44 = -1.0925484305920792
-    t45 = G_4_x*y
-    t46 = G_4_y*x
-    H_4_xy = -t44 - 2.0*t45 - 2.0*t46
-    t47 = G_4_x*z
-    t48 = G_4_z*x
-    H_4_xz = -2.0*t47 - 2.0*t48
-    t49 = 4.0*y
-    H_4_yy = -G_4_y*t49 - t41
-    t50 = G_4_y*z
-    t51 = G_4_z*y
-    H_4_yz = -2.0*t50 - 2.0*t51
-    t52 = 4.0*z
-    H_4_zz = -G_4_z*t52 - t41
-    del t41
-    t53 = 0.36418281019735971*Q_2_1
+    t9 = 1.0925484305920792*y
+    t10 = 2.0*Y_4
+    G_4_x = -t10*x + t9
+    t11 = 1.0925484305920792*x
+    G_4_y = -t10*y + t11
+    G_4_z = -t10*z
+    t12 = 4.0*x
+    H_4_xx = -G_4_x*t12 - t10
+    t13 = -1.0925484305920792
+    H_4_xy = -G_4_x*t2 - G_4_y*t0 - t13
+    H_4_xz = -G_4_x*t4 - G_4_z*t0
+    t14 = 4.0*y
+    H_4_yy = -G_4_y*t14 - t10
+    H_4_yz = -G_4_y*t4 - G_4_z*t2
+    t15 = 4.0*z
+    H_4_zz = -G_4_z*t15 - t10
+    del t10
+    t16 = 0.36418281019735971*Q_2_1
     # Y_2^-1
-    Y_5 = t53*y
-    t54 = 2.0*Y_5
-    G_5_x = -t54*x
-    G_5_y = t53 - t54*y
-    G_5_z = -t40 - t54*z
-    H_5_xx = -G_5_x*t43 - t54
-    t55 = G_5_x*y
-    t56 = G_5_y*x
-    H_5_xy = -2.0*t55 - 2.0*t56
-    t57 = G_5_x*z
-    t58 = G_5_z*x
-    H_5_xz = -2.0*t57 - 2.0*t58
-    H_5_yy = -G_5_y*t49 - t54
-    t59 = G_5_y*z
-    t60 = G_5_z*y
-    H_5_yz = -1.0925484305920792 - 2.0*t59 - 2.0*t60
-    H_5_zz = -G_5_z*t52 - t54
-    del t54
+    Y_5 = t16*y
+    t17 = 2.0*Y_5
+    G_5_x = -t17*x
+    G_5_y = t16 - t17*y
+    G_5_z = -t17*z - t9
+    H_5_xx = -G_5_x*t12 - t17
+    H_5_xy = -G_5_x*t2 - G_5_y*t0
+    H_5_xz = -G_5_x*t4 - G_5_z*t0
+    H_5_yy = -G_5_y*t14 - t17
+    H_5_yz = -G_5_y*t4 - G_5_z*t2 - 1.0925484305920792
+    H_5_zz = -G_5_z*t15 - t17
+    del t17
     # Y_2^0
     Y_6 = 0.63078313050503998*Q_2_0
-    t61 = 2.0*Y_6
-    G_6_x = -0.63078313050503998*x - t61*x
-    G_6_y = -0.63078313050503998*y - t61*y
-    G_6_z = 1.26156626101008*Q_1_0 - t61*z
-    t62 = 0.63078313050503998 + t61
-    H_6_xx = -G_6_x*t43 - t62
-    t63 = G_6_x*y
-    t64 = G_6_y*x
-    H_6_xy = -2.0*t63 - 2.0*t64
-    t65 = G_6_x*z
-    t66 = G_6_z*x
-    H_6_xz = -2.0*t65 - 2.0*t66
-    H_6_yy = -G_6_y*t49 - t62
-    del t62
-    t67 = G_6_y*z
-    t68 = G_6_z*y
-    H_6_yz = -2.0*t67 - 2.0*t68
-    H_6_zz = -G_6_z*t52 + 1.26156626101008 - t61
-    del t61
+    t18 = 2.0*Y_6
+    G_6_x = -0.63078313050503998*x - t18*x
+    G_6_y = -0.63078313050503998*y - t18*y
+    G_6_z = 1.26156626101008*Q_1_0 - t18*z
+    t19 = 0.63078313050503998 + t18
+    H_6_xx = -G_6_x*t12 - t19
+    H_6_xy = -G_6_x*t2 - G_6_y*t0
+    H_6_xz = -G_6_x*t4 - G_6_z*t0
+    H_6_yy = -G_6_y*t14 - t19
+    del t19
+    H_6_yz = -G_6_y*t4 - G_6_z*t2
+    H_6_zz = -G_6_z*t15 + 1.26156626101008 - t18
+    del t18
     # Y_2^1
-    Y_7 = t53*x
-    t69 = 2.0*Y_7
-    G_7_x = t53 - t69*x
-    del t53
-    G_7_y = -t69*y
-    G_7_z = -t42 - t69*z
-    H_7_xx = -G_7_x*t43 - t69
-    t70 = G_7_x*y
-    t71 = G_7_y*x
-    H_7_xy = -2.0*t70 - 2.0*t71
-    t72 = G_7_x*z
-    t73 = G_7_z*x
-    H_7_xz = -1.0925484305920792 - 2.0*t72 - 2.0*t73
-    H_7_yy = -G_7_y*t49 - t69
-    t74 = G_7_y*z
-    t75 = G_7_z*y
-    H_7_yz = -2.0*t74 - 2.0*t75
-    H_7_zz = -G_7_z*t52 - t69
-    del t69
+    Y_7 = t16*x
+    t20 = 2.0*Y_7
+    G_7_x = t16 - t20*x
+    del t16
+    G_7_y = -t20*y
+    G_7_z = -t11 - t20*z
+    H_7_xx = -G_7_x*t12 - t20
+    H_7_xy = -G_7_x*t2 - G_7_y*t0
+    H_7_xz = -G_7_x*t4 - G_7_z*t0 - 1.0925484305920792
+    H_7_yy = -G_7_y*t14 - t20
+    H_7_yz = -G_7_y*t4 - G_7_z*t2
+    H_7_zz = -G_7_z*t15 - t20
+    del t20
     # Y_2^2
     Y_8 = 0.54627421529603959*c_2
-    t76 = 2.0*Y_8
-    G_8_x = t42 - t76*x
-    del t42
-    G_8_y = -t40 - t76*y
-    del t40
-    G_8_z = -t76*z
-    H_8_xx = -G_8_x*t43 - t44 - t76
-    del t43, t44
-    t77 = G_8_x*y
-    t78 = G_8_y*x
-    H_8_xy = -2.0*t77 - 2.0*t78
-    t79 = G_8_x*z
-    t80 = G_8_z*x
-    H_8_xz = -2.0*t79 - 2.0*t80
-    H_8_yy = -G_8_y*t49 - 1.0925484305920792 - t76
-    del t49
-    t81 = G_8_y*z
-    t82 = G_8_z*y
-    H_8_yz = -2.0*t81 - 2.0*t82
-    H_8_zz = -G_8_z*t52 - t76
-    del t52, t76
+    t21 = 2.0*Y_8
+    G_8_x = t11 - t21*x
+    del t11
+    G_8_y = -t21*y - t9
+    del t9
+    G_8_z = -t21*z
+    H_8_xx = -G_8_x*t12 - t13 - t21
+    del t13
+    H_8_xy = -G_8_x*t2 - G_8_y*t0
+    H_8_xz = -G_8_x*t4 - G_8_z*t0
+    del t0
+    H_8_yy = -G_8_y*t14 - 1.0925484305920792 - t21
+    H_8_yz = -G_8_y*t4 - G_8_z*t2
+    del t2, t4
+    H_8_zz = -G_8_z*t15 - t21
+    del t21
     L_4 = Y_4*f_2
     out.y(4, L_4)
     del L_4
-    t83 = Y_4*gw_2
-    L_4_x = G_4_x*gy_2 + t83*x
+    L_4_x = G_4_x*gy_2 + Y_4*gw_2_x
     out.g(4, 0, L_4_x)
     del L_4_x
-    L_4_y = G_4_y*gy_2 + t83*y
+    L_4_y = G_4_y*gy_2 + Y_4*gw_2_y
     out.g(4, 1, L_4_y)
     del L_4_y
-    L_4_z = G_4_z*gy_2 + t83*z
+    L_4_z = G_4_z*gy_2 + Y_4*gw_2_z
     out.g(4, 2, L_4_z)
-    del L_4_z, t83
-    t84 = hwg_2*t10
-    t85 = hI_2 + hww_2*t1
-    L_4_xx = G_4_x*t84 + H_4_xx*hh_2 + Y_4*t85
+    del L_4_z
+    t22 = 2.0*hwg_2_x
+    L_4_xx = G_4_x*t22 + H_4_xx*hh_2 + Y_4*hB_2_xx
     out.h(4, 0, 0, L_4_xx)
-    del G_4_x, H_4_xx, L_4_xx
-    t86 = Y_4*hww_2
-    L_4_xy = H_4_xy*hh_2 + hwg_2*(t45 + t46) + t2*t86
+    del H_4_xx, L_4_xx
+    L_4_xy = G_4_x*hwg_2_y + G_4_y*hwg_2_x + H_4_xy*hh_2 + Y_4*hB_2_xy
     out.h(4, 0, 1, L_4_xy)
-    del H_4_xy, L_4_xy, t45, t46
-    t87 = t86*z
-    del t86
-    L_4_xz = H_4_xz*hh_2 + hwg_2*(t47 + t48) + t87*x
+    del H_4_xy, L_4_xy
+    L_4_xz = G_4_x*hwg_2_z + G_4_z*hwg_2_x + H_4_xz*hh_2 + Y_4*hB_2_xz
     out.h(4, 0, 2, L_4_xz)
-    del H_4_xz, L_4_xz, t47, t48
-    t88 = hwg_2*t14
-    t89 = hI_2 + hww_2*t5
-    L_4_yy = G_4_y*t88 + H_4_yy*hh_2 + Y_4*t89
+    del G_4_x, H_4_xz, L_4_xz
+    t23 = 2.0*hwg_2_y
+    L_4_yy = G_4_y*t23 + H_4_yy*hh_2 + Y_4*hB_2_yy
     out.h(4, 1, 1, L_4_yy)
-    del G_4_y, H_4_yy, L_4_yy
-    L_4_yz = H_4_yz*hh_2 + hwg_2*(t50 + t51) + t87*y
+    del H_4_yy, L_4_yy
+    L_4_yz = G_4_y*hwg_2_z + G_4_z*hwg_2_y + H_4_yz*hh_2 + Y_4*hB_2_yz
     out.h(4, 1, 2, L_4_yz)
-    del H_4_yz, L_4_yz, t50, t51, t87
-    t90 = hwg_2*t17
-    t91 = hI_2 + hww_2*t6
-    del hI_2
-    L_4_zz = G_4_z*t90 + H_4_zz*hh_2 + Y_4*t91
+    del G_4_y, H_4_yz, L_4_yz
+    t24 = 2.0*hwg_2_z
+    L_4_zz = G_4_z*t24 + H_4_zz*hh_2 + Y_4*hB_2_zz
     out.h(4, 2, 2, L_4_zz)
     del G_4_z, H_4_zz, L_4_zz, Y_4
     L_5 = Y_5*f_2
     out.y(5, L_5)
     del L_5
-    t92 = Y_5*gw_2
-    L_5_x = G_5_x*gy_2 + t92*x
+    L_5_x = G_5_x*gy_2 + Y_5*gw_2_x
     out.g(5, 0, L_5_x)
     del L_5_x
-    L_5_y = G_5_y*gy_2 + t92*y
+    L_5_y = G_5_y*gy_2 + Y_5*gw_2_y
     out.g(5, 1, L_5_y)
     del L_5_y
-    L_5_z = G_5_z*gy_2 + t92*z
+    L_5_z = G_5_z*gy_2 + Y_5*gw_2_z
     out.g(5, 2, L_5_z)
-    del L_5_z, t92
-    L_5_xx = G_5_x*t84 + H_5_xx*hh_2 + Y_5*t85
+    del L_5_z
+    L_5_xx = G_5_x*t22 + H_5_xx*hh_2 + Y_5*hB_2_xx
     out.h(5, 0, 0, L_5_xx)
-    del G_5_x, H_5_xx, L_5_xx
-    t93 = Y_5*hww_2
-    L_5_xy = H_5_xy*hh_2 + hwg_2*(t55 + t56) + t2*t93
+    del H_5_xx, L_5_xx
+    L_5_xy = G_5_x*hwg_2_y + G_5_y*hwg_2_x + H_5_xy*hh_2 + Y_5*hB_2_xy
     out.h(5, 0, 1, L_5_xy)
-    del H_5_xy, L_5_xy, t55, t56
-    t94 = t93*z
-    del t93
-    L_5_xz = H_5_xz*hh_2 + hwg_2*(t57 + t58) + t94*x
+    del H_5_xy, L_5_xy
+    L_5_xz = G_5_x*hwg_2_z + G_5_z*hwg_2_x + H_5_xz*hh_2 + Y_5*hB_2_xz
     out.h(5, 0, 2, L_5_xz)
-    del H_5_xz, L_5_xz, t57, t58
-    L_5_yy = G_5_y*t88 + H_5_yy*hh_2 + Y_5*t89
+    del G_5_x, H_5_xz, L_5_xz
+    L_5_yy = G_5_y*t23 + H_5_yy*hh_2 + Y_5*hB_2_yy
     out.h(5, 1, 1, L_5_yy)
-    del G_5_y, H_5_yy, L_5_yy
-    L_5_yz = H_5_yz*hh_2 + hwg_2*(t59 + t60) + t94*y
+    del H_5_yy, L_5_yy
+    L_5_yz = G_5_y*hwg_2_z + G_5_z*hwg_2_y + H_5_yz*hh_2 + Y_5*hB_2_yz
     out.h(5, 1, 2, L_5_yz)
-    del H_5_yz, L_5_yz, t59, t60, t94
-    L_5_zz = G_5_z*t90 + H_5_zz*hh_2 + Y_5*t91
+    del G_5_y, H_5_yz, L_5_yz
+    L_5_zz = G_5_z*t24 + H_5_zz*hh_2 + Y_5*hB_2_zz
     out.h(5, 2, 2, L_5_zz)
     del G_5_z, H_5_zz, L_5_zz, Y_5
     L_6 = Y_6*f_2
     out.y(6, L_6)
     del L_6
-    t95 = Y_6*gw_2
-    L_6_x = G_6_x*gy_2 + t95*x
+    L_6_x = G_6_x*gy_2 + Y_6*gw_2_x
     out.g(6, 0, L_6_x)
     del L_6_x
-    L_6_y = G_6_y*gy_2 + t95*y
+    L_6_y = G_6_y*gy_2 + Y_6*gw_2_y
     out.g(6, 1, L_6_y)
     del L_6_y
-    L_6_z = G_6_z*gy_2 + t95*z
+    L_6_z = G_6_z*gy_2 + Y_6*gw_2_z
     out.g(6, 2, L_6_z)
-    del L_6_z, t95
-    L_6_xx = G_6_x*t84 + H_6_xx*hh_2 + Y_6*t85
+    del L_6_z
+    L_6_xx = G_6_x*t22 + H_6_xx*hh_2 + Y_6*hB_2_xx
     out.h(6, 0, 0, L_6_xx)
-    del G_6_x, H_6_xx, L_6_xx
-    t96 = Y_6*hww_2
-    L_6_xy = H_6_xy*hh_2 + hwg_2*(t63 + t64) + t2*t96
+    del H_6_xx, L_6_xx
+    L_6_xy = G_6_x*hwg_2_y + G_6_y*hwg_2_x + H_6_xy*hh_2 + Y_6*hB_2_xy
     out.h(6, 0, 1, L_6_xy)
-    del H_6_xy, L_6_xy, t63, t64
-    t97 = t96*z
-    del t96
-    L_6_xz = H_6_xz*hh_2 + hwg_2*(t65 + t66) + t97*x
+    del H_6_xy, L_6_xy
+    L_6_xz = G_6_x*hwg_2_z + G_6_z*hwg_2_x + H_6_xz*hh_2 + Y_6*hB_2_xz
     out.h(6, 0, 2, L_6_xz)
-    del H_6_xz, L_6_xz, t65, t66
-    L_6_yy = G_6_y*t88 + H_6_yy*hh_2 + Y_6*t89
+    del G_6_x, H_6_xz, L_6_xz
+    L_6_yy = G_6_y*t23 + H_6_yy*hh_2 + Y_6*hB_2_yy
     out.h(6, 1, 1, L_6_yy)
-    del G_6_y, H_6_yy, L_6_yy
-    L_6_yz = H_6_yz*hh_2 + hwg_2*(t67 + t68) + t97*y
+    del H_6_yy, L_6_yy
+    L_6_yz = G_6_y*hwg_2_z + G_6_z*hwg_2_y + H_6_yz*hh_2 + Y_6*hB_2_yz
     out.h(6, 1, 2, L_6_yz)
-    del H_6_yz, L_6_yz, t67, t68, t97
-    L_6_zz = G_6_z*t90 + H_6_zz*hh_2 + Y_6*t91
+    del G_6_y, H_6_yz, L_6_yz
+    L_6_zz = G_6_z*t24 + H_6_zz*hh_2 + Y_6*hB_2_zz
     out.h(6, 2, 2, L_6_zz)
     del G_6_z, H_6_zz, L_6_zz, Y_6
     L_7 = Y_7*f_2
     out.y(7, L_7)
     del L_7
-    t98 = Y_7*gw_2
-    L_7_x = G_7_x*gy_2 + t98*x
+    L_7_x = G_7_x*gy_2 + Y_7*gw_2_x
     out.g(7, 0, L_7_x)
     del L_7_x
-    L_7_y = G_7_y*gy_2 + t98*y
+    L_7_y = G_7_y*gy_2 + Y_7*gw_2_y
     out.g(7, 1, L_7_y)
     del L_7_y
-    L_7_z = G_7_z*gy_2 + t98*z
+    L_7_z = G_7_z*gy_2 + Y_7*gw_2_z
     out.g(7, 2, L_7_z)
-    del L_7_z, t98
-    L_7_xx = G_7_x*t84 + H_7_xx*hh_2 + Y_7*t85
+    del L_7_z
+    L_7_xx = G_7_x*t22 + H_7_xx*hh_2 + Y_7*hB_2_xx
     out.h(7, 0, 0, L_7_xx)
-    del G_7_x, H_7_xx, L_7_xx
-    t99 = Y_7*hww_2
-    L_7_xy = H_7_xy*hh_2 + hwg_2*(t70 + t71) + t2*t99
+    del H_7_xx, L_7_xx
+    L_7_xy = G_7_x*hwg_2_y + G_7_y*hwg_2_x + H_7_xy*hh_2 + Y_7*hB_2_xy
     out.h(7, 0, 1, L_7_xy)
-    del H_7_xy, L_7_xy, t70, t71
-    t100 = t99*z
-    del t99
-    L_7_xz = H_7_xz*hh_2 + hwg_2*(t72 + t73) + t100*x
+    del H_7_xy, L_7_xy
+    L_7_xz = G_7_x*hwg_2_z + G_7_z*hwg_2_x + H_7_xz*hh_2 + Y_7*hB_2_xz
     out.h(7, 0, 2, L_7_xz)
-    del H_7_xz, L_7_xz, t72, t73
-    L_7_yy = G_7_y*t88 + H_7_yy*hh_2 + Y_7*t89
+    del G_7_x, H_7_xz, L_7_xz
+    L_7_yy = G_7_y*t23 + H_7_yy*hh_2 + Y_7*hB_2_yy
     out.h(7, 1, 1, L_7_yy)
-    del G_7_y, H_7_yy, L_7_yy
-    L_7_yz = H_7_yz*hh_2 + hwg_2*(t74 + t75) + t100*y
+    del H_7_yy, L_7_yy
+    L_7_yz = G_7_y*hwg_2_z + G_7_z*hwg_2_y + H_7_yz*hh_2 + Y_7*hB_2_yz
     out.h(7, 1, 2, L_7_yz)
-    del H_7_yz, L_7_yz, t100, t74, t75
-    L_7_zz = G_7_z*t90 + H_7_zz*hh_2 + Y_7*t91
+    del G_7_y, H_7_yz, L_7_yz
+    L_7_zz = G_7_z*t24 + H_7_zz*hh_2 + Y_7*hB_2_zz
     out.h(7, 2, 2, L_7_zz)
     del G_7_z, H_7_zz, L_7_zz, Y_7
     L_8 = Y_8*f_2
     out.y(8, L_8)
     del L_8, f_2
-    t101 = Y_8*gw_2
-    del gw_2
-    L_8_x = G_8_x*gy_2 + t101*x
+    L_8_x = G_8_x*gy_2 + Y_8*gw_2_x
     out.g(8, 0, L_8_x)
-    del L_8_x
-    L_8_y = G_8_y*gy_2 + t101*y
+    del L_8_x, gw_2_x
+    L_8_y = G_8_y*gy_2 + Y_8*gw_2_y
     out.g(8, 1, L_8_y)
-    del L_8_y
-    L_8_z = G_8_z*gy_2 + t101*z
+    del L_8_y, gw_2_y
+    L_8_z = G_8_z*gy_2 + Y_8*gw_2_z
     out.g(8, 2, L_8_z)
-    del L_8_z, gy_2, t101
-    L_8_xx = G_8_x*t84 + H_8_xx*hh_2 + Y_8*t85
+    del L_8_z, gw_2_z, gy_2
+    L_8_xx = G_8_x*t22 + H_8_xx*hh_2 + Y_8*hB_2_xx
     out.h(8, 0, 0, L_8_xx)
-    del G_8_x, H_8_xx, L_8_xx, t84, t85
-    t102 = Y_8*hww_2
-    del hww_2
-    L_8_xy = H_8_xy*hh_2 + hwg_2*(t77 + t78) + t102*t2
+    del H_8_xx, L_8_xx, hB_2_xx, t22
+    L_8_xy = G_8_x*hwg_2_y + G_8_y*hwg_2_x + H_8_xy*hh_2 + Y_8*hB_2_xy
     out.h(8, 0, 1, L_8_xy)
-    del H_8_xy, L_8_xy, t77, t78
-    t103 = t102*z
-    del t102
-    L_8_xz = H_8_xz*hh_2 + hwg_2*(t79 + t80) + t103*x
+    del H_8_xy, L_8_xy, hB_2_xy
+    L_8_xz = G_8_x*hwg_2_z + G_8_z*hwg_2_x + H_8_xz*hh_2 + Y_8*hB_2_xz
     out.h(8, 0, 2, L_8_xz)
-    del H_8_xz, L_8_xz, t79, t80
-    L_8_yy = G_8_y*t88 + H_8_yy*hh_2 + Y_8*t89
+    del G_8_x, H_8_xz, L_8_xz, hB_2_xz, hwg_2_x
+    L_8_yy = G_8_y*t23 + H_8_yy*hh_2 + Y_8*hB_2_yy
     out.h(8, 1, 1, L_8_yy)
-    del G_8_y, H_8_yy, L_8_yy, t88, t89
-    L_8_yz = H_8_yz*hh_2 + hwg_2*(t81 + t82) + t103*y
+    del H_8_yy, L_8_yy, hB_2_yy, t23
+    L_8_yz = G_8_y*hwg_2_z + G_8_z*hwg_2_y + H_8_yz*hh_2 + Y_8*hB_2_yz
     out.h(8, 1, 2, L_8_yz)
-    del H_8_yz, L_8_yz, hwg_2, t103, t81, t82
-    L_8_zz = G_8_z*t90 + H_8_zz*hh_2 + Y_8*t91
+    del G_8_y, H_8_yz, L_8_yz, hB_2_yz, hwg_2_y, hwg_2_z
+    L_8_zz = G_8_z*t24 + H_8_zz*hh_2 + Y_8*hB_2_zz
     out.h(8, 2, 2, L_8_zz)
-    del G_8_z, H_8_zz, L_8_zz, Y_8, hh_2, t90, t91
+    del G_8_z, H_8_zz, L_8_zz, Y_8, hB_2_zz, hh_2, t24
     P_4 = -0.75*P_2 + 1.75*P_3*alpha
     q_4 = 1.75*alpha*q_3 + 1.75*one_minus_alpha - 0.75*q_2
     dP_3 = 5.0*P_2 + 1.0
@@ -1397,455 +1316,398 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hwg_3 = df_3*inv_alpha*inv_d*inv_d*rho
     del df_3
     hh_3 = f_3*inv_d*inv_d
+    gw_3_x = gw_3*x
+    gw_3_y = gw_3*y
+    gw_3_z = gw_3*z
+    del gw_3
+    hwg_3_x = hwg_3*x
+    hwg_3_y = hwg_3*y
+    hwg_3_z = hwg_3*z
+    del hwg_3
+    hB_3_xx = hI_3 + hww_3*x*x
+    hB_3_xy = hww_3*x*y
+    hB_3_xz = hww_3*x*z
+    hB_3_yy = hI_3 + hww_3*y*y
+    hB_3_yz = hww_3*y*z
+    hB_3_zz = hI_3 + hww_3*z*z
+    del hI_3, hww_3
     # Y_3^-3
     Y_9 = -0.59004358992664352*s_3
-    t104 = 1.7701307697799304*s_2
-    t105 = 3.0*Y_9
-    t106 = t105*x
-    G_9_x = -t104 - t106
-    t107 = 1.7701307697799304*c_2
-    t108 = t105*y
-    G_9_y = -t107 - t108
-    G_9_z = -t105*z
-    t109 = 3.5402615395598609*y
-    t110 = 6.0*x
-    H_9_xx = -G_9_x*t110 - t1*t105 - t105 - t109
-    t111 = 3.5402615395598609*x
-    t112 = G_9_x*y
-    t113 = G_9_y*x
-    H_9_xy = -t106*y - t111 - 3.0*t112 - 3.0*t113
-    t114 = G_9_x*z
-    t115 = G_9_z*x
-    H_9_xz = -t106*z - 3.0*t114 - 3.0*t115
-    del t106
-    t116 = 6.0*y
-    t117 = -t109
-    del t109
-    H_9_yy = -G_9_y*t116 - t105*t5 - t105 - t117
-    t118 = G_9_y*z
-    t119 = G_9_z*y
-    H_9_yz = -t108*z - 3.0*t118 - 3.0*t119
-    del t108
-    t120 = 6.0*z
-    H_9_zz = -G_9_z*t120 - t105*t6 - t105
-    del t105
-    t121 = 0.096353714754685141*Q_3_2
+    t25 = 1.7701307697799304*s_2
+    t26 = 3.0*Y_9
+    t27 = t26*x
+    G_9_x = -t25 - t27
+    t28 = 1.7701307697799304*c_2
+    t29 = t26*y
+    G_9_y = -t28 - t29
+    G_9_z = -t26*z
+    t30 = 3.5402615395598609*y
+    t31 = 6.0*x
+    H_9_xx = -G_9_x*t31 - t1*t26 - t26 - t30
+    t32 = 3.5402615395598609*x
+    t33 = 3.0*G_9_x
+    t34 = 3.0*x
+    H_9_xy = -G_9_y*t34 - t27*y - t32 - t33*y
+    H_9_xz = -G_9_z*t34 - t27*z - t33*z
+    del t27, t33
+    t35 = 6.0*y
+    t36 = -t30
+    del t30
+    H_9_yy = -G_9_y*t35 - t26*t3 - t26 - t36
+    t37 = 3.0*z
+    t38 = 3.0*y
+    H_9_yz = -G_9_y*t37 - G_9_z*t38 - t29*z
+    del t29
+    t39 = 6.0*z
+    H_9_zz = -G_9_z*t39 - t26*t5 - t26
+    del t26
+    t40 = 0.096353714754685141*Q_3_2
     # Y_3^-2
-    Y_10 = s_2*t121
-    t122 = 3.0*Y_10
-    t123 = t122*x
-    t124 = 0.19270742950937028*Q_3_2
-    t125 = t124*y
-    G_10_x = -t123 + t125
-    t126 = t122*y
-    t127 = t124*x
-    G_10_y = -t126 + t127
-    G_10_z = 1.4453057213202771*s_2 - t122*z
-    H_10_xx = -G_10_x*t110 - t1*t122 - t122
-    t128 = G_10_x*y
-    t129 = G_10_y*x
-    t130 = -t124
-    H_10_xy = -t123*y - 3.0*t128 - 3.0*t129 - t130
-    t131 = G_10_x*z
-    t132 = G_10_z*x
-    t133 = 2.8906114426405543*y
-    H_10_xz = -t123*z - 3.0*t131 - 3.0*t132 + t133
-    del t123
-    H_10_yy = -G_10_y*t116 - t122*t5 - t122
-    t134 = G_10_y*z
-    t135 = G_10_z*y
-    t136 = -2.8906114426405543*x
-    H_10_yz = -t126*z - 3.0*t134 - 3.0*t135 - t136
-    del t126
-    H_10_zz = -G_10_z*t120 - t122*t6 - t122
-    del t122
-    t137 = 0.30469719964297715*Q_3_1
+    Y_10 = s_2*t40
+    t41 = 3.0*Y_10
+    t42 = t41*x
+    t43 = 0.19270742950937028*Q_3_2
+    t44 = t43*y
+    G_10_x = -t42 + t44
+    t45 = t41*y
+    t46 = t43*x
+    G_10_y = -t45 + t46
+    G_10_z = 1.4453057213202771*s_2 - t41*z
+    H_10_xx = -G_10_x*t31 - t1*t41 - t41
+    t47 = -t43
+    H_10_xy = -G_10_x*t38 - G_10_y*t34 - t42*y - t47
+    t48 = 2.8906114426405543*y
+    H_10_xz = -G_10_x*t37 - G_10_z*t34 - t42*z + t48
+    del t42
+    H_10_yy = -G_10_y*t35 - t3*t41 - t41
+    t49 = -2.8906114426405543*x
+    H_10_yz = -G_10_y*t37 - G_10_z*t38 - t45*z - t49
+    del t45
+    H_10_zz = -G_10_z*t39 - t41*t5 - t41
+    del t41
+    t50 = 0.30469719964297715*Q_3_1
     # Y_3^-1
-    Y_11 = t137*y
-    t138 = 3.0*Y_11
-    t139 = t138*x
-    t140 = 0.91409159892893144*x*y
-    G_11_x = -t139 + t140
-    t141 = t138*y
-    G_11_y = 0.91409159892893144*t5 + t137 - t141
-    t142 = 1.2187887985719086*Q_2_1
-    G_11_z = -t138*z + t142*y
-    t143 = -0.91409159892893144*y
-    H_11_xx = -G_11_x*t110 - t1*t138 - t138 - t143
-    t144 = G_11_x*y
-    t145 = G_11_y*x
-    t146 = -0.91409159892893144*x
-    H_11_xy = -t139*y - 3.0*t144 - 3.0*t145 - t146
-    t147 = G_11_x*z
-    t148 = G_11_z*x
-    H_11_xz = -t139*z - 3.0*t147 - 3.0*t148
-    del t139
-    H_11_yy = -G_11_y*t116 + 2.7422747967867944*y - t138*t5 - t138
-    t149 = G_11_y*z
-    t150 = G_11_z*y
-    t151 = -1.2187887985719086*Q_2_1
-    H_11_yz = -t141*z - 3.0*t149 - 3.0*t150 - t151
-    del t141
-    H_11_zz = -G_11_z*t120 - 3.6563663957157257*y - t138*t6 - t138
-    del t138
+    Y_11 = t50*y
+    t51 = 3.0*Y_11
+    t52 = t51*x
+    t53 = 0.91409159892893144*x*y
+    G_11_x = -t52 + t53
+    t54 = t51*y
+    G_11_y = 0.91409159892893144*t3 + t50 - t54
+    t55 = 1.2187887985719086*Q_2_1
+    G_11_z = -t51*z + t55*y
+    t56 = -0.91409159892893144*y
+    H_11_xx = -G_11_x*t31 - t1*t51 - t51 - t56
+    t57 = -0.91409159892893144*x
+    H_11_xy = -G_11_x*t38 - G_11_y*t34 - t52*y - t57
+    H_11_xz = -G_11_x*t37 - G_11_z*t34 - t52*z
+    del t52
+    H_11_yy = -G_11_y*t35 + 2.7422747967867944*y - t3*t51 - t51
+    t58 = -1.2187887985719086*Q_2_1
+    H_11_yz = -G_11_y*t37 - G_11_z*t38 - t54*z - t58
+    del t54
+    H_11_zz = -G_11_z*t39 - 3.6563663957157257*y - t5*t51 - t51
+    del t51
     # Y_3^0
     Y_12 = 0.7463526651802308*Q_3_0
-    t152 = 3.0*Y_12
-    t153 = t152*x
-    t154 = 0.7463526651802308*Q_2_1
-    G_12_x = -t153 + t154*x
-    t155 = t152*y
-    G_12_y = t154*y - t155
-    del t154
-    G_12_z = 2.2390579955406924*Q_2_0 - t152*z
-    t156 = -0.7463526651802308*Q_2_1 + t152
-    H_12_xx = -G_12_x*t110 - t1*t152 - t156
-    t157 = G_12_x*y
-    t158 = G_12_y*x
-    H_12_xy = -t153*y - 3.0*t157 - 3.0*t158
-    t159 = G_12_x*z
-    t160 = G_12_z*x
-    H_12_xz = -2.2390579955406924*x - t153*z - 3.0*t159 - 3.0*t160
-    del t153
-    H_12_yy = -G_12_y*t116 - t152*t5 - t156
-    del t156
-    t161 = G_12_y*z
-    t162 = G_12_z*y
-    H_12_yz = -2.2390579955406924*y - t155*z - 3.0*t161 - 3.0*t162
-    del t155
-    H_12_zz = -G_12_z*t120 + 4.4781159910813848*Q_1_0 - t152*t6 - t152
-    del Q_1_0, t152
+    t59 = 3.0*Y_12
+    t60 = t59*x
+    t61 = 0.7463526651802308*Q_2_1
+    G_12_x = -t60 + t61*x
+    t62 = t59*y
+    G_12_y = t61*y - t62
+    del t61
+    G_12_z = 2.2390579955406924*Q_2_0 - t59*z
+    t63 = -0.7463526651802308*Q_2_1 + t59
+    H_12_xx = -G_12_x*t31 - t1*t59 - t63
+    H_12_xy = -G_12_x*t38 - G_12_y*t34 - t60*y
+    H_12_xz = -G_12_x*t37 - G_12_z*t34 - 2.2390579955406924*x - t60*z
+    del t60
+    H_12_yy = -G_12_y*t35 - t3*t59 - t63
+    del t63
+    H_12_yz = -G_12_y*t37 - G_12_z*t38 - 2.2390579955406924*y - t62*z
+    del t62
+    H_12_zz = -G_12_z*t39 + 4.4781159910813848*Q_1_0 - t5*t59 - t59
+    del Q_1_0, t59
     # Y_3^1
-    Y_13 = t137*x
-    t163 = 3.0*Y_13
-    t164 = t163*x
-    G_13_x = 0.91409159892893144*t1 + t137 - t164
-    del t137
-    t165 = t163*y
-    G_13_y = t140 - t165
-    del t140
-    G_13_z = t142*x - t163*z
-    del t142
-    H_13_xx = -G_13_x*t110 + 2.7422747967867944*x - t1*t163 - t163
-    t166 = G_13_x*y
-    t167 = G_13_y*x
-    H_13_xy = -t143 - t164*y - 3.0*t166 - 3.0*t167
-    del t143
-    t168 = G_13_x*z
-    t169 = G_13_z*x
-    H_13_xz = -t151 - t164*z - 3.0*t168 - 3.0*t169
-    del t151, t164
-    H_13_yy = -G_13_y*t116 - t146 - t163*t5 - t163
-    del t146
-    t170 = G_13_y*z
-    t171 = G_13_z*y
-    H_13_yz = -t165*z - 3.0*t170 - 3.0*t171
-    del t165
-    H_13_zz = -G_13_z*t120 - 3.6563663957157257*x - t163*t6 - t163
-    del t163
+    Y_13 = t50*x
+    t64 = 3.0*Y_13
+    t65 = t64*x
+    G_13_x = 0.91409159892893144*t1 + t50 - t65
+    del t50
+    t66 = t64*y
+    G_13_y = t53 - t66
+    del t53
+    G_13_z = t55*x - t64*z
+    del t55
+    H_13_xx = -G_13_x*t31 + 2.7422747967867944*x - t1*t64 - t64
+    H_13_xy = -G_13_x*t38 - G_13_y*t34 - t56 - t65*y
+    del t56
+    H_13_xz = -G_13_x*t37 - G_13_z*t34 - t58 - t65*z
+    del t58, t65
+    H_13_yy = -G_13_y*t35 - t3*t64 - t57 - t64
+    del t57
+    H_13_yz = -G_13_y*t37 - G_13_z*t38 - t66*z
+    del t66
+    H_13_zz = -G_13_z*t39 - 3.6563663957157257*x - t5*t64 - t64
+    del t64
     # Y_3^2
-    Y_14 = c_2*t121
-    del t121
-    t172 = 3.0*Y_14
-    t173 = t172*x
-    G_14_x = t127 - t173
-    del t127
-    t174 = t172*y
-    G_14_y = -t125 - t174
-    del t125
-    G_14_z = 1.4453057213202771*c_2 - t172*z
-    H_14_xx = -G_14_x*t110 - t1*t172 - t130 - t172
-    del t130
-    t175 = G_14_x*y
-    t176 = G_14_y*x
-    H_14_xy = -t173*y - 3.0*t175 - 3.0*t176
-    t177 = G_14_x*z
-    t178 = G_14_z*x
-    H_14_xz = -t136 - t173*z - 3.0*t177 - 3.0*t178
-    del t136, t173
-    H_14_yy = -G_14_y*t116 - t124 - t172*t5 - t172
-    del t124
-    t179 = G_14_y*z
-    t180 = G_14_z*y
-    H_14_yz = -t133 - t174*z - 3.0*t179 - 3.0*t180
-    del t133, t174
-    H_14_zz = -G_14_z*t120 - t172*t6 - t172
-    del t172
+    Y_14 = c_2*t40
+    del t40
+    t67 = 3.0*Y_14
+    t68 = t67*x
+    G_14_x = t46 - t68
+    del t46
+    t69 = t67*y
+    G_14_y = -t44 - t69
+    del t44
+    G_14_z = 1.4453057213202771*c_2 - t67*z
+    H_14_xx = -G_14_x*t31 - t1*t67 - t47 - t67
+    del t47
+    H_14_xy = -G_14_x*t38 - G_14_y*t34 - t68*y
+    H_14_xz = -G_14_x*t37 - G_14_z*t34 - t49 - t68*z
+    del t49, t68
+    H_14_yy = -G_14_y*t35 - t3*t67 - t43 - t67
+    del t43
+    H_14_yz = -G_14_y*t37 - G_14_z*t38 - t48 - t69*z
+    del t48, t69
+    H_14_zz = -G_14_z*t39 - t5*t67 - t67
+    del t67
     # Y_3^3
     Y_15 = -0.59004358992664352*c_3
-    t181 = 3.0*Y_15
-    t182 = t181*x
-    G_15_x = -t107 - t182
-    del t107
-    t183 = t181*y
-    G_15_y = t104 - t183
-    del t104
-    G_15_z = -t181*z
-    H_15_xx = -G_15_x*t110 - t1*t181 - t111 - t181
-    del t110
-    t184 = G_15_x*y
-    t185 = G_15_y*x
-    H_15_xy = -t117 - t182*y - 3.0*t184 - 3.0*t185
-    del t117
-    t186 = G_15_x*z
-    t187 = G_15_z*x
-    H_15_xz = -t182*z - 3.0*t186 - 3.0*t187
-    del t182
-    H_15_yy = -G_15_y*t116 + t111 - t181*t5 - t181
-    del t111, t116
-    t188 = G_15_y*z
-    t189 = G_15_z*y
-    H_15_yz = -t183*z - 3.0*t188 - 3.0*t189
-    del t183
-    H_15_zz = -G_15_z*t120 - t181*t6 - t181
-    del t120, t181
+    t70 = 3.0*Y_15
+    t71 = t70*x
+    G_15_x = -t28 - t71
+    del t28
+    t72 = t70*y
+    G_15_y = t25 - t72
+    del t25
+    G_15_z = -t70*z
+    H_15_xx = -G_15_x*t31 - t1*t70 - t32 - t70
+    del t31
+    H_15_xy = -G_15_x*t38 - G_15_y*t34 - t36 - t71*y
+    del t36
+    H_15_xz = -G_15_x*t37 - G_15_z*t34 - t71*z
+    del t34, t71
+    H_15_yy = -G_15_y*t35 - t3*t70 + t32 - t70
+    del t32, t35
+    H_15_yz = -G_15_y*t37 - G_15_z*t38 - t72*z
+    del t37, t38, t72
+    H_15_zz = -G_15_z*t39 - t5*t70 - t70
+    del t39, t70
     L_9 = Y_9*f_3
     out.y(9, L_9)
     del L_9
-    t190 = Y_9*gw_3
-    L_9_x = G_9_x*gy_3 + t190*x
+    L_9_x = G_9_x*gy_3 + Y_9*gw_3_x
     out.g(9, 0, L_9_x)
     del L_9_x
-    L_9_y = G_9_y*gy_3 + t190*y
+    L_9_y = G_9_y*gy_3 + Y_9*gw_3_y
     out.g(9, 1, L_9_y)
     del L_9_y
-    L_9_z = G_9_z*gy_3 + t190*z
+    L_9_z = G_9_z*gy_3 + Y_9*gw_3_z
     out.g(9, 2, L_9_z)
-    del L_9_z, t190
-    t191 = hwg_3*t10
-    t192 = hI_3 + hww_3*t1
-    L_9_xx = G_9_x*t191 + H_9_xx*hh_3 + Y_9*t192
+    del L_9_z
+    t73 = 2.0*hwg_3_x
+    L_9_xx = G_9_x*t73 + H_9_xx*hh_3 + Y_9*hB_3_xx
     out.h(9, 0, 0, L_9_xx)
-    del G_9_x, H_9_xx, L_9_xx
-    t193 = Y_9*hww_3
-    L_9_xy = H_9_xy*hh_3 + hwg_3*(t112 + t113) + t193*t2
+    del H_9_xx, L_9_xx
+    L_9_xy = G_9_x*hwg_3_y + G_9_y*hwg_3_x + H_9_xy*hh_3 + Y_9*hB_3_xy
     out.h(9, 0, 1, L_9_xy)
-    del H_9_xy, L_9_xy, t112, t113
-    t194 = t193*z
-    del t193
-    L_9_xz = H_9_xz*hh_3 + hwg_3*(t114 + t115) + t194*x
+    del H_9_xy, L_9_xy
+    L_9_xz = G_9_x*hwg_3_z + G_9_z*hwg_3_x + H_9_xz*hh_3 + Y_9*hB_3_xz
     out.h(9, 0, 2, L_9_xz)
-    del H_9_xz, L_9_xz, t114, t115
-    t195 = hwg_3*t14
-    t196 = hI_3 + hww_3*t5
-    L_9_yy = G_9_y*t195 + H_9_yy*hh_3 + Y_9*t196
+    del G_9_x, H_9_xz, L_9_xz
+    t74 = 2.0*hwg_3_y
+    L_9_yy = G_9_y*t74 + H_9_yy*hh_3 + Y_9*hB_3_yy
     out.h(9, 1, 1, L_9_yy)
-    del G_9_y, H_9_yy, L_9_yy
-    L_9_yz = H_9_yz*hh_3 + hwg_3*(t118 + t119) + t194*y
+    del H_9_yy, L_9_yy
+    L_9_yz = G_9_y*hwg_3_z + G_9_z*hwg_3_y + H_9_yz*hh_3 + Y_9*hB_3_yz
     out.h(9, 1, 2, L_9_yz)
-    del H_9_yz, L_9_yz, t118, t119, t194
-    t197 = hwg_3*t17
-    t198 = hI_3 + hww_3*t6
-    del hI_3
-    L_9_zz = G_9_z*t197 + H_9_zz*hh_3 + Y_9*t198
+    del G_9_y, H_9_yz, L_9_yz
+    t75 = 2.0*hwg_3_z
+    L_9_zz = G_9_z*t75 + H_9_zz*hh_3 + Y_9*hB_3_zz
     out.h(9, 2, 2, L_9_zz)
     del G_9_z, H_9_zz, L_9_zz, Y_9
     L_10 = Y_10*f_3
     out.y(10, L_10)
     del L_10
-    t199 = Y_10*gw_3
-    L_10_x = G_10_x*gy_3 + t199*x
+    L_10_x = G_10_x*gy_3 + Y_10*gw_3_x
     out.g(10, 0, L_10_x)
     del L_10_x
-    L_10_y = G_10_y*gy_3 + t199*y
+    L_10_y = G_10_y*gy_3 + Y_10*gw_3_y
     out.g(10, 1, L_10_y)
     del L_10_y
-    L_10_z = G_10_z*gy_3 + t199*z
+    L_10_z = G_10_z*gy_3 + Y_10*gw_3_z
     out.g(10, 2, L_10_z)
-    del L_10_z, t199
-    L_10_xx = G_10_x*t191 + H_10_xx*hh_3 + Y_10*t192
+    del L_10_z
+    L_10_xx = G_10_x*t73 + H_10_xx*hh_3 + Y_10*hB_3_xx
     out.h(10, 0, 0, L_10_xx)
-    del G_10_x, H_10_xx, L_10_xx
-    t200 = Y_10*hww_3
-    L_10_xy = H_10_xy*hh_3 + hwg_3*(t128 + t129) + t2*t200
+    del H_10_xx, L_10_xx
+    L_10_xy = G_10_x*hwg_3_y + G_10_y*hwg_3_x + H_10_xy*hh_3 + Y_10*hB_3_xy
     out.h(10, 0, 1, L_10_xy)
-    del H_10_xy, L_10_xy, t128, t129
-    t201 = t200*z
-    del t200
-    L_10_xz = H_10_xz*hh_3 + hwg_3*(t131 + t132) + t201*x
+    del H_10_xy, L_10_xy
+    L_10_xz = G_10_x*hwg_3_z + G_10_z*hwg_3_x + H_10_xz*hh_3 + Y_10*hB_3_xz
     out.h(10, 0, 2, L_10_xz)
-    del H_10_xz, L_10_xz, t131, t132
-    L_10_yy = G_10_y*t195 + H_10_yy*hh_3 + Y_10*t196
+    del G_10_x, H_10_xz, L_10_xz
+    L_10_yy = G_10_y*t74 + H_10_yy*hh_3 + Y_10*hB_3_yy
     out.h(10, 1, 1, L_10_yy)
-    del G_10_y, H_10_yy, L_10_yy
-    L_10_yz = H_10_yz*hh_3 + hwg_3*(t134 + t135) + t201*y
+    del H_10_yy, L_10_yy
+    L_10_yz = G_10_y*hwg_3_z + G_10_z*hwg_3_y + H_10_yz*hh_3 + Y_10*hB_3_yz
     out.h(10, 1, 2, L_10_yz)
-    del H_10_yz, L_10_yz, t134, t135, t201
-    L_10_zz = G_10_z*t197 + H_10_zz*hh_3 + Y_10*t198
+    del G_10_y, H_10_yz, L_10_yz
+    L_10_zz = G_10_z*t75 + H_10_zz*hh_3 + Y_10*hB_3_zz
     out.h(10, 2, 2, L_10_zz)
     del G_10_z, H_10_zz, L_10_zz, Y_10
     L_11 = Y_11*f_3
     out.y(11, L_11)
     del L_11
-    t202 = Y_11*gw_3
-    L_11_x = G_11_x*gy_3 + t202*x
+    L_11_x = G_11_x*gy_3 + Y_11*gw_3_x
     out.g(11, 0, L_11_x)
     del L_11_x
-    L_11_y = G_11_y*gy_3 + t202*y
+    L_11_y = G_11_y*gy_3 + Y_11*gw_3_y
     out.g(11, 1, L_11_y)
     del L_11_y
-    L_11_z = G_11_z*gy_3 + t202*z
+    L_11_z = G_11_z*gy_3 + Y_11*gw_3_z
     out.g(11, 2, L_11_z)
-    del L_11_z, t202
-    L_11_xx = G_11_x*t191 + H_11_xx*hh_3 + Y_11*t192
+    del L_11_z
+    L_11_xx = G_11_x*t73 + H_11_xx*hh_3 + Y_11*hB_3_xx
     out.h(11, 0, 0, L_11_xx)
-    del G_11_x, H_11_xx, L_11_xx
-    t203 = Y_11*hww_3
-    L_11_xy = H_11_xy*hh_3 + hwg_3*(t144 + t145) + t2*t203
+    del H_11_xx, L_11_xx
+    L_11_xy = G_11_x*hwg_3_y + G_11_y*hwg_3_x + H_11_xy*hh_3 + Y_11*hB_3_xy
     out.h(11, 0, 1, L_11_xy)
-    del H_11_xy, L_11_xy, t144, t145
-    t204 = t203*z
-    del t203
-    L_11_xz = H_11_xz*hh_3 + hwg_3*(t147 + t148) + t204*x
+    del H_11_xy, L_11_xy
+    L_11_xz = G_11_x*hwg_3_z + G_11_z*hwg_3_x + H_11_xz*hh_3 + Y_11*hB_3_xz
     out.h(11, 0, 2, L_11_xz)
-    del H_11_xz, L_11_xz, t147, t148
-    L_11_yy = G_11_y*t195 + H_11_yy*hh_3 + Y_11*t196
+    del G_11_x, H_11_xz, L_11_xz
+    L_11_yy = G_11_y*t74 + H_11_yy*hh_3 + Y_11*hB_3_yy
     out.h(11, 1, 1, L_11_yy)
-    del G_11_y, H_11_yy, L_11_yy
-    L_11_yz = H_11_yz*hh_3 + hwg_3*(t149 + t150) + t204*y
+    del H_11_yy, L_11_yy
+    L_11_yz = G_11_y*hwg_3_z + G_11_z*hwg_3_y + H_11_yz*hh_3 + Y_11*hB_3_yz
     out.h(11, 1, 2, L_11_yz)
-    del H_11_yz, L_11_yz, t149, t150, t204
-    L_11_zz = G_11_z*t197 + H_11_zz*hh_3 + Y_11*t198
+    del G_11_y, H_11_yz, L_11_yz
+    L_11_zz = G_11_z*t75 + H_11_zz*hh_3 + Y_11*hB_3_zz
     out.h(11, 2, 2, L_11_zz)
     del G_11_z, H_11_zz, L_11_zz, Y_11
     L_12 = Y_12*f_3
     out.y(12, L_12)
     del L_12
-    t205 = Y_12*gw_3
-    L_12_x = G_12_x*gy_3 + t205*x
+    L_12_x = G_12_x*gy_3 + Y_12*gw_3_x
     out.g(12, 0, L_12_x)
     del L_12_x
-    L_12_y = G_12_y*gy_3 + t205*y
+    L_12_y = G_12_y*gy_3 + Y_12*gw_3_y
     out.g(12, 1, L_12_y)
     del L_12_y
-    L_12_z = G_12_z*gy_3 + t205*z
+    L_12_z = G_12_z*gy_3 + Y_12*gw_3_z
     out.g(12, 2, L_12_z)
-    del L_12_z, t205
-    L_12_xx = G_12_x*t191 + H_12_xx*hh_3 + Y_12*t192
+    del L_12_z
+    L_12_xx = G_12_x*t73 + H_12_xx*hh_3 + Y_12*hB_3_xx
     out.h(12, 0, 0, L_12_xx)
-    del G_12_x, H_12_xx, L_12_xx
-    t206 = Y_12*hww_3
-    L_12_xy = H_12_xy*hh_3 + hwg_3*(t157 + t158) + t2*t206
+    del H_12_xx, L_12_xx
+    L_12_xy = G_12_x*hwg_3_y + G_12_y*hwg_3_x + H_12_xy*hh_3 + Y_12*hB_3_xy
     out.h(12, 0, 1, L_12_xy)
-    del H_12_xy, L_12_xy, t157, t158
-    t207 = t206*z
-    del t206
-    L_12_xz = H_12_xz*hh_3 + hwg_3*(t159 + t160) + t207*x
+    del H_12_xy, L_12_xy
+    L_12_xz = G_12_x*hwg_3_z + G_12_z*hwg_3_x + H_12_xz*hh_3 + Y_12*hB_3_xz
     out.h(12, 0, 2, L_12_xz)
-    del H_12_xz, L_12_xz, t159, t160
-    L_12_yy = G_12_y*t195 + H_12_yy*hh_3 + Y_12*t196
+    del G_12_x, H_12_xz, L_12_xz
+    L_12_yy = G_12_y*t74 + H_12_yy*hh_3 + Y_12*hB_3_yy
     out.h(12, 1, 1, L_12_yy)
-    del G_12_y, H_12_yy, L_12_yy
-    L_12_yz = H_12_yz*hh_3 + hwg_3*(t161 + t162) + t207*y
+    del H_12_yy, L_12_yy
+    L_12_yz = G_12_y*hwg_3_z + G_12_z*hwg_3_y + H_12_yz*hh_3 + Y_12*hB_3_yz
     out.h(12, 1, 2, L_12_yz)
-    del H_12_yz, L_12_yz, t161, t162, t207
-    L_12_zz = G_12_z*t197 + H_12_zz*hh_3 + Y_12*t198
+    del G_12_y, H_12_yz, L_12_yz
+    L_12_zz = G_12_z*t75 + H_12_zz*hh_3 + Y_12*hB_3_zz
     out.h(12, 2, 2, L_12_zz)
     del G_12_z, H_12_zz, L_12_zz, Y_12
     L_13 = Y_13*f_3
     out.y(13, L_13)
     del L_13
-    t208 = Y_13*gw_3
-    L_13_x = G_13_x*gy_3 + t208*x
+    L_13_x = G_13_x*gy_3 + Y_13*gw_3_x
     out.g(13, 0, L_13_x)
     del L_13_x
-    L_13_y = G_13_y*gy_3 + t208*y
+    L_13_y = G_13_y*gy_3 + Y_13*gw_3_y
     out.g(13, 1, L_13_y)
     del L_13_y
-    L_13_z = G_13_z*gy_3 + t208*z
+    L_13_z = G_13_z*gy_3 + Y_13*gw_3_z
     out.g(13, 2, L_13_z)
-    del L_13_z, t208
-    L_13_xx = G_13_x*t191 + H_13_xx*hh_3 + Y_13*t192
+    del L_13_z
+    L_13_xx = G_13_x*t73 + H_13_xx*hh_3 + Y_13*hB_3_xx
     out.h(13, 0, 0, L_13_xx)
-    del G_13_x, H_13_xx, L_13_xx
-    t209 = Y_13*hww_3
-    L_13_xy = H_13_xy*hh_3 + hwg_3*(t166 + t167) + t2*t209
+    del H_13_xx, L_13_xx
+    L_13_xy = G_13_x*hwg_3_y + G_13_y*hwg_3_x + H_13_xy*hh_3 + Y_13*hB_3_xy
     out.h(13, 0, 1, L_13_xy)
-    del H_13_xy, L_13_xy, t166, t167
-    t210 = t209*z
-    del t209
-    L_13_xz = H_13_xz*hh_3 + hwg_3*(t168 + t169) + t210*x
+    del H_13_xy, L_13_xy
+    L_13_xz = G_13_x*hwg_3_z + G_13_z*hwg_3_x + H_13_xz*hh_3 + Y_13*hB_3_xz
     out.h(13, 0, 2, L_13_xz)
-    del H_13_xz, L_13_xz, t168, t169
-    L_13_yy = G_13_y*t195 + H_13_yy*hh_3 + Y_13*t196
+    del G_13_x, H_13_xz, L_13_xz
+    L_13_yy = G_13_y*t74 + H_13_yy*hh_3 + Y_13*hB_3_yy
     out.h(13, 1, 1, L_13_yy)
-    del G_13_y, H_13_yy, L_13_yy
-    L_13_yz = H_13_yz*hh_3 + hwg_3*(t170 + t171) + t210*y
+    del H_13_yy, L_13_yy
+    L_13_yz = G_13_y*hwg_3_z + G_13_z*hwg_3_y + H_13_yz*hh_3 + Y_13*hB_3_yz
     out.h(13, 1, 2, L_13_yz)
-    del H_13_yz, L_13_yz, t170, t171, t210
-    L_13_zz = G_13_z*t197 + H_13_zz*hh_3 + Y_13*t198
+    del G_13_y, H_13_yz, L_13_yz
+    L_13_zz = G_13_z*t75 + H_13_zz*hh_3 + Y_13*hB_3_zz
     out.h(13, 2, 2, L_13_zz)
     del G_13_z, H_13_zz, L_13_zz, Y_13
     L_14 = Y_14*f_3
     out.y(14, L_14)
     del L_14
-    t211 = Y_14*gw_3
-    L_14_x = G_14_x*gy_3 + t211*x
+    L_14_x = G_14_x*gy_3 + Y_14*gw_3_x
     out.g(14, 0, L_14_x)
     del L_14_x
-    L_14_y = G_14_y*gy_3 + t211*y
+    L_14_y = G_14_y*gy_3 + Y_14*gw_3_y
     out.g(14, 1, L_14_y)
     del L_14_y
-    L_14_z = G_14_z*gy_3 + t211*z
+    L_14_z = G_14_z*gy_3 + Y_14*gw_3_z
     out.g(14, 2, L_14_z)
-    del L_14_z, t211
-    L_14_xx = G_14_x*t191 + H_14_xx*hh_3 + Y_14*t192
+    del L_14_z
+    L_14_xx = G_14_x*t73 + H_14_xx*hh_3 + Y_14*hB_3_xx
     out.h(14, 0, 0, L_14_xx)
-    del G_14_x, H_14_xx, L_14_xx
-    t212 = Y_14*hww_3
-    L_14_xy = H_14_xy*hh_3 + hwg_3*(t175 + t176) + t2*t212
+    del H_14_xx, L_14_xx
+    L_14_xy = G_14_x*hwg_3_y + G_14_y*hwg_3_x + H_14_xy*hh_3 + Y_14*hB_3_xy
     out.h(14, 0, 1, L_14_xy)
-    del H_14_xy, L_14_xy, t175, t176
-    t213 = t212*z
-    del t212
-    L_14_xz = H_14_xz*hh_3 + hwg_3*(t177 + t178) + t213*x
+    del H_14_xy, L_14_xy
+    L_14_xz = G_14_x*hwg_3_z + G_14_z*hwg_3_x + H_14_xz*hh_3 + Y_14*hB_3_xz
     out.h(14, 0, 2, L_14_xz)
-    del H_14_xz, L_14_xz, t177, t178
-    L_14_yy = G_14_y*t195 + H_14_yy*hh_3 + Y_14*t196
+    del G_14_x, H_14_xz, L_14_xz
+    L_14_yy = G_14_y*t74 + H_14_yy*hh_3 + Y_14*hB_3_yy
     out.h(14, 1, 1, L_14_yy)
-    del G_14_y, H_14_yy, L_14_yy
-    L_14_yz = H_14_yz*hh_3 + hwg_3*(t179 + t180) + t213*y
+    del H_14_yy, L_14_yy
+    L_14_yz = G_14_y*hwg_3_z + G_14_z*hwg_3_y + H_14_yz*hh_3 + Y_14*hB_3_yz
     out.h(14, 1, 2, L_14_yz)
-    del H_14_yz, L_14_yz, t179, t180, t213
-    L_14_zz = G_14_z*t197 + H_14_zz*hh_3 + Y_14*t198
+    del G_14_y, H_14_yz, L_14_yz
+    L_14_zz = G_14_z*t75 + H_14_zz*hh_3 + Y_14*hB_3_zz
     out.h(14, 2, 2, L_14_zz)
     del G_14_z, H_14_zz, L_14_zz, Y_14
     L_15 = Y_15*f_3
     out.y(15, L_15)
     del L_15, f_3
-    t214 = Y_15*gw_3
-    del gw_3
-    L_15_x = G_15_x*gy_3 + t214*x
+    L_15_x = G_15_x*gy_3 + Y_15*gw_3_x
     out.g(15, 0, L_15_x)
-    del L_15_x
-    L_15_y = G_15_y*gy_3 + t214*y
+    del L_15_x, gw_3_x
+    L_15_y = G_15_y*gy_3 + Y_15*gw_3_y
     out.g(15, 1, L_15_y)
-    del L_15_y
-    L_15_z = G_15_z*gy_3 + t214*z
+    del L_15_y, gw_3_y
+    L_15_z = G_15_z*gy_3 + Y_15*gw_3_z
     out.g(15, 2, L_15_z)
-    del L_15_z, gy_3, t214
-    L_15_xx = G_15_x*t191 + H_15_xx*hh_3 + Y_15*t192
+    del L_15_z, gw_3_z, gy_3
+    L_15_xx = G_15_x*t73 + H_15_xx*hh_3 + Y_15*hB_3_xx
     out.h(15, 0, 0, L_15_xx)
-    del G_15_x, H_15_xx, L_15_xx, t191, t192
-    t215 = Y_15*hww_3
-    del hww_3
-    L_15_xy = H_15_xy*hh_3 + hwg_3*(t184 + t185) + t2*t215
+    del H_15_xx, L_15_xx, hB_3_xx, t73
+    L_15_xy = G_15_x*hwg_3_y + G_15_y*hwg_3_x + H_15_xy*hh_3 + Y_15*hB_3_xy
     out.h(15, 0, 1, L_15_xy)
-    del H_15_xy, L_15_xy, t184, t185
-    t216 = t215*z
-    del t215
-    L_15_xz = H_15_xz*hh_3 + hwg_3*(t186 + t187) + t216*x
+    del H_15_xy, L_15_xy, hB_3_xy
+    L_15_xz = G_15_x*hwg_3_z + G_15_z*hwg_3_x + H_15_xz*hh_3 + Y_15*hB_3_xz
     out.h(15, 0, 2, L_15_xz)
-    del H_15_xz, L_15_xz, t186, t187
-    L_15_yy = G_15_y*t195 + H_15_yy*hh_3 + Y_15*t196
+    del G_15_x, H_15_xz, L_15_xz, hB_3_xz, hwg_3_x
+    L_15_yy = G_15_y*t74 + H_15_yy*hh_3 + Y_15*hB_3_yy
     out.h(15, 1, 1, L_15_yy)
-    del G_15_y, H_15_yy, L_15_yy, t195, t196
-    L_15_yz = H_15_yz*hh_3 + hwg_3*(t188 + t189) + t216*y
+    del H_15_yy, L_15_yy, hB_3_yy, t74
+    L_15_yz = G_15_y*hwg_3_z + G_15_z*hwg_3_y + H_15_yz*hh_3 + Y_15*hB_3_yz
     out.h(15, 1, 2, L_15_yz)
-    del H_15_yz, L_15_yz, hwg_3, t188, t189, t216
-    L_15_zz = G_15_z*t197 + H_15_zz*hh_3 + Y_15*t198
+    del G_15_y, H_15_yz, L_15_yz, hB_3_yz, hwg_3_y, hwg_3_z
+    L_15_zz = G_15_z*t75 + H_15_zz*hh_3 + Y_15*hB_3_zz
     out.h(15, 2, 2, L_15_zz)
-    del G_15_z, H_15_zz, L_15_zz, Y_15, hh_3, t197, t198
+    del G_15_z, H_15_zz, L_15_zz, Y_15, hB_3_zz, hh_3, t75
     P_5 = -0.80000000000000004*P_3 + 1.8*P_4*alpha
     q_5 = 1.8*alpha*q_4 + 1.8*one_minus_alpha - 0.80000000000000004*q_3
     del one_minus_alpha, q_4
@@ -1870,591 +1732,525 @@ def light_hessian(x, y, z, inv_d, rho, alpha, slope, out):
     hwg_4 = df_4*inv_alpha*inv_d*inv_d*rho
     del df_4, inv_alpha
     hh_4 = f_4*inv_d*inv_d
+    gw_4_x = gw_4*x
+    gw_4_y = gw_4*y
+    gw_4_z = gw_4*z
+    del gw_4
+    hwg_4_x = hwg_4*x
+    hwg_4_y = hwg_4*y
+    hwg_4_z = hwg_4*z
+    del hwg_4
+    hB_4_xx = hI_4 + hww_4*x*x
+    hB_4_xy = hww_4*x*y
+    hB_4_xz = hww_4*x*z
+    hB_4_yy = hI_4 + hww_4*y*y
+    hB_4_yz = hww_4*y*z
+    hB_4_zz = hI_4 + hww_4*z*z
+    del hI_4, hww_4
     # Y_4^-4
     Y_16 = 0.62583573544917614*s_4
     del s_4
-    t217 = 2.5033429417967046*s_3
-    t218 = 4.0*Y_16
-    G_16_x = t217 - t218*x
-    t219 = 2.5033429417967046*c_3
-    G_16_y = -t218*y + t219
-    G_16_z = -t218*z
-    t220 = 8.0*x
-    t221 = 7.5100288253901137*s_2
-    t222 = 8.0*Y_16
-    H_16_xx = -G_16_x*t220 - t1*t222 - t218 + t221
-    t223 = G_16_x*y
-    t224 = G_16_y*x
-    t225 = 7.5100288253901137*c_2
-    t226 = -t225
-    t227 = Y_16*t220
-    H_16_xy = -4.0*t223 - 4.0*t224 - t226 - t227*y
-    t228 = G_16_x*z
-    t229 = G_16_z*x
-    H_16_xz = -t227*z - 4.0*t228 - 4.0*t229
-    del t227
-    t230 = 8.0*y
-    H_16_yy = -G_16_y*t230 - t218 - t221 - t222*t5
-    t231 = G_16_y*z
-    t232 = G_16_z*y
-    t233 = y*z
-    H_16_yz = -t222*t233 - 4.0*t231 - 4.0*t232
-    t234 = 8.0*z
-    H_16_zz = -G_16_z*t234 - t218 - t222*t6
-    del t218, t222
-    t235 = 0.016858388283618388*Q_4_3
+    t76 = 2.5033429417967046*s_3
+    t77 = 4.0*Y_16
+    G_16_x = t76 - t77*x
+    t78 = 2.5033429417967046*c_3
+    G_16_y = -t77*y + t78
+    G_16_z = -t77*z
+    t79 = 8.0*x
+    t80 = 7.5100288253901137*s_2
+    t81 = 8.0*Y_16
+    H_16_xx = -G_16_x*t79 - t1*t81 - t77 + t80
+    t82 = 7.5100288253901137*c_2
+    t83 = -t82
+    t84 = Y_16*t79
+    H_16_xy = -G_16_x*t14 - G_16_y*t12 - t83 - t84*y
+    H_16_xz = -G_16_x*t15 - G_16_z*t12 - t84*z
+    del t84
+    t85 = 8.0*y
+    H_16_yy = -G_16_y*t85 - t3*t81 - t77 - t80
+    t86 = y*z
+    H_16_yz = -G_16_y*t15 - G_16_z*t14 - t81*t86
+    del t86
+    t87 = 8.0*z
+    H_16_zz = -G_16_z*t87 - t5*t81 - t77
+    del t77, t81
+    t88 = 0.016858388283618388*Q_4_3
     # Y_4^-3
-    Y_17 = s_3*t235
-    t236 = 4.0*Y_17
-    t237 = 0.050575164850855156*Q_4_3
-    t238 = s_2*t237
-    G_17_x = -t236*x + t238
-    t239 = c_2*t237
-    del t237
-    G_17_y = -t236*y + t239
-    G_17_z = -1.7701307697799304*s_3 - t236*z
+    Y_17 = s_3*t88
+    t89 = 4.0*Y_17
+    t90 = 0.050575164850855156*Q_4_3
+    t91 = s_2*t90
+    G_17_x = -t89*x + t91
+    t92 = c_2*t90
+    del t90
+    G_17_y = -t89*y + t92
+    G_17_z = -1.7701307697799304*s_3 - t89*z
     del s_3
-    t240 = 0.10115032970171031*Q_4_3
+    t93 = 0.10115032970171031*Q_4_3
     del Q_4_3
-    t241 = t240*y
-    t242 = 8.0*Y_17
-    H_17_xx = -G_17_x*t220 - t1*t242 - t236 + t241
-    t243 = G_17_x*y
-    t244 = G_17_y*x
-    t245 = t240*x
-    del t240
-    t246 = -t245
-    t247 = Y_17*t220
-    H_17_xy = -4.0*t243 - 4.0*t244 - t246 - t247*y
-    t248 = 5.3103923093397913*s_2
-    t249 = G_17_x*z
-    t250 = G_17_z*x
-    H_17_xz = -t247*z - t248 - 4.0*t249 - 4.0*t250
-    del t247
-    H_17_yy = -G_17_y*t230 - t236 - t241 - t242*t5
-    t251 = 5.3103923093397913*c_2
-    t252 = G_17_y*z
-    t253 = G_17_z*y
-    t254 = t230*z
-    H_17_yz = -Y_17*t254 - t251 - 4.0*t252 - 4.0*t253
-    H_17_zz = -G_17_z*t234 - t236 - t242*t6
-    del t236, t242
-    t255 = 0.063078313050504001*Q_4_2
+    t94 = t93*y
+    t95 = 8.0*Y_17
+    H_17_xx = -G_17_x*t79 - t1*t95 - t89 + t94
+    t96 = t93*x
+    del t93
+    t97 = -t96
+    t98 = Y_17*t79
+    H_17_xy = -G_17_x*t14 - G_17_y*t12 - t97 - t98*y
+    t99 = 5.3103923093397913*s_2
+    H_17_xz = -G_17_x*t15 - G_17_z*t12 - t98*z - t99
+    del t98
+    H_17_yy = -G_17_y*t85 - t3*t95 - t89 - t94
+    t100 = 5.3103923093397913*c_2
+    t101 = t85*z
+    H_17_yz = -G_17_y*t15 - G_17_z*t14 - Y_17*t101 - t100
+    H_17_zz = -G_17_z*t87 - t5*t95 - t89
+    del t89, t95
+    t102 = 0.063078313050504001*Q_4_2
     # Y_4^-2
-    Y_18 = s_2*t255
-    t256 = 4.0*Y_18
-    t257 = 0.94617469575755997*s_2
-    t258 = 0.126156626101008*Q_4_2
-    t259 = t258*y
-    G_18_x = -t256*x - t257*x + t259
-    t260 = -0.126156626101008*Q_4_2*x
+    Y_18 = s_2*t102
+    t103 = 4.0*Y_18
+    t104 = 0.94617469575755997*s_2
+    t105 = 0.126156626101008*Q_4_2
+    t106 = t105*y
+    G_18_x = -t103*x - t104*x + t106
+    t107 = -0.126156626101008*Q_4_2*x
     del Q_4_2
-    G_18_y = -t256*y - t257*y - t260
-    t261 = 0.37846987830302403*Q_3_2
-    G_18_z = s_2*t261 - t256*z
-    t262 = 8.0*Y_18
-    t263 = 3.7846987830302399*t2 + t256 + t257
-    del t257
-    H_18_xx = -G_18_x*t220 - t1*t262 - t263
-    t264 = G_18_x*y
-    t265 = G_18_y*x
-    t266 = -t258
-    t267 = Y_18*t220
-    H_18_xy = -1.8923493915151199*t1 - 1.8923493915151199*t5 - 4.0*t264 - 4.0*t265 - t266 - t267*y
-    t268 = G_18_x*z
-    t269 = G_18_z*x
-    t270 = 0.75693975660604806*Q_3_2*y
-    H_18_xz = -t267*z - 4.0*t268 - 4.0*t269 + t270
-    del t267
-    H_18_yy = -G_18_y*t230 - t262*t5 - t263
-    del t263
-    t271 = G_18_y*z
-    t272 = G_18_z*y
-    t273 = -0.75693975660604806*Q_3_2*x
-    H_18_yz = -Y_18*t254 - 4.0*t271 - 4.0*t272 - t273
-    H_18_zz = -G_18_z*t234 + 5.6770481745453605*s_2 - t256 - t262*t6
-    del s_2, t256, t262
-    t274 = 0.26761861742291565*Q_4_1
+    G_18_y = -t103*y - t104*y - t107
+    t108 = 0.37846987830302403*Q_3_2
+    G_18_z = s_2*t108 - t103*z
+    t109 = 8.0*Y_18
+    t110 = x*y
+    t111 = 3.7846987830302399*t110 + t103 + t104
+    del t104
+    H_18_xx = -G_18_x*t79 - t1*t109 - t111
+    t112 = -t105
+    t113 = Y_18*t79
+    H_18_xy = -G_18_x*t14 - G_18_y*t12 - 1.8923493915151199*t1 - 1.8923493915151199*t3 - t112 - t113*y
+    t114 = 0.75693975660604806*Q_3_2*y
+    H_18_xz = -G_18_x*t15 - G_18_z*t12 - t113*z + t114
+    del t113
+    H_18_yy = -G_18_y*t85 - t109*t3 - t111
+    del t111
+    t115 = -0.75693975660604806*Q_3_2*x
+    H_18_yz = -G_18_y*t15 - G_18_z*t14 - Y_18*t101 - t115
+    H_18_zz = -G_18_z*t87 + 5.6770481745453605*s_2 - t103 - t109*t5
+    del s_2, t103, t109
+    t116 = 0.26761861742291565*Q_4_1
     del Q_4_1
     # Y_4^-1
-    Y_19 = t274*y
-    t275 = 4.0*Y_19
-    t276 = 0.26761861742291565*Q_3_2
-    t277 = t2*t276
-    G_19_x = -t275*x + t277
-    G_19_y = t274 - t275*y + t276*t5
-    t278 = 1.3380930871145784*Q_3_1
-    G_19_z = -t275*z + t278*y
-    t279 = -0.26761861742291565*Q_3_2*y
-    t280 = 8.0*Y_19
-    H_19_xx = -G_19_x*t220 - t1*t280 - t275 - t279
-    t281 = G_19_x*y
-    t282 = G_19_y*x
-    t283 = -0.26761861742291565*Q_3_2*x
-    t284 = Y_19*t220
-    H_19_xy = -4.0*t281 - 4.0*t282 - t283 - t284*y
-    t285 = G_19_x*z
-    t286 = G_19_z*x
-    t287 = -4.0142792613437353*x*y
-    H_19_xz = -t284*z - 4.0*t285 - 4.0*t286 - t287
-    del t284
-    H_19_yy = -G_19_y*t230 + 0.80285585226874701*Q_3_2*y - t275 - t280*t5
-    t288 = G_19_y*z
-    t289 = G_19_z*y
-    t290 = -1.3380930871145784*Q_3_1
-    H_19_yz = 4.0142792613437353*t5 - Y_19*t254 - 4.0*t288 - 4.0*t289 - t290
-    H_19_zz = -G_19_z*t234 + 5.3523723484583137*Q_2_1*y - t275 - t280*t6
-    del t275, t280
+    Y_19 = t116*y
+    t117 = 4.0*Y_19
+    t118 = 0.26761861742291565*Q_3_2
+    t119 = t110*t118
+    del t110
+    G_19_x = -t117*x + t119
+    G_19_y = t116 - t117*y + t118*t3
+    t120 = 1.3380930871145784*Q_3_1
+    G_19_z = -t117*z + t120*y
+    t121 = -0.26761861742291565*Q_3_2*y
+    t122 = 8.0*Y_19
+    H_19_xx = -G_19_x*t79 - t1*t122 - t117 - t121
+    t123 = -0.26761861742291565*Q_3_2*x
+    t124 = Y_19*t79
+    H_19_xy = -G_19_x*t14 - G_19_y*t12 - t123 - t124*y
+    t125 = -4.0142792613437353*x*y
+    H_19_xz = -G_19_x*t15 - G_19_z*t12 - t124*z - t125
+    del t124
+    H_19_yy = -G_19_y*t85 + 0.80285585226874701*Q_3_2*y - t117 - t122*t3
+    t126 = -1.3380930871145784*Q_3_1
+    H_19_yz = -G_19_y*t15 - G_19_z*t14 + 4.0142792613437353*t3 - Y_19*t101 - t126
+    H_19_zz = -G_19_z*t87 + 5.3523723484583137*Q_2_1*y - t117 - t122*t5
+    del t117, t122
     # Y_4^0
     Y_20 = 0.84628437532163447*Q_4_0
     del Q_4_0
-    t291 = 4.0*Y_20
-    t292 = 0.84628437532163447*Q_3_1
-    G_20_x = -t291*x + t292*x
-    G_20_y = -t291*y + t292*y
-    del t292
-    G_20_z = 3.3851375012865379*Q_3_0 - t291*z
+    t127 = 4.0*Y_20
+    t128 = 0.84628437532163447*Q_3_1
+    G_20_x = -t127*x + t128*x
+    G_20_y = -t127*y + t128*y
+    del t128
+    G_20_z = 3.3851375012865379*Q_3_0 - t127*z
     del Q_3_0
-    t293 = 8.0*Y_20
-    t294 = -0.84628437532163447*Q_3_1 + t291
+    t129 = 8.0*Y_20
+    t130 = -0.84628437532163447*Q_3_1 + t127
     del Q_3_1
-    H_20_xx = -G_20_x*t220 + 2.5388531259649034*t1 - t1*t293 - t294
-    t295 = G_20_x*y
-    t296 = G_20_y*x
-    t297 = Y_20*t220
-    H_20_xy = 2.5388531259649034*x*y - 4.0*t295 - 4.0*t296 - t297*y
-    t298 = G_20_x*z
-    t299 = G_20_z*x
-    H_20_xz = 3.3851375012865379*Q_2_1*x - t297*z - 4.0*t298 - 4.0*t299
-    del t297
-    H_20_yy = -G_20_y*t230 + 2.5388531259649034*t5 - t293*t5 - t294
-    del t294
-    t300 = G_20_y*z
-    t301 = G_20_z*y
-    H_20_yz = 3.3851375012865379*Q_2_1*y - Y_20*t254 - 4.0*t300 - 4.0*t301
-    H_20_zz = -G_20_z*t234 + 10.155412503859614*Q_2_0 - t291 - t293*t6
-    del Q_2_0, t291, t293
+    H_20_xx = -G_20_x*t79 + 2.5388531259649034*t1 - t1*t129 - t130
+    t131 = Y_20*t79
+    H_20_xy = -G_20_x*t14 - G_20_y*t12 + 2.5388531259649034*x*y - t131*y
+    H_20_xz = -G_20_x*t15 - G_20_z*t12 + 3.3851375012865379*Q_2_1*x - t131*z
+    del t131
+    H_20_yy = -G_20_y*t85 + 2.5388531259649034*t3 - t129*t3 - t130
+    del t130
+    H_20_yz = -G_20_y*t15 - G_20_z*t14 + 3.3851375012865379*Q_2_1*y - Y_20*t101
+    H_20_zz = -G_20_z*t87 + 10.155412503859614*Q_2_0 - t127 - t129*t5
+    del Q_2_0, t127, t129
     # Y_4^1
-    Y_21 = t274*x
-    t302 = 4.0*Y_21
-    G_21_x = t1*t276 + t274 - t302*x
-    del t274, t276
-    G_21_y = t277 - t302*y
-    del t277
-    G_21_z = t278*x - t302*z
-    del t278
-    t303 = 8.0*Y_21
-    H_21_xx = -G_21_x*t220 + 0.80285585226874701*Q_3_2*x - t1*t303 - t302
+    Y_21 = t116*x
+    t132 = 4.0*Y_21
+    G_21_x = t1*t118 + t116 - t132*x
+    del t116, t118
+    G_21_y = t119 - t132*y
+    del t119
+    G_21_z = t120*x - t132*z
+    del t120
+    t133 = 8.0*Y_21
+    H_21_xx = -G_21_x*t79 + 0.80285585226874701*Q_3_2*x - t1*t133 - t132
     del Q_3_2
-    t304 = G_21_x*y
-    t305 = G_21_y*x
-    t306 = Y_21*t220
-    H_21_xy = -t279 - 4.0*t304 - 4.0*t305 - t306*y
-    del t279
-    t307 = G_21_x*z
-    t308 = G_21_z*x
-    H_21_xz = 4.0142792613437353*t1 - t290 - t306*z - 4.0*t307 - 4.0*t308
-    del t290, t306
-    H_21_yy = -G_21_y*t230 - t283 - t302 - t303*t5
-    del t283
-    t309 = G_21_y*z
-    t310 = G_21_z*y
-    H_21_yz = -Y_21*t254 - t287 - 4.0*t309 - 4.0*t310
-    del t287
-    H_21_zz = -G_21_z*t234 + 5.3523723484583137*Q_2_1*x - t302 - t303*t6
-    del Q_2_1, t302, t303
+    t134 = Y_21*t79
+    H_21_xy = -G_21_x*t14 - G_21_y*t12 - t121 - t134*y
+    del t121
+    H_21_xz = -G_21_x*t15 - G_21_z*t12 + 4.0142792613437353*t1 - t126 - t134*z
+    del t126, t134
+    H_21_yy = -G_21_y*t85 - t123 - t132 - t133*t3
+    del t123
+    H_21_yz = -G_21_y*t15 - G_21_z*t14 - Y_21*t101 - t125
+    del t125
+    H_21_zz = -G_21_z*t87 + 5.3523723484583137*Q_2_1*x - t132 - t133*t5
+    del Q_2_1, t132, t133
     # Y_4^2
-    Y_22 = c_2*t255
-    del t255
-    t311 = 4.0*Y_22
-    t312 = 0.94617469575755997*c_2
-    G_22_x = -t260 - t311*x - t312*x
-    del t260
-    G_22_y = -t259 - t311*y - t312*y
-    del t259
-    G_22_z = c_2*t261 - t311*z
-    del t261
-    t313 = 8.0*Y_22
-    t314 = t311 + t312
-    del t312
-    H_22_xx = -G_22_x*t220 - 3.7846987830302399*t1 - t1*t313 - t266 - t314
-    del t266
-    t315 = G_22_x*y
-    t316 = G_22_y*x
-    t317 = Y_22*t220
-    H_22_xy = -4.0*t315 - 4.0*t316 - t317*y
-    t318 = G_22_x*z
-    t319 = G_22_z*x
-    H_22_xz = -t273 - t317*z - 4.0*t318 - 4.0*t319
-    del t273, t317
-    H_22_yy = -G_22_y*t230 + 3.7846987830302399*t5 - t258 - t313*t5 - t314
-    del t258, t314
-    t320 = G_22_y*z
-    t321 = G_22_z*y
-    H_22_yz = -Y_22*t254 - t270 - 4.0*t320 - 4.0*t321
-    del t270
-    H_22_zz = -G_22_z*t234 + 5.6770481745453605*c_2 - t311 - t313*t6
-    del c_2, t311, t313
+    Y_22 = c_2*t102
+    del t102
+    t135 = 4.0*Y_22
+    t136 = 0.94617469575755997*c_2
+    G_22_x = -t107 - t135*x - t136*x
+    del t107
+    G_22_y = -t106 - t135*y - t136*y
+    del t106
+    G_22_z = c_2*t108 - t135*z
+    del t108
+    t137 = 8.0*Y_22
+    t138 = t135 + t136
+    del t136
+    H_22_xx = -G_22_x*t79 - 3.7846987830302399*t1 - t1*t137 - t112 - t138
+    del t112
+    t139 = Y_22*t79
+    H_22_xy = -G_22_x*t14 - G_22_y*t12 - t139*y
+    H_22_xz = -G_22_x*t15 - G_22_z*t12 - t115 - t139*z
+    del t115, t139
+    H_22_yy = -G_22_y*t85 + 3.7846987830302399*t3 - t105 - t137*t3 - t138
+    del t105, t138
+    H_22_yz = -G_22_y*t15 - G_22_z*t14 - Y_22*t101 - t114
+    del t114
+    H_22_zz = -G_22_z*t87 + 5.6770481745453605*c_2 - t135 - t137*t5
+    del c_2, t135, t137
     # Y_4^3
-    Y_23 = c_3*t235
-    del t235
-    t322 = 4.0*Y_23
-    G_23_x = t239 - t322*x
-    del t239
-    G_23_y = -t238 - t322*y
-    del t238
-    G_23_z = -1.7701307697799304*c_3 - t322*z
+    Y_23 = c_3*t88
+    del t88
+    t140 = 4.0*Y_23
+    G_23_x = -t140*x + t92
+    del t92
+    G_23_y = -t140*y - t91
+    del t91
+    G_23_z = -1.7701307697799304*c_3 - t140*z
     del c_3
-    t323 = 8.0*Y_23
-    H_23_xx = -G_23_x*t220 - t1*t323 - t246 - t322
-    del t246
-    t324 = G_23_x*y
-    t325 = G_23_y*x
-    t326 = Y_23*t220
-    H_23_xy = -t241 - 4.0*t324 - 4.0*t325 - t326*y
-    del t241
-    t327 = G_23_x*z
-    t328 = G_23_z*x
-    H_23_xz = -t251 - t326*z - 4.0*t327 - 4.0*t328
-    del t251, t326
-    H_23_yy = -G_23_y*t230 - t245 - t322 - t323*t5
-    del t245
-    t329 = G_23_y*z
-    t330 = G_23_z*y
-    H_23_yz = -Y_23*t254 + t248 - 4.0*t329 - 4.0*t330
-    del t248
-    H_23_zz = -G_23_z*t234 - t322 - t323*t6
-    del t322, t323
+    t141 = 8.0*Y_23
+    H_23_xx = -G_23_x*t79 - t1*t141 - t140 - t97
+    del t97
+    t142 = Y_23*t79
+    H_23_xy = -G_23_x*t14 - G_23_y*t12 - t142*y - t94
+    del t94
+    H_23_xz = -G_23_x*t15 - G_23_z*t12 - t100 - t142*z
+    del t100, t142
+    H_23_yy = -G_23_y*t85 - t140 - t141*t3 - t96
+    del t96
+    H_23_yz = -G_23_y*t15 - G_23_z*t14 - Y_23*t101 + t99
+    del t99
+    H_23_zz = -G_23_z*t87 - t140 - t141*t5
+    del t140, t141
     # Y_4^4
     Y_24 = 0.62583573544917614*c_4
     del c_4
-    t331 = 4.0*Y_24
-    G_24_x = t219 - t331*x
-    del t219
-    G_24_y = -t217 - t331*y
-    del t217
-    G_24_z = -t331*z
-    t332 = 8.0*Y_24
-    H_24_xx = -G_24_x*t220 - t1*t332 - t226 - t331
-    del t226
-    t333 = G_24_x*y
-    t334 = G_24_y*x
-    t335 = Y_24*t220
-    del t220
-    H_24_xy = -t221 - 4.0*t333 - 4.0*t334 - t335*y
-    del t221
-    t336 = G_24_x*z
-    t337 = G_24_z*x
-    H_24_xz = -t335*z - 4.0*t336 - 4.0*t337
-    del t335
-    H_24_yy = -G_24_y*t230 - t225 - t331 - t332*t5
-    del t225, t230
-    t338 = G_24_y*z
-    t339 = G_24_z*y
-    H_24_yz = -Y_24*t254 - 4.0*t338 - 4.0*t339
-    del t254
-    H_24_zz = -G_24_z*t234 - t331 - t332*t6
-    del t234, t331, t332
+    t143 = 4.0*Y_24
+    G_24_x = -t143*x + t78
+    del t78
+    G_24_y = -t143*y - t76
+    del t76
+    G_24_z = -t143*z
+    t144 = 8.0*Y_24
+    H_24_xx = -G_24_x*t79 - t1*t144 - t143 - t83
+    del t1, t83
+    t145 = Y_24*t79
+    del t79
+    H_24_xy = -G_24_x*t14 - G_24_y*t12 - t145*y - t80
+    del t80
+    H_24_xz = -G_24_x*t15 - G_24_z*t12 - t145*z
+    del t12, t145
+    H_24_yy = -G_24_y*t85 - t143 - t144*t3 - t82
+    del t3, t82, t85
+    H_24_yz = -G_24_y*t15 - G_24_z*t14 - Y_24*t101
+    del t101, t14, t15
+    H_24_zz = -G_24_z*t87 - t143 - t144*t5
+    del t143, t144, t5, t87
     L_16 = Y_16*f_4
     out.y(16, L_16)
     del L_16
-    t340 = Y_16*gw_4
-    L_16_x = G_16_x*gy_4 + t340*x
+    L_16_x = G_16_x*gy_4 + Y_16*gw_4_x
     out.g(16, 0, L_16_x)
     del L_16_x
-    L_16_y = G_16_y*gy_4 + t340*y
+    L_16_y = G_16_y*gy_4 + Y_16*gw_4_y
     out.g(16, 1, L_16_y)
     del L_16_y
-    L_16_z = G_16_z*gy_4 + t340*z
+    L_16_z = G_16_z*gy_4 + Y_16*gw_4_z
     out.g(16, 2, L_16_z)
-    del L_16_z, t340
-    t341 = hwg_4*t10
-    del t10
-    t342 = hI_4 + hww_4*t1
-    del t1
-    L_16_xx = G_16_x*t341 + H_16_xx*hh_4 + Y_16*t342
+    del L_16_z
+    t146 = 2.0*hwg_4_x
+    L_16_xx = G_16_x*t146 + H_16_xx*hh_4 + Y_16*hB_4_xx
     out.h(16, 0, 0, L_16_xx)
-    del G_16_x, H_16_xx, L_16_xx
-    t343 = Y_16*hww_4
-    L_16_xy = H_16_xy*hh_4 + hwg_4*(t223 + t224) + t2*t343
+    del H_16_xx, L_16_xx
+    L_16_xy = G_16_x*hwg_4_y + G_16_y*hwg_4_x + H_16_xy*hh_4 + Y_16*hB_4_xy
     out.h(16, 0, 1, L_16_xy)
-    del H_16_xy, L_16_xy, t223, t224
-    t344 = x*z
-    L_16_xz = H_16_xz*hh_4 + hwg_4*(t228 + t229) + t343*t344
+    del H_16_xy, L_16_xy
+    L_16_xz = G_16_x*hwg_4_z + G_16_z*hwg_4_x + H_16_xz*hh_4 + Y_16*hB_4_xz
     out.h(16, 0, 2, L_16_xz)
-    del H_16_xz, L_16_xz, t228, t229
-    t345 = hwg_4*t14
-    del t14
-    t346 = hI_4 + hww_4*t5
-    del t5
-    L_16_yy = G_16_y*t345 + H_16_yy*hh_4 + Y_16*t346
+    del G_16_x, H_16_xz, L_16_xz
+    t147 = 2.0*hwg_4_y
+    L_16_yy = G_16_y*t147 + H_16_yy*hh_4 + Y_16*hB_4_yy
     out.h(16, 1, 1, L_16_yy)
-    del G_16_y, H_16_yy, L_16_yy
-    L_16_yz = H_16_yz*hh_4 + hwg_4*(t231 + t232) + t233*t343
+    del H_16_yy, L_16_yy
+    L_16_yz = G_16_y*hwg_4_z + G_16_z*hwg_4_y + H_16_yz*hh_4 + Y_16*hB_4_yz
     out.h(16, 1, 2, L_16_yz)
-    del H_16_yz, L_16_yz, t231, t232, t343
-    t347 = hwg_4*t17
-    del t17
-    t348 = hI_4 + hww_4*t6
-    del hI_4, t6
-    L_16_zz = G_16_z*t347 + H_16_zz*hh_4 + Y_16*t348
+    del G_16_y, H_16_yz, L_16_yz
+    t148 = 2.0*hwg_4_z
+    L_16_zz = G_16_z*t148 + H_16_zz*hh_4 + Y_16*hB_4_zz
     out.h(16, 2, 2, L_16_zz)
     del G_16_z, H_16_zz, L_16_zz, Y_16
     L_17 = Y_17*f_4
     out.y(17, L_17)
     del L_17
-    t349 = Y_17*gw_4
-    L_17_x = G_17_x*gy_4 + t349*x
+    L_17_x = G_17_x*gy_4 + Y_17*gw_4_x
     out.g(17, 0, L_17_x)
     del L_17_x
-    L_17_y = G_17_y*gy_4 + t349*y
+    L_17_y = G_17_y*gy_4 + Y_17*gw_4_y
     out.g(17, 1, L_17_y)
     del L_17_y
-    L_17_z = G_17_z*gy_4 + t349*z
+    L_17_z = G_17_z*gy_4 + Y_17*gw_4_z
     out.g(17, 2, L_17_z)
-    del L_17_z, t349
-    L_17_xx = G_17_x*t341 + H_17_xx*hh_4 + Y_17*t342
+    del L_17_z
+    L_17_xx = G_17_x*t146 + H_17_xx*hh_4 + Y_17*hB_4_xx
     out.h(17, 0, 0, L_17_xx)
-    del G_17_x, H_17_xx, L_17_xx
-    t350 = Y_17*hww_4
-    L_17_xy = H_17_xy*hh_4 + hwg_4*(t243 + t244) + t2*t350
+    del H_17_xx, L_17_xx
+    L_17_xy = G_17_x*hwg_4_y + G_17_y*hwg_4_x + H_17_xy*hh_4 + Y_17*hB_4_xy
     out.h(17, 0, 1, L_17_xy)
-    del H_17_xy, L_17_xy, t243, t244
-    L_17_xz = H_17_xz*hh_4 + hwg_4*(t249 + t250) + t344*t350
+    del H_17_xy, L_17_xy
+    L_17_xz = G_17_x*hwg_4_z + G_17_z*hwg_4_x + H_17_xz*hh_4 + Y_17*hB_4_xz
     out.h(17, 0, 2, L_17_xz)
-    del H_17_xz, L_17_xz, t249, t250
-    L_17_yy = G_17_y*t345 + H_17_yy*hh_4 + Y_17*t346
+    del G_17_x, H_17_xz, L_17_xz
+    L_17_yy = G_17_y*t147 + H_17_yy*hh_4 + Y_17*hB_4_yy
     out.h(17, 1, 1, L_17_yy)
-    del G_17_y, H_17_yy, L_17_yy
-    L_17_yz = H_17_yz*hh_4 + hwg_4*(t252 + t253) + t233*t350
+    del H_17_yy, L_17_yy
+    L_17_yz = G_17_y*hwg_4_z + G_17_z*hwg_4_y + H_17_yz*hh_4 + Y_17*hB_4_yz
     out.h(17, 1, 2, L_17_yz)
-    del H_17_yz, L_17_yz, t252, t253, t350
-    L_17_zz = G_17_z*t347 + H_17_zz*hh_4 + Y_17*t348
+    del G_17_y, H_17_yz, L_17_yz
+    L_17_zz = G_17_z*t148 + H_17_zz*hh_4 + Y_17*hB_4_zz
     out.h(17, 2, 2, L_17_zz)
     del G_17_z, H_17_zz, L_17_zz, Y_17
     L_18 = Y_18*f_4
     out.y(18, L_18)
     del L_18
-    t351 = Y_18*gw_4
-    L_18_x = G_18_x*gy_4 + t351*x
+    L_18_x = G_18_x*gy_4 + Y_18*gw_4_x
     out.g(18, 0, L_18_x)
     del L_18_x
-    L_18_y = G_18_y*gy_4 + t351*y
+    L_18_y = G_18_y*gy_4 + Y_18*gw_4_y
     out.g(18, 1, L_18_y)
     del L_18_y
-    L_18_z = G_18_z*gy_4 + t351*z
+    L_18_z = G_18_z*gy_4 + Y_18*gw_4_z
     out.g(18, 2, L_18_z)
-    del L_18_z, t351
-    L_18_xx = G_18_x*t341 + H_18_xx*hh_4 + Y_18*t342
+    del L_18_z
+    L_18_xx = G_18_x*t146 + H_18_xx*hh_4 + Y_18*hB_4_xx
     out.h(18, 0, 0, L_18_xx)
-    del G_18_x, H_18_xx, L_18_xx
-    t352 = Y_18*hww_4
-    L_18_xy = H_18_xy*hh_4 + hwg_4*(t264 + t265) + t2*t352
+    del H_18_xx, L_18_xx
+    L_18_xy = G_18_x*hwg_4_y + G_18_y*hwg_4_x + H_18_xy*hh_4 + Y_18*hB_4_xy
     out.h(18, 0, 1, L_18_xy)
-    del H_18_xy, L_18_xy, t264, t265
-    L_18_xz = H_18_xz*hh_4 + hwg_4*(t268 + t269) + t344*t352
+    del H_18_xy, L_18_xy
+    L_18_xz = G_18_x*hwg_4_z + G_18_z*hwg_4_x + H_18_xz*hh_4 + Y_18*hB_4_xz
     out.h(18, 0, 2, L_18_xz)
-    del H_18_xz, L_18_xz, t268, t269
-    L_18_yy = G_18_y*t345 + H_18_yy*hh_4 + Y_18*t346
+    del G_18_x, H_18_xz, L_18_xz
+    L_18_yy = G_18_y*t147 + H_18_yy*hh_4 + Y_18*hB_4_yy
     out.h(18, 1, 1, L_18_yy)
-    del G_18_y, H_18_yy, L_18_yy
-    L_18_yz = H_18_yz*hh_4 + hwg_4*(t271 + t272) + t233*t352
+    del H_18_yy, L_18_yy
+    L_18_yz = G_18_y*hwg_4_z + G_18_z*hwg_4_y + H_18_yz*hh_4 + Y_18*hB_4_yz
     out.h(18, 1, 2, L_18_yz)
-    del H_18_yz, L_18_yz, t271, t272, t352
-    L_18_zz = G_18_z*t347 + H_18_zz*hh_4 + Y_18*t348
+    del G_18_y, H_18_yz, L_18_yz
+    L_18_zz = G_18_z*t148 + H_18_zz*hh_4 + Y_18*hB_4_zz
     out.h(18, 2, 2, L_18_zz)
     del G_18_z, H_18_zz, L_18_zz, Y_18
     L_19 = Y_19*f_4
     out.y(19, L_19)
     del L_19
-    t353 = Y_19*gw_4
-    L_19_x = G_19_x*gy_4 + t353*x
+    L_19_x = G_19_x*gy_4 + Y_19*gw_4_x
     out.g(19, 0, L_19_x)
     del L_19_x
-    L_19_y = G_19_y*gy_4 + t353*y
+    L_19_y = G_19_y*gy_4 + Y_19*gw_4_y
     out.g(19, 1, L_19_y)
     del L_19_y
-    L_19_z = G_19_z*gy_4 + t353*z
+    L_19_z = G_19_z*gy_4 + Y_19*gw_4_z
     out.g(19, 2, L_19_z)
-    del L_19_z, t353
-    L_19_xx = G_19_x*t341 + H_19_xx*hh_4 + Y_19*t342
+    del L_19_z
+    L_19_xx = G_19_x*t146 + H_19_xx*hh_4 + Y_19*hB_4_xx
     out.h(19, 0, 0, L_19_xx)
-    del G_19_x, H_19_xx, L_19_xx
-    t354 = Y_19*hww_4
-    L_19_xy = H_19_xy*hh_4 + hwg_4*(t281 + t282) + t2*t354
+    del H_19_xx, L_19_xx
+    L_19_xy = G_19_x*hwg_4_y + G_19_y*hwg_4_x + H_19_xy*hh_4 + Y_19*hB_4_xy
     out.h(19, 0, 1, L_19_xy)
-    del H_19_xy, L_19_xy, t281, t282
-    L_19_xz = H_19_xz*hh_4 + hwg_4*(t285 + t286) + t344*t354
+    del H_19_xy, L_19_xy
+    L_19_xz = G_19_x*hwg_4_z + G_19_z*hwg_4_x + H_19_xz*hh_4 + Y_19*hB_4_xz
     out.h(19, 0, 2, L_19_xz)
-    del H_19_xz, L_19_xz, t285, t286
-    L_19_yy = G_19_y*t345 + H_19_yy*hh_4 + Y_19*t346
+    del G_19_x, H_19_xz, L_19_xz
+    L_19_yy = G_19_y*t147 + H_19_yy*hh_4 + Y_19*hB_4_yy
     out.h(19, 1, 1, L_19_yy)
-    del G_19_y, H_19_yy, L_19_yy
-    L_19_yz = H_19_yz*hh_4 + hwg_4*(t288 + t289) + t233*t354
+    del H_19_yy, L_19_yy
+    L_19_yz = G_19_y*hwg_4_z + G_19_z*hwg_4_y + H_19_yz*hh_4 + Y_19*hB_4_yz
     out.h(19, 1, 2, L_19_yz)
-    del H_19_yz, L_19_yz, t288, t289, t354
-    L_19_zz = G_19_z*t347 + H_19_zz*hh_4 + Y_19*t348
+    del G_19_y, H_19_yz, L_19_yz
+    L_19_zz = G_19_z*t148 + H_19_zz*hh_4 + Y_19*hB_4_zz
     out.h(19, 2, 2, L_19_zz)
     del G_19_z, H_19_zz, L_19_zz, Y_19
     L_20 = Y_20*f_4
     out.y(20, L_20)
     del L_20
-    t355 = Y_20*gw_4
-    L_20_x = G_20_x*gy_4 + t355*x
+    L_20_x = G_20_x*gy_4 + Y_20*gw_4_x
     out.g(20, 0, L_20_x)
     del L_20_x
-    L_20_y = G_20_y*gy_4 + t355*y
+    L_20_y = G_20_y*gy_4 + Y_20*gw_4_y
     out.g(20, 1, L_20_y)
     del L_20_y
-    L_20_z = G_20_z*gy_4 + t355*z
+    L_20_z = G_20_z*gy_4 + Y_20*gw_4_z
     out.g(20, 2, L_20_z)
-    del L_20_z, t355
-    L_20_xx = G_20_x*t341 + H_20_xx*hh_4 + Y_20*t342
+    del L_20_z
+    L_20_xx = G_20_x*t146 + H_20_xx*hh_4 + Y_20*hB_4_xx
     out.h(20, 0, 0, L_20_xx)
-    del G_20_x, H_20_xx, L_20_xx
-    t356 = Y_20*hww_4
-    L_20_xy = H_20_xy*hh_4 + hwg_4*(t295 + t296) + t2*t356
+    del H_20_xx, L_20_xx
+    L_20_xy = G_20_x*hwg_4_y + G_20_y*hwg_4_x + H_20_xy*hh_4 + Y_20*hB_4_xy
     out.h(20, 0, 1, L_20_xy)
-    del H_20_xy, L_20_xy, t295, t296
-    L_20_xz = H_20_xz*hh_4 + hwg_4*(t298 + t299) + t344*t356
+    del H_20_xy, L_20_xy
+    L_20_xz = G_20_x*hwg_4_z + G_20_z*hwg_4_x + H_20_xz*hh_4 + Y_20*hB_4_xz
     out.h(20, 0, 2, L_20_xz)
-    del H_20_xz, L_20_xz, t298, t299
-    L_20_yy = G_20_y*t345 + H_20_yy*hh_4 + Y_20*t346
+    del G_20_x, H_20_xz, L_20_xz
+    L_20_yy = G_20_y*t147 + H_20_yy*hh_4 + Y_20*hB_4_yy
     out.h(20, 1, 1, L_20_yy)
-    del G_20_y, H_20_yy, L_20_yy
-    L_20_yz = H_20_yz*hh_4 + hwg_4*(t300 + t301) + t233*t356
+    del H_20_yy, L_20_yy
+    L_20_yz = G_20_y*hwg_4_z + G_20_z*hwg_4_y + H_20_yz*hh_4 + Y_20*hB_4_yz
     out.h(20, 1, 2, L_20_yz)
-    del H_20_yz, L_20_yz, t300, t301, t356
-    L_20_zz = G_20_z*t347 + H_20_zz*hh_4 + Y_20*t348
+    del G_20_y, H_20_yz, L_20_yz
+    L_20_zz = G_20_z*t148 + H_20_zz*hh_4 + Y_20*hB_4_zz
     out.h(20, 2, 2, L_20_zz)
     del G_20_z, H_20_zz, L_20_zz, Y_20
     L_21 = Y_21*f_4
     out.y(21, L_21)
     del L_21
-    t357 = Y_21*gw_4
-    L_21_x = G_21_x*gy_4 + t357*x
+    L_21_x = G_21_x*gy_4 + Y_21*gw_4_x
     out.g(21, 0, L_21_x)
     del L_21_x
-    L_21_y = G_21_y*gy_4 + t357*y
+    L_21_y = G_21_y*gy_4 + Y_21*gw_4_y
     out.g(21, 1, L_21_y)
     del L_21_y
-    L_21_z = G_21_z*gy_4 + t357*z
+    L_21_z = G_21_z*gy_4 + Y_21*gw_4_z
     out.g(21, 2, L_21_z)
-    del L_21_z, t357
-    L_21_xx = G_21_x*t341 + H_21_xx*hh_4 + Y_21*t342
+    del L_21_z
+    L_21_xx = G_21_x*t146 + H_21_xx*hh_4 + Y_21*hB_4_xx
     out.h(21, 0, 0, L_21_xx)
-    del G_21_x, H_21_xx, L_21_xx
-    t358 = Y_21*hww_4
-    L_21_xy = H_21_xy*hh_4 + hwg_4*(t304 + t305) + t2*t358
+    del H_21_xx, L_21_xx
+    L_21_xy = G_21_x*hwg_4_y + G_21_y*hwg_4_x + H_21_xy*hh_4 + Y_21*hB_4_xy
     out.h(21, 0, 1, L_21_xy)
-    del H_21_xy, L_21_xy, t304, t305
-    L_21_xz = H_21_xz*hh_4 + hwg_4*(t307 + t308) + t344*t358
+    del H_21_xy, L_21_xy
+    L_21_xz = G_21_x*hwg_4_z + G_21_z*hwg_4_x + H_21_xz*hh_4 + Y_21*hB_4_xz
     out.h(21, 0, 2, L_21_xz)
-    del H_21_xz, L_21_xz, t307, t308
-    L_21_yy = G_21_y*t345 + H_21_yy*hh_4 + Y_21*t346
+    del G_21_x, H_21_xz, L_21_xz
+    L_21_yy = G_21_y*t147 + H_21_yy*hh_4 + Y_21*hB_4_yy
     out.h(21, 1, 1, L_21_yy)
-    del G_21_y, H_21_yy, L_21_yy
-    L_21_yz = H_21_yz*hh_4 + hwg_4*(t309 + t310) + t233*t358
+    del H_21_yy, L_21_yy
+    L_21_yz = G_21_y*hwg_4_z + G_21_z*hwg_4_y + H_21_yz*hh_4 + Y_21*hB_4_yz
     out.h(21, 1, 2, L_21_yz)
-    del H_21_yz, L_21_yz, t309, t310, t358
-    L_21_zz = G_21_z*t347 + H_21_zz*hh_4 + Y_21*t348
+    del G_21_y, H_21_yz, L_21_yz
+    L_21_zz = G_21_z*t148 + H_21_zz*hh_4 + Y_21*hB_4_zz
     out.h(21, 2, 2, L_21_zz)
     del G_21_z, H_21_zz, L_21_zz, Y_21
     L_22 = Y_22*f_4
     out.y(22, L_22)
     del L_22
-    t359 = Y_22*gw_4
-    L_22_x = G_22_x*gy_4 + t359*x
+    L_22_x = G_22_x*gy_4 + Y_22*gw_4_x
     out.g(22, 0, L_22_x)
     del L_22_x
-    L_22_y = G_22_y*gy_4 + t359*y
+    L_22_y = G_22_y*gy_4 + Y_22*gw_4_y
     out.g(22, 1, L_22_y)
     del L_22_y
-    L_22_z = G_22_z*gy_4 + t359*z
+    L_22_z = G_22_z*gy_4 + Y_22*gw_4_z
     out.g(22, 2, L_22_z)
-    del L_22_z, t359
-    L_22_xx = G_22_x*t341 + H_22_xx*hh_4 + Y_22*t342
+    del L_22_z
+    L_22_xx = G_22_x*t146 + H_22_xx*hh_4 + Y_22*hB_4_xx
     out.h(22, 0, 0, L_22_xx)
-    del G_22_x, H_22_xx, L_22_xx
-    t360 = Y_22*hww_4
-    L_22_xy = H_22_xy*hh_4 + hwg_4*(t315 + t316) + t2*t360
+    del H_22_xx, L_22_xx
+    L_22_xy = G_22_x*hwg_4_y + G_22_y*hwg_4_x + H_22_xy*hh_4 + Y_22*hB_4_xy
     out.h(22, 0, 1, L_22_xy)
-    del H_22_xy, L_22_xy, t315, t316
-    L_22_xz = H_22_xz*hh_4 + hwg_4*(t318 + t319) + t344*t360
+    del H_22_xy, L_22_xy
+    L_22_xz = G_22_x*hwg_4_z + G_22_z*hwg_4_x + H_22_xz*hh_4 + Y_22*hB_4_xz
     out.h(22, 0, 2, L_22_xz)
-    del H_22_xz, L_22_xz, t318, t319
-    L_22_yy = G_22_y*t345 + H_22_yy*hh_4 + Y_22*t346
+    del G_22_x, H_22_xz, L_22_xz
+    L_22_yy = G_22_y*t147 + H_22_yy*hh_4 + Y_22*hB_4_yy
     out.h(22, 1, 1, L_22_yy)
-    del G_22_y, H_22_yy, L_22_yy
-    L_22_yz = H_22_yz*hh_4 + hwg_4*(t320 + t321) + t233*t360
+    del H_22_yy, L_22_yy
+    L_22_yz = G_22_y*hwg_4_z + G_22_z*hwg_4_y + H_22_yz*hh_4 + Y_22*hB_4_yz
     out.h(22, 1, 2, L_22_yz)
-    del H_22_yz, L_22_yz, t320, t321, t360
-    L_22_zz = G_22_z*t347 + H_22_zz*hh_4 + Y_22*t348
+    del G_22_y, H_22_yz, L_22_yz
+    L_22_zz = G_22_z*t148 + H_22_zz*hh_4 + Y_22*hB_4_zz
     out.h(22, 2, 2, L_22_zz)
     del G_22_z, H_22_zz, L_22_zz, Y_22
     L_23 = Y_23*f_4
     out.y(23, L_23)
     del L_23
-    t361 = Y_23*gw_4
-    L_23_x = G_23_x*gy_4 + t361*x
+    L_23_x = G_23_x*gy_4 + Y_23*gw_4_x
     out.g(23, 0, L_23_x)
     del L_23_x
-    L_23_y = G_23_y*gy_4 + t361*y
+    L_23_y = G_23_y*gy_4 + Y_23*gw_4_y
     out.g(23, 1, L_23_y)
     del L_23_y
-    L_23_z = G_23_z*gy_4 + t361*z
+    L_23_z = G_23_z*gy_4 + Y_23*gw_4_z
     out.g(23, 2, L_23_z)
-    del L_23_z, t361
-    L_23_xx = G_23_x*t341 + H_23_xx*hh_4 + Y_23*t342
+    del L_23_z
+    L_23_xx = G_23_x*t146 + H_23_xx*hh_4 + Y_23*hB_4_xx
     out.h(23, 0, 0, L_23_xx)
-    del G_23_x, H_23_xx, L_23_xx
-    t362 = Y_23*hww_4
-    L_23_xy = H_23_xy*hh_4 + hwg_4*(t324 + t325) + t2*t362
+    del H_23_xx, L_23_xx
+    L_23_xy = G_23_x*hwg_4_y + G_23_y*hwg_4_x + H_23_xy*hh_4 + Y_23*hB_4_xy
     out.h(23, 0, 1, L_23_xy)
-    del H_23_xy, L_23_xy, t324, t325
-    L_23_xz = H_23_xz*hh_4 + hwg_4*(t327 + t328) + t344*t362
+    del H_23_xy, L_23_xy
+    L_23_xz = G_23_x*hwg_4_z + G_23_z*hwg_4_x + H_23_xz*hh_4 + Y_23*hB_4_xz
     out.h(23, 0, 2, L_23_xz)
-    del H_23_xz, L_23_xz, t327, t328
-    L_23_yy = G_23_y*t345 + H_23_yy*hh_4 + Y_23*t346
+    del G_23_x, H_23_xz, L_23_xz
+    L_23_yy = G_23_y*t147 + H_23_yy*hh_4 + Y_23*hB_4_yy
     out.h(23, 1, 1, L_23_yy)
-    del G_23_y, H_23_yy, L_23_yy
-    L_23_yz = H_23_yz*hh_4 + hwg_4*(t329 + t330) + t233*t362
+    del H_23_yy, L_23_yy
+    L_23_yz = G_23_y*hwg_4_z + G_23_z*hwg_4_y + H_23_yz*hh_4 + Y_23*hB_4_yz
     out.h(23, 1, 2, L_23_yz)
-    del H_23_yz, L_23_yz, t329, t330, t362
-    L_23_zz = G_23_z*t347 + H_23_zz*hh_4 + Y_23*t348
+    del G_23_y, H_23_yz, L_23_yz
+    L_23_zz = G_23_z*t148 + H_23_zz*hh_4 + Y_23*hB_4_zz
     out.h(23, 2, 2, L_23_zz)
     del G_23_z, H_23_zz, L_23_zz, Y_23
     L_24 = Y_24*f_4
     out.y(24, L_24)
     del L_24, f_4
-    t363 = Y_24*gw_4
-    del gw_4
-    L_24_x = G_24_x*gy_4 + t363*x
+    L_24_x = G_24_x*gy_4 + Y_24*gw_4_x
     out.g(24, 0, L_24_x)
-    del L_24_x
-    L_24_y = G_24_y*gy_4 + t363*y
+    del L_24_x, gw_4_x
+    L_24_y = G_24_y*gy_4 + Y_24*gw_4_y
     out.g(24, 1, L_24_y)
-    del L_24_y
-    L_24_z = G_24_z*gy_4 + t363*z
+    del L_24_y, gw_4_y
+    L_24_z = G_24_z*gy_4 + Y_24*gw_4_z
     out.g(24, 2, L_24_z)
-    del L_24_z, gy_4, t363
-    L_24_xx = G_24_x*t341 + H_24_xx*hh_4 + Y_24*t342
+    del L_24_z, gw_4_z, gy_4
+    L_24_xx = G_24_x*t146 + H_24_xx*hh_4 + Y_24*hB_4_xx
     out.h(24, 0, 0, L_24_xx)
-    del G_24_x, H_24_xx, L_24_xx, t341, t342
-    t364 = Y_24*hww_4
-    del hww_4
-    L_24_xy = H_24_xy*hh_4 + hwg_4*(t333 + t334) + t2*t364
+    del H_24_xx, L_24_xx, hB_4_xx, t146
+    L_24_xy = G_24_x*hwg_4_y + G_24_y*hwg_4_x + H_24_xy*hh_4 + Y_24*hB_4_xy
     out.h(24, 0, 1, L_24_xy)
-    del H_24_xy, L_24_xy, t2, t333, t334
-    L_24_xz = H_24_xz*hh_4 + hwg_4*(t336 + t337) + t344*t364
+    del H_24_xy, L_24_xy, hB_4_xy
+    L_24_xz = G_24_x*hwg_4_z + G_24_z*hwg_4_x + H_24_xz*hh_4 + Y_24*hB_4_xz
     out.h(24, 0, 2, L_24_xz)
-    del H_24_xz, L_24_xz, t336, t337, t344
-    L_24_yy = G_24_y*t345 + H_24_yy*hh_4 + Y_24*t346
+    del G_24_x, H_24_xz, L_24_xz, hB_4_xz, hwg_4_x
+    L_24_yy = G_24_y*t147 + H_24_yy*hh_4 + Y_24*hB_4_yy
     out.h(24, 1, 1, L_24_yy)
-    del G_24_y, H_24_yy, L_24_yy, t345, t346
-    L_24_yz = H_24_yz*hh_4 + hwg_4*(t338 + t339) + t233*t364
+    del H_24_yy, L_24_yy, hB_4_yy, t147
+    L_24_yz = G_24_y*hwg_4_z + G_24_z*hwg_4_y + H_24_yz*hh_4 + Y_24*hB_4_yz
     out.h(24, 1, 2, L_24_yz)
-    del H_24_yz, L_24_yz, hwg_4, t233, t338, t339, t364
-    L_24_zz = G_24_z*t347 + H_24_zz*hh_4 + Y_24*t348
+    del G_24_y, H_24_yz, L_24_yz, hB_4_yz, hwg_4_y, hwg_4_z
+    L_24_zz = G_24_z*t148 + H_24_zz*hh_4 + Y_24*hB_4_zz
     out.h(24, 2, 2, L_24_zz)
-    del G_24_z, H_24_zz, L_24_zz, Y_24, hh_4, t347, t348
+    del G_24_z, H_24_zz, L_24_zz, Y_24, hB_4_zz, hh_4, t148
