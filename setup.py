@@ -25,6 +25,8 @@ setup(
     ext_modules=[Pybind11Extension(
         "shh_native", [str(NATIVE / "shh_native.cpp"), *kernels],
         include_dirs=[str(NATIVE), "generated/cpp"], cxx_std=17, optional=True,
+        # the headers they include: a changed kernel or builder header rebuilds the extension
+        depends=sorted(str(p) for p in pathlib.Path("generated/cpp").rglob("*.hpp")) + [str(NATIVE / "shh_native_abi.h")],
         extra_compile_args=shlex.split(os.environ.get("SHH_NATIVE_FLAGS", "-O3 -march=native")))],
     cmdclass={"build_ext": build_ext},
 )

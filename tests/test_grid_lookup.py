@@ -32,7 +32,7 @@ from derive.codegen import lookup as emitted
 from derive.conventions import MAX_BANDS
 from derive.opcount import OpCount, count_cpp_expression, count_expr
 from derive.scene import interpolation as I
-from derive.scene import lighting, lookup, packed as P, render, schema, simulate
+from derive.scene import lighting, lookup, packed as P, render, schema, simulate, strategies
 from derive.scene.planner import make_plan
 
 KINDS = ("uniform", "adaptive")
@@ -108,7 +108,7 @@ def test_the_cases_are_what_they_claim(cases):
         assert c.packed.scheme_name == scheme
         assert c.packed.stored_twists == (scheme == "hermite" and kind == "adaptive")
         assert (len(np.unique(c.grid.leaf_level)) > 1) == (kind == "adaptive")
-    assert sorted(P.SCHEMES) == sorted(I.SCHEMES)
+    assert P.SCHEMES == tuple(strategies.SCHEMES)
 
 
 # --- the flat format ----------------------------------------------------------------

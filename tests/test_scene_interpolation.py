@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from derive.scene import interpolation as I
-from derive.scene import order
+from derive.scene import order, strategies
 from derive.scene.grid import CORNERS, Grid, GridDomain
 
 RNG_SEED = 4127
@@ -29,7 +29,7 @@ def _cells(rng, n, h):
 def _run(scheme, field, lo, sizes, corners, t):
     n = len(lo)
     v, g = field(corners.reshape(-1, 3))
-    return I.interpolate(scheme, t, sizes, v.reshape(n, 8), g.reshape(n, 8, 3)), field(lo + t * sizes)[0]
+    return strategies.scheme(scheme).interpolate(t, sizes, v.reshape(n, 8), g.reshape(n, 8, 3), None), field(lo + t * sizes)[0]
 
 
 def _polynomial(terms):
@@ -58,7 +58,7 @@ EXACT_FOR = {
 }
 
 
-@pytest.mark.parametrize("scheme", I.SCHEMES)
+@pytest.mark.parametrize("scheme", list(strategies.SCHEMES))
 def test_each_scheme_reproduces_its_polynomials(scheme):
     rng = np.random.default_rng(RNG_SEED)
     lo, sizes, corners = _cells(rng, 400, rng.uniform(0.05, 0.7, (400, 3)))
@@ -88,7 +88,7 @@ def _smooth(p):
     return f, g
 
 
-@pytest.mark.parametrize("scheme", I.SCHEMES)
+@pytest.mark.parametrize("scheme", list(strategies.SCHEMES))
 def test_measured_order_on_an_analytic_field(scheme):
     rng = np.random.default_rng(RNG_SEED)
     errors, sizes_h = [], [0.1, 0.05, 0.025, 0.0125]
@@ -111,7 +111,7 @@ def test_measured_order_on_the_lighting_field():
     assert finest[order.HERMITE_HESSIAN] * 5 < finest["hermite"], finest
 
 
-@pytest.mark.parametrize("scheme", I.SCHEMES)
+@pytest.mark.parametrize("scheme", list(strategies.SCHEMES))
 @pytest.mark.parametrize("axis", [0, 1, 2])
 def test_cells_of_one_size_agree_on_their_shared_face(scheme, axis):
     rng = np.random.default_rng(RNG_SEED + axis)
@@ -157,11 +157,11 @@ def test_the_grid_interpolates_by_its_scheme_and_names_a_bad_one():
     gradients = np.repeat(g[:, None, None, :], 3, axis=1)
     leaves = (np.zeros(1, np.int64), np.zeros((1, 3), np.int64), np.arange(8)[None])
     p = np.array([[0.3, 0.6, 0.2]])
-    for scheme in I.SCHEMES:
+    for scheme in strategies.SCHEMES:
         grid = Grid(domain, 1, positions, values, gradients, *leaves, None, scheme=scheme)
-        want = I.interpolate(scheme, p, np.ones((1, 3)), f[None], g[None])
+        want = strategies.scheme(scheme).interpolate(p, np.ones((1, 3)), f[None], g[None], None)
         np.testing.assert_allclose(grid.interpolate(p, np.zeros(1, np.int64))[:, :, 0], np.repeat(want[:, None], 3, 1))
     with pytest.raises(ValueError, match="interpolation must be one of taylor_blend, trilinear, hermite, got 'cubic'"):
         grid.interpolate(p, np.zeros(1, np.int64), scheme="cubic")
-    results = {s: grid.interpolate(p, np.zeros(1, np.int64), scheme=s)[0, 0, 0] for s in I.SCHEMES}
+    results = {s: grid.interpolate(p, np.zeros(1, np.int64), scheme=s)[0, 0, 0] for s in strategies.SCHEMES}
     assert len(set(results.values())) == 3                        # the schemes differ there

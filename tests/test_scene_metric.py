@@ -2,7 +2,7 @@
 relative, beside the diagonal estimate; and the planner's levels for each interpolation.
 
 Expectations come from hand-made Hessians with known eigenvalues, the closed forms of the
-metrics' definitions (METRICS in derive/scene/grid.py), direct lighting evaluations and
+metrics' definitions (METRICS in derive/scene/strategies.py), direct lighting evaluations and
 kernel-call counts.
 """
 import math
@@ -13,7 +13,7 @@ import pytest
 from derive import shading
 from derive.conventions import Level
 from derive.scene import grid as G
-from derive.scene import lighting, planner, render, schema
+from derive.scene import lighting, planner, render, schema, strategies
 from derive.scene.schema import Material, Plane
 from test_scene_planner import DIFFUSE, ONE_LIGHT, TINY
 
@@ -23,26 +23,27 @@ SCALE = WEIGHTS * np.sqrt((2 * np.arange(BANDS) + 1) / (4 * math.pi))[None, :]
 
 
 def test_the_schema_and_the_grid_name_the_same_metrics():
-    assert schema.METRICS == G.METRICS
+    assert schema.METRICS == tuple(strategies.METRICS)
 
 
-def test_eigenvalue_reducer_takes_the_largest_magnitude_eigenvalue_band_by_band():
+def test_the_eigen_metrics_factor_takes_the_largest_magnitude_eigenvalue_band_by_band():
     rng = np.random.default_rng(3)
     q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
     eig = {0: (1.0, -3.0, 2.0), 1: (0.5, 0.25, -0.125), 2: (-2.0, 1.0, 1.0), 3: (0.0, 4.0, -1.0)}
     h = np.zeros((1, 3, BANDS * BANDS, 3, 3))
     for i, lam in eig.items():
         h[0, :, i] = q @ np.diag(lam) @ q.T                      # a rotated diagonal: eigenvalues lam
-    got = G.eigenvalue_reducer(WEIGHTS)(h)
+    packed = h[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]      # xx xy xz yy yz zz
+    got = strategies.metric("eigen_absolute").factor(WEIGHTS, packed)
     largest = np.array([3.0, 0.5, 2.0, 4.0])
     want = SCALE[:, 0] * largest[0] + SCALE[:, 1] * np.sqrt((largest[1:] ** 2).sum())
     np.testing.assert_allclose(got[0, :, 0], want, rtol=1e-12)
 
 
-def test_value_reducer_is_the_shaded_size_of_the_coefficients():
+def test_the_shaded_size_of_the_coefficients():
     v = np.arange(12.0).reshape(1, 3, 4)
     want = SCALE[:, 0] * np.abs(v[0, :, 0]) + SCALE[:, 1] * np.linalg.norm(v[0, :, 1:], axis=1)
-    np.testing.assert_allclose(G.value_reducer(WEIGHTS)(v)[0], want, rtol=1e-12)
+    np.testing.assert_allclose(strategies.shaded_size(WEIGHTS, v)[0], want, rtol=1e-12)
 
 
 DOMAIN = G.GridDomain(np.array([-1.0, -1.0, -0.1]), np.array([1.0, 1.0, 0.3]), (2, 2, 1), 4)
@@ -65,10 +66,13 @@ def test_eigen_metrics_follow_their_definition_on_the_root_cells(metric):
     got = builder.estimate(level, corners)
     # from scratch: full Hessians and values at the corners, then the definition
     sample = lighting.evaluate(lighting.KernelCalls(), LIGHTS, builder.positions, BANDS, Level.HESSIAN)
-    lam = G.eigenvalue_reducer(WEIGHTS)(sample.hessians)[..., 0]          # (V, 3)
+    largest = np.abs(np.linalg.eigvalsh(sample.hessians)).max(axis=-1)   # (V, 3, B)
+    lam = np.zeros((len(largest), 3))
+    for l in range(BANDS):                                                 # band by band, by hand
+        lam += SCALE[None, :, l] * np.sqrt((largest[:, :, l * l:(l + 1) ** 2] ** 2).sum(axis=2))
     if metric == "eigen_relative":
-        size = G.value_reducer(WEIGHTS)(sample.values)
-        lam = lam / np.maximum(size, G.RELATIVE_FLOOR * size.max())
+        size = strategies.shaded_size(WEIGHTS, sample.values)
+        lam = lam / np.maximum(size, strategies.RELATIVE_FLOOR * size.max())
     h = DOMAIN.cell_size(0)
     want = (h ** 2).sum() / 2 * lam[corners].max(axis=(1, 2))
     np.testing.assert_allclose(got, want, rtol=1e-10)
@@ -79,7 +83,7 @@ def test_eigen_metrics_follow_their_definition_on_the_root_cells(metric):
 TOLERANCE = {"diagonal": 1e-3, "eigen_absolute": 3e-2, "eigen_relative": 0.2}
 
 
-@pytest.mark.parametrize("metric", G.METRICS)
+@pytest.mark.parametrize("metric", list(strategies.METRICS))
 def test_every_metric_stops_with_every_leaf_within_its_tolerance(metric):
     grid = _builder(metric).adaptive(TOLERANCE[metric], max_vertices=3000)
     assert grid.stats.stopped_by == "tolerance"
@@ -107,7 +111,7 @@ def test_the_diagonal_metric_keeps_per_axis_factors_and_eigen_metrics_one_per_ch
         builder = _builder(metric, lighting.KernelCalls(backend="numpy"))
         ijk = builder.root_cells()
         builder.ensure_vertices(np.zeros(len(ijk), np.int64), ijk, Level.HESSIAN)
-        assert builder.hess_factor.shape == (len(builder.positions), 3, width)
+        assert builder.factor.shape == (len(builder.positions), 3, width)
 
 
 def _plan(grid_keys):
@@ -179,7 +183,8 @@ def test_the_eigen_metric_bounds_a_cells_interpolation_error_on_an_analytic_fiel
     h = np.full((n, 3), size)
     corners = (lo[:, None, :] + I.CORNERS[None] * size).reshape(-1, 3)
     one_band = np.ones((3, 1))                                       # one coefficient, weight 1
-    factor = G.eigenvalue_reducer(one_band)(np.broadcast_to(hess(corners)[:, None, None], (len(corners), 3, 1, 3, 3)))
+    full = np.broadcast_to(hess(corners)[:, None, None], (len(corners), 3, 1, 3, 3))
+    factor = strategies.metric("eigen_absolute").factor(one_band, full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]])
     estimate = (h ** 2).sum(axis=1) / 2 * factor[:, 0, 0].reshape(n, 8).max(axis=1)
     t = rng.uniform(0, 1, (n, 3))
     got = I.taylor_blend(t, h, f(corners).reshape(n, 8), grad(corners).reshape(n, 8, 3))

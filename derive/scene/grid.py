@@ -502,6 +502,11 @@ class GridBuilder:
         """Split the leaves of largest estimate until all are below ``tolerance``, or a budget
         (vertices, seconds) is spent, or the maximum depth is reached.  Each pass splits every
         leaf above the tolerance, largest estimate first, cut to what the budgets allow."""
+        if max_vertices < 1:
+            raise ValueError("a zero vertex budget: an adaptive grid needs max_vertices >= 1 (the root cells' "
+                             "corners are lit first)")
+        if time_budget is not None and not time_budget > 0:
+            raise ValueError("a zero time budget: give an adaptive grid seconds > 0, or none")
         self._reset()
         start = time.perf_counter()
         ijk = self.root_cells()

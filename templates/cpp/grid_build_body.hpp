@@ -325,6 +325,12 @@ class Builder {
     }
 
     Grid<T> adaptive() {
+        if (s_.max_vertices == 0)
+            throw BuildError("a zero vertex budget: an adaptive grid needs max_vertices >= 1 (the root cells' corners "
+                             "are lit first)");
+        if (s_.time_budget == 0)
+            throw BuildError("a zero time budget: give an adaptive grid seconds > 0, or none (< 0)");
+        if (!std::isfinite(s_.time_budget)) throw BuildError("the time budget must be finite");
         start_ = std::chrono::steady_clock::now();
         Leaves leaves = root_cells();
         std::vector<std::int32_t> corners = ensure_vertices(leaves, Level::hessian);

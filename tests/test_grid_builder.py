@@ -1,0 +1,161 @@
+"""The C++ lighting grid builder (generated/cpp/shh_grid.hpp, run by `shh scene` through
+derive.scene.native_grid) against its NumPy oracle (derive.scene.grid.GridBuilder, the same
+algorithm step for step, lit by the NumPy lighting kernels): on small scenes the same leaves, the
+same hanging vertices constrained, the same vertices limited, values, gradients and twists within
+1e-12; the bytes do not depend on the thread count; bad inputs are errors that name them, from
+the C++ entry points and from the binding."""
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+
+import support as S
+from derive.scene import lighting, native_grid, occupancy, strategies
+from derive.scene.grid import GridBuilder, GridDomain
+
+pytestmark = pytest.mark.skipif(not native_grid.available(), reason="the compiled extension is not built")
+
+BANDS = 3
+
+
+def _scene(seed: int, sphere: bool):
+    """Lights 2-6 radii above a floor (and around a ball), RGB radiance, their clearances."""
+    rng = np.random.default_rng(seed)
+    n = 14
+    centers = np.c_[rng.uniform(-0.9, 0.9, (n, 2)), rng.uniform(0.08, 0.5, n)]
+    radii = rng.uniform(0.02, 0.05, n)
+    radiance = rng.uniform(0.2, 2.0, (n, 3))
+    clearance = centers[:, 2].copy()                                          # the floor z = 0
+    floor = np.array([[[-1.2, -1.2, 0], [1.2, -1.2, 0], [1.2, 1.2, 0]], [[-1.2, -1.2, 0], [1.2, 1.2, 0], [-1.2, 1.2, 0]]])
+    occ = occupancy.Occupancy.of_triangles(floor)
+    if sphere:
+        ball = np.array([0.3, -0.2, 0.25, 0.2])
+        keep = np.linalg.norm(centers - ball[:3], axis=1) > ball[3] + 2 * radii
+        centers, radii, radiance = centers[keep], radii[keep], radiance[keep]
+        clearance = np.minimum(centers[:, 2], np.abs(np.linalg.norm(centers - ball[:3], axis=1) - ball[3]))
+        occ = occupancy.Occupancy.merge([occ, occupancy.Occupancy.of_spheres([ball])])
+    lights = lighting.Lights(centers, radii, radiance, clearance)
+    domain = GridDomain(np.array([-1.0, -1.0, -0.05]), np.array([1.0, 1.0, 0.75]), (2, 2, 1), 5)
+    weights = np.abs(rng.uniform(0.1, 3.0, (3, BANDS)))
+    peaks = lighting.light_peaks(lights, lighting.kernel_bound(weights))
+    return domain, lights, occ, weights, (peaks, 1e-4)
+
+
+def _builders(seed, sphere, scheme, metric, threads=2):
+    domain, lights, occ, weights, cull = _scene(seed, sphere)
+    oracle = GridBuilder(domain, lighting.KernelCalls("numpy"), lights, BANDS, weights, occ, cull,
+                         scheme=scheme, metric=metric)
+    native = native_grid.NativeGridBuilder(domain, lighting.KernelCalls(), lights, BANDS, weights, occ, cull,
+                                           scheme=scheme, metric=metric, threads=threads)
+    return oracle, native
+
+
+def _assert_same(a, b):
+    assert np.array_equal(a.leaf_level, b.leaf_level) and np.array_equal(a.leaf_ijk, b.leaf_ijk)
+    assert np.array_equal(a.leaf_corners, b.leaf_corners)
+    assert a.stats.stopped_by == b.stats.stopped_by
+    assert a.stats.evaluated_vertices == b.stats.evaluated_vertices
+    assert (a.stats.evaluated_pairs, a.stats.skipped_pairs) == (b.stats.evaluated_pairs, b.stats.skipped_pairs)
+    assert a.stats.constrained_vertices == b.stats.constrained_vertices == len(b.constrained)
+    assert a.stats.limited_vertices == b.stats.limited_vertices
+    # the C++ may fuse lo + q h into one rounding (FMA): positions agree to an ulp
+    np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=4e-16 * np.abs(a.positions).max())
+    for name in ("values", "gradients", "twists", "leaf_estimate"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            assert np.abs(x - y).max() <= 1e-12 * max(np.abs(x).max(), 1e-300), name
+
+
+CASES = [(scheme, metric) for scheme in strategies.SCHEMES for metric in strategies.METRICS
+         if metric == "diagonal" or scheme == "hermite"]
+
+
+@pytest.mark.parametrize("scheme, metric", CASES)
+def test_the_cpp_builder_gives_the_oracles_grid(scheme, metric):
+    for seed, sphere in ((1, False), (2, True)):
+        oracle, native = _builders(seed, sphere, scheme, metric)
+        a, b = oracle.uniform(3), native.uniform(3)
+        _assert_same(a, b)
+        assert b.stats.builder == "cpp" and b.leaf_estimate is None
+        a, b = oracle.adaptive(1e-3, 1500), native.adaptive(1e-3, 1500)
+        _assert_same(a, b)
+        assert len(np.unique(b.leaf_level)) >= 2                       # refined unevenly: not vacuous
+        if strategies.scheme(scheme).continuous:
+            assert b.stats.constrained_vertices > 0
+            # the constrained vertices are the oracle's hanging vertices
+            from derive.scene.grid import hanging_vertices
+            assert np.array_equal(hanging_vertices(a)[0], b.constrained)
+
+
+def test_a_tolerance_stop_and_the_limiter_are_the_oracles_too():
+    oracle, native = _builders(3, True, "hermite", "diagonal")
+    a, b = oracle.adaptive(2e-2, 20000), native.adaptive(2e-2, 20000)
+    _assert_same(a, b)
+    assert b.stats.stopped_by in ("tolerance", "max depth")
+    a, b = oracle.uniform(1), native.uniform(1)                       # coarse: the limiter is at work
+    _assert_same(a, b)
+    assert b.stats.limited_vertices > 0
+
+
+def test_the_bytes_do_not_depend_on_the_thread_count():
+    grids = []
+    for threads in (1, 3):
+        _, native = _builders(4, True, "hermite", "eigen_relative", threads=threads)
+        grids.append((native.uniform(3), native.adaptive(1e-3, 2000)))
+    for one, three in zip(*grids):
+        for name in ("positions", "values", "gradients", "twists", "leaf_level", "leaf_ijk", "leaf_corners",
+                     "leaf_estimate", "constrained"):
+            x, y = getattr(one, name), getattr(three, name)
+            assert (x is None) == (y is None)
+            if x is not None:
+                assert x.tobytes() == y.tobytes(), name
+
+
+def test_bad_inputs_to_the_cpp_entry_points_are_errors_that_name_them(tmp_path):
+    exe = S.build_program(S.ROOT / "tests" / "cpp" / "grid_builder_main.cpp", ["-O1", "-pthread"], "grid-builder")
+    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    said = dict(line.split(": ", 1) for line in out.stdout.splitlines())
+    assert said.pop("good") == "built"
+    want = {"no_lights": "no lights", "nan_centre": "light 0: its centre is not finite",
+            "touching": "light 0 touches a receiver", "empty_occupancy": "empty occupancy",
+            "zero_vertex_budget": "a zero vertex budget", "zero_time_budget": "a zero time budget",
+            "negative_radius": "light 0: its radius must be > 0", "flat_box": "lo < hi",
+            "uniform_too_deep": "uniform depth must be in 0..1, got 2"}
+    assert set(said) == set(want)
+    for case, words in want.items():
+        assert words in said[case], (case, said[case])
+
+
+def test_bad_inputs_to_the_binding_are_value_errors_that_name_them():
+    domain, lights, occ, weights, cull = _scene(5, False)
+    make = lambda lights=lights, occ=occ: native_grid.NativeGridBuilder(
+        domain, lighting.KernelCalls(), lights, BANDS, weights, occ, None, scheme="hermite")
+    with pytest.raises(ValueError, match="no lights"):
+        make(lighting.Lights(np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros(0))).uniform(2)
+    bad = lights.centers.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="light 3: its centre is not finite"):
+        make(lighting.Lights(bad, lights.radii, lights.radiance, lights.clearance)).adaptive(1e-3, 500)
+    touching = lights.clearance.copy()
+    touching[2] = 0.5 * lights.radii[2]
+    with pytest.raises(ValueError, match="light 2 touches a receiver"):
+        make(lighting.Lights(lights.centers, lights.radii, lights.radiance, touching)).uniform(1)
+    with pytest.raises(ValueError, match="empty occupancy"):
+        make(occ=occupancy.Occupancy(np.zeros((0, 3, 3)), np.zeros((0, 4)))).uniform(1)
+    with pytest.raises(ValueError, match="a zero vertex budget"):
+        make().adaptive(1e-3, 0)
+    with pytest.raises(ValueError, match="a zero time budget"):
+        make().adaptive(1e-3, 100, time_budget=0.0)
+    with pytest.raises(ValueError, match="clearances"):
+        native_grid.NativeGridBuilder(domain, lighting.KernelCalls(), lighting.Lights(lights.centers, lights.radii,
+                                      lights.radiance), BANDS, weights, occ, None)
+    # the oracle refuses the same budgets, with the same words
+    oracle = GridBuilder(domain, lighting.KernelCalls("numpy"), lights, BANDS, weights, occ, cull)
+    with pytest.raises(ValueError, match="a zero vertex budget"):
+        oracle.adaptive(1e-3, 0)
+    with pytest.raises(ValueError, match="a zero time budget"):
+        oracle.adaptive(1e-3, 100, time_budget=0.0)
