@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order scenes bench clean
+.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order stability scenes bench clean
 
 # Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
@@ -30,7 +30,7 @@ $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard gene
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate opcount audit interpolation-order scenes bench
+reproduce: generate opcount audit interpolation-order stability scenes bench
 
 # `shh generate` replaces generated/ as a whole, atomically (nothing stale survives)
 generate: $(STAMP)
@@ -47,6 +47,11 @@ audit: $(STAMP)
 ## the order of accuracy of the grid's interpolation schemes on a smooth lighting field (log-log plot)
 interpolation-order: $(STAMP)
 	$(BIN)/shh interpolation-order --out paper_checks/interpolation_order.md --plot paper_checks/interpolation_order
+
+## what keeps a grid bounded near small lights: guard shells and slope limiter one at a time (near_lights),
+## then the method on every packaged scene
+stability: $(STAMP)
+	$(BIN)/shh stability near_lights --quiet --out paper_checks/stability.md --json paper_checks/stability.json
 
 ## the example scenes: uniform vs adaptive lighting grid at equal construction time (uniform depths d-3..d+1,
 ## down to where errors are visible), every error metric at equal vertex count, with images

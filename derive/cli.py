@@ -240,6 +240,28 @@ def cmd_interpolation_order(args) -> int:
     return 0
 
 
+def cmd_stability(args) -> int:
+    from .scene import stability
+    from .scene.schema import SceneError, load_scene
+
+    try:
+        scene = load_scene(args.scene)
+    except SceneError as exc:
+        raise SystemExit(f"shh: error: {exc}") from None
+    for path in (args.out, args.json):
+        if path is not None:
+            check_writable(path)
+    say = (lambda row: None) if args.quiet else (lambda row: print(
+        f"shh stability: {row.scene} {row.variant} depth {row.depth}: {row.psnr:.2f} dB, "
+        f"{row.negative_pixels} negative pixels", file=sys.stderr, flush=True))
+    study = stability.measure(scene, range(args.depths + 1), threads=args.threads, progress=say)
+    packaged = [] if args.no_packaged else stability.packaged_rows(threads=args.threads, progress=say)
+    write_output(stability.report(study, packaged, args.scene), args.out)
+    if args.json is not None:
+        write_output(stability.to_json(study, packaged), args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shh",
@@ -353,6 +375,23 @@ def build_parser() -> argparse.ArgumentParser:
                        help="in the Markdown report, link each scene's compare.png as PREFIX/<scene>/compare.png")
     scene.add_argument("--quiet", action="store_true", help="no progress bar")
     scene.set_defaults(func=cmd_scene)
+
+    stab = sub.add_parser(
+        "stability", help="measure what keeps a lighting grid bounded near small lights",
+        description="Uniform grids of a scene at every depth up to --depths, one rule at a time (the 1.25 r guard "
+                    "before, the guard shells, the slope limiter, both), against the exact reference: PSNR, "
+                    "negative pixels where the reference is positive, brightest pixel; then the method on every "
+                    "packaged scene (derive/scene/stability.py).")
+    stab.add_argument("scene", nargs="?", default="near_lights",
+                      help="scene file or packaged scene name (default near_lights, lights 2-5 radii from a mesh)")
+    stab.add_argument("--depths", type=non_negative_int("--depths"), default=4, help="deepest uniform grid (default 4)")
+    stab.add_argument("--threads", type=non_negative_int("--threads"), default=0, metavar="N",
+                      help="threads of the builder and the reference (default 0: all cores)")
+    stab.add_argument("--no-packaged", action="store_true", help="leave out the packaged scenes' rows")
+    stab.add_argument("--out", metavar="PATH", default=None, help="write the Markdown report to PATH")
+    stab.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")
+    stab.add_argument("--quiet", action="store_true", help="no progress lines")
+    stab.set_defaults(func=cmd_stability)
 
     order = sub.add_parser(
         "interpolation-order", help="measure the order of accuracy of the grid interpolation schemes",

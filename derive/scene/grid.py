@@ -318,13 +318,14 @@ class GridBuilder:
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
                  bands: int, band_weights: np.ndarray, keep: Callable, cull: Optional[tuple],
                  progress=None, scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC,
-                 threads: int = 1):
+                 threads: int = 1, slope_limiter: bool = True):
         domain.check()
         self.scheme, self.metric = strategies.scheme(scheme), strategies.metric(metric)
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
         self.progress, self.threads = progress, threads
         self.shells = lights.clearance is not None
+        self.slope_limiter = slope_limiter     # False only to measure what the limiter does (stability report)
         # what finishing a grid (limiter, hanging-vertex constraints, the grid's arrays) cost per vertex
         # in this builder's last build: an adaptive build with a time budget keeps that much back
         self.finish_seconds_per_vertex = 0.0
@@ -463,7 +464,7 @@ class GridBuilder:
         gradients = self.gradients[used] if self.scheme.uses_gradients else np.zeros_like(self.gradients[used])
         grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], gradients,
                     level, ijk, corners, estimate, scheme=self.scheme.name, twists=twists)
-        limited = limit_slopes(grid, self.band_weights)
+        limited = limit_slopes(grid, self.band_weights) if self.slope_limiter else 0
         constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
         seconds = time.perf_counter() - start
         self.finish_seconds_per_vertex = (time.perf_counter() - finish_start) / max(len(self.positions), 1)

@@ -1,6 +1,10 @@
 """Run the emitted grid lookups (:mod:`derive.codegen.lookup`) on packed buffers (:mod:`.packed`).
 
-Three drivers, each returning :class:`Shaded` (rgb, coefficients and leaf per pixel):
+:func:`native_shade` is the production path (``shh scene``'s grid images and the Tr timing):
+``shh::grid::shade<L, double>`` inside the extension ``shh_native`` through ``shh_kernels.native``,
+its buffers checked here first so that a malformed grid is an error, never a read out of bounds.
+
+Three development drivers, each returning :class:`Shaded` (rgb, coefficients and leaf per pixel):
 
 * :func:`cpp_shade`: ``shh::grid::shade<L, T>`` through a small compiled harness
   (``tests/cpp/grid_lookup_main.cpp``, built once per band count through ``derive.compile_cache``),
@@ -30,7 +34,8 @@ import numpy as np
 
 from .. import compile_cache
 from ..codegen import lookup as emitted
-from .packed import PackedGrid, PackedPixels
+from . import strategies
+from .packed import SCHEMES, PackedGrid, PackedPixels
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated"
@@ -80,7 +85,64 @@ def _unpack_results(results: np.ndarray, n: int, bands: int) -> Shaded:
                   np.rint(res[:, 3]).astype(np.int64))
 
 
-# --- C++ -----------------------------------------------------------------------------
+# --- C++ in the extension (production) ------------------------------------------------
+
+def check_packed(packed: PackedGrid, pixels: PackedPixels) -> None:
+    """Raise ValueError naming the first buffer that breaks the format of :mod:`.packed` (what the
+    lookups read without bounds checks: node entries, leaf corners, array shapes)."""
+    b = packed.bands * packed.bands
+    v = len(packed.values)
+    n_roots = int(np.prod(packed.root))
+    nodes, corners = np.asarray(packed.nodes), np.asarray(packed.leaf_corners)
+    if not 0 <= packed.scheme < len(SCHEMES):
+        raise ValueError(f"packed grid: scheme id {packed.scheme} is not one of 0 .. {len(SCHEMES) - 1}")
+    if nodes.dtype != np.int32 or nodes.ndim != 1 or len(nodes) < n_roots or (len(nodes) - n_roots) % 8:
+        raise ValueError(f"packed grid: nodes must be int32, the {n_roots} root cells then 8 per internal node, "
+                         f"got {nodes.dtype} of shape {nodes.shape}")
+    if corners.dtype != np.int32 or corners.ndim != 2 or corners.shape[1] != 8:
+        raise ValueError(f"packed grid: leaf_corners must be int32 (n, 8), got {corners.dtype} {corners.shape}")
+    inner = nodes[nodes >= 0]
+    if len(inner) and (inner.min() < n_roots or inner.max() + 8 > len(nodes) or np.any((inner - n_roots) % 8)):
+        raise ValueError("packed grid: an internal node's children lie outside the node table")
+    leaves = -nodes[nodes <= -2].astype(np.int64) - 2
+    if len(leaves) and leaves.max() >= len(corners):
+        raise ValueError(f"packed grid: a node names leaf {leaves.max()}, of {len(corners)} leaves")
+    if corners.size and (corners.min() < 0 or corners.max() >= v):
+        raise ValueError(f"packed grid: a leaf corner names vertex {corners.max()}, of {v} vertices")
+    if packed.values.shape != (v, 3, b):
+        raise ValueError(f"packed grid: values must be (V, 3, {b}), got {packed.values.shape}")
+    needs_gradients = strategies.scheme(SCHEMES[packed.scheme]).uses_gradients
+    if needs_gradients and packed.gradients.shape != (v, 3, b, 3):
+        raise ValueError(f"packed grid: the {packed.scheme_name} lookup reads gradients (V, 3, {b}, 3), "
+                         f"got {packed.gradients.shape}")
+    if packed.stored_twists and packed.twists.shape != (v, 3, b, 3):
+        raise ValueError(f"packed grid: stored twists must be (V, 3, {b}, 3), got {packed.twists.shape}")
+    if pixels.materials.ndim != 2 or pixels.materials.shape[1] != 6 + 2 * b:
+        raise ValueError(f"packed pixels: materials must be (M, {6 + 2 * b}) for {packed.bands} bands, "
+                         f"got {pixels.materials.shape}")
+    if pixels.geometry.ndim != 2 or pixels.geometry.shape[1] != 9 or len(pixels.material) != len(pixels.geometry):
+        raise ValueError(f"packed pixels: geometry must be (n, 9) with one material each, got "
+                         f"{pixels.geometry.shape} and {len(pixels.material)} materials")
+    if not np.isfinite(pixels.geometry).all():
+        raise ValueError("packed pixels: a pixel's position or direction is NaN or infinite")
+
+
+def native_shade(packed: PackedGrid, pixels: PackedPixels, threads: int = 1):
+    """(rgb (n, 3), leaves (n,) int64, seconds): every pixel shaded from the grid by the C++ lookup
+    in the extension, on ``threads`` threads (0: every core), at the grid's bands, in double;
+    seconds is the shading alone, as the paper's Tr."""
+    import shh_kernels.native
+    check_packed(packed, pixels)
+    c = lambda a, dtype=np.float64: np.ascontiguousarray(a, dtype)
+    rgb, leaves, seconds = shh_kernels.native.grid_shade(
+        packed.bands, threads, domain=packed.domain(), header=packed.header(), nodes=c(packed.nodes, np.int32),
+        leaf_corners=c(packed.leaf_corners, np.int32), values=c(packed.values), gradients=c(packed.gradients),
+        twists=c(packed.twists), geometry=c(pixels.geometry), material=c(pixels.material, np.int32),
+        materials=c(pixels.materials))
+    return rgb, leaves.astype(np.int64), float(seconds)
+
+
+# --- C++ harness (development) ---------------------------------------------------------
 
 def cpp_header_folder(cache_dir=BUILD) -> Path:
     """A folder holding shh_grid_lookup.hpp as rendered now (cached by its content)."""

@@ -110,6 +110,23 @@ def _scene_markdown(r: SceneResult, image_root: Optional[str]) -> list:
                     f"{v.hessian_us:.3g} µs at the Hessian level ({100 * (v.hessian_over_gradient - 1):+.0f}%; the "
                     f"paper reports +44-77%), that is {v.gradient_pairs_per_second:.3g} and "
                     f"{v.hessian_pairs_per_second:.3g} light-vertex pairs per second.", ""]
+        st = a.statistics
+        if st.build_seconds > 0:
+            rest = st.build_seconds - st.lighting_seconds - st.occupancy_seconds - st.finish_seconds
+            out += [f"Where the adaptive build's {st.build_seconds:.3g} s went ({st.builder} builder): "
+                    f"{100 * st.lighting_share:.1f}% in the lighting kernel, "
+                    f"{100 * st.occupancy_seconds / st.build_seconds:.1f}% in the cells' receiver tests, "
+                    f"{100 * st.finish_seconds / st.build_seconds:.1f}% in the slope limiter, the hanging-vertex "
+                    f"constraints and the arrays, {100 * max(rest, 0.0) / st.build_seconds:.1f}% in the refinement "
+                    f"loop (metric factors, splitting); {st.limited_vertices} vertices slope-limited.", ""]
+        if r.render_time is not None:
+            t = r.render_time
+            out += [f"Tr (the paper's figure: the C++ lookup shading {t.width}x{t.height} pixels, {t.shaded_pixels} "
+                    f"shaded, from the {t.grid} {t.scheme} grid on {_threads(t.threads)}): {t.shading_ms:.1f} ms, "
+                    f"{t.over_bound:.2f}x its arithmetic bound of {t.arithmetic_bound_ms:.1f} ms "
+                    f"({t.flops_per_pixel} flops per pixel at {t.peak_flops_per_ns:.1f} flops per ns per core); "
+                    f"the reference image at that size takes {t.reference_ms / 1e3:.3g} s (from "
+                    f"{t.reference_sample_pixels} pixels). The paper: 48-88 ms on a 10-core M1 Max.", ""]
         if r.sweep:
             out += ["Equal construction time at other budgets (uniform depth; PSNR in dB):", "",
                     "| uniform depth | build (s) | uniform vertices | uniform PSNR | adaptive vertices | adaptive PSNR | gain (dB) |",

@@ -68,6 +68,16 @@ class GridStatistics:
     light_vertex_pairs_skipped: int
     seconds_per_vertex: float        # build seconds per lit vertex
     constrained_vertices: int = 0    # hanging vertices set from a coarser leaf (continuity across depths)
+    limited_vertices: int = 0        # vertices whose slopes the slope limiter scaled (stability near lights)
+    lighting_seconds: float = 0.0    # of build_seconds: the lighting kernel (the profile's share)
+    occupancy_seconds: float = 0.0   # of build_seconds: the cells' receiver tests
+    finish_seconds: float = 0.0      # of build_seconds: the limiter, the constraints, the arrays
+    builder: str = "cpp"             # cpp (shh_grid.hpp) or numpy (the tests' oracle)
+
+    @property
+    def lighting_share(self) -> float:
+        """The share of the build in the lighting kernel."""
+        return self.lighting_seconds / self.build_seconds if self.build_seconds > 0 else 0.0
 
     @classmethod
     def of(cls, stats) -> "GridStatistics":
@@ -78,10 +88,12 @@ class GridStatistics:
                    light_vertex_pairs_evaluated=stats.evaluated_pairs,
                    light_vertex_pairs_skipped=stats.skipped_pairs,
                    seconds_per_vertex=stats.build_seconds / max(stats.evaluated_vertices, 1),
-                   constrained_vertices=stats.constrained_vertices)
+                   constrained_vertices=stats.constrained_vertices, limited_vertices=stats.limited_vertices,
+                   lighting_seconds=stats.lighting_seconds, occupancy_seconds=stats.occupancy_seconds,
+                   finish_seconds=stats.finish_seconds, builder=stats.builder)
 
     def to_dict(self) -> dict:
-        return _fields(self)
+        return {**_fields(self), "lighting_share": self.lighting_share}
 
 
 @dataclass(frozen=True)
@@ -168,6 +180,33 @@ class VertexCost:
 
     def to_dict(self) -> dict:
         return {**_fields(self), "hessian_over_gradient": self.hessian_over_gradient}
+
+
+@dataclass(frozen=True)
+class RenderTime:
+    """The paper's Tr: the time to shade width x height pixels from a grid (the C++ lookup,
+    shh::grid::shade), beside the reference image's time at that size and the lookup's
+    arithmetic bound (its operation count over the machine's peak floating-point rate)."""
+    width: int
+    height: int
+    shaded_pixels: int
+    threads: int
+    grid: str                        # which grid was looked up
+    scheme: str
+    shading_ms: float                # the best of the runs
+    shading_runs_ms: list
+    reference_ms: float              # estimated from reference_sample_pixels pixels
+    reference_sample_pixels: int
+    flops_per_pixel: int             # derive.codegen.lookup.operations, SH kernels included
+    peak_flops_per_ns: float         # per core, FMA = 2 (derive.bench.machine)
+    arithmetic_bound_ms: float       # shaded pixels x flops / (peak x threads)
+
+    @property
+    def over_bound(self) -> float:
+        return self.shading_ms / self.arithmetic_bound_ms if self.arithmetic_bound_ms > 0 else float("inf")
+
+    def to_dict(self) -> dict:
+        return {**_fields(self), "over_bound": self.over_bound}
 
 
 @dataclass(frozen=True)
@@ -262,6 +301,7 @@ class SceneResult:
     vertex_cost: Optional[VertexCost] = None      # with --compare
     truncation: Optional[TruncationError] = None  # with an image
     metrics: tuple = ()                           # MetricPoint per error metric, with --metrics
+    render_time: Optional[RenderTime] = None      # Tr, with --compare and an image
 
     @property
     def visible(self) -> Optional[Visible]:
@@ -297,6 +337,8 @@ class SceneResult:
         out["threads"] = self.threads
         if self.vertex_cost is not None:
             out["vertex_cost"] = self.vertex_cost.to_dict()
+        if self.render_time is not None:
+            out["render_time"] = self.render_time.to_dict()
         out["kernel_calls"] = self.kernel_calls
         out["plan"] = [{"topic": d.topic, "choice": d.choice, "reason": d.reason} for d in self.plan]
         if self.images is not None:

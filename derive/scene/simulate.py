@@ -9,6 +9,7 @@ counts and memory.  It returns a :class:`derive.scene.results.SceneResult`; the 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from contextlib import contextmanager
@@ -19,12 +20,12 @@ import numpy as np
 
 from .. import progress as progress_bars
 from ..conventions import Level
-from . import exact, figures, lighting, native_grid, occupancy, render
+from . import exact, figures, lighting, lookup, native_grid, occupancy, packed, render
 from .grid import GridBuilder, GridDomain
 from .strategies import METRICS
 from .planner import Plan, make_plan
 from .results import (Claim, GridResult, GridStatistics, ImageError, IrradianceResult, MetricPoint, Runs,
-                      SceneResult, SweepPoint, TruncationError, VertexCost)
+                      RenderTime, SceneResult, SweepPoint, TruncationError, VertexCost)
 
 PIXEL_CHUNK = 4096
 
@@ -99,15 +100,13 @@ def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 
     return out
 
 
-def grid_radiance(grid, hits, shader):
-    """Shaded radiance of every shaded pixel from the grid, and each pixel's leaf."""
-    leaves = grid.locate(hits.position)
-    out = np.zeros((len(hits.shaded), 3))
-    for start in range(0, len(hits.shaded), PIXEL_CHUNK):
-        rows = np.arange(start, min(start + PIXEL_CHUNK, len(hits.shaded)))
-        coeff = grid.interpolate(hits.position[rows], leaves[rows])
-        out[rows] = shader.shade(hits, coeff, rows)
-    return out, leaves
+def grid_radiance(grid, hits, shader, threads: int = 1):
+    """Shaded radiance of every shaded pixel from the grid, and each pixel's leaf: the C++ lookup
+    (shh::grid::shade through derive.scene.lookup.native_shade; Grid.interpolate and Shader.shade
+    are its oracle in the tests)."""
+    pixels = packed.pack_pixels(hits, shader.scene, shader.plan)
+    rgb, leaves, _ = lookup.native_shade(packed.pack(grid), pixels, threads)
+    return rgb, leaves
 
 
 def _timed_shading(grid, hits, shader):
@@ -231,6 +230,8 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
                                           bars, threads)
     irradiance = irradiance_points(scene, plan, kernels, built) if scene.outputs.irradiance else None
     cost = vertex_cost(builder, built["uniform"].positions) if compare else None
+    tr = render_time(scene, plan, kernels, shader, built["adaptive"], "adaptive", RENDER_THREADS) \
+        if compare and render_image else None
     kernel_calls = kernels.summary()
     files = None
     if images is not None and render_image:
@@ -246,7 +247,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         adaptive_time_budget=budget, uniform=grids.get("uniform"), adaptive=grids.get("adaptive"),
         adaptive_equal_vertices=grids.get("adaptive_equal_vertices"), claim=claim,
         sweep=tuple(sweep_points or ()), irradiance=irradiance, images=files, threads=threads,
-        vertex_cost=cost, truncation=truncation, metrics=metric_points)
+        vertex_cost=cost, truncation=truncation, metrics=metric_points, render_time=tr)
 
 
 def metric_comparison(scene, plan: Plan, kernels, image: _Image, vertices: int, bars: BuildProgress,
@@ -301,6 +302,67 @@ def vertex_cost(builder, positions: np.ndarray) -> VertexCost:
                       gradient_us=seconds["gradient"] / len(pts) * 1e6, hessian_us=seconds["hessian"] / len(pts) * 1e6,
                       gradient_pairs_per_second=pairs / seconds["gradient"],
                       hessian_pairs_per_second=pairs / seconds["hessian"])
+
+
+RENDER_SIZE = (1024, 768)   # the paper's Tr: ms to shade 1024 x 768 pixels from the grid
+RENDER_REPEATS = 5
+RENDER_THREADS = 0          # Tr on every core (the paper: a 10-core M1 Max), whatever the builds use
+REFERENCE_SAMPLE_PIXELS = 4096
+
+
+@functools.lru_cache(maxsize=1)
+def _peak_flops_per_ns() -> float:
+    """One core's peak double rate, FMA = 2 flops (derive.bench.machine, measured once per process;
+    a small stream buffer: only the floating-point rate is read here)."""
+    from .. import compile_cache
+    from ..bench import machine
+    return float(machine.measure(compile_cache.default_cache_dir() / "bench" / "machine",
+                                 stream_bytes=32 << 20, reps=3)["flops_per_ns"]["double"])
+
+
+def lookup_flops(bands: int, scheme: str, stored_twists: bool) -> int:
+    """Flops of the C++ lookup for one shaded pixel: derive.codegen.lookup.operations with its two SH
+    value kernels counted from the emitted C++ (every mul, add and div one flop)."""
+    from ..codegen import lookup as emitted
+    sh = _sh_value_counts()[("ssh", bands, "value", "double")]
+    total = emitted.operations(bands, scheme, stored_twists, sh_value=sh)["total"]
+    return int(total.mul + total.add + total.div)
+
+
+@functools.lru_cache(maxsize=1)
+def _sh_value_counts():
+    from .. import opcount
+    return opcount.emitted_counts(Path(__file__).resolve().parents[2] / "generated" / "cpp")
+
+
+def render_time(scene, plan: Plan, kernels, shader, grid, name: str, threads: int = 0) -> RenderTime:
+    """Tr as the paper reports it: ``grid`` looked up and shaded at every pixel of a 1024 x 768 image
+    of the scene's camera by the C++ lookup on ``threads`` threads (0: every core), the best of
+    RENDER_REPEATS runs; the reference image's time at that size, from REFERENCE_SAMPLE_PIXELS of its
+    pixels; and the arithmetic bound of the lookup on those cores."""
+    import os
+    width, height = RENDER_SIZE
+    big = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=width, height=height))
+    hits = render.trace(big)
+    pixels = packed.pack_pixels(hits, scene, plan)
+    flat = packed.pack(grid)
+    runs = [lookup.native_shade(flat, pixels, threads)[2] * 1e3 for _ in range(RENDER_REPEATS)]
+    count = len(hits.shaded)
+    rows = np.unique(np.linspace(0, count - 1, min(count, REFERENCE_SAMPLE_PIXELS)).round().astype(np.int64)) \
+        if count else np.zeros(0, np.int64)
+    sample = dataclasses.replace(hits, shaded=hits.shaded[rows], receiver=hits.receiver[rows],
+                                 position=hits.position[rows], normal=hits.normal[rows],
+                                 reflected=hits.reflected[rows])
+    start = time.perf_counter()
+    reference_radiance(big, plan, sample, kernels, shader, threads)
+    reference_ms = (time.perf_counter() - start) * 1e3 * count / max(len(rows), 1)
+    cores = threads if threads > 0 else (os.cpu_count() or 1)
+    flops = lookup_flops(grid.bands, grid.scheme, flat.stored_twists)
+    peak = _peak_flops_per_ns()
+    return RenderTime(width=width, height=height, shaded_pixels=count, threads=cores, grid=name, scheme=grid.scheme,
+                      shading_ms=min(runs), shading_runs_ms=runs, reference_ms=reference_ms,
+                      reference_sample_pixels=len(rows), flops_per_pixel=flops, peak_flops_per_ns=peak,
+                      arithmetic_bound_ms=count * flops / (peak * cores) / 1e6)
 
 
 def _median_uniform(builder, depth: int, repeats: int):

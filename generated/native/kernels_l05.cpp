@@ -10,10 +10,12 @@
 // precision; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level and
 // Hessian form). A first call compiles only what it needs.
 #define SHH_MAX_BANDS 5
+#include <chrono>
 #include <cstdio>
 
 #include "shh.hpp"
 #include "shh_grid.hpp"
+#include "shh_grid_lookup.hpp"
 #include "shh_lighting.hpp"
 #include "shh_native_abi.h"
 
@@ -79,6 +81,7 @@ shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
     s.finish_seconds_per_vertex = in->finish_seconds_per_vertex;
     s.cull_peaks = in->cull_peaks, s.cull_tolerance = in->cull_tolerance, s.shell_floor = in->shell_floor;
     s.threads = in->threads;
+    s.slope_limiter = in->slope_limiter != 0;
     return s;
 }
 
@@ -131,14 +134,40 @@ void grid_release(shh_native_grid_output* out) {
     out->owner = nullptr;
 }
 
+// The lookup of L = 5 over a packed grid of 5 bands (the pixels shaded at the grid's bands).
+int grid_shade(const shh_native_grid_view* v, const double* geometry, const std::int32_t* material, std::size_t n,
+               const double* materials, std::size_t n_materials, double* rgb, std::int32_t* leaves, int threads,
+               double* seconds, char* error, std::size_t error_size) {
+    if (v->bands != 5) {
+        std::snprintf(error, error_size, "the grid has %d bands, this lookup reads 5", v->bands);
+        return 1;
+    }
+    shh::grid::GridView<double> g{};
+    for (int a = 0; a < 3; ++a) g.lo[a] = v->lo[a], g.hi[a] = v->hi[a], g.root[a] = v->root[a];
+    g.max_depth = v->max_depth, g.bands = v->bands, g.scheme = v->scheme, g.stored_twists = v->stored_twists != 0;
+    g.nodes = v->nodes, g.leaf_corners = v->leaf_corners;
+    g.values = v->values, g.gradients = v->gradients, g.twists = v->twists;
+    const auto start = std::chrono::steady_clock::now();
+    const bool ok = shh::grid::shade<5, double>(g, shh::grid::PixelsView<double>{geometry, material}, n,
+                                                          shh::grid::MaterialsView<double>{materials, n_materials}, rgb,
+                                                          threads > 0 ? unsigned(threads) : std::max(1u, std::thread::hardware_concurrency()),
+                                                          nullptr, leaves);
+    *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (!ok) {
+        std::snprintf(error, error_size, "a pixel's material is not a row of the %zu materials", n_materials);
+        return 1;
+    }
+    return 0;
+}
+
 #define SHH_NATIVE_LIGHTS                                                                                          \
     {&light<shh::Level::value, shh::HessianForm::full>, &light<shh::Level::grad, shh::HessianForm::full>,          \
      &light<shh::Level::hessian, shh::HessianForm::full>, &light<shh::Level::hessian, shh::HessianForm::packed>,   \
      &light<shh::Level::hessian, shh::HessianForm::diagonal>}
-#define SHH_NATIVE_GRID &grid, &grid_release, &grid_time
+#define SHH_NATIVE_GRID &grid, &grid_release, &grid_time, &grid_shade
 #else
 #define SHH_NATIVE_LIGHTS {}
-#define SHH_NATIVE_GRID nullptr, nullptr, nullptr
+#define SHH_NATIVE_GRID nullptr, nullptr, nullptr, nullptr
 #endif
 
 #if !defined(SHH_NATIVE_SCALAR)

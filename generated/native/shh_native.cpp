@@ -48,6 +48,7 @@ std::atomic<shh_native_light> lights[max_bands + 1][SHH_NATIVE_LIGHT_SLOTS];
 std::atomic<shh_native_grid_build> grid_builders[max_bands + 1];
 std::atomic<shh_native_grid_release> grid_releases[max_bands + 1];
 std::atomic<shh_native_grid_time> grid_timers[max_bands + 1];
+std::atomic<shh_native_grid_shade> grid_shaders[max_bands + 1];
 
 void add_table(const shh_native_kernels* table) {
     if (!table || table->bands < 1 || table->bands > max_bands)
@@ -63,6 +64,7 @@ void add_table(const shh_native_kernels* table) {
         grid_timers[table->bands].store(table->grid_time);
         grid_builders[table->bands].store(table->grid);
     }
+    if (table->grid_shade) grid_shaders[table->bands].store(table->grid_shade);
 }
 
 template <typename T>
@@ -364,7 +366,8 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
                                    py::array hi, py::array root, int max_depth, int metric, int scheme,
                                    int uniform_depth, int threads, py::array band_weights, double tolerance,
                                    std::size_t max_vertices, double time_budget, double finish_seconds_per_vertex,
-                                   py::object cull_peaks, double cull_tolerance, double shell_floor) {
+                                   py::object cull_peaks, double cull_tolerance, double shell_floor,
+                                   bool slope_limiter) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
     const std::size_t m = std::size_t(centers.shape(0));
@@ -394,6 +397,7 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
     in.finish_seconds_per_vertex = finish_seconds_per_vertex;
     in.cull_peaks = m ? optional_input<double>(cull_peaks, m, "cull_peaks") : nullptr;
     in.cull_tolerance = cull_tolerance, in.shell_floor = shell_floor;
+    in.slope_limiter = slope_limiter ? 1 : 0;
     return in;
 }
 
@@ -455,6 +459,51 @@ double grid_time(int bands, const GridCall& call, py::array points, int level) {
     return seconds;
 }
 
+// Shades pixels from a packed grid (derive.scene.packed; shh::grid::shade<L, double>, shh_grid_lookup.hpp),
+// the GIL released: (rgb (n, 3), leaves (n,) int32, seconds of the shading alone). derive.scene.lookup.native_shade checks
+// the buffers first; here their sizes.
+py::tuple grid_shade(py::array domain, py::array header, py::array nodes, py::array leaf_corners, py::array values,
+                     py::array gradients, py::array twists, py::array geometry, py::array material,
+                     py::array materials, int threads) {
+    const auto* h = static_cast<const std::int32_t*>(input<std::int32_t>(header, 7, "header"));
+    const int bands = h[4];
+    const auto shade = grid_function(grid_shaders, bands);
+    const double* d = input<double>(domain, 6, "domain");
+    shh_native_grid_view v{};
+    for (int a = 0; a < 3; ++a) v.lo[a] = d[a], v.hi[a] = d[3 + a], v.root[a] = h[a];
+    v.max_depth = h[3], v.bands = bands, v.scheme = h[5], v.stored_twists = h[6];
+    const std::size_t B = std::size_t(bands) * std::size_t(bands);
+    if (leaf_corners.ndim() != 2 || leaf_corners.shape(1) != 8) throw py::value_error("shh_native: leaf_corners must be (n, 8)");
+    if (values.ndim() != 3 || values.shape(1) != 3 || std::size_t(values.shape(2)) != B)
+        throw py::value_error("shh_native: values must be (V, 3, bands^2)");
+    const std::size_t V = std::size_t(values.shape(0));
+    v.nodes = input<std::int32_t>(nodes, std::size_t(nodes.size()), "nodes");
+    v.leaf_corners = leaf_corners.size() ? input<std::int32_t>(leaf_corners, std::size_t(leaf_corners.size()), "leaf_corners") : nullptr;
+    v.values = V ? input<double>(values, 3 * B * V, "values") : nullptr;
+    v.gradients = gradients.size() ? input<double>(gradients, 9 * B * V, "gradients") : nullptr;
+    v.twists = twists.size() ? input<double>(twists, 9 * B * V, "twists") : nullptr;
+    if (geometry.ndim() != 2 || geometry.shape(1) != 9) throw py::value_error("shh_native: pixel geometry must be (n, 9)");
+    const std::size_t n = std::size_t(geometry.shape(0));
+    if (materials.ndim() != 2 || std::size_t(materials.shape(1)) != 6 + 2 * B)
+        throw py::value_error("shh_native: materials must be (M, 6 + 2 bands^2)");
+    const double* g = n ? input<double>(geometry, 9 * n, "pixel geometry") : nullptr;
+    const std::int32_t* m = n ? input<std::int32_t>(material, n, "pixel material") : nullptr;
+    const std::size_t M = std::size_t(materials.shape(0));
+    const double* table = M ? input<double>(materials, M * (6 + 2 * B), "materials") : nullptr;
+    py::array_t<double> rgb({py::ssize_t(n), py::ssize_t(3)});
+    py::array_t<std::int32_t> leaves(std::vector<py::ssize_t>{py::ssize_t(n)});
+    char error[512] = {0};
+    double seconds = 0;
+    int status;
+    {
+        py::gil_scoped_release unlocked;
+        status = shade(&v, g, m, n, table, M, rgb.mutable_data(), leaves.mutable_data(), threads, &seconds, error,
+                       sizeof error);
+    }
+    if (status != 0) throw py::value_error(std::string("grid lookup: ") + error);
+    return py::make_tuple(rgb, leaves, seconds);
+}
+
 bool is_double(const py::array& xyz) {
     if (py::isinstance<py::array_t<double>>(xyz)) return true;
     if (py::isinstance<py::array_t<float>>(xyz)) return false;
@@ -489,19 +538,24 @@ PYBIND11_MODULE(shh_native, module) {
                                  int max_depth, int metric, int scheme, int uniform_depth, int threads,
                                  py::array band_weights, double tolerance, std::size_t max_vertices, double time_budget,
                                  double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
-                                 double shell_floor) {
+                                 double shell_floor, bool slope_limiter) {
         GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
                                   metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
-                                  time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor),
+                                  time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor,
+                                  slope_limiter),
                       py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks)};
         return call;
     }, py::arg("bands"), py::arg("centers"), py::arg("radii"), py::arg("radiance"), py::arg("clearance"),
        py::arg("triangles"), py::arg("spheres"), py::arg("lo"), py::arg("hi"), py::arg("root"), py::arg("max_depth"),
        py::arg("metric"), py::arg("scheme"), py::arg("uniform_depth"), py::arg("threads"), py::arg("band_weights"),
        py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
-       py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"));
+       py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"));
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
                "Builds a lighting grid (shh::grid); use derive.scene.native_grid.");
+    module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),
+               py::arg("values"), py::arg("gradients"), py::arg("twists"), py::arg("geometry"), py::arg("material"),
+               py::arg("materials"), py::arg("threads"),
+               "Shades pixels from a packed grid (shh::grid::shade); use derive.scene.lookup.native_shade.");
     module.def("grid_time", &grid_time, py::arg("bands"), py::arg("call"), py::arg("points"), py::arg("level"),
                "Seconds to light points as a grid's vertices (shh::grid::time_vertices).");
     module.def("light_available", [](int bands, int slot) {

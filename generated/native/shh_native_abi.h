@@ -59,6 +59,7 @@ struct shh_native_grid_inputs {
     double time_budget, finish_seconds_per_vertex;
     const double* cull_peaks;
     double cull_tolerance, shell_floor;
+    int slope_limiter;
 };
 
 // A built grid: views of the builder's arrays (null where absent), kept by `owner` until released.
@@ -81,6 +82,23 @@ typedef void (*shh_native_grid_release)(shh_native_grid_output* out);
 typedef double (*shh_native_grid_time)(const shh_native_grid_inputs* in, const double* points, std::size_t n, int level,
                                        char* error, std::size_t error_size);
 
+// The grid lookup (shh::grid::shade<L, double>, shh_grid_lookup.hpp): a packed grid (the buffers
+// of derive.scene.packed) shading n pixels (geometry (n, 9), material (n,)) into rgb (n, 3) on
+// `threads` threads, and each pixel's leaf (-1: outside every kept leaf, rgb 0) into leaves (n,);
+// *seconds is the wall time of the shading alone. Returns 0, or 1 with a message.
+struct shh_native_grid_view {
+    double lo[3], hi[3];
+    int root[3];
+    int max_depth, bands, scheme, stored_twists;
+    const std::int32_t* nodes;
+    const std::int32_t* leaf_corners;
+    const double *values, *gradients, *twists;
+};
+typedef int (*shh_native_grid_shade)(const shh_native_grid_view* grid, const double* geometry,
+                                     const std::int32_t* material, std::size_t n, const double* materials,
+                                     std::size_t n_materials, double* rgb, std::int32_t* leaves, int threads,
+                                     double* seconds, char* error, std::size_t error_size);
+
 struct shh_native_kernels {
     int bands;
     shh_native_f64 f64[SHH_NATIVE_SLOTS];  // null where a build left a level out
@@ -89,6 +107,7 @@ struct shh_native_kernels {
     shh_native_grid_build grid;             // with the lighting kernels (null without them)
     shh_native_grid_release grid_release;
     shh_native_grid_time grid_time;
+    shh_native_grid_shade grid_shade;
 };
 
 typedef const shh_native_kernels* (*shh_native_table_function)(void);

@@ -53,6 +53,7 @@ struct Settings {
     const T* cull_peaks = nullptr;            // per light: max_c radiance_c K_c; null: no culling
     T cull_tolerance = T(0);
     T shell_floor = T(1.25);                  // the smallest guard shell, in light radii
+    bool slope_limiter = true;                // false: keep every vertex's derivative data (to measure what it does)
     int threads = 1;                          // 0: every core
 };
 
@@ -778,7 +779,7 @@ class Builder {
             for (int k = 0; k < 8; ++k) g.leaf_corners[8 * c + k] = renumber[std::size_t(corners[8 * c + k])];
         }
         g.leaf_estimate = estimate;
-        if (scheme_.slope_bound > 0) g.stats.limited_vertices = limit_slopes(g);
+        if (scheme_.slope_bound > 0 && s_.slope_limiter) g.stats.limited_vertices = limit_slopes(g);
         constrain_hanging_vertices(g);
         g.stats.evaluated_vertices = n_vertices();
         g.stats.evaluated_pairs = stats_.evaluated_pairs, g.stats.skipped_pairs = stats_.skipped_pairs;

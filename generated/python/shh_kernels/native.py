@@ -334,3 +334,15 @@ def grid_builder(bands: int, **inputs):
     call = _extension.grid_inputs(bands, **inputs)
     return (lambda: _extension.grid_build(bands, call),
             lambda points, level: _extension.grid_time(bands, call, np.ascontiguousarray(points, np.float64), level))
+
+
+def grid_shade(bands: int, threads: int, **buffers):
+    """Shades pixels from a packed lighting grid through the C++ lookup (shh::grid::shade,
+    shh_grid_lookup.hpp) of ``bands``: (rgb (n, 3), leaves (n,) int32, seconds of the shading).
+    ``buffers`` are the extension's grid_shade keywords; derive.scene.lookup.native_shade checks
+    them against the packed format and drives it."""
+    if not available():
+        raise RuntimeError(f"the grid lookup needs the compiled extension shh_native ({IMPORT_ERROR})")
+    bands = check_bands(bands)
+    ensure_lighting(bands, 0)          # its library holds the lookup of these bands
+    return _extension.grid_shade(threads=int(threads), **buffers)
