@@ -55,7 +55,7 @@ stability: $(STAMP)
 
 ## the example scenes: uniform vs adaptive lighting grid at equal construction time (uniform depths d-3..d+1,
 ## down to where errors are visible), every error metric at equal vertex count, with images
-SCENES := default few_large_lights many_small_lights close_light paper_scale
+SCENES := default few_large_lights many_small_lights close_light paper_scale near_lights
 scenes: $(STAMP)
 	rm -rf paper_checks/scenes
 	$(BIN)/shh scene $(SCENES) --compare --sweep=-3,-2,-1,1 --metrics --images paper_checks/scenes --image-link scenes \

@@ -230,7 +230,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
                                           bars, threads)
     irradiance = irradiance_points(scene, plan, kernels, built) if scene.outputs.irradiance else None
     cost = vertex_cost(builder, built["uniform"].positions) if compare else None
-    tr = render_time(scene, plan, kernels, shader, built["adaptive"], "adaptive", RENDER_THREADS) \
+    tr = render_time(scene, plan, built["adaptive"], "adaptive", RENDER_THREADS) \
         if compare and render_image else None
     kernel_calls = kernels.summary()
     files = None
@@ -335,7 +335,7 @@ def _sh_value_counts():
     return opcount.emitted_counts(Path(__file__).resolve().parents[2] / "generated" / "cpp")
 
 
-def render_time(scene, plan: Plan, kernels, shader, grid, name: str, threads: int = 0) -> RenderTime:
+def render_time(scene, plan: Plan, grid, name: str, threads: int = 0) -> RenderTime:
     """Tr as the paper reports it: ``grid`` looked up and shaded at every pixel of a 1024 x 768 image
     of the scene's camera by the C++ lookup on ``threads`` threads (0: every core), the best of
     RENDER_REPEATS runs; the reference image's time at that size, from REFERENCE_SAMPLE_PIXELS of its
@@ -353,6 +353,10 @@ def render_time(scene, plan: Plan, kernels, shader, grid, name: str, threads: in
     sample = dataclasses.replace(hits, shaded=hits.shaded[rows], receiver=hits.receiver[rows],
                                  position=hits.position[rows], normal=hits.normal[rows],
                                  reflected=hits.reflected[rows])
+    # its own kernel counter: the scene's kernel calls stay those of its images and grids
+    kernels = lighting.KernelCalls()
+    shader = render.Shader(scene, plan, kernels)
+    reference_radiance(big, plan, sample, kernels, shader, threads)   # warm: a first call may compile
     start = time.perf_counter()
     reference_radiance(big, plan, sample, kernels, shader, threads)
     reference_ms = (time.perf_counter() - start) * 1e3 * count / max(len(rows), 1)

@@ -241,32 +241,95 @@ inline Weights<T> weights(int scheme, bool stored_twists, const T* t, const T* h
 
 namespace detail {
 
-// out[c L^2 + i] = the interpolant of coefficient i of channel c, reading `data` of each corner.
+// a * b + c, fused where the target has FMA (one rounding; the loops below vectorise either way)
+template <typename T>
+inline T multiply_add(T a, T b, T c) {
+#if defined(__FMA__)
+    return std::fma(a, b, c);
+#else
+    return a * b + c;
+#endif
+}
+
+// The interpolation's sums before the reduction over the derivative axis: per channel c the value
+// part sv[c K + i] and, where the scheme reads derivatives, the weighted gradient and twist entries
+// s3[c 3K + 3 i + a] (the interpolant of coefficient i is sv[i] + sum_a s3[3 i + a]). Each block of
+// entries sums the 8 corners in registers and is stored once; the rows are read contiguously, so
+// the loops vectorise: a corner's derivative weights repeat every 3 entries, and a 12-entry
+// pattern (three 4-wide vectors) carries them. Corners are summed in order 0..7, gradients before
+// twists, so the rounding does not depend on the vector width.
 template <int L, int data, typename T>
-inline void accumulate(const GridView<T>& g, const std::int32_t* corners, const Weights<T>& w, T* out) {
-    constexpr int K = L * L;
+inline void accumulate(const GridView<T>& g, const std::int32_t* corners, const Weights<T>& w, T* sv, T* s3) {
+    constexpr int K = L * L, K3 = 3 * K, P = 12, V = 4;
     const std::size_t B = static_cast<std::size_t>(g.bands) * static_cast<std::size_t>(g.bands);
-    for (int j = 0; j < 3 * K; ++j) out[j] = T(0);
-    for (int k = 0; k < 8; ++k) {
-        const std::size_t vertex = static_cast<std::size_t>(corners[k]);
-        for (int c = 0; c < 3; ++c) {
-            const std::size_t row = (vertex * 3 + static_cast<std::size_t>(c)) * B;
-            const T* value = g.values + row;
-            T* o = out + c * K;
-            for (int i = 0; i < K; ++i) {
-                T acc = w.value[k] * value[i];
-                if constexpr (data >= 4) {
-                    const T* grad = g.gradients + 3 * (row + static_cast<std::size_t>(i));
-                    acc += w.gradient[k][0] * grad[0] + w.gradient[k][1] * grad[1] + w.gradient[k][2] * grad[2];
-                }
-                if constexpr (data >= 7) {
-                    const T* twist = g.twists + 3 * (row + static_cast<std::size_t>(i));
-                    acc += w.twist[k][0] * twist[0] + w.twist[k][1] * twist[1] + w.twist[k][2] * twist[2];
-                }
-                o[i] += acc;
+    T pg[8][P], pt[8][P];
+    for (int k = 0; k < 8; ++k)
+        for (int u = 0; u < P; ++u) {
+            pg[k][u] = w.gradient[k][u % 3];
+            pt[k][u] = w.twist[k][u % 3];
+        }
+    for (int c = 0; c < 3; ++c) {
+        const T* value[8];
+        const T* grad[8];
+        const T* twist[8];
+        for (int k = 0; k < 8; ++k) {
+            const std::size_t row = (static_cast<std::size_t>(corners[k]) * 3 + static_cast<std::size_t>(c)) * B;
+            value[k] = g.values + row;
+            grad[k] = data >= 4 ? g.gradients + 3 * row : nullptr;
+            twist[k] = data >= 7 ? g.twists + 3 * row : nullptr;
+        }
+        T* o = sv + c * K;
+        int i = 0;
+        for (; i + V <= K; i += V) {
+            T acc[V] = {};
+            for (int k = 0; k < 8; ++k)
+                for (int u = 0; u < V; ++u) acc[u] = multiply_add(w.value[k], value[k][i + u], acc[u]);
+            for (int u = 0; u < V; ++u) o[i + u] = acc[u];
+        }
+        for (; i < K; ++i) {
+            T acc = T(0);
+            for (int k = 0; k < 8; ++k) acc = multiply_add(w.value[k], value[k][i], acc);
+            o[i] = acc;
+        }
+        if constexpr (data >= 4) {
+            T* o3 = s3 + c * K3;
+            int j = 0;
+            for (; j + P <= K3; j += P) {
+                T acc[P] = {};
+                for (int k = 0; k < 8; ++k)
+                    for (int u = 0; u < P; ++u) acc[u] = multiply_add(pg[k][u], grad[k][j + u], acc[u]);
+                if constexpr (data >= 7)
+                    for (int k = 0; k < 8; ++k)
+                        for (int u = 0; u < P; ++u) acc[u] = multiply_add(pt[k][u], twist[k][j + u], acc[u]);
+                for (int u = 0; u < P; ++u) o3[j + u] = acc[u];
+            }
+            for (; j < K3; ++j) {
+                T acc = T(0);
+                for (int k = 0; k < 8; ++k) acc = multiply_add(pg[k][j % 3], grad[k][j], acc);
+                if constexpr (data >= 7)
+                    for (int k = 0; k < 8; ++k) acc = multiply_add(pt[k][j % 3], twist[k][j], acc);
+                o3[j] = acc;
             }
         }
     }
+}
+
+// The sums of accumulate reduced to the 3 x K coefficients.
+template <int L, int data, typename T>
+inline void reduce(const T* sv, const T* s3, T* out) {
+    constexpr int K = L * L;
+    for (int j = 0; j < 3 * K; ++j) {
+        out[j] = sv[j];
+        if constexpr (data >= 4) out[j] += s3[3 * j] + s3[3 * j + 1] + s3[3 * j + 2];
+    }
+}
+
+template <int L, int data, typename T>
+inline void interpolate_rows(const GridView<T>& g, const std::int32_t* corners, const Weights<T>& w, T* out) {
+    constexpr int K = L * L;
+    T sv[3 * K], s3[data >= 4 ? 9 * K : 1];
+    accumulate<L, data, T>(g, corners, w, sv, s3);
+    reduce<L, data, T>(sv, s3, out);
 }
 
 }  // namespace detail
@@ -282,11 +345,11 @@ inline void interpolate(const GridView<T>& g, const Cell<T>& cell, T* out) {
     const Weights<T> w = weights(g.scheme, g.stored_twists, cell.t, cell.h);
     const std::int32_t* corners = g.leaf_corners + 8 * static_cast<std::size_t>(cell.leaf);
     if (w.data == 1) {
-        detail::accumulate<L, 1>(g, corners, w, out);
+        detail::interpolate_rows<L, 1>(g, corners, w, out);
     } else if (w.data == 4) {
-        detail::accumulate<L, 4>(g, corners, w, out);
+        detail::interpolate_rows<L, 4>(g, corners, w, out);
     } else {
-        detail::accumulate<L, 7>(g, corners, w, out);
+        detail::interpolate_rows<L, 7>(g, corners, w, out);
     }
 }
 

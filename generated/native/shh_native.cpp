@@ -345,15 +345,6 @@ const T* optional_input(py::object object, std::size_t size, const char* name) {
     return input<T>(py::cast<py::array>(object), size, name);
 }
 
-template <typename T>
-py::array copied(const T* data, std::vector<py::ssize_t> shape) {
-    py::array_t<T> out(shape);
-    std::size_t n = 1;
-    for (auto d : shape) n *= std::size_t(d);
-    if (n) std::memcpy(out.mutable_data(), data, n * sizeof(T));
-    return std::move(out);
-}
-
 // A builder's inputs and the arrays they point into (kept alive with them).
 struct GridCall {
     shh_native_grid_inputs in;
@@ -409,6 +400,18 @@ F grid_function(std::atomic<F>* table, int bands) {
     return f;
 }
 
+// A built grid kept alive while NumPy arrays view its memory (released with the last of them).
+struct HeldGrid {
+    shh_native_grid_output out;
+    shh_native_grid_release release;
+};
+
+template <typename T>
+py::array viewed(const T* data, std::vector<py::ssize_t> shape, const py::capsule& owner) {
+    if (data == nullptr) return py::array_t<T>(shape);   // empty
+    return py::array_t<T>(shape, data, owner);
+}
+
 // The lighting grid builder (shh::grid::build_uniform / build_adaptive, shh_grid.hpp) of `bands`, the
 // GIL released while it builds: a dict of the grid's arrays and figures. A bad input is a ValueError
 // with the builder's message (nothing is built).
@@ -424,23 +427,28 @@ py::dict grid_build(int bands, const GridCall& call) {
         status = build(&in, &out, error, sizeof error);
     }
     if (status != 0) throw py::value_error(std::string("grid builder: ") + error);
+    auto* held = new HeldGrid{out, release};
+    const py::capsule owner(held, [](void* p) {
+        auto* h = static_cast<HeldGrid*>(p);
+        h->release(&h->out);
+        delete h;
+    });
     const auto V = py::ssize_t(out.n_vertices), n = py::ssize_t(out.n_leaves), B = py::ssize_t(bands) * bands;
-    py::dict result;
-    result["positions"] = copied(out.positions, {V, 3});
-    result["values"] = copied(out.values, {V, 3, B});
-    result["gradients"] = out.gradients ? py::object(copied(out.gradients, {V, 3, B, 3})) : py::object(py::none());
-    result["twists"] = out.twists ? py::object(copied(out.twists, {V, 3, B, 3})) : py::object(py::none());
-    result["leaf_estimate"] = out.leaf_estimate ? py::object(copied(out.leaf_estimate, {n})) : py::object(py::none());
-    result["leaf_level"] = copied(out.leaf_level, {n});
-    result["leaf_ijk"] = copied(out.leaf_ijk, {n, 3});
-    result["leaf_corners"] = copied(out.leaf_corners, {n, 8});
-    result["constrained"] = copied(out.constrained, {py::ssize_t(out.n_constrained)});
+    py::dict result;   // the arrays view the builder's own (no copy)
+    result["positions"] = viewed(out.positions, {V, 3}, owner);
+    result["values"] = viewed(out.values, {V, 3, B}, owner);
+    result["gradients"] = out.gradients ? py::object(viewed(out.gradients, {V, 3, B, 3}, owner)) : py::object(py::none());
+    result["twists"] = out.twists ? py::object(viewed(out.twists, {V, 3, B, 3}, owner)) : py::object(py::none());
+    result["leaf_estimate"] = out.leaf_estimate ? py::object(viewed(out.leaf_estimate, {n}, owner)) : py::object(py::none());
+    result["leaf_level"] = viewed(out.leaf_level, {n}, owner);
+    result["leaf_ijk"] = viewed(out.leaf_ijk, {n, 3}, owner);
+    result["leaf_corners"] = viewed(out.leaf_corners, {n, 8}, owner);
+    result["constrained"] = viewed(out.constrained, {py::ssize_t(out.n_constrained)}, owner);
     result["evaluated_vertices"] = out.evaluated_vertices, result["evaluated_pairs"] = out.evaluated_pairs;
     result["skipped_pairs"] = out.skipped_pairs, result["limited_vertices"] = out.limited_vertices;
     result["build_seconds"] = out.build_seconds, result["lighting_seconds"] = out.lighting_seconds;
     result["occupancy_seconds"] = out.occupancy_seconds, result["finish_seconds"] = out.finish_seconds;
     result["max_estimate"] = out.max_estimate, result["stopped_by"] = std::string(out.stopped_by);
-    release(&out);
     return result;
 }
 

@@ -519,13 +519,32 @@ class Builder {
 
     Leaves root_cells() {
         const auto start = std::chrono::steady_clock::now();
+        // each triangle binned into the root cells its bounding box may reach (a superset: kept
+        // tests each candidate exactly), so that a root cell tests its own triangles, not all
+        const std::int64_t R[3] = {s_.root[0], s_.root[1], s_.root[2]};
+        std::vector<std::vector<std::int32_t>> bins(std::size_t(R[0] * R[1] * R[2]));
+        for (std::size_t t = 0; t < occupancy_.n_triangles; ++t) {
+            const T* tri = occupancy_.triangles + 9 * t;
+            std::int64_t first[3], last[3];
+            for (int a = 0; a < 3; ++a) {
+                const T lo = std::min({tri[a], tri[3 + a], tri[6 + a]}), hi = std::max({tri[a], tri[3 + a], tri[6 + a]});
+                const T margin = T(1e-6);
+                first[a] = std::int64_t(std::floor(std::max(T(-1), (lo - s_.lo[a]) / base_[a] - margin)));
+                last[a] = std::int64_t(std::floor(std::min(T(R[a]), (hi - s_.lo[a]) / base_[a] + margin)));
+                first[a] = std::max<std::int64_t>(first[a], 0), last[a] = std::min<std::int64_t>(last[a], R[a] - 1);
+            }
+            for (std::int64_t i = first[0]; i <= last[0]; ++i)
+                for (std::int64_t j = first[1]; j <= last[1]; ++j)
+                    for (std::int64_t k = first[2]; k <= last[2]; ++k)
+                        bins[std::size_t((i * R[1] + j) * R[2] + k)].push_back(std::int32_t(t));
+        }
         Leaves out;
         for (std::int64_t i = 0; i < s_.root[0]; ++i)
             for (std::int64_t j = 0; j < s_.root[1]; ++j)
                 for (std::int64_t k = 0; k < s_.root[2]; ++k) {
                     const std::int64_t ijk[3] = {i, j, k};
                     std::vector<std::int32_t> met;
-                    if (kept(0, ijk, nullptr, met)) {
+                    if (kept(0, ijk, &bins[std::size_t((i * R[1] + j) * R[2] + k)], met)) {
                         out.level.push_back(0);
                         out.ijk.insert(out.ijk.end(), ijk, ijk + 3);
                         out.triangles.push_back(std::move(met));
@@ -761,16 +780,20 @@ class Builder {
         for (std::size_t k = 0; k < used.size(); ++k) renumber[std::size_t(used[k])] = std::int32_t(k);
         const std::size_t V = used.size();
         const bool twists = scheme_.stores_twists && data_.twists.size() == n_vertices() * 9 * B;
-        g.positions.resize(V * 3), g.values.resize(V * 3 * B);
-        if (scheme_.gradients) g.gradients.resize(V * 9 * B);
-        if (twists) g.twists.resize(V * 9 * B);
-        for (std::size_t k = 0; k < V; ++k) {
-            const std::size_t v = std::size_t(used[k]);
-            std::copy_n(&positions_[3 * v], 3, &g.positions[3 * k]);
-            std::copy_n(&data_.values[v * 3 * B], 3 * B, &g.values[k * 3 * B]);
-            if (scheme_.gradients) std::copy_n(&data_.gradients[v * 9 * B], 9 * B, &g.gradients[k * 9 * B]);
-            if (twists) std::copy_n(&data_.twists[v * 9 * B], 9 * B, &g.twists[k * 9 * B]);
-        }
+        // the used vertices' rows moved down in place (used is ascending, so a row only moves to a
+        // lower index), then the arrays handed over: the builder is done with them
+        const auto compact = [&](std::vector<T>& a, std::size_t width) {
+            for (std::size_t k = 0; k < V; ++k) {
+                const std::size_t v = std::size_t(used[k]);
+                if (v != k) std::copy_n(a.begin() + std::ptrdiff_t(v * width), width, a.begin() + std::ptrdiff_t(k * width));
+            }
+            a.resize(V * width);
+            return std::move(a);
+        };
+        g.positions = compact(positions_, 3);
+        g.values = compact(data_.values, 3 * B);
+        if (scheme_.gradients) g.gradients = compact(data_.gradients, 9 * B);
+        if (twists) g.twists = compact(data_.twists, 9 * B);
         const std::size_t n = leaves.size();
         g.leaf_level.resize(n), g.leaf_ijk.resize(3 * n), g.leaf_corners.resize(8 * n);
         for (std::size_t c = 0; c < n; ++c) {
@@ -806,15 +829,27 @@ class Builder {
             const T scale = std::pow(T(2), T(coarsest[v]));
             bool any = false;
             for (int c = 0; c < 3; ++c) {
-                const T size = shaded_size<L>(scale_ + c * L, &g.values[(v * 3 + c) * B], 1);
+                const T* sc = scale_ + c * L;
+                const T* value = &g.values[(v * 3 + c) * B];
+                T* gradient = &g.gradients[(v * 3 + c) * B * 3];
+                // the value's and the three derivatives' shaded sizes in one pass over the rows
+                T size = 0, axis_size[3] = {0, 0, 0};
+                for (int l = 0; l < L; ++l) {
+                    T s0 = 0, s1[3] = {0, 0, 0};
+                    for (int i = l * l; i < (l + 1) * (l + 1); ++i) {
+                        s0 += value[i] * value[i];
+                        for (int a = 0; a < 3; ++a) s1[a] += gradient[3 * i + a] * gradient[3 * i + a];
+                    }
+                    size += sc[l] * std::sqrt(s0);
+                    for (int a = 0; a < 3; ++a) axis_size[a] += sc[l] * std::sqrt(s1[a]);
+                }
                 T reach = 0;
-                for (int a = 0; a < 3; ++a)
-                    reach += (base_[a] / scale) * shaded_size<L>(scale_ + c * L, &g.gradients[(v * 3 + c) * B * 3 + a], 3);
+                for (int a = 0; a < 3; ++a) reach += (base_[a] / scale) * axis_size[a];
                 if (!(reach > 0)) continue;
                 const T theta = std::min(T(1), T(scheme_.slope_bound) * size / reach);
                 if (theta < T(1)) {
                     any = true;
-                    for (std::size_t q = 0; q < 3 * B; ++q) g.gradients[(v * 3 + c) * B * 3 + q] *= theta;
+                    for (std::size_t q = 0; q < 3 * B; ++q) gradient[q] *= theta;
                     if (!g.twists.empty())
                         for (std::size_t q = 0; q < 3 * B; ++q) g.twists[(v * 3 + c) * B * 3 + q] *= theta;
                 }
@@ -826,7 +861,7 @@ class Builder {
 
     // --- hanging vertices (grid.py hanging_vertices, constrain_hanging_vertices) -----------------
 
-    void constrain_hanging_vertices(Grid<T>& g) const {
+    void constrain_hanging_vertices(Grid<T>& g) {
         if (!scheme_.continuous) return;
         const int D = s_.max_depth;
         const std::size_t V = g.positions.size() / 3, n = g.leaf_level.size();
@@ -884,7 +919,7 @@ class Builder {
 
     // Vertex v takes leaf c's interpolant there: trilinear its value; hermite its value, gradient
     // and twists (the jet of the tricubic with the corners' stored twists and the cell's f_xyz).
-    void constrain(Grid<T>& g, std::size_t v, std::size_t c) const {
+    void constrain(Grid<T>& g, std::size_t v, std::size_t c) {
         T lo[3], hi[3], h[3], t[3];
         const std::int64_t ijk[3] = {g.leaf_ijk[3 * c], g.leaf_ijk[3 * c + 1], g.leaf_ijk[3 * c + 2]};
         cell_box(g.leaf_level[c], ijk, lo, hi, h);
@@ -925,35 +960,50 @@ class Builder {
         T triple_weight[7] = {};
         for (int d = 0; d < 7; ++d)
             for (int k = 0; k < 8; ++k) triple_weight[d] += w[d][k][7];
-        T out[7][3 * B];
-        for (std::size_t q = 0; q < 3 * B; ++q) {  // q = channel * B + i
-            T corner[8][7];
-            for (int k = 0; k < 8; ++k) {
-                const std::size_t vk = std::size_t(k8[k]);
-                corner[k][0] = g.values[vk * 3 * B + q];
-                for (int a = 0; a < 3; ++a) corner[k][1 + a] = g.gradients[(vk * 3 * B + q) * 3 + a];
-                for (int a = 0; a < 3; ++a) corner[k][4 + a] = g.twists[(vk * 3 * B + q) * 3 + a];
-            }
-            // interpolation.triple_derivative: the mean of d/dx f_yz, d/dy f_xz, d/dz f_xy over the edges
+        // the corners' data de-interleaved, D[(k * 7 + e) * 3B + q] (e: f, f_x, f_y, f_z, f_yz, f_xz, f_xy;
+        // q = channel * B + i), so that each sum below runs over contiguous rows and vectorises
+        const std::size_t Q = 3 * B;
+        scratch_.resize(8 * 7 * Q + 8 * Q);
+        T* D = scratch_.data();
+        T* out = D + 8 * 7 * Q;      // out[d * Q + q], d < 7
+        T* triple = out + 7 * Q;     // the cell's f_xyz per q
+        for (int k = 0; k < 8; ++k) {
+            const std::size_t vk = std::size_t(k8[k]);
+            T* dk = D + std::size_t(k) * 7 * Q;
+            std::copy_n(&g.values[vk * Q], Q, dk);
+            for (std::size_t q = 0; q < Q; ++q)
+                for (int a = 0; a < 3; ++a) {
+                    dk[(1 + a) * Q + q] = g.gradients[(vk * Q + q) * 3 + a];
+                    dk[(4 + a) * Q + q] = g.twists[(vk * Q + q) * 3 + a];
+                }
+        }
+        // interpolation.triple_derivative: the mean of d/dx f_yz, d/dy f_xz, d/dz f_xy over the edges
+        for (std::size_t q = 0; q < Q; ++q) {
             T dx = 0, dy = 0, dz = 0;
             for (int k = 0; k < 8; ++k) {
-                if (corner_bits[k][0]) dx += corner[k][4] - corner[k ^ 1][4];
-                if (corner_bits[k][1]) dy += corner[k][5] - corner[k ^ 2][5];
-                if (corner_bits[k][2]) dz += corner[k][6] - corner[k ^ 4][6];
+                if (corner_bits[k][0]) dx += D[(k * 7 + 4) * Q + q] - D[((k ^ 1) * 7 + 4) * Q + q];
+                if (corner_bits[k][1]) dy += D[(k * 7 + 5) * Q + q] - D[((k ^ 2) * 7 + 5) * Q + q];
+                if (corner_bits[k][2]) dz += D[(k * 7 + 6) * Q + q] - D[((k ^ 4) * 7 + 6) * Q + q];
             }
-            const T triple = (dx / T(4) / h[0] + dy / T(4) / h[1] + dz / T(4) / h[2]) / T(3);
-            for (int d = 0; d < 7; ++d) {
-                T sum = 0;
-                for (int k = 0; k < 8; ++k)
-                    for (int e = 0; e < 7; ++e) sum += w[d][k][e] * corner[k][e];
-                out[d][q] = sum + triple_weight[d] * triple;
+            triple[q] = (dx / T(4) / h[0] + dy / T(4) / h[1] + dz / T(4) / h[2]) / T(3);
+        }
+        for (int d = 0; d < 7; ++d) {
+            T* o = out + std::size_t(d) * Q;
+            std::fill_n(o, Q, T(0));
+            for (int k = 0; k < 8; ++k)
+                for (int e = 0; e < 7; ++e) {
+                    const T weight = w[d][k][e];
+                    const T* row = D + std::size_t(k * 7 + e) * Q;
+                    for (std::size_t q = 0; q < Q; ++q) o[q] += weight * row[q];
+                }
+            for (std::size_t q = 0; q < Q; ++q) o[q] += triple_weight[d] * triple[q];
+        }
+        std::copy_n(out, Q, &g.values[v * Q]);
+        for (std::size_t q = 0; q < Q; ++q)
+            for (int a = 0; a < 3; ++a) {
+                g.gradients[(v * Q + q) * 3 + a] = out[(1 + a) * Q + q];
+                g.twists[(v * Q + q) * 3 + a] = out[(4 + a) * Q + q];
             }
-        }
-        for (std::size_t q = 0; q < 3 * B; ++q) {
-            g.values[v * 3 * B + q] = out[0][q];
-            for (int a = 0; a < 3; ++a) g.gradients[(v * 3 * B + q) * 3 + a] = out[1 + a][q];
-            for (int a = 0; a < 3; ++a) g.twists[(v * 3 * B + q) * 3 + a] = out[4 + a][q];
-        }
     }
 
     const LightsView<T> lights_;
@@ -973,6 +1023,7 @@ class Builder {
     bool value_floor_set_ = false;
     double lighting_seconds_ = 0, occupancy_seconds_ = 0;
     Stats stats_;
+    std::vector<T> scratch_;   // constrain's rows
 };
 
 }  // namespace detail

@@ -48,8 +48,10 @@ LAZY_FLAGS_ENV = "SHH_NATIVE_LAZY_FLAGS"   # the flags of kernels compiled on fi
 # outlined one takes about 40 s and runs as fast as -O1 inlined did in 60 s.
 OUTLINE_FLAGS = ("-DSHH_OUTLINE_FROM_LEVEL=2",)
 # The lighting kernels of L > 8 (every level and Hessian form in one library) stay at -O1 unless
-# LAZY_FLAGS_ENV says otherwise: at -O3 the L = 16 library takes about 230 s of GCC here.
-DEFAULT_LIGHTING_FLAGS = "-O1 -march=native"
+# LAZY_FLAGS_ENV says otherwise: at -O3 the L = 16 library takes about 230 s of GCC here. Loop
+# vectorisation is on (the grid builder's and lookup's loops; the straight-line kernels have no
+# loops, so it costs no compile time: 51 s against 52 s for L = 16).
+DEFAULT_LIGHTING_FLAGS = "-O1 -ftree-loop-vectorize -march=native"
 
 _lock = threading.Lock()
 _libraries = {}                  # (bands, level, scalar) -> ctypes.CDLL, kept alive for the kernels' addresses
