@@ -156,13 +156,10 @@ def test_a_bulb_over_a_table_inside_the_grid_renders_with_bounded_lighting():
     assert (d < bulb.radii[0]).any() and (d < bulb.clearance[0]).sum() > (d < bulb.radii[0]).sum()
     assert np.isfinite(grid.values).all() and np.isfinite(grid.gradients).all()
     # L_0^0 falls off with distance: no vertex holds more than the bulb seen from its shell,
-    # R = min(clearance, max(1.25 r, support)), the support the diagonal of the largest cell the
-    # vertex is a corner of (the table's nearest point sees the bulb from the clearance)
-    lattice = grid.lattice()
-    zeros = np.full(lattice.shape, domain.max_depth)
-    for k in range(domain.max_depth):
-        zeros = np.where((lattice >> k) & 1, np.minimum(zeros, k), zeros)
-    support = np.linalg.norm(domain.cell_size(domain.max_depth - zeros.min(axis=1)), axis=1)
+    # R = min(clearance, max(1.25 r, support)), the support the diagonal of the coarsest cell using
+    # the vertex, here every vertex's depth-3 cells (the table's nearest point sees the bulb from
+    # the clearance)
+    support = np.full(len(d), np.linalg.norm(domain.cell_size(3)))
     shell = np.minimum(bulb.clearance[0], np.maximum(GUARD_SHELL * bulb.radii[0], support))
     seen_from = np.maximum(d, shell)
     at = bulb.centers[0] - seen_from[:, None] * np.array([0.0, 0.0, 1.0])

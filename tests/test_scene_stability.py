@@ -27,7 +27,7 @@ def small_near_lights():
 
 @pytest.fixture(scope="module")
 def rows():
-    return stability.measure(small_near_lights(), DEPTHS, ("guard", "both"), threads=1)
+    return stability.measure(small_near_lights(), DEPTHS, ("guard", stability.METHOD), threads=1)
 
 
 def test_the_lights_sit_two_to_five_radii_from_the_mesh():
@@ -42,15 +42,15 @@ def test_the_lights_sit_two_to_five_radii_from_the_mesh():
 
 
 def test_the_method_stays_bounded_and_never_negative_where_the_reference_is_positive(rows):
-    method = [r for r in rows if r.variant == "both"]
-    assert [r.depth for r in method] == list(DEPTHS)
+    method = [r for r in rows if r.variant == stability.METHOD]
+    assert sorted({(r.depth, r.grid) for r in method}) == sorted((d, g) for d in DEPTHS for g in ("adaptive", "uniform"))
     for r in method:
         assert r.negative_pixels == 0, r
         assert r.brightest_over_reference <= 1.05, r
 
 
 def test_the_methods_uniform_psnr_rises_with_depth(rows):
-    method = sorted((r for r in rows if r.variant == "both"), key=lambda r: r.depth)
+    method = sorted((r for r in rows if r.variant == stability.METHOD and r.grid == "uniform"), key=lambda r: r.depth)
     assert stability.rises(method), [r.psnr_without_culling for r in method]
     assert method[-1].psnr_without_culling > method[0].psnr_without_culling + 6.0
 
@@ -58,15 +58,19 @@ def test_the_methods_uniform_psnr_rises_with_depth(rows):
 def test_the_rule_before_shows_the_blotches_on_the_same_scene(rows):
     # what the shells and the limiter fix, measured on the same grids: the scene is in the regime
     # (negative pixels, an overshoot far above the reference, PSNR falling as the grid is refined)
-    before = [r for r in rows if r.variant == "guard"]
+    before = [r for r in rows if r.variant == "guard" and r.grid == "uniform"]
     assert sum(r.negative_pixels for r in before) > 0, before
     assert max(r.brightest_over_reference for r in before) > 1.2, before
     assert not stability.rises(before), [r.psnr_without_culling for r in before]
     assert sum(r.limited_vertices for r in before) == 0
 
 
-def test_the_limiter_touches_only_vertices_near_steep_falloff(rows):
-    method = [r for r in rows if r.variant == "both"]
+def test_the_limiter_touches_fewer_vertices_as_the_grid_resolves_the_lights(rows):
+    # at the root every vertex is near an unresolved light; refined, the limiter keeps to fewer
+    method = [r for r in rows if r.variant == stability.METHOD]
     assert any(r.limited_vertices > 0 for r in method)
     for r in method:
-        assert r.limited_vertices < r.vertices
+        if r.depth >= 1:
+            assert r.limited_vertices < r.vertices, r
+    finest = [r for r in method if r.depth == max(DEPTHS) and r.grid == "uniform"]
+    assert finest[0].limited_vertices < 0.2 * finest[0].vertices, finest

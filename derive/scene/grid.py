@@ -35,7 +35,8 @@ bounded (measured, paper_checks/stability.md):
 
 * guard shells (:mod:`derive.scene.lighting`): a vertex samples a light no closer than
   min(clearance, max(1.25 r, support)), the light as seen from that distance in the actual
-  direction: no vertex holds more of a light than a receiver, or the grid's resolution, can see;
+  direction, the support the diagonal of the coarsest cell using the vertex: no vertex holds more
+  of a light than a receiver, or the cells that use it, can see;
 * the slope limiter (:func:`limit_slopes`): where a cell cannot resolve the falloff, a vertex's
   derivative data are scaled down to the bound under which its scheme stays positive.
 
@@ -261,7 +262,10 @@ def limit_slopes(grid: Grid, band_weights: np.ndarray) -> int:
 
     S the shaded size of its value and G_a of its a-derivative (strategies.shaded_size: bounds on
     the shaded radiance and its a-derivative over every normal and material), h the size of the
-    largest leaf using v; gradients and twists are multiplied by theta.  A resolved field has
+    largest leaf using v; where the vertex stores twists [f_yz, f_xz, f_xy] (an adaptive hermite
+    grid) their reach h_b h_c T_bc adds to the denominator, as the tricubic reads them too
+    (without them an adaptive grid of near_lights still went negative); gradients and twists are
+    multiplied by theta.  A resolved field has
     h G <~ S and is untouched, so the scheme's order is kept; the blotches of an unresolved light
     go (their measured cause, paper_checks/stability.md).  Returns the vertices limited."""
     scheme = strategies.scheme(grid.scheme)
@@ -272,6 +276,9 @@ def limit_slopes(grid: Grid, band_weights: np.ndarray) -> int:
     h = grid.domain.cell_size(coarsest)                                         # (V, 3)
     size = strategies.shaded_size(band_weights, grid.values)                    # (V, 3 channels)
     reach = np.einsum("va,vca->vc", h, strategies.shaded_size(band_weights, grid.gradients))
+    if grid.twists is not None:
+        pairs = np.stack([h[:, 1] * h[:, 2], h[:, 0] * h[:, 2], h[:, 0] * h[:, 1]], axis=1)
+        reach = reach + np.einsum("va,vca->vc", pairs, strategies.shaded_size(band_weights, grid.twists))
     with np.errstate(divide="ignore", invalid="ignore"):
         theta = np.where(reach > 0, np.minimum(1.0, scheme.slope_bound * size / reach), 1.0)
     grid.gradients *= theta[:, :, None, None]
@@ -318,7 +325,7 @@ class GridBuilder:
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
                  bands: int, band_weights: np.ndarray, keep: Callable, cull: Optional[tuple],
                  progress=None, scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC,
-                 threads: int = 1, slope_limiter: bool = True):
+                 threads: int = 1, slope_limiter: bool = True, shell_support: bool = True):
         domain.check()
         self.scheme, self.metric = strategies.scheme(scheme), strategies.metric(metric)
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
@@ -326,6 +333,7 @@ class GridBuilder:
         self.progress, self.threads = progress, threads
         self.shells = lights.clearance is not None
         self.slope_limiter = slope_limiter     # False only to measure what the limiter does (stability report)
+        self.shell_support = shell_support     # False only to measure what the shells' support does (same)
         # what finishing a grid (limiter, hanging-vertex constraints, the grid's arrays) cost per vertex
         # in this builder's last build: an adaptive build with a time budget keeps that much back
         self.finish_seconds_per_vertex = 0.0
@@ -381,15 +389,6 @@ class GridBuilder:
         shift = (self.domain.max_depth - level)[:, None, None]
         return (ijk[:, None, :] + CORNERS[None]) << shift            # (n, 8, 3) finest lattice
 
-    def _support(self, lattice: np.ndarray) -> np.ndarray:
-        """Diagonal of the largest cell that has the vertex as a corner."""
-        depth = self.domain.max_depth
-        zeros = np.full(lattice.shape, depth, np.int64)
-        for k in range(depth - 1, -1, -1):                            # trailing zero bits, capped
-            zeros = np.where(lattice % (1 << (k + 1)) != 0, np.minimum(zeros, k), zeros)
-        level = depth - zeros.min(axis=1)
-        return np.linalg.norm(self.domain.cell_size(level), axis=1)
-
     def _sorted_keys(self):
         """(order, sorted keys) of the vertices, re-sorted only after vertices were added."""
         if self._sorted is None or len(self._sorted[0]) != len(self.keys):
@@ -416,16 +415,22 @@ class GridBuilder:
         scheme read: the metric's factor, the shaded value size and (hermite) the twists."""
         lattice = self._lattice_corners(level, ijk)
         keys = _key(lattice)
-        unique, first = np.unique(keys.ravel(), return_index=True)
+        unique, first, inverse = np.unique(keys.ravel(), return_index=True, return_inverse=True)
         missing = self._lookup(unique) < 0
+        # a new vertex's support: the diagonal of the coarsest of these cells it is a corner of (no
+        # leaf that ever uses it is coarser: cells only split)
+        coarsest = np.full(len(unique), self.domain.max_depth, np.int64)
+        np.minimum.at(coarsest, inverse.ravel(), np.repeat(np.asarray(level, np.int64), 8))
         if missing.any():
             new_lattice = lattice.reshape(-1, 3)[first[missing]]
             positions = self.domain.lo + new_lattice * self.domain.cell_size(self.domain.max_depth)
             start = time.perf_counter()
             form = self.hessian_form if lighting_level is Level.HESSIAN else "full"
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
-                                       support=self._support(new_lattice), cull=self.cull, hessian_form=form,
-                                       progress=self.progress, threads=self.threads, shells=self.shells)
+                                       support=np.linalg.norm(self.domain.cell_size(coarsest[missing]), axis=1),
+                                       cull=self.cull, hessian_form=form,
+                                       progress=self.progress, threads=self.threads, shells=self.shells,
+                                       shell_support=self.shell_support)
             self._keys.append(unique[missing])
             self._positions.append(positions)
             self._values.append(sample.values)

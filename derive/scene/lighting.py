@@ -18,8 +18,11 @@ Guard shells (``shells=True``, grid vertices): a vertex may lie closer to a ligh
 receiver, or inside it.  A pair closer than R = min(clearance, max(GUARD_SHELL r, support)) takes the
 light as seen from distance R in the actual direction (spherical_light.frozen_coefficient), where
 the clearance is the light's distance to the nearest receiver (no shaded point is closer) and the
-support the diagonal of the largest cell the vertex is a corner of (no such cell resolves a falloff
-on a smaller scale): the vertex's data stay what a receiver or the grid's resolution can see.
+support the diagonal of the coarsest cell using the vertex (no such cell resolves a falloff on a
+smaller scale): the vertex's data stay what a receiver or the grid's resolution can see.  The
+cost, measured (paper_checks/stability.md, scenes.md): a frozen vertex also hides the light's
+curvature from the adaptive grid's Hessian metric, which then leaves coarse cells near lights
+that a receiver sees closely (many_small_lights).
 
 Skipping lights: a light contributes at most  B(d) = max_c(radiance_c K_c) Omega(d)  to the
 shaded radiance at distance d, where Omega(d) = 2 pi (1 - sqrt(1 - r^2/d^2)) is its solid
@@ -168,13 +171,14 @@ _HESSIAN_TAIL = {"full": (3, 3), "diagonal": (3,), "packed": (6,)}
 def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: int, level: Level | str,
              support: Optional[np.ndarray] = None, cull: Optional[tuple] = None, hessian_form: str = "full",
              chunk: int = 1024, progress: Optional[Callable[[int], None]] = None, threads: int = 1,
-             shells: bool = False) -> LightingSample:
+             shells: bool = False, shell_support: bool = True) -> LightingSample:
     """Sum of all lights at ``points`` (M, 3), at ``level`` (a Level or its name: value, grad, hessian),
     Hessians in ``hessian_form`` (full, packed: xx xy xz yy yz zz, diagonal: xx yy zz).
 
     ``cull`` = (peaks, tolerance) skips at each point the lights that :func:`skipped_lights` allows
     over the region within ``support[i]`` of it (where a grid vertex's value is used).  ``shells``
-    adds the guard shells (module docstring; needs ``lights.clearance`` and ``support``).  Points go
+    adds the guard shells (module docstring; needs ``lights.clearance``), R = min(clearance,
+    max(GUARD_SHELL r, support)), or without ``shell_support`` min(clearance, GUARD_SHELL r).  Points go
     in chunks of ``chunk``, each one call of shh_kernels.light_sum (counted as one call of the level's
     SH kernel over the chunk's evaluated pairs), on ``threads`` threads where compiled."""
     level = Level.parse(level)
@@ -204,7 +208,8 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
             v, g, h = shh_kernels.light_sum(pts, lights.centers, lights.radii, lights.radiance, bands, level.value,
                                             hessian_form, active, threads=threads, backend=kernels.backend,
                                             clearance=lights.clearance if shells else None,
-                                            support=support[start:stop] if shells else None, floor=GUARD_SHELL)
+                                            support=(support[start:stop] if shell_support else np.zeros(stop - start))
+                                            if shells else None, floor=GUARD_SHELL)
             values[start:stop] = v
             if gradients is not None:
                 gradients[start:stop] = g

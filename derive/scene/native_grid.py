@@ -36,7 +36,7 @@ class NativeGridBuilder:
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights, bands: int,
                  band_weights: np.ndarray, occupancy, cull: Optional[tuple], progress=None,
                  scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC, threads: int = 1,
-                 slope_limiter: bool = True):
+                 slope_limiter: bool = True, shell_support: bool = True):
         if not available():
             raise RuntimeError("shh scene builds its grids with the compiled builder, and the extension shh_native "
                                f"is not built ({shh_kernels.native.IMPORT_ERROR}); reinstall with a C++17 compiler")
@@ -48,6 +48,7 @@ class NativeGridBuilder:
         self.scheme, self.metric = strategies.scheme(scheme), strategies.metric(metric)
         self.occupancy, self.cull, self.progress, self.threads = occupancy, cull, progress, threads
         self.slope_limiter = slope_limiter     # False only to measure what the limiter does (stability report)
+        self.shell_support = shell_support     # False only to measure what the shells' support does (same)
         self.finish_seconds_per_vertex = 0.0
         self.builder = "cpp"
 
@@ -69,7 +70,8 @@ class NativeGridBuilder:
             band_weights=self.band_weights, tolerance=float(tolerance), max_vertices=int(max_vertices),
             time_budget=-1.0 if time_budget is None else float(time_budget),
             finish_seconds_per_vertex=float(self.finish_seconds_per_vertex), cull_peaks=peaks,
-            cull_tolerance=cull_tolerance, shell_floor=lighting.GUARD_SHELL, slope_limiter=bool(self.slope_limiter))
+            cull_tolerance=cull_tolerance, shell_floor=lighting.GUARD_SHELL, slope_limiter=bool(self.slope_limiter),
+            shell_support=bool(self.shell_support))
 
     def _grid(self, out: dict) -> Grid:
         level = out["leaf_level"].astype(np.int64)

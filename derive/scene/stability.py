@@ -5,12 +5,15 @@ white blotches: the lighting went negative, or far above the reference, where li
 a surface, and a uniform grid's PSNR fell as it was refined.  This module measures the causes one
 rule at a time, on uniform grids of a scene at a range of depths (the grid's own interpolation):
 
-* ``guard``: the rule before: a vertex closer than 1.25 r to a light takes it from there, nothing
-  else (its clearance set to 1.25 r, no slope limiter);
+* ``guard``: the rule before: a vertex closer than R = min(clearance, 1.25 r) to a light takes
+  it from there, no slope limiter;
 * ``shells``: the guard shells of derive.scene.lighting, R = min(clearance, max(1.25 r, support)),
-  no slope limiter;
+  the support the diagonal of the coarsest cell using the vertex; no slope limiter;
 * ``limiter``: the 1.25 r guard and the slope limiter (derive.scene.grid.limit_slopes);
 * ``both``: the shells and the limiter, the grids' method.
+
+Each depth has a uniform grid and an adaptive one at the uniform grid's vertex count (tolerance 0,
+largest estimate first), so that both kinds of grid are measured.
 
 Per grid: PSNR against the reference, the shaded pixels where the grid's radiance is negative
 in a channel whose reference is positive beyond the reference's own SH ringing (the most
@@ -34,11 +37,12 @@ from .planner import make_plan
 from .schema import load_scene, packaged_scenes
 
 VARIANTS = {
-    "guard": dict(shells=False, limiter=False, title="guard 1.25 r only (the rule before)"),
-    "shells": dict(shells=True, limiter=False, title="guard shells, no limiter"),
-    "limiter": dict(shells=False, limiter=True, title="guard 1.25 r and the slope limiter"),
-    "both": dict(shells=True, limiter=True, title="guard shells and the slope limiter (the method)"),
+    "guard": dict(shell_support=False, limiter=False, title="guard 1.25 r only (the rule before)"),
+    "shells": dict(shell_support=True, limiter=False, title="guard shells, no limiter"),
+    "limiter": dict(shell_support=False, limiter=True, title="guard 1.25 r and the slope limiter"),
+    "both": dict(shell_support=True, limiter=True, title="guard shells and the slope limiter (the method)"),
 }
+METHOD = "both"
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,7 @@ class Row:
     scene: str
     variant: str
     scheme: str
+    grid: str                        # uniform, or adaptive at the uniform grid's vertex count
     depth: int
     vertices: int
     psnr: float
@@ -79,31 +84,35 @@ class _Setup:
 
     def builder(self, variant: str, cull: bool = True):
         rule = VARIANTS[variant]
-        lights = self.lights if rule["shells"] else dataclasses.replace(
-            self.lights, clearance=np.minimum(self.lights.clearance, lighting.GUARD_SHELL * self.lights.radii))
-        return native_grid.NativeGridBuilder(self.domain, self.kernels, lights, self.plan.bands, self.plan.band_weights,
+        return native_grid.NativeGridBuilder(self.domain, self.kernels, self.lights, self.plan.bands, self.plan.band_weights,
                                              self.occupied, self.plan.cull if cull else None, scheme=self.scene.grid.interpolation,
                                              metric=self.scene.grid.metric, threads=self.threads,
-                                             slope_limiter=rule["limiter"])
+                                             slope_limiter=rule["limiter"], shell_support=rule["shell_support"])
 
     def _image(self, grid):
         radiance, _ = simulate.grid_radiance(grid, self.hits, self.shader)
         display = render.tone_map(render.assemble(self.hits, radiance, self.scene), self.scene.camera.exposure)
         return radiance, render.image_error(display, self.display, self.hits)
 
-    def row(self, variant: str, depth: int) -> Row:
-        grid = self.builder(variant).uniform(depth)
-        radiance, error = self._image(grid)
-        _, uncull = self._image(self.builder(variant, cull=False).uniform(depth)) if self.plan.cull is not None \
-            else (None, error)
-        negative = ((radiance < 0) & (self.reference > self.ringing)).any(axis=1)
-        d = np.linalg.norm(grid.positions[:, None, :] - self.lights.centers[None], axis=2)
-        return Row(self.scene.name, variant, self.scene.grid.interpolation, depth, grid.stats.vertices,
-                   error["psnr"], int(negative.sum()),
-                   float(radiance.max() / self.reference.max()) if len(radiance) else 0.0,
-                   grid.stats.limited_vertices,
-                   int((d < lighting.GUARD_SHELL * self.lights.radii[None]).any(axis=1).sum()),
-                   int((d < self.lights.clearance[None]).any(axis=1).sum()), uncull["psnr"])
+    def rows(self, variant: str, depth: int) -> list[Row]:
+        """The uniform grid at ``depth`` and the adaptive grid of as many vertices."""
+        uniform = self.builder(variant).uniform(depth)
+        adaptive = self.builder(variant).adaptive(0.0, uniform.stats.evaluated_vertices)
+        out = []
+        for kind, grid in (("uniform", uniform), ("adaptive", adaptive)):
+            radiance, error = self._image(grid)
+            again = (self.builder(variant, cull=False).uniform(depth) if kind == "uniform" else
+                     self.builder(variant, cull=False).adaptive(0.0, uniform.stats.evaluated_vertices))
+            uncull = self._image(again)[1] if self.plan.cull is not None else error
+            negative = ((radiance < 0) & (self.reference > self.ringing)).any(axis=1)
+            d = np.linalg.norm(grid.positions[:, None, :] - self.lights.centers[None], axis=2)
+            out.append(Row(self.scene.name, variant, self.scene.grid.interpolation, kind, depth, grid.stats.vertices,
+                           error["psnr"], int(negative.sum()),
+                           float(radiance.max() / self.reference.max()) if len(radiance) else 0.0,
+                           grid.stats.limited_vertices,
+                           int((d < lighting.GUARD_SHELL * self.lights.radii[None]).any(axis=1).sum()),
+                           int((d < self.lights.clearance[None]).any(axis=1).sum()), uncull["psnr"]))
+        return out
 
 
 def measure(scene, depths=range(5), variants=tuple(VARIANTS), threads: int = 0, width: int | None = None,
@@ -113,9 +122,10 @@ def measure(scene, depths=range(5), variants=tuple(VARIANTS), threads: int = 0, 
     rows = []
     for variant in variants:
         for depth in depths:
-            rows.append(setup.row(variant, depth))
-            if progress is not None:
-                progress(rows[-1])
+            for row in setup.rows(variant, depth):
+                rows.append(row)
+                if progress is not None:
+                    progress(row)
     return rows
 
 
@@ -125,7 +135,7 @@ def packaged_rows(depth_offsets=(-2, -1, 0, 1), threads: int = 0, width: int = 2
     for name in packaged_scenes():
         scene = load_scene(name)
         depths = sorted({min(max(scene.grid.uniform_depth + k, 0), scene.grid.max_depth) for k in depth_offsets})
-        rows += measure(scene, depths, ("both",), threads, width, progress)
+        rows += measure(scene, depths, (METHOD,), threads, width, progress)
     return rows
 
 
@@ -133,49 +143,53 @@ def rises(rows: list[Row], culled: bool = False) -> bool:
     """Whether PSNR rises with depth, to 0.05 dB: the interpolation's error, so by default the grids
     without culling (a scene's cull_tolerance sets an error floor of its own, which refining does
     not lower: there PSNR stays level, up or down by rounding, see the report)."""
+    rows = [r for r in rows if r.grid == "uniform"]
     psnr = [r.psnr if culled else r.psnr_without_culling for r in sorted(rows, key=lambda r: r.depth)]
     return all(b >= a - 0.05 for a, b in zip(psnr, psnr[1:]))
 
 
 def _verdict(rows: list[Row]) -> str:
     uncull, culled = rises(rows), rises(rows, culled=True)
-    text = f"PSNR without culling {'rises' if uncull else '**falls**'} with depth"
+    text = f"uniform PSNR without culling {'rises' if uncull else '**falls**'} with depth"
     if uncull and not culled:
         text += (f"; with the scene's culling it stops at the culling floor "
-                 f"({max(r.psnr for r in rows):.2f} dB at most)")
-    return text
+                 f"({max(r.psnr for r in rows if r.grid == 'uniform'):.2f} dB at most)")
+    negative = {kind: sum(r.negative_pixels for r in rows if r.grid == kind) for kind in ("uniform", "adaptive")}
+    return text + f"; negative pixels: {negative['uniform']} uniform, {negative['adaptive']} adaptive"
+
+
+_HEAD = ("| depth | grid | vertices | PSNR (dB) | PSNR, no culling | negative pixels | brightest / reference | "
+         "limited |")
+
+
+def _cells(r: Row) -> str:
+    return (f"| {r.depth} | {r.grid} | {r.vertices} | {r.psnr:.2f} | {r.psnr_without_culling:.2f} | "
+            f"{r.negative_pixels} | {r.brightest_over_reference:.2f} | {r.limited_vertices} |")
 
 
 def report(study: list[Row], packaged: list[Row], source: str) -> str:
     scene = study[0].scene if study else ""
     lines = ["# What keeps a lighting grid bounded near small lights", "",
-             f"Generated by `shh stability` (derive/scene/stability.py) on `{scene}` ({source}): uniform grids at "
-             "every depth, the scene's interpolation, one rule at a time. PSNR against the exact per-pixel reference "
-             "(display values, peak 1), with the scene's light culling and without it (the culling's own error is a "
-             "floor that refining does not lower); *negative*: shaded pixels where the grid's radiance is below 0 "
-             "in a channel whose reference is positive beyond the reference's own SH ringing; *brightest*: the "
-             "grid's brightest pixel over the reference's; *limited*: vertices the slope limiter scaled; *near*: "
-             "vertices closer than 1.25 radii to a light / closer to a light than any receiver (its clearance).", ""]
-    head = ("| depth | vertices | PSNR (dB) | PSNR, no culling | negative pixels | brightest / reference | limited |")
+             f"Generated by `shh stability` (derive/scene/stability.py) on `{scene}` ({source}): at every depth a "
+             "uniform grid and an adaptive grid of as many vertices, the scene's interpolation, one rule at a time. "
+             "PSNR against the exact per-pixel reference (display values, peak 1), with the scene's light culling "
+             "and without it (the culling's own error is a floor that refining does not lower); *negative*: shaded "
+             "pixels where the grid's radiance is below 0 in a channel whose reference is positive beyond the "
+             "reference's own SH ringing; *brightest*: the grid's brightest pixel over the reference's; *limited*: "
+             "vertices the slope limiter scaled; *near*: vertices closer than 1.25 radii to a light / closer to a "
+             "light than any receiver (its clearance).", ""]
     for variant in dict.fromkeys(r.variant for r in study):
         rows = [r for r in study if r.variant == variant]
-        lines += [f"## {VARIANTS[variant]['title']}", "", head + " near: 1.25 r / clearance |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for r in rows:
-            lines.append(f"| {r.depth} | {r.vertices} | {r.psnr:.2f} | {r.psnr_without_culling:.2f} | "
-                         f"{r.negative_pixels} | {r.brightest_over_reference:.2f} | {r.limited_vertices} | "
-                         f"{r.vertices_within_1_25_r} / {r.vertices_within_clearance} |")
-        lines += ["", f"{_verdict(rows)}; {sum(r.negative_pixels for r in rows)} negative pixels over the depths.", ""]
+        lines += [f"## {VARIANTS[variant]['title']}", "", _HEAD + " near: 1.25 r / clearance |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        lines += [_cells(r) + f" {r.vertices_within_1_25_r} / {r.vertices_within_clearance} |" for r in rows]
+        lines += ["", _verdict(rows) + ".", ""]
     lines += ["## Every packaged scene, with the method (an image 256 pixels wide)", "",
-              "| scene | scheme | " + head[2:], "|---|---|---|---|---|---|---|---|---|"]
-    for r in packaged:
-        lines.append(f"| {r.scene} | {r.scheme} | {r.depth} | {r.vertices} | {r.psnr:.2f} | "
-                     f"{r.psnr_without_culling:.2f} | {r.negative_pixels} | {r.brightest_over_reference:.2f} | "
-                     f"{r.limited_vertices} |")
+              "| scene | " + _HEAD[2:], "|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r.scene} " + _cells(r) for r in packaged]
     lines.append("")
     for name in dict.fromkeys(r.scene for r in packaged):
-        rows = [r for r in packaged if r.scene == name]
-        lines.append(f"- `{name}`: {_verdict(rows)}; {sum(r.negative_pixels for r in rows)} negative pixels.")
+        lines.append(f"- `{name}`: {_verdict([r for r in packaged if r.scene == name])}.")
     return "\n".join(lines) + "\n"
 
 

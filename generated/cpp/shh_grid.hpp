@@ -141,6 +141,7 @@ struct Settings {
     T cull_tolerance = T(0);
     T shell_floor = T(1.25);                  // the smallest guard shell, in light radii
     bool slope_limiter = true;                // false: keep every vertex's derivative data (to measure what it does)
+    bool shell_support = true;                // false: shells of min(clearance, floor r) only (to measure what it does)
     int threads = 1;                          // 0: every core
 };
 
@@ -706,15 +707,8 @@ class Builder {
 
     std::size_t new_vertex_count(const Leaves& cells) const { return new_keys(cells).size(); }
 
-    // The diagonal of the largest cell that has lattice point q as a corner (grid.py _support).
-    T support(const std::int64_t* q) const {
-        int zeros = s_.max_depth;
-        for (int a = 0; a < 3; ++a) {
-            int z = 0;
-            while (z < s_.max_depth && ((q[a] >> z) & 1) == 0) ++z;
-            zeros = std::min(zeros, z);
-        }
-        const int level = s_.max_depth - zeros;
+    // The diagonal of a cell at `level` (a vertex's support: grid.py ensure_vertices).
+    T support(int level) const {
         const T scale = std::pow(T(2), T(level));
         T sum = 0;
         for (int a = 0; a < 3; ++a) sum += (base_[a] / scale) * (base_[a] / scale);
@@ -763,7 +757,10 @@ class Builder {
             }
             evaluated += on, skipped += n * m - on;
             Rows rows{&data_, first + begin, scale_, metric_.per_axis, scheme_.stores_twists, factor_width_};
-            const Shells<T> shells{lights_.clearance, support_of.data(), s_.shell_floor};
+            // the shells: R = min(clearance, floor r), or with shell_support max(floor r, support)
+            const std::vector<T> no_support(s_.shell_support ? 0 : n, T(0));
+            const Shells<T> shells{lights_.clearance, s_.shell_support ? support_of.data() : no_support.data(),
+                                   s_.shell_floor};
             light_sum_rows<L, T, level, form>(&positions_[3 * (first + begin)], n, lights_.centers, lights_.radii,
                                               lights_.radiance, m, active.data(), rows, nullptr, &shells);
         });
@@ -775,6 +772,18 @@ class Builder {
         const std::vector<Key> keys = new_keys(cells);
         const std::size_t first = n_vertices(), count = keys.size();
         if (count) {
+            // each new vertex's support: the diagonal of the coarsest of these cells it is a corner
+            // of (no leaf that ever uses it is coarser: cells only split)
+            std::unordered_map<Key, int> coarsest;
+            for (std::size_t c = 0; c < cells.size(); ++c)
+                for (int k = 0; k < 8; ++k) {
+                    std::int64_t q[3];
+                    lattice_corner(cells.level[c], &cells.ijk[3 * c], k, q);
+                    const Key key = key_of(q);
+                    if (index_.count(key)) continue;
+                    const auto at = coarsest.emplace(key, cells.level[c]).first;
+                    at->second = std::min(at->second, int(cells.level[c]));
+                }
             const T scale = std::pow(T(2), T(s_.max_depth));
             for (std::size_t k = 0; k < count; ++k) {
                 const std::int64_t q[3] = {std::int64_t(keys[k] >> (2 * key_bits)),
@@ -783,7 +792,7 @@ class Builder {
                 index_.emplace(keys[k], std::int32_t(first + k));
                 keys_.push_back(keys[k]);
                 for (int a = 0; a < 3; ++a) positions_.push_back(s_.lo[a] + T(q[a]) * (base_[a] / scale));
-                supports_.push_back(support(q));
+                supports_.push_back(support(coarsest.at(keys[k])));
             }
             const std::size_t total = first + count;
             data_.values.resize(total * 3 * B, T(0));
@@ -920,18 +929,27 @@ class Builder {
                 const T* value = &g.values[(v * 3 + c) * B];
                 T* gradient = &g.gradients[(v * 3 + c) * B * 3];
                 // the value's and the three derivatives' shaded sizes in one pass over the rows
-                T size = 0, axis_size[3] = {0, 0, 0};
+                const T* twist = g.twists.empty() ? nullptr : &g.twists[(v * 3 + c) * B * 3];
+                T size = 0, axis_size[3] = {0, 0, 0}, twist_size[3] = {0, 0, 0};
                 for (int l = 0; l < L; ++l) {
-                    T s0 = 0, s1[3] = {0, 0, 0};
+                    T s0 = 0, s1[3] = {0, 0, 0}, s2[3] = {0, 0, 0};
                     for (int i = l * l; i < (l + 1) * (l + 1); ++i) {
                         s0 += value[i] * value[i];
                         for (int a = 0; a < 3; ++a) s1[a] += gradient[3 * i + a] * gradient[3 * i + a];
+                        if (twist)
+                            for (int a = 0; a < 3; ++a) s2[a] += twist[3 * i + a] * twist[3 * i + a];
                     }
                     size += sc[l] * std::sqrt(s0);
                     for (int a = 0; a < 3; ++a) axis_size[a] += sc[l] * std::sqrt(s1[a]);
+                    if (twist)
+                        for (int a = 0; a < 3; ++a) twist_size[a] += sc[l] * std::sqrt(s2[a]);
                 }
+                // the derivative data's reach across the leaf: h_a G_a, and for stored twists
+                // [f_yz, f_xz, f_xy] h_b h_c T_bc
+                const T h[3] = {base_[0] / scale, base_[1] / scale, base_[2] / scale};
                 T reach = 0;
-                for (int a = 0; a < 3; ++a) reach += (base_[a] / scale) * axis_size[a];
+                for (int a = 0; a < 3; ++a) reach += h[a] * axis_size[a];
+                if (twist) reach += h[1] * h[2] * twist_size[0] + h[0] * h[2] * twist_size[1] + h[0] * h[1] * twist_size[2];
                 if (!(reach > 0)) continue;
                 const T theta = std::min(T(1), T(scheme_.slope_bound) * size / reach);
                 if (theta < T(1)) {

@@ -82,6 +82,7 @@ shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
     s.cull_peaks = in->cull_peaks, s.cull_tolerance = in->cull_tolerance, s.shell_floor = in->shell_floor;
     s.threads = in->threads;
     s.slope_limiter = in->slope_limiter != 0;
+    s.shell_support = in->shell_support != 0;
     return s;
 }
 
