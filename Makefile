@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order stability scenes bench clean
+.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order stability scenes paper-table bench clean
 
 # Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
@@ -30,7 +30,7 @@ $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard gene
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate opcount audit interpolation-order stability scenes bench
+reproduce: generate opcount audit interpolation-order stability scenes paper-table bench
 
 # `shh generate` replaces generated/ as a whole, atomically (nothing stale survives)
 generate: $(STAMP)
@@ -60,6 +60,13 @@ scenes: $(STAMP)
 	rm -rf paper_checks/scenes
 	$(BIN)/shh scene $(SCENES) --compare --sweep=-3,-2,-1,1 --metrics --images paper_checks/scenes --image-link scenes \
 		--out paper_checks/scenes.md --json paper_checks/scenes.json
+
+## the paper's results table on the two paper-class scenes (paper_object, paper_room): adaptive, dense and
+## occupancy grids at finest levels 3-6, side by side with the paper's figures, with images and the PSNR-Tg plot
+paper-table: $(STAMP)
+	rm -rf paper_checks/paper_table
+	$(BIN)/shh paper-table paper_object paper_room --quiet --images paper_checks/paper_table \
+		--out paper_checks/paper_table.md --json paper_checks/paper_table.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 30 minutes, half of it compiling)
 bench: $(STAMP) $(DEBIAN_STAMP)

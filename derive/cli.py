@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 
@@ -199,6 +200,9 @@ def cmd_scene(args) -> int:
         raise SystemExit("shh: error: --sweep needs --compare (it repeats the equal-time comparison)")
     if args.metrics and not args.compare:
         raise SystemExit("shh: error: --metrics needs --compare (it compares the metrics at the uniform grid's vertex count)")
+    if args.uniform_cells is not None:
+        scenes = [dataclasses.replace(s, grid=dataclasses.replace(s.grid, uniform_cells=args.uniform_cells))
+                  for s in scenes]
     names = [s.name for s in scenes]
     if len(set(names)) != len(names):
         raise SystemExit(f"shh: error: scene names repeat ({', '.join(names)}); their images would overwrite each other")
@@ -259,6 +263,55 @@ def cmd_stability(args) -> int:
     write_output(stability.report(study, packaged, args.scene), args.out)
     if args.json is not None:
         write_output(stability.to_json(study, packaged), args.json)
+    return 0
+
+
+# the paper's scene class each packaged paper-class scene stands beside (derive.scene.paper_table.PAPER)
+PAPER_CLASSES = {"paper_object": "object", "paper_room": "room"}
+
+
+def _paper_scene(text: str) -> tuple:
+    """SCENE or SCENE=CLASS (CLASS: object or room) -> (scene spec, class)."""
+    spec, _, kind = text.partition("=")
+    kind = kind or PAPER_CLASSES.get(spec, "object")
+    if kind not in ("object", "room"):
+        raise argparse.ArgumentTypeError(f"the paper's scene class must be object or room, got {kind!r} in {text!r}")
+    return spec, kind
+
+
+def levels_list(text: str) -> tuple:
+    try:
+        levels = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--levels must be comma-separated integers, e.g. 3,4,5,6, got {text!r}") from None
+    if not levels or any(not 0 <= n <= 10 for n in levels) or len(set(levels)) != len(levels):
+        raise argparse.ArgumentTypeError(f"--levels must be distinct integers in 0..10, got {text!r}")
+    return tuple(sorted(levels))
+
+
+def cmd_paper_table(args) -> int:
+    from .scene import paper_table
+    from .scene.schema import SceneError, load_scene
+
+    try:
+        scenes = [(load_scene(spec), kind) for spec, kind in args.scenes]
+    except SceneError as exc:
+        raise SystemExit(f"shh: error: {exc}") from None
+    for path in (args.out, args.json):
+        if path is not None:
+            check_writable(path)
+    say = (lambda text: None) if args.quiet else (lambda text: print(f"shh paper-table: {text}", file=sys.stderr,
+                                                                       flush=True))
+    tables = []
+    for scene, kind in scenes:
+        images = None if args.images == "" else os.path.join(args.images, scene.name)
+        try:
+            tables.append(paper_table.measure(scene, kind, args.levels, args.threads, args.repeats, images, say))
+        except ValueError as exc:
+            raise SystemExit(f"shh: error: {exc}") from None
+    write_output(paper_table.report(tables), args.out)
+    if args.json is not None:
+        write_output(paper_table.to_json(tables), args.json)
     return 0
 
 
@@ -357,6 +410,9 @@ def build_parser() -> argparse.ArgumentParser:
     scene.add_argument("--sweep", type=depth_offsets, default=None, metavar="OFFSETS",
                        help="with --compare, also compare at these offsets from each scene's grid.uniform_depth, "
                             "e.g. -1,1 (depths outside 0..grid.max_depth are left out)")
+    scene.add_argument("--uniform-cells", choices=("occupied", "all"), default=None,
+                       help="the uniform grid's cells, overriding each scene's grid.uniform_cells: occupied (an "
+                            "occupancy grid) or all (every cell of the box, the paper's dense grid)")
     scene.add_argument("--metrics", action="store_true",
                        help="with --compare, also build an adaptive grid by every error metric (grid.metric) at the "
                             "uniform grid's vertex count and report which places vertices better")
@@ -392,6 +448,28 @@ def build_parser() -> argparse.ArgumentParser:
     stab.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")
     stab.add_argument("--quiet", action="store_true", help="no progress lines")
     stab.set_defaults(func=cmd_stability)
+
+    table = sub.add_parser(
+        "paper-table", help="the paper's results table on paper-class scenes, side by side with the paper's",
+        description="Per scene: the adaptive grid and dense and occupancy uniform grids at finest levels --levels, "
+                    "with points, build times, render time and PSNR, the equal-time gains against both baselines, "
+                    "the paper's figures beside them, and the images and PSNR-against-Tg plot "
+                    "(derive/scene/paper_table.py).")
+    table.add_argument("scenes", nargs="*", type=_paper_scene, default=[("paper_object", "object"), ("paper_room", "room")],
+                       metavar="SCENE[=CLASS]",
+                       help="scene files or packaged names, each with the paper's scene class it stands beside "
+                            "(object: the dragon, room: the living room; default paper_object paper_room)")
+    table.add_argument("--levels", type=levels_list, default=(3, 4, 5, 6), help="uniform finest levels (default 3,4,5,6)")
+    table.add_argument("--threads", type=non_negative_int("--threads"), default=0, metavar="N",
+                       help="threads of the builds, the reference and the lookup (default 0: all cores)")
+    table.add_argument("--repeats", type=positive_int("--repeats"), default=3,
+                       help="median of N builds where a build takes under 2 s (default 3)")
+    table.add_argument("--out", metavar="PATH", default=None, help="write the Markdown report to PATH")
+    table.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")
+    table.add_argument("--images", metavar="DIR", default="shh-paper-table",
+                       help="write each scene's images to DIR/<scene name> ('' for none)")
+    table.add_argument("--quiet", action="store_true", help="no progress lines")
+    table.set_defaults(func=cmd_paper_table)
 
     order = sub.add_parser(
         "interpolation-order", help="measure the order of accuracy of the grid interpolation schemes",

@@ -246,7 +246,12 @@ def _lattice(lo0, hi0, root, depth):
     return lo0 + ijk * h, lo0 + ijk * h + h
 
 
-@pytest.mark.parametrize("name", packaged_scenes())
+# the paper-class scenes' 0.5-1M triangles take the NumPy walks below minutes; the C++ builder's
+# cells are proved against the same NumPy tests on small scenes (tests/test_grid_builder.py)
+LARGE_SCENES = {"paper_object", "paper_room"}
+
+
+@pytest.mark.parametrize("name", [n for n in packaged_scenes() if n not in LARGE_SCENES])
 def test_the_grid_keeps_the_cells_it_kept_before_occupancies_on_the_packaged_scenes(name):
     scene = load_scene(name)
     domain = GridDomain(np.array(scene.grid.min), np.array(scene.grid.max), tuple(scene.grid.root), 4)

@@ -36,7 +36,7 @@ class NativeGridBuilder:
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights, bands: int,
                  band_weights: np.ndarray, occupancy, cull: Optional[tuple], progress=None,
                  scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC, threads: int = 1,
-                 slope_limiter: bool = True, shell_support: bool = True):
+                 slope_limiter: bool = True, shell_support: bool = True, dense: bool = False):
         if not available():
             raise RuntimeError("shh scene builds its grids with the compiled builder, and the extension shh_native "
                                f"is not built ({shh_kernels.native.IMPORT_ERROR}); reinstall with a C++17 compiler")
@@ -49,6 +49,7 @@ class NativeGridBuilder:
         self.occupancy, self.cull, self.progress, self.threads = occupancy, cull, progress, threads
         self.slope_limiter = slope_limiter     # False only to measure what the limiter does (stability report)
         self.shell_support = shell_support     # False only to measure what the shells' support does (same)
+        self.dense = dense                     # uniform grids of every cell of the box (grid.uniform_cells = "all")
         self.finish_seconds_per_vertex = 0.0
         self.builder = "cpp"
 
@@ -57,7 +58,7 @@ class NativeGridBuilder:
         return strategies.hessian_form(self.metric, self.scheme)
 
     def _call(self, uniform_depth: int, tolerance: float = 0.0, max_vertices: int = 0,
-              time_budget: Optional[float] = None):
+              time_budget: Optional[float] = None, dense: bool = False):
         c = lambda a, dtype=np.float64: np.ascontiguousarray(a, dtype)
         peaks, cull_tolerance = (None, 0.0) if self.cull is None else (c(self.cull[0]), float(self.cull[1]))
         return shh_kernels.native.grid_builder(
@@ -71,7 +72,7 @@ class NativeGridBuilder:
             time_budget=-1.0 if time_budget is None else float(time_budget),
             finish_seconds_per_vertex=float(self.finish_seconds_per_vertex), cull_peaks=peaks,
             cull_tolerance=cull_tolerance, shell_floor=lighting.GUARD_SHELL, slope_limiter=bool(self.slope_limiter),
-            shell_support=bool(self.shell_support))
+            shell_support=bool(self.shell_support), dense=bool(dense))
 
     def _grid(self, out: dict) -> Grid:
         level = out["leaf_level"].astype(np.int64)
@@ -103,10 +104,14 @@ class NativeGridBuilder:
         """The kernel calls of the build, for the planner's accounting: its lit pairs, one call."""
         self.kernels.count_call(level.kernel, self.bands, grid.stats.evaluated_pairs)
 
-    def uniform(self, depth: int) -> Grid:
+    def uniform(self, depth: int, dense: Optional[bool] = None) -> Grid:
+        """The uniform grid at ``depth``: the cells that meet a receiver (an occupancy grid), or with
+        ``dense`` every cell of the box (the paper's dense grid: (2^depth root + 1) vertices per axis);
+        by default as the builder was made."""
+        dense = self.dense if dense is None else dense
         if not 0 <= depth <= self.domain.max_depth:
             raise ValueError(f"uniform depth must be in 0..{self.domain.max_depth}, got {depth}")
-        build, _ = self._call(depth)
+        build, _ = self._call(depth, dense=dense)
         return self._grid(build())
 
     def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:

@@ -80,7 +80,8 @@ def _scene_markdown(r: SceneResult, image_root: Optional[str]) -> list:
                 f"SH reference, so this is the floor under their error against the physical image.", ""]
     grids = r.grids()
     if grids:
-        out += _GRID_HEADER + [_grid_row(name, g) for name, g in grids] + [""]
+        label = lambda name: "uniform_dense" if name == "uniform" and r.uniform_cells == "all" else name
+        out += _GRID_HEADER + [_grid_row(label(name), g) for name, g in grids] + [""]
     if r.claim is not None:
         u, a, c = r.uniform, r.adaptive, r.claim
         verdict = "**holds**" if c.holds else "**does not hold**"

@@ -302,6 +302,7 @@ class SceneResult:
     truncation: Optional[TruncationError] = None  # with an image
     metrics: tuple = ()                           # MetricPoint per error metric, with --metrics
     render_time: Optional[RenderTime] = None      # Tr, with --compare and an image
+    uniform_cells: str = "occupied"               # the uniform grid's cells: occupied, or all (dense)
 
     @property
     def visible(self) -> Optional[Visible]:
@@ -323,6 +324,8 @@ class SceneResult:
         if self.adaptive is not None:
             out["adaptive_time_budget"] = self.adaptive_time_budget
         out.update((name, grid.to_dict()) for name, grid in self.grids())
+        if self.uniform is not None:
+            out["uniform_cells"] = self.uniform_cells
         if self.claim is not None:
             out["claim"] = self.claim.to_dict()
         if self.sweep:

@@ -124,6 +124,9 @@ class GridSettings:
     cull_tolerance: float
     interpolation: str = "taylor_blend"
     metric: str = "diagonal"
+    # the uniform grid's cells: "occupied" (those that meet a receiver: an occupancy grid) or
+    # "all" (every cell of the box: the paper's dense grid)
+    uniform_cells: str = "occupied"
 
 
 @dataclass(frozen=True)
@@ -443,7 +446,8 @@ def _radiance(table: _Table, key: str) -> Vec3:
 CAMERA_KEYS: Final = ("position", "target", "up", "fov", "width", "height", "exposure")
 SH_KEYS: Final = ("bands", "band_tolerance")
 GRID_KEYS: Final = ("min", "max", "root", "mode", "uniform_depth", "max_depth",
-                    "tolerance", "max_vertices", "cull_tolerance", "interpolation", "metric")
+                    "tolerance", "max_vertices", "cull_tolerance", "interpolation", "metric", "uniform_cells")
+UNIFORM_CELLS: Final = ("occupied", "all")
 OUTPUT_KEYS: Final = ("image", "grid_stats", "irradiance")
 IRRADIANCE_KEYS: Final = ("position", "normal")
 LIGHT_KEYS: Final = ("center", "radius", "radiance")
@@ -517,6 +521,7 @@ def _read_grid(top: _Table) -> GridSettings:
         cull_tolerance=_number(t, "cull_tolerance", NON_NEGATIVE, 1e-3),
         interpolation=_choice(t, "interpolation", tuple(strategies.SCHEMES), strategies.DEFAULT_SCHEME),
         metric=_choice(t, "metric", METRICS, strategies.DEFAULT_METRIC),
+        uniform_cells=_choice(t, "uniform_cells", UNIFORM_CELLS, "occupied"),
     )
 
 

@@ -79,10 +79,14 @@ def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], thre
     """The scene's grid builder: the C++ one (derive.scene.native_grid), or with ``oracle`` its
     NumPy form (derive.scene.grid.GridBuilder, for tests at small sizes)."""
     domain, lights, occupied = grid_inputs(scene, plan)
+    dense = scene.grid.uniform_cells == "all"
+    if oracle and dense:
+        raise ValueError("the NumPy oracle builds occupancy grids only (grid.uniform_cells = \"occupied\")")
     kind = GridBuilder if oracle else native_grid.NativeGridBuilder
     return kind(domain, kernels, lights, plan.bands, plan.band_weights, occupied, plan.cull,
                 progress=None if progress is None else progress.advance,
-                scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads)
+                scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads,
+                **({"dense": True} if dense else {}))
 
 
 def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 1,
@@ -247,7 +251,8 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         adaptive_time_budget=budget, uniform=grids.get("uniform"), adaptive=grids.get("adaptive"),
         adaptive_equal_vertices=grids.get("adaptive_equal_vertices"), claim=claim,
         sweep=tuple(sweep_points or ()), irradiance=irradiance, images=files, threads=threads,
-        vertex_cost=cost, truncation=truncation, metrics=metric_points, render_time=tr)
+        vertex_cost=cost, truncation=truncation, metrics=metric_points, render_time=tr,
+        uniform_cells=scene.grid.uniform_cells)
 
 
 def metric_comparison(scene, plan: Plan, kernels, image: _Image, vertices: int, bars: BuildProgress,

@@ -83,6 +83,7 @@ shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
     s.threads = in->threads;
     s.slope_limiter = in->slope_limiter != 0;
     s.shell_support = in->shell_support != 0;
+    s.dense = in->dense != 0;
     return s;
 }
 

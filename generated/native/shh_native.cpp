@@ -358,7 +358,7 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
                                    int uniform_depth, int threads, py::array band_weights, double tolerance,
                                    std::size_t max_vertices, double time_budget, double finish_seconds_per_vertex,
                                    py::object cull_peaks, double cull_tolerance, double shell_floor,
-                                   bool slope_limiter, bool shell_support) {
+                                   bool slope_limiter, bool shell_support, bool dense) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
     const std::size_t m = std::size_t(centers.shape(0));
@@ -390,6 +390,7 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
     in.cull_tolerance = cull_tolerance, in.shell_floor = shell_floor;
     in.slope_limiter = slope_limiter ? 1 : 0;
     in.shell_support = shell_support ? 1 : 0;
+    in.dense = dense ? 1 : 0;
     return in;
 }
 
@@ -547,11 +548,11 @@ PYBIND11_MODULE(shh_native, module) {
                                  int max_depth, int metric, int scheme, int uniform_depth, int threads,
                                  py::array band_weights, double tolerance, std::size_t max_vertices, double time_budget,
                                  double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
-                                 double shell_floor, bool slope_limiter, bool shell_support) {
+                                 double shell_floor, bool slope_limiter, bool shell_support, bool dense) {
         GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
                                   metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
                                   time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor,
-                                  slope_limiter, shell_support),
+                                  slope_limiter, shell_support, dense),
                       py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks)};
         return call;
     }, py::arg("bands"), py::arg("centers"), py::arg("radii"), py::arg("radiance"), py::arg("clearance"),
@@ -559,7 +560,7 @@ PYBIND11_MODULE(shh_native, module) {
        py::arg("metric"), py::arg("scheme"), py::arg("uniform_depth"), py::arg("threads"), py::arg("band_weights"),
        py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
        py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"),
-       py::arg("shell_support") = true);
+       py::arg("shell_support") = true, py::arg("dense") = false);
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
                "Builds a lighting grid (shh::grid); use derive.scene.native_grid.");
     module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),

@@ -59,7 +59,7 @@ struct shh_native_grid_inputs {
     double time_budget, finish_seconds_per_vertex;
     const double* cull_peaks;
     double cull_tolerance, shell_floor;
-    int slope_limiter, shell_support;
+    int slope_limiter, shell_support, dense;
 };
 
 // A built grid: views of the builder's arrays (null where absent), kept by `owner` until released.

@@ -55,6 +55,7 @@ struct Settings {
     T shell_floor = T(1.25);                  // the smallest guard shell, in light radii
     bool slope_limiter = true;                // false: keep every vertex's derivative data (to measure what it does)
     bool shell_support = true;                // false: shells of min(clearance, floor r) only (to measure what it does)
+    bool dense = false;                       // uniform: every cell of the box, occupied or not (the paper's dense grid)
     int threads = 1;                          // 0: every core
 };
 
@@ -451,7 +452,7 @@ class Builder {
                 throw BuildError("light " + std::to_string(j) + " touches a receiver: its clearance " +
                                  std::to_string(clear) + " must exceed its radius " + std::to_string(r));
         }
-        if (occupancy_.n_triangles == 0 && occupancy_.n_spheres == 0)
+        if (!s_.dense && occupancy_.n_triangles == 0 && occupancy_.n_spheres == 0)
             throw BuildError("empty occupancy: no receiver triangles or spheres, so no cell would be kept");
         for (std::size_t k = 0; k < 9 * occupancy_.n_triangles; ++k)
             if (!finite(occupancy_.triangles[k])) throw BuildError("occupancy: a triangle vertex is not finite");
@@ -494,6 +495,7 @@ class Builder {
     // `met` gets those the cell meets (its children need test no other).
     bool kept(int level, const std::int64_t* ijk, const std::vector<std::int32_t>* candidates,
               std::vector<std::int32_t>& met) const {
+        if (s_.dense) return true;  // a dense grid keeps every cell, and no cell tests its triangles
         T lo[3], hi[3], h[3];
         cell_box(level, ijk, lo, hi, h);
         const T slack = T(1e-9) * std::sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);

@@ -1,0 +1,352 @@
+"""The paper's results table, reproduced side by side: ``shh paper-table``.
+
+Iwasaki & Dobashi (2025) report, per scene, an adaptive grid and uniform grids of finest level
+N = 3..6 (2^N cells per side): the grid points (all / occupied), the build time Tg (a dense grid of
+every point of the box / an occupancy grid of the cells holding shading points), the render time
+Tr (1024x768 pixels from the grid) and PSNR against the per-pixel reference.  This module measures
+the same columns on a scene of ours:
+
+* uniform rows: the dense grid (grid.uniform_cells = "all", every cell of the box) and the
+  occupancy grid (the cells that meet a receiver) at each N; both hold the same vertices around
+  every shading point, so they give the same image (both PSNRs are kept in the JSON);
+* the adaptive row: the scene's adaptive grid (max_depth N = 6), given as its time budget the
+  dense grid's build time at the scene's uniform_depth (the paper's headline setup: its adaptive
+  grid and its dense 16^3 grid take the same 1.5 s);
+* the gains at equal time: the adaptive PSNR against the coarsest uniform grid whose build takes
+  at least as long as the adaptive build, per baseline (dense, occupancy): the rule the paper's
+  own comparisons follow (+23.8 dB against dense 16^3, +6.2 and +17.7 dB against occupied 32^3);
+  the JSON adds the grid just below and the PSNR interpolated in log time between the two;
+* the curve: adaptive grids given each occupancy grid's build time, for the PSNR-against-Tg plot.
+
+Build times are the median of ``repeats`` builds (one build where a build takes over
+``REPEAT_BELOW_SECONDS``); builds, reference and Tr use ``threads`` (0: every core).  The committed
+report is ``paper_checks/paper_table.md`` (and ``.json``, figures under ``paper_checks/paper_table/``),
+written by ``make paper-table`` (``make reproduce``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from . import lighting, lookup, packed, render, simulate
+from .planner import make_plan
+
+REPEAT_BELOW_SECONDS = 2.0
+TR_RUNS = 3
+
+# The paper's table (its public description: 16 coefficients, 1024x768, Apple M1 Max CPU): per
+# scene class, (N, points K all, points K occupied, Tg s dense, Tg s occupancy, Tr ms, PSNR dB);
+# the adaptive row has one point count and one Tg.
+PAPER = {
+    "object": {"title": "dragon, 937K triangles, 2,516 lights",
+               "adaptive": (6, 2.68, None, 1.532, None, 56.8, 59.0),
+               "uniform": [(3, 0.73, 0.40, 0.227, 0.128, 48.4, 21.0), (4, 4.91, 1.53, 1.532, 0.481, 48.6, 35.2),
+                           (5, 35.94, 4.79, 11.208, 1.542, 48.6, 52.8)]},
+    "room": {"title": "living room, 1.88M triangles",
+             "adaptive": (6, 5.76, None, 4.36, None, 87.5, 70.2),
+             "uniform": [(3, 0.73, 0.47, 0.23, 0.15, 76.8, 26.8), (4, 4.91, 2.17, 1.61, 0.77, 76.9, 31.3),
+                         (5, 35.94, 8.84, 13.05, 4.70, 77.5, 52.5), (6, 274.63, 38.39, 122.93, 30.36, 78.2, 70.9)]},
+}
+
+
+@dataclass
+class GridRow:
+    grid: str                         # "adaptive" or "uniform"
+    n: int                            # the finest level
+    points: int                       # the dense grid's vertices (uniform), or the adaptive grid's
+    points_occupied: Optional[int]    # the occupancy grid's vertices (uniform)
+    tg_dense: Optional[float]         # seconds
+    tg_occupancy: Optional[float]     # seconds (uniform); the adaptive grid's build time is tg_dense
+    tr_ms: float
+    psnr: float                       # the occupancy grid's image (uniform)
+    psnr_dense: Optional[float] = None
+    tg_runs: dict = field(default_factory=dict)
+    stopped_by: Optional[str] = None
+
+
+@dataclass
+class Gain:
+    baseline: str                     # "dense" or "occupancy"
+    n: Optional[int]                  # the uniform grid given at least the adaptive grid's time
+    tg: Optional[float]
+    psnr: Optional[float]
+    gain_db: Optional[float]
+    below_n: Optional[int]            # the finest uniform grid built in less time
+    interpolated_psnr: Optional[float]  # the uniform PSNR at the adaptive Tg, log-time interpolated
+    note: str = ""
+
+
+@dataclass
+class SceneTable:
+    scene: str
+    paper_class: str
+    triangles: int
+    lights: int
+    bands: int
+    image: list
+    shaded_pixels: int
+    threads: int
+    reference_seconds: float
+    adaptive_budget_seconds: float
+    rows: list
+    gains: list
+    curve: list                       # (budget s, Tg s, vertices, PSNR) of adaptive grids
+    images: dict
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _median_build(build, repeats: int):
+    """(the grid, its median build time, every build time): ``build()`` repeated while cheap."""
+    grid = build()
+    times = [grid.stats.build_seconds]
+    while len(times) < repeats and grid.stats.build_seconds < REPEAT_BELOW_SECONDS:
+        grid = build()
+        times.append(grid.stats.build_seconds)
+    return grid, float(np.median(times)), times
+
+
+class _Scene:
+    """A scene's reference image and what each grid's image is measured with."""
+
+    def __init__(self, scene, threads: int):
+        self.scene, self.threads = scene, threads
+        self.plan = make_plan(scene, compare=True)
+        self.kernels = lighting.KernelCalls()
+        self.shader = render.Shader(scene, self.plan, self.kernels)
+        self.hits = render.trace(scene)
+        start = time.perf_counter()
+        self.reference = simulate.reference_radiance(scene, self.plan, self.hits, self.kernels, self.shader, threads)
+        self.reference_seconds = time.perf_counter() - start
+        self.display = self._display(self.reference)
+        self.pixels = packed.pack_pixels(self.hits, scene, self.plan)
+        self.builder = simulate._builder(scene, self.plan, self.kernels, None, threads)
+
+    def _display(self, radiance):
+        return render.tone_map(render.assemble(self.hits, radiance, self.scene), self.scene.camera.exposure)
+
+    def image(self, grid):
+        """(PSNR, display image, Tr in ms: the best of TR_RUNS shadings of every pixel)."""
+        grid_buffers = packed.pack(grid)
+        best = math.inf
+        for _ in range(TR_RUNS):
+            rgb, _, seconds = lookup.native_shade(grid_buffers, self.pixels, self.threads)
+            best = min(best, seconds)
+        display = self._display(rgb)
+        return render.image_error(display, self.display, self.hits)["psnr"], display, 1e3 * best
+
+
+def _gain(baseline: str, rows: list, adaptive: GridRow) -> Gain:
+    """The adaptive grid against the coarsest uniform grid of ``baseline`` built in at least its time."""
+    key = "tg_dense" if baseline == "dense" else "tg_occupancy"
+    uniform = sorted((r for r in rows if r.grid == "uniform"), key=lambda r: r.n)
+    tg = adaptive.tg_dense
+    above = next((r for r in uniform if getattr(r, key) >= tg), None)
+    below = next((r for r in reversed(uniform) if getattr(r, key) < tg), None)
+    interpolated = None
+    if above is not None and below is not None:
+        t0, t1 = math.log(getattr(below, key)), math.log(getattr(above, key))
+        w = (math.log(tg) - t0) / (t1 - t0) if t1 > t0 else 1.0
+        interpolated = below.psnr + w * (above.psnr - below.psnr)
+    if above is None:
+        note = f"every {baseline} grid measured was built in less than the adaptive grid's {tg:.3g} s"
+        return Gain(baseline, None, None, None, None, below.n if below else None, None, note)
+    return Gain(baseline, above.n, getattr(above, key), above.psnr, adaptive.psnr - above.psnr,
+                below.n if below else None, interpolated)
+
+
+def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repeats: int = 3,
+            images: Optional[Path] = None, progress=None) -> SceneTable:
+    """The paper's table for ``scene``: uniform rows at ``levels`` (finest levels; the box's root
+    lattice refined that often), the adaptive row, the equal-time gains and the adaptive curve."""
+    say = progress or (lambda text: None)
+    if tuple(scene.grid.root) != (1, 1, 1):
+        raise ValueError(f"scene {scene.name!r}: the paper's table counts 2^N cells per side, so grid.root "
+                         f"must be [1, 1, 1], got {list(scene.grid.root)}")
+    if max(levels) > scene.grid.max_depth:
+        raise ValueError(f"scene {scene.name!r}: level {max(levels)} exceeds grid.max_depth {scene.grid.max_depth}")
+    s = _Scene(scene, threads)
+    say(f"{scene.name}: reference in {s.reference_seconds:.1f} s, {len(s.hits.shaded)} shaded pixels")
+    rows, pictures = [], {"reference": s.display}
+    for n in levels:
+        dense, tg_dense, dense_runs = _median_build(lambda: s.builder.uniform(n, dense=True), repeats)
+        occupied, tg_occupied, occupied_runs = _median_build(lambda: s.builder.uniform(n, dense=False), repeats)
+        psnr_dense, dense_picture, _ = s.image(dense)
+        psnr, picture, tr = s.image(occupied)
+        rows.append(GridRow("uniform", n, dense.stats.vertices, occupied.stats.vertices, tg_dense, tg_occupied, tr,
+                            psnr, psnr_dense, {"dense": dense_runs, "occupancy": occupied_runs}))
+        pictures[f"uniform_{n}"] = picture
+        say(f"{scene.name}: N = {n}: {dense.stats.vertices} / {occupied.stats.vertices} points, Tg {tg_dense:.3g} / "
+            f"{tg_occupied:.3g} s, Tr {tr:.1f} ms, PSNR {psnr:.2f} dB")
+    budget = next(r.tg_dense for r in rows if r.n == scene.grid.uniform_depth) \
+        if scene.grid.uniform_depth in levels else None
+    grid, tg, runs = _median_build(
+        lambda: s.builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget), repeats)
+    psnr, pictures["adaptive"], tr = s.image(grid)
+    adaptive = GridRow("adaptive", int(grid.leaf_level.max()) if len(grid.leaf_level) else 0, grid.stats.vertices,
+                       None, tg, None, tr, psnr, None, {"adaptive": runs}, grid.stats.stopped_by)
+    rows.insert(0, adaptive)
+    say(f"{scene.name}: adaptive: {grid.stats.vertices} points, Tg {tg:.3g} s, PSNR {psnr:.2f} dB")
+    gains = [_gain(b, rows, adaptive) for b in ("dense", "occupancy")]
+    curve = []
+    for r in rows[1:]:
+        g = s.builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, r.tg_occupancy)
+        curve.append((r.tg_occupancy, g.stats.build_seconds, g.stats.vertices, s.image(g)[0]))
+    files = {}
+    if images is not None:
+        files = write_figures(Path(images), scene, pictures, rows, gains, curve)
+    triangles = sum(len(rec.soup.faces) for rec in scene.receivers if hasattr(rec, "soup"))
+    return SceneTable(scene.name, paper_class, triangles, len(scene.lights), s.plan.bands,
+                      [scene.camera.width, scene.camera.height], int(len(s.hits.shaded)), threads,
+                      s.reference_seconds, budget, rows, gains, curve, files)
+
+
+def write_figures(folder: Path, scene, pictures: dict, rows: list, gains: list, curve: list) -> dict:
+    """The reference, the adaptive grid and the equal-time dense and occupancy grids with their error
+    images on one shared scale (``compare.png`` and one PNG each), and the PSNR-against-Tg plot."""
+    folder.mkdir(parents=True, exist_ok=True)
+    chosen = {g.baseline: g.n for g in gains}
+    tiles = [("reference", pictures["reference"]), ("adaptive", pictures["adaptive"])]
+    for baseline in ("occupancy", "dense"):
+        if chosen.get(baseline) is not None:
+            tiles.append((f"{baseline} {2 ** chosen[baseline]}^3 (equal time)", pictures[f"uniform_{chosen[baseline]}"]))
+    errors = [np.abs(img - pictures["reference"]).mean(axis=2) for _, img in tiles[1:]]
+    vmax = max((float(e.max()) for e in errors), default=0.0)
+    files = {"error_scale_max": vmax}
+    for (title, img), name in zip(tiles, ["reference", "adaptive", "occupancy", "dense"]):
+        render.write_png(folder / f"{name}.png", img)
+        files[name] = f"{name}.png"
+    for (title, _), err, name in zip(tiles[1:], errors, ["adaptive", "occupancy", "dense"]):
+        render.write_png(folder / f"{name}_error.png", render.heat_map(err, vmax))
+        files[f"{name}_error"] = f"{name}_error.png"
+    plt = render.pyplot()
+    fig, axes = plt.subplots(2, len(tiles), figsize=(4 * len(tiles), 6.4), dpi=100, squeeze=False)
+    for k, (title, img) in enumerate(tiles):
+        axes[0, k].imshow(np.clip(img, 0, 1), interpolation="nearest")
+        axes[0, k].set_title(title, fontsize=10)
+        if k:
+            axes[1, k].imshow(render.heat_map(errors[k - 1], vmax), interpolation="nearest")
+            axes[1, k].set_title(f"|{title.split(' (')[0]} - reference| (0..{vmax:.2g})", fontsize=9)
+        for ax in axes[:, k]:
+            ax.axis("off")
+    fig.suptitle(f"{scene.name}: {len(scene.lights)} lights", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(folder / "compare.png", metadata={"Software": None})
+    plt.close(fig)
+    files["compare"] = "compare.png"
+    fig, ax = plt.subplots(figsize=(5.6, 3.8), dpi=100)
+    uniform = [r for r in rows if r.grid == "uniform"]
+    ax.plot([r.tg_dense for r in uniform], [r.psnr_dense for r in uniform], "o-", label="dense uniform grid")
+    ax.plot([r.tg_occupancy for r in uniform], [r.psnr for r in uniform], "^-", label="occupancy uniform grid")
+    ax.plot([c[1] for c in curve], [c[3] for c in curve], "s-", label="adaptive grid")
+    for r in uniform:
+        ax.annotate(f"{2 ** r.n}^3", (r.tg_dense, r.psnr_dense), textcoords="offset points", xytext=(4, -10), fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlabel("grid construction time Tg (s)")
+    ax.set_ylabel("PSNR against the reference (dB)")
+    ax.set_title(f"{scene.name}: PSNR against build time", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(folder / "psnr_vs_tg.png", metadata={"Software": None})
+    plt.close(fig)
+    files["psnr_vs_tg"] = "psnr_vs_tg.png"
+    return files
+
+
+# --- the report ----------------------------------------------------------------------------
+
+COLUMNS = ("grid", "N", "points (K), all / occupied", "Tg, dense / occupancy", "Tr (ms)", "PSNR (dB)")
+
+
+def _k(points) -> str:
+    return "—" if points is None else f"{points / 1000:.2f}"
+
+
+def _t(seconds) -> str:
+    return "—" if seconds is None else (f"{seconds * 1e3:.0f} ms" if seconds < 10 else f"{seconds:.1f} s")
+
+
+def _paper_row(p) -> list:
+    n, all_k, occ_k, tg_d, tg_o, tr, psnr = p
+    points = f"{all_k:.2f}" + ("" if occ_k is None else f" / {occ_k:.2f}")
+    tg = _t(tg_d) + ("" if tg_o is None else f" / {_t(tg_o)}")
+    return [str(n), points, tg, f"{tr:.1f}", f"{psnr:.1f}"]
+
+
+def _paper_gain(paper: dict, baseline: str) -> Optional[tuple]:
+    """The paper's own gain by the same rule (the coarsest uniform grid built in at least the adaptive time)."""
+    tg = paper["adaptive"][3]
+    index = 3 if baseline == "dense" else 4
+    above = next((u for u in paper["uniform"] if u[index] >= tg), None)
+    return None if above is None else (above[0], paper["adaptive"][6] - above[6])
+
+
+def report(tables: list) -> str:
+    lines = ["# The paper's results table, side by side", "",
+             "Generated by `shh paper-table` (derive/scene/paper_table.py). Per scene: the adaptive grid (finest "
+             "level 6, given the dense 16^3 grid's build time as its budget, as in the paper) and uniform grids "
+             "of finest level N (2^N cells per side); *points*: the dense grid's (every vertex of the box) / the "
+             "occupancy grid's (cells that meet a receiver); *Tg*: their build times; *Tr*: shading 1024x768 "
+             "pixels from the grid (C++ lookup, best of 3); PSNR of the image against the per-pixel SH "
+             "reference (display values, peak 1; the dense and the occupancy grid give the same image). The "
+             "paper's figures (Iwasaki & Dobashi 2025, 16 coefficients, 1024x768, a 10-core Apple M1 Max) "
+             "stand in the adjacent columns.", ""]
+    for t in tables:
+        paper = PAPER[t.paper_class]
+        lines += [f"## `{t.scene}` beside the paper's {paper['title']}", "",
+                  f"{t.triangles:,} triangles, {t.lights:,} lights, L = {t.bands}, {t.image[0]}x{t.image[1]} "
+                  f"pixels ({t.shaded_pixels:,} shaded); {t.threads or 'all'} threads; the reference took "
+                  f"{t.reference_seconds:.1f} s; the adaptive budget is {_t(t.adaptive_budget_seconds)}.", "",
+                  "| grid | N | points (K) | Tg | Tr (ms) | PSNR (dB) | paper: N | points (K) | Tg | Tr (ms) | PSNR (dB) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        paper_uniform = {u[0]: u for u in paper["uniform"]}
+        for r in t.rows:
+            if r.grid == "adaptive":
+                ours = [f"adaptive ({r.stopped_by})", str(r.n), _k(r.points), _t(r.tg_dense), f"{r.tr_ms:.1f}",
+                        f"{r.psnr:.2f}"]
+                theirs = _paper_row(paper["adaptive"])
+            else:
+                ours = [f"{2 ** r.n}^3", str(r.n), f"{_k(r.points)} / {_k(r.points_occupied)}",
+                        f"{_t(r.tg_dense)} / {_t(r.tg_occupancy)}", f"{r.tr_ms:.1f}", f"{r.psnr:.2f}"]
+                theirs = _paper_row(paper_uniform[r.n]) if r.n in paper_uniform else ["—"] * 5
+            lines.append("| " + " | ".join(ours + theirs) + " |")
+        lines += ["", "| at equal time, against | uniform grid (built in at least the adaptive time) | its PSNR (dB) | "
+                  "gain (dB) | log-time interpolated gain (dB) | the paper's gain by the same rule |",
+                  "|---|---|---|---|---|---|"]
+        adaptive = t.rows[0]
+        for g in t.gains:
+            pg = _paper_gain(paper, g.baseline)
+            theirs = "—" if pg is None else f"{pg[1]:+.1f} ({2 ** pg[0]}^3)"
+            if g.n is None:
+                lines.append(f"| {g.baseline} | none: {g.note} | — | — | — | {theirs} |")
+                continue
+            interp = "—" if g.interpolated_psnr is None else f"{adaptive.psnr - g.interpolated_psnr:+.2f}"
+            lines.append(f"| {g.baseline} | {2 ** g.n}^3 in {_t(g.tg)} | {g.psnr:.2f} | {g.gain_db:+.2f} | {interp} | "
+                         f"{theirs} |")
+        if t.images:
+            lines += ["", f"![{t.scene}: reference, adaptive and equal-time grids, with errors]"
+                          f"(paper_table/{t.scene}/compare.png)",
+                      "", f"![{t.scene}: PSNR against build time](paper_table/{t.scene}/psnr_vs_tg.png)"]
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def to_json(tables: list) -> str:
+    clean = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v
+
+    def walk(v):
+        if isinstance(v, dict):
+            return {k: walk(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [walk(x) for x in v]
+        return clean(v)
+    return json.dumps({"paper": PAPER, "scenes": [walk(t.to_dict()) for t in tables]}, indent=2) + "\n"
