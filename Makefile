@@ -75,7 +75,7 @@ bench: $(STAMP) $(DEBIAN_STAMP)
 
 ## the test suite; exhaustive checks run at a smaller bound (SHH_EXHAUSTIVE_LMAX). Test files run
 ## in parallel, one worker per core (pytest-xdist; a file stays in one worker, so its fixtures are built once)
-PYTEST := $(BIN)/python -m pytest -q -n auto --dist loadfile
+PYTEST := $(BIN)/python -m pytest -q -n auto --dist loadfile --durations=25
 test: $(STAMP) $(DEBIAN_STAMP)
 	SHH_EXHAUSTIVE_LMAX=$${SHH_EXHAUSTIVE_LMAX:-6} $(PYTEST)
 

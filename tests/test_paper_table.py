@@ -126,6 +126,7 @@ def test_the_paper_table_command_writes_every_column(tmp_path):
         assert column in text, column
     for label in ("| 2^3 | 1 |", "| 4^3 | 2 |", "| 8^3 | 3 |", "| adaptive ("):
         assert label in text, label
+    assert "A light-vertex pair costs" in text and "At the 4^3 occupancy grid's vertex count" in text
     data = json.loads(js.read_text())
     table = data["scenes"][0]
     assert table["paper_class"] == "object" and table["triangles"] == 24 * 12 * 2
@@ -147,6 +148,7 @@ def test_the_paper_table_command_writes_every_column(tmp_path):
         if g["n"] is not None:
             assert g["gain_db"] == pytest.approx(adaptive[0]["psnr"] - g["psnr"])
     assert len(table["curve"]) == 3
+    assert table["equal_vertices"]["n"] == 2 and table["equal_vertices"]["psnr"] > 0
     for name in ("compare.png", "psnr_vs_tg.png", "reference.png", "adaptive.png", "adaptive_error.png"):
         assert (images / "small_paper_object" / name).stat().st_size > 0, name
 

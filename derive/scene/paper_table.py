@@ -13,8 +13,9 @@ the same columns on a scene of ours:
   dense grid's build time at the scene's uniform_depth (the paper's headline setup: its adaptive
   grid and its dense 16^3 grid take the same 1.5 s);
 * the gains at equal time: the adaptive PSNR against the coarsest uniform grid whose build takes
-  at least as long as the adaptive build, per baseline (dense, occupancy): the rule the paper's
-  own comparisons follow (+23.8 dB against dense 16^3, +6.2 and +17.7 dB against occupied 32^3);
+  at least as long as the adaptive build (to EQUAL_TIME_SLACK), per baseline (dense, occupancy):
+  the rule the paper's own comparisons follow (+23.8 dB against dense 16^3, +6.2 and +17.7 dB
+  against occupied 32^3);
   the JSON adds the grid just below and the PSNR interpolated in log time between the two;
 * the curve: adaptive grids given each occupancy grid's build time, for the PSNR-against-Tg plot.
 
@@ -40,6 +41,9 @@ from .planner import make_plan
 
 REPEAT_BELOW_SECONDS = 2.0
 TR_RUNS = 3
+# a uniform grid counts as built in the adaptive grid's time from (1 - EQUAL_TIME_SLACK) of it: an
+# adaptive build finishes the refinement pass its budget ends in (measured: up to 11% over)
+EQUAL_TIME_SLACK = 0.15
 
 # The paper's table (its public description: 16 coefficients, 1024x768, Apple M1 Max CPU): per
 # scene class, (N, points K all, points K occupied, Tg s dense, Tg s occupancy, Tr ms, PSNR dB);
@@ -69,6 +73,10 @@ class GridRow:
     psnr_dense: Optional[float] = None
     tg_runs: dict = field(default_factory=dict)
     stopped_by: Optional[str] = None
+    # where the (occupancy grid's, or the adaptive grid's) build time went, and its light-vertex pairs
+    lighting_seconds: Optional[float] = None
+    occupancy_seconds: Optional[float] = None
+    pairs: Optional[int] = None
 
 
 @dataclass
@@ -99,6 +107,9 @@ class SceneTable:
     gains: list
     curve: list                       # (budget s, Tg s, vertices, PSNR) of adaptive grids
     images: dict
+    # the adaptive grid at the occupancy grid's vertex count (level uniform_depth), no time limit:
+    # the estimate's placement apart from the cost of Hessian-level vertices
+    equal_vertices: Optional[dict] = None
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -149,8 +160,9 @@ def _gain(baseline: str, rows: list, adaptive: GridRow) -> Gain:
     key = "tg_dense" if baseline == "dense" else "tg_occupancy"
     uniform = sorted((r for r in rows if r.grid == "uniform"), key=lambda r: r.n)
     tg = adaptive.tg_dense
-    above = next((r for r in uniform if getattr(r, key) >= tg), None)
-    below = next((r for r in reversed(uniform) if getattr(r, key) < tg), None)
+    equal = (1 - EQUAL_TIME_SLACK) * tg
+    above = next((r for r in uniform if getattr(r, key) >= equal), None)
+    below = next((r for r in reversed(uniform) if getattr(r, key) < equal), None)
     interpolated = None
     if above is not None and below is not None:
         t0, t1 = math.log(getattr(below, key)), math.log(getattr(above, key))
@@ -182,7 +194,9 @@ def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repe
         psnr_dense, dense_picture, _ = s.image(dense)
         psnr, picture, tr = s.image(occupied)
         rows.append(GridRow("uniform", n, dense.stats.vertices, occupied.stats.vertices, tg_dense, tg_occupied, tr,
-                            psnr, psnr_dense, {"dense": dense_runs, "occupancy": occupied_runs}))
+                            psnr, psnr_dense, {"dense": dense_runs, "occupancy": occupied_runs}, None,
+                            occupied.stats.lighting_seconds, occupied.stats.occupancy_seconds,
+                            occupied.stats.evaluated_pairs))
         pictures[f"uniform_{n}"] = picture
         say(f"{scene.name}: N = {n}: {dense.stats.vertices} / {occupied.stats.vertices} points, Tg {tg_dense:.3g} / "
             f"{tg_occupied:.3g} s, Tr {tr:.1f} ms, PSNR {psnr:.2f} dB")
@@ -192,10 +206,18 @@ def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repe
         lambda: s.builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget), repeats)
     psnr, pictures["adaptive"], tr = s.image(grid)
     adaptive = GridRow("adaptive", int(grid.leaf_level.max()) if len(grid.leaf_level) else 0, grid.stats.vertices,
-                       None, tg, None, tr, psnr, None, {"adaptive": runs}, grid.stats.stopped_by)
+                       None, tg, None, tr, psnr, None, {"adaptive": runs}, grid.stats.stopped_by,
+                       grid.stats.lighting_seconds, grid.stats.occupancy_seconds, grid.stats.evaluated_pairs)
     rows.insert(0, adaptive)
     say(f"{scene.name}: adaptive: {grid.stats.vertices} points, Tg {tg:.3g} s, PSNR {psnr:.2f} dB")
     gains = [_gain(b, rows, adaptive) for b in ("dense", "occupancy")]
+    equal_vertices = None
+    if scene.grid.uniform_depth in levels:
+        at = next(r for r in rows[1:] if r.n == scene.grid.uniform_depth)
+        g = s.builder.adaptive(scene.grid.tolerance, at.points_occupied)
+        equal_vertices = {"n": at.n, "vertices": g.stats.vertices, "psnr": s.image(g)[0], "uniform_psnr": at.psnr,
+                          "tg": g.stats.build_seconds, "depths": {str(k): v for k, v in g.stats.depth_histogram.items()}}
+        say(f"{scene.name}: adaptive at {g.stats.vertices} vertices: {equal_vertices['psnr']:.2f} dB")
     curve = []
     for r in rows[1:]:
         g = s.builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, r.tg_occupancy)
@@ -206,7 +228,7 @@ def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repe
     triangles = sum(len(rec.soup.faces) for rec in scene.receivers if hasattr(rec, "soup"))
     return SceneTable(scene.name, paper_class, triangles, len(scene.lights), s.plan.bands,
                       [scene.camera.width, scene.camera.height], int(len(s.hits.shaded)), threads,
-                      s.reference_seconds, budget, rows, gains, curve, files)
+                      s.reference_seconds, budget, rows, gains, curve, files, equal_vertices)
 
 
 def write_figures(folder: Path, scene, pictures: dict, rows: list, gains: list, curve: list) -> dict:
@@ -286,7 +308,7 @@ def _paper_gain(paper: dict, baseline: str) -> Optional[tuple]:
     """The paper's own gain by the same rule (the coarsest uniform grid built in at least the adaptive time)."""
     tg = paper["adaptive"][3]
     index = 3 if baseline == "dense" else 4
-    above = next((u for u in paper["uniform"] if u[index] >= tg), None)
+    above = next((u for u in paper["uniform"] if u[index] >= (1 - EQUAL_TIME_SLACK) * tg), None)
     return None if above is None else (above[0], paper["adaptive"][6] - above[6])
 
 
@@ -319,7 +341,8 @@ def report(tables: list) -> str:
                         f"{_t(r.tg_dense)} / {_t(r.tg_occupancy)}", f"{r.tr_ms:.1f}", f"{r.psnr:.2f}"]
                 theirs = _paper_row(paper_uniform[r.n]) if r.n in paper_uniform else ["—"] * 5
             lines.append("| " + " | ".join(ours + theirs) + " |")
-        lines += ["", "| at equal time, against | uniform grid (built in at least the adaptive time) | its PSNR (dB) | "
+        lines += ["", f"| at equal time, against | uniform grid (built in at least {1 - EQUAL_TIME_SLACK:.2f}x the adaptive "
+                  "time) | its PSNR (dB) | "
                   "gain (dB) | log-time interpolated gain (dB) | the paper's gain by the same rule |",
                   "|---|---|---|---|---|---|"]
         adaptive = t.rows[0]
@@ -332,12 +355,40 @@ def report(tables: list) -> str:
             interp = "—" if g.interpolated_psnr is None else f"{adaptive.psnr - g.interpolated_psnr:+.2f}"
             lines.append(f"| {g.baseline} | {2 ** g.n}^3 in {_t(g.tg)} | {g.psnr:.2f} | {g.gain_db:+.2f} | {interp} | "
                          f"{theirs} |")
+        lines += ["", _why(t)]
         if t.images:
             lines += ["", f"![{t.scene}: reference, adaptive and equal-time grids, with errors]"
                           f"(paper_table/{t.scene}/compare.png)",
                       "", f"![{t.scene}: PSNR against build time](paper_table/{t.scene}/psnr_vs_tg.png)"]
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _why(t: SceneTable) -> str:
+    """The measured reasons beside the gains: where the build time went, what a Hessian-level pair
+    costs against a gradient-level one, and the estimate's placement at equal vertices."""
+    adaptive = t.rows[0]
+    parts = []
+    at = next((r for r in t.rows[1:] if t.equal_vertices and r.n == t.equal_vertices["n"]), None)
+    if at is not None and at.pairs and adaptive.pairs:
+        per_pair = (adaptive.lighting_seconds / adaptive.pairs) / (at.lighting_seconds / at.pairs)
+        parts.append(f"A light-vertex pair costs {per_pair:.2f}x at the Hessian level (adaptive) what it costs at "
+                     f"the gradient level (the {2 ** at.n}^3 occupancy grid), the paper's +44-77% being 1.44-1.77x.")
+        parts.append(f"Of the adaptive build's {_t(adaptive.tg_dense)}, {adaptive.lighting_seconds / adaptive.tg_dense:.0%} "
+                     f"went to lighting and {adaptive.occupancy_seconds / adaptive.tg_dense:.0%} to testing cells "
+                     f"against the {t.triangles:,} triangles; of the {2 ** at.n}^3 occupancy grid's "
+                     f"{_t(at.tg_occupancy)}, {at.lighting_seconds / at.tg_occupancy:.0%} and "
+                     f"{at.occupancy_seconds / at.tg_occupancy:.0%} (the paper's occupancy grid keeps the cells that hold "
+                     f"shading points, which a dense grid's cost does not pay either).")
+    if t.equal_vertices:
+        e = t.equal_vertices
+        depths = ", ".join(f"{k}: {v}" for k, v in e["depths"].items())
+        verdict = "better" if e["psnr"] > e["uniform_psnr"] else "worse"
+        parts.append(f"At the {2 ** e['n']}^3 occupancy grid's vertex count, with no time limit, the adaptive grid "
+                     f"reaches {e['psnr']:.2f} dB against {e['uniform_psnr']:.2f} dB ({e['psnr'] - e['uniform_psnr']:+.2f} "
+                     f"dB; leaves per level {depths}): the Hessian estimate places vertices {verdict} than the "
+                     f"uniform lattice here.")
+    return " ".join(parts)
 
 
 def to_json(tables: list) -> str:
