@@ -34,6 +34,7 @@ HESSIAN = textwrap.dedent("""
                       "include": shh_kernels.get_include(), "extension": shh_native.__file__,
                       "native_vs_numpy": float(max(np.abs(a - b).max() for a, b in zip((ylm, grad, hess), numpy_path))),
                       "sources": shh_kernels.native.source_dir(),
+                      "glsl": shh_kernels.get_glsl_dir(), "hlsl": shh_kernels.get_hlsl_dir(),
                       "scd": float(np.abs(shh_kernels.scd.sh(xyz[:1], 3) - shh_kernels.sh(xyz[:1], 3)).max())}))
 """)
 
@@ -75,7 +76,9 @@ def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
                  "shh_kernels/include/scd/shh_l16.hpp", "shh_kernels/include/shhConfig.cmake",
                  "derive/scene/scenes/default.toml", "derive/scene/scenes/schema.md",
                  "shh_kernels/native.py", "shh_kernels/native_sources/kernels_l16.cpp",
-                 "shh_kernels/native_sources/shh_native_abi.h"):
+                 "shh_kernels/native_sources/shh_native_abi.h", "shh_kernels/glsl/shh_l16.glsl",
+                 "shh_kernels/glsl/shh_grid_l04.glsl", "shh_kernels/hlsl/shh_l16.hlsl",
+                 "shh_kernels/hlsl/shh_grid_l04.hlsl"):
         assert path in names, path
     assert any(n.startswith("shh_native.") and n.endswith(".so") for n in names), "no compiled extension"
     for path in ():
@@ -119,6 +122,10 @@ def test_shh_kernels_from_the_wheel(fresh):
     assert got["trace_error"] < 1e-12 and got["scd"] < 1e-14
     venv = str(bin_.parent)
     assert got["native_vs_numpy"] < 1e-13   # the compiled extension was built by pip and runs
-    for key in ("kernels", "derive", "include", "extension", "sources"):  # the installed copies, not the checkout's
+    for key in ("kernels", "derive", "include", "extension", "sources", "glsl", "hlsl"):  # installed, not the checkout's
         assert got[key].startswith(venv) and not got[key].startswith(str(S.ROOT)), (key, got[key])
     assert pathlib.Path(got["include"], "shh.hpp").is_file()
+    # the shaders a GLSL or HLSL user includes, every band, with the grid lookups
+    for language in ("glsl", "hlsl"):
+        for name in ("shh_l01", "shh_l16", "shh_l16_double", "shh_grid_l16"):
+            assert pathlib.Path(got[language], f"{name}.{language}").is_file(), (language, name)

@@ -28,6 +28,8 @@ Bands generated here: 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16.
 
 C++ users: ``get_include()`` is the folder of the generated headers (shh.hpp, ...) and
 ``get_cmake_dir()`` the folder of their CMake package (find_package(shh CONFIG), target shh::shh).
+Shader users: ``get_glsl_dir()`` and ``get_hlsl_dir()`` are the folders of the generated GLSL and
+HLSL files (shh_l04.glsl, shh_grid_l04.hlsl, ...).
 """
 import importlib
 import math
@@ -55,6 +57,24 @@ def get_include() -> str:
 def get_cmake_dir() -> str:
     """The folder of shhConfig.cmake: pass it as shh_DIR (or on CMAKE_PREFIX_PATH) to find_package(shh)."""
     return get_include()
+
+
+def _shader_dir(language: str) -> str:
+    here = pathlib.Path(__file__).resolve().parent
+    for folder in (here / language, here.parents[1] / language):
+        if (folder / f"shh_l01.{language}").is_file():
+            return str(folder)
+    raise FileNotFoundError(f"no generated {language.upper()} files beside {here} (generate them with --backends {language})")
+
+
+def get_glsl_dir() -> str:
+    """The generated GLSL files: shh_kernels/glsl in an installed wheel; generated/glsl in a checkout."""
+    return _shader_dir("glsl")
+
+
+def get_hlsl_dir() -> str:
+    """The generated HLSL files: shh_kernels/hlsl in an installed wheel; generated/hlsl in a checkout."""
+    return _shader_dir("hlsl")
 
 
 class _Store:
