@@ -160,7 +160,8 @@ PYTHON = Backend(
                            context=_native_context),
                   FileRule("native/install_sources.txt", "native/install_sources.txt.jinja", when=_native_wanted,
                            context=_native_context),
-                  FileRule("python/shh_kernels/native.py", "python/native.py.jinja", context=_native_context)),
+                  FileRule("python/shh_kernels/native.py", "python/native.py.jinja", context=_native_context),
+                  FileRule("python/shh_kernels/_compile_cache.py", "python/compile_cache.py", copy=True)),
     precisions=("double",), extension=".py", comment="#")
 
 BACKENDS: dict[str, Backend] = {b.name: b for b in (CPP, GLSL, HLSL, PYTHON)}

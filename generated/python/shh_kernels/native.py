@@ -11,7 +11,8 @@ released, on ``threads`` threads.
 * Bands 1..8 are compiled by ``pip install``; the others
   the first time they are called, into the shh compile cache (``$SHH_CACHE_DIR``, else
   ``~/.cache/shh``), one shared library per band count and level, keyed on the compiler, its flags
-  and the bytes of every source and header (``derive.compile_cache``).
+  and the bytes of every source and header (``shh_kernels._compile_cache``, a copy of the
+  generator's compile cache: the runtime imports nothing from ``derive``).
 * Inputs: ``xyz`` of shape (N, 3), float32 or float64 (integer arrays are converted to float64;
   any other dtype is a TypeError).  Read-only inputs are read in place; a non-contiguous,
   misaligned or byte-swapped input is copied once (C-contiguous, native order) and then read.
@@ -92,7 +93,7 @@ def ensure(bands: int, slot: int, dtype) -> None:
     with _lock:
         if _extension.available(bands, slot, is_double):
             return
-        from derive import compile_cache
+        from shh_kernels import _compile_cache as compile_cache
         from shh_kernels import get_include
         level, scalar = _LEVEL_OF_SLOT[slot], "double" if is_double else "float"
         tag = f"l{bands:02d}"
@@ -220,7 +221,7 @@ def ensure_lighting(bands: int, slot: int) -> None:
     with _lock:
         if _extension.light_available(bands, slot):
             return
-        from derive import compile_cache
+        from shh_kernels import _compile_cache as compile_cache
         from shh_kernels import get_include
         tag = f"l{bands:02d}"
         name = f"shh_native_{tag}_lighting"
