@@ -159,3 +159,14 @@ def test_the_paper_gain_rule_reads_the_papers_own_table():
     assert paper_table._paper_gain(paper_table.PAPER["object"], "dense") == (4, pytest.approx(23.8))
     assert paper_table._paper_gain(paper_table.PAPER["object"], "occupancy") == (5, pytest.approx(6.2))
     assert paper_table._paper_gain(paper_table.PAPER["room"], "occupancy") == (5, pytest.approx(17.7))
+
+
+def test_shh_scene_compare_takes_the_dense_grid_from_the_command_line(tmp_path):
+    scene_file = tmp_path / "small_paper_object.toml"
+    scene_file.write_text(SMALL.replace("{cells}", "occupied"))
+    out = tmp_path / "scene.json"
+    assert cli.main(["scene", str(scene_file), "--compare", "--uniform-cells", "all", "--repeats", "1",
+                     "--format", "json", "--out", str(out), "--images", "", "--quiet"]) == 0
+    result = json.loads(out.read_text())
+    assert result["uniform_cells"] == "all"
+    assert result["uniform"]["vertices"] == (2 ** 2 + 1) ** 3       # every vertex of the box at depth 2

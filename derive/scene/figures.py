@@ -3,7 +3,8 @@
 * :func:`write_images`: ``<name>.png`` per picture (reference and grids),
   ``<grid>_error.png`` heat maps on one shared scale, ``<grid>_cells.png`` (colour = depth),
   and ``compare.png`` (the six-tile panel) when both grids are built;
-* :func:`sweep_plot`: PSNR against construction time, one point per equal-time budget.
+* :func:`sweep_plot`: PSNR against construction time, one point per equal-time budget;
+* :func:`finish_psnr_time_plot`: the axes every PSNR-against-time plot shares (also paper_table's).
 """
 from __future__ import annotations
 
@@ -73,10 +74,17 @@ def sweep_plot(path: Path, scene_name: str, sweep) -> None:
     for point in sweep:
         ax.annotate(f"d={point.uniform_depth}", (point.uniform.statistics.build_seconds, point.uniform.error.psnr),
                     textcoords="offset points", xytext=(4, -10), fontsize=8)
+    finish_psnr_time_plot(fig, ax, path, f"{scene_name}: equal-time budgets", "grid construction time (s)")
+
+
+def finish_psnr_time_plot(fig, ax, path, title: str, xlabel: str) -> None:
+    """Log time axis, PSNR axis, title, grid and legend of a PSNR-against-build-time plot; saved
+    to ``path`` (no software tag, so the bytes do not name the matplotlib version) and closed."""
+    plt = render.pyplot()
     ax.set_xscale("log")
-    ax.set_xlabel("grid construction time (s)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("PSNR against the reference (dB)")
-    ax.set_title(f"{scene_name}: equal-time budgets", fontsize=10)
+    ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -36,7 +36,8 @@ from typing import Optional
 
 import numpy as np
 
-from . import lighting, lookup, packed, render, simulate
+from . import figures, lighting, lookup, packed, render, simulate
+from .receivers import Mesh
 from .planner import make_plan
 
 REPEAT_BELOW_SECONDS = 2.0
@@ -225,7 +226,7 @@ def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repe
     files = {}
     if images is not None:
         files = write_figures(Path(images), scene, pictures, rows, gains, curve)
-    triangles = sum(len(rec.soup.faces) for rec in scene.receivers if hasattr(rec, "soup"))
+    triangles = sum(rec.triangles for rec in scene.receivers if isinstance(rec, Mesh))
     return SceneTable(scene.name, paper_class, triangles, len(scene.lights), s.plan.bands,
                       [scene.camera.width, scene.camera.height], int(len(s.hits.shaded)), threads,
                       s.reference_seconds, budget, rows, gains, curve, files, equal_vertices)
@@ -271,23 +272,13 @@ def write_figures(folder: Path, scene, pictures: dict, rows: list, gains: list, 
     ax.plot([c[1] for c in curve], [c[3] for c in curve], "s-", label="adaptive grid")
     for r in uniform:
         ax.annotate(f"{2 ** r.n}^3", (r.tg_dense, r.psnr_dense), textcoords="offset points", xytext=(4, -10), fontsize=8)
-    ax.set_xscale("log")
-    ax.set_xlabel("grid construction time Tg (s)")
-    ax.set_ylabel("PSNR against the reference (dB)")
-    ax.set_title(f"{scene.name}: PSNR against build time", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(folder / "psnr_vs_tg.png", metadata={"Software": None})
-    plt.close(fig)
+    figures.finish_psnr_time_plot(fig, ax, folder / "psnr_vs_tg.png", f"{scene.name}: PSNR against build time",
+                                  "grid construction time Tg (s)")
     files["psnr_vs_tg"] = "psnr_vs_tg.png"
     return files
 
 
 # --- the report ----------------------------------------------------------------------------
-
-COLUMNS = ("grid", "N", "points (K), all / occupied", "Tg, dense / occupancy", "Tr (ms)", "PSNR (dB)")
-
 
 def _k(points) -> str:
     return "—" if points is None else f"{points / 1000:.2f}"
