@@ -1,32 +1,107 @@
-"""The compiled part of shh: the extension ``shh_native``, built with pybind11 from the generated
-C++ (generated/native: bindings and one kernel file per band count; generated/cpp: the kernels'
-headers).  Everything else about the package is declared in pyproject.toml.
+"""The compiled part of shh: the extension ``shh_native`` (pybind11, generated/native/shh_native.cpp:
+the binding, which checks the arrays and runs the kernels) and the kernels it loads, one shared
+library per band count, level and precision, compiled from generated/native/kernels_lNN.cpp and
+the generated/cpp headers into shh_kernels/kernels/ (shh_kernels/_native_build.py says which
+libraries and which flags).  Everything else about the package is declared in pyproject.toml.
 
-* Bands in generated/native/install_sources.txt (L <= 8) are compiled here, one file per band
-  count, on every core (``SHH_BUILD_JOBS`` sets the number of jobs); the others are compiled on
-  first use (shh_kernels.native).
-* ``SHH_NATIVE_FLAGS`` (default ``-O3 -march=native``) are the kernels' flags: a build from source
-  is for the machine that builds it.
+* Every band count present (1-16) and every level is compiled here, so no compiler is needed at
+  run time.  The libraries go through the compile cache (``$SHH_CACHE_DIR``, else
+  ``~/.cache/shh``), keyed on the compiler, the flags and the bytes of every source and header, so
+  a second build (a reinstall, ``pip wheel`` after ``pip install -e .``) compiles only what changed.
+* ``SHH_BUILD_JOBS`` sets the number of parallel compiles (default: every core);
+  ``SHH_NATIVE_FLAGS`` (default ``-O3 -march=native``) the kernels' flags: a build from source is
+  for the machine that builds it.
+* The extension carries the XLA FFI handlers of shh_kernels.jax where jaxlib's FFI headers are
+  found (jaxlib is a build requirement, pyproject.toml).
 * The extension is optional: without a working C++ compiler the install goes on, and
   shh_kernels warns and runs its NumPy kernels.
 """
+import concurrent.futures
+import importlib.util
 import os
 import pathlib
 import shlex
+import shutil
+import sys
 
-from pybind11.setup_helpers import ParallelCompile, Pybind11Extension, build_ext
+from pybind11.setup_helpers import Pybind11Extension, build_ext
 from setuptools import setup
 
 NATIVE = pathlib.Path("generated/native")
-ParallelCompile("SHH_BUILD_JOBS", default=0).install()
-kernels = [str(NATIVE / line.strip()) for line in (NATIVE / "install_sources.txt").read_text().splitlines()
-           if line.strip() and not line.startswith("#")]
+RUNTIME = pathlib.Path("generated/python/shh_kernels")
+
+
+def _load(name, path):
+    """A plain module of the runtime, by path (importing shh_kernels would need NumPy)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+compile_cache = _load("shh_compile_cache", RUNTIME / "_compile_cache.py")
+native_build = _load("shh_native_build", RUNTIME / "_native_build.py")
+
+
+class build_with_kernels(build_ext):
+    """build_ext, then every kernel library into shh_kernels/kernels/ (beside the package's modules:
+    the source folder for an editable install, the wheel's build folder otherwise)."""
+
+    def run(self):
+        super().run()
+        if self.inplace:
+            target = pathlib.Path(self.get_finalized_command("build_py").get_package_dir("shh_kernels"))
+        else:
+            target = pathlib.Path(self.build_lib, "shh_kernels")
+        target = target / "kernels"
+        bands = sorted(int(p.stem[-2:]) for p in NATIVE.glob("kernels_l[0-9][0-9].cpp"))
+        parts = [part for b in sorted(bands, reverse=True) for part in native_build.parts(b)]
+        try:
+            compile_cache.compiler()
+        except compile_cache.CompileError as error:   # no compiler: the NumPy kernels run instead
+            print(f"shh: not compiling the kernel libraries ({error})", file=sys.stderr)
+            return
+        target.mkdir(parents=True, exist_ok=True)
+        jobs = int(os.environ.get("SHH_BUILD_JOBS") or 0) or os.cpu_count() or 1
+        print(f"shh: compiling {len(parts)} kernel libraries of L = {bands[0]}..{bands[-1]} on {jobs} jobs "
+              f"(cached in {compile_cache.default_cache_dir()})", file=sys.stderr)
+
+        def build(part):
+            # relative paths: the cache key holds the command line, so a build from the same
+            # checkout (pip wheel after pip install -e) finds what the first one compiled
+            flags = native_build.command_flags(part, native_build.flags(part), "generated/cpp", str(NATIVE))
+            path = compile_cache.build([str(NATIVE / part.source)], flags, kind="shared", name=part.name)
+            shutil.copyfile(path, target / f"{part.name}.so")
+            return part
+
+        with concurrent.futures.ThreadPoolExecutor(jobs) as pool:
+            for done, part in enumerate(pool.map(build, parts), 1):
+                print(f"shh: [{done}/{len(parts)}] {part.name}", file=sys.stderr)
+
+
+def jax_ffi_include():
+    """jaxlib's include folder (the XLA FFI headers), found without importing jax; None without jaxlib."""
+    spec = importlib.util.find_spec("jaxlib")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for folder in spec.submodule_search_locations:
+        if pathlib.Path(folder, "include", "xla", "ffi", "api", "ffi.h").is_file():
+            return str(pathlib.Path(folder, "include"))
+    return None
+
+
+JAX_INCLUDE = jax_ffi_include()
+if JAX_INCLUDE is None:
+    print("shh: jaxlib's XLA FFI headers not found: shh_native is built without the handlers of shh_kernels.jax",
+          file=sys.stderr)
+
 setup(
     ext_modules=[Pybind11Extension(
-        "shh_native", [str(NATIVE / "shh_native.cpp"), *kernels],
-        include_dirs=[str(NATIVE), "generated/cpp"], cxx_std=17, optional=True,
-        # the headers they include: a changed kernel or builder header rebuilds the extension
-        depends=sorted(str(p) for p in pathlib.Path("generated/cpp").rglob("*.hpp")) + [str(NATIVE / "shh_native_abi.h")],
+        "shh_native", [str(NATIVE / "shh_native.cpp")],
+        include_dirs=[str(NATIVE)] + ([JAX_INCLUDE] if JAX_INCLUDE else []), cxx_std=17, optional=True,
+        define_macros=[("SHH_NATIVE_JAX", "1")] if JAX_INCLUDE else [],
+        depends=[str(NATIVE / "shh_native_abi.h")],
         extra_compile_args=shlex.split(os.environ.get("SHH_NATIVE_FLAGS", "-O3 -march=native")))],
-    cmdclass={"build_ext": build_ext},
+    cmdclass={"build_ext": build_with_kernels},
 )

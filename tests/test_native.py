@@ -26,11 +26,20 @@ def call(name, xyz, bands, **kw):
     return result if isinstance(result, tuple) else (result,)
 
 
-def test_native_is_the_default_and_built_at_install():
-    assert set(native.INSTALL_BANDS) == set(range(1, 9))
+def test_native_is_the_default_and_every_band_is_built_at_install():
+    """pip install compiled every band count and level into shh_kernels/kernels; a first call loads
+    its library (the extension opens it), and no compile happens."""
+    from shh_kernels import _native_build
+    assert set(native.INSTALL_BANDS) == set(range(1, 17))
     for bands in native.INSTALL_BANDS:
+        for part in _native_build.parts(bands):
+            assert (native.library_dir() / f"{part.name}.so").is_file(), part.name
+    for bands in (1, 8, 9, 16):
         for slot in native.SLOTS.values():
-            assert native._extension.available(bands, slot, True) and native._extension.available(bands, slot, False)
+            for dtype in (np.float64, np.float32):
+                native.ensure(bands, slot, dtype)
+                assert native._extension.available(bands, slot, dtype == np.float64)
+    assert all(pathlib.Path(path).parent == native.library_dir() for path in native._libraries.values())
     xyz = S.random_directions(40)
     for name in ENTRIES:
         for a, b in zip(call(name, xyz, 5), call(name, xyz, 5, backend="native")):
@@ -157,15 +166,39 @@ def test_bad_out_arrays_are_refused_and_named():
         shh_kernels.sh(whole.reshape(10, 3), 1, out=whole[:10].reshape(10, 1))
 
 
-def test_the_private_module_checks_its_arrays_too():
-    """shh_native trusts no caller: a direct call with a wrong output is an error, not a stray write."""
+def test_the_compiled_call_checks_every_argument_itself():
+    """shh_native trusts no caller: a direct call with a wrong argument is the public API's error, not
+    a stray write (the checks are in the compiled call; shh_kernels.native words them)."""
     xyz = S.random_directions(10)
-    with pytest.raises(ValueError, match="output ylm must be a writable, aligned, C-contiguous float64 array of 90"):
-        native._extension.evaluate(xyz, 3, 0, False, False, 1, np.empty((10, 8)), None, None)
-    with pytest.raises(ValueError, match="output grad is missing"):
-        native._extension.evaluate(xyz, 3, 1, False, False, 1, np.empty((10, 9)), None, None)
+    with pytest.raises(ValueError, match=r"out ylm must have shape \(10, 9\), got \(10, 8\)"):
+        native._extension.evaluate(xyz, 3, 0, False, False, 1, np.empty((10, 8)))
+    with pytest.raises(TypeError, match="out must be a tuple of 2 arrays"):
+        native._extension.evaluate(xyz, 3, 1, False, False, 1, np.empty((10, 9)))
     with pytest.raises(TypeError, match="float32 or float64"):
-        native._extension.evaluate(xyz.astype(np.int64), 3, 0, False, False, 1, np.empty((10, 9)), None, None)
+        native._extension.evaluate(xyz.astype(np.complex128), 3, 0, False, False, 1, None)
+    with pytest.raises(ValueError, match="bands must be one of"):
+        native._extension.evaluate(xyz, 0, 0, False, False, 1, None)
+    with pytest.raises(ValueError, match="threads must be an integer >= 0"):
+        native._extension.evaluate(xyz, 3, 0, False, False, -1, None)
+    with pytest.raises(ValueError, match="coeffs contain NaN or Inf"):
+        native._extension.contract(xyz, np.full(9, np.nan), 0, False, False, 1, None)
+    with pytest.raises(ValueError, match="no kernel slot"):
+        native._extension.evaluate(xyz, 3, 7, False, False, 1, None)
+    # NumPy integers are accepted where Python ints are, as before
+    np.testing.assert_array_equal(native._extension.evaluate(xyz, np.int64(3), 0, False, False, np.int32(1), None)[0],
+                                  shh_kernels.sh(xyz, 3))
+
+
+def test_a_refused_row_leaves_the_callers_out_untouched():
+    xyz = S.random_directions(100)
+    xyz[57] = np.nan
+    for normalize in (False, True):
+        out = np.full((100, 16), 7.0)
+        with pytest.raises(ValueError, match=r"xyz rows \[57\] are zero, NaN or Inf"):
+            shh_kernels.sh(xyz, 4, normalize=normalize, out=out)
+        assert (out == 7.0).all()
+        with pytest.raises(ValueError, match=r"xyz rows \[57\] are zero, NaN or Inf"):
+            shh_kernels.sh(xyz, 4, normalize=normalize)      # new outputs: the kernels' own count finds it
 
 
 def test_the_gil_is_released_while_the_kernels_run():
@@ -186,27 +219,38 @@ def test_the_gil_is_released_while_the_kernels_run():
     assert largest_pause < 0.5 * duration, (largest_pause, duration)
 
 
-def test_bands_beyond_the_install_are_compiled_on_first_use(tmp_path, monkeypatch):
-    """L = 9 (value level) is not in the extension: its first call compiles a shared library into
-    the compile cache and registers it; the next call (and a fresh cache lookup) builds nothing.
-    Built at the users' default flags (the rest of the session builds first-use kernels at -O1)."""
-    monkeypatch.setenv("SHH_CACHE_DIR", str(tmp_path))
-    monkeypatch.delenv(native.LAZY_FLAGS_ENV, raising=False)
-    monkeypatch.delenv(native.FLAGS_ENV, raising=False)
-    assert native.flags()[:2] == ["-O3", "-march=native"]
-    monkeypatch.setattr(native, "_libraries", {})
-    bands, slot = 9, native.SLOTS["sh"]
-    xyz = S.all_directions()
-    if not native._extension.available(bands, slot, True):
-        shh_kernels.sh(xyz, bands)
-        built = sorted(tmp_path.glob("shh_native_l09_level0_double-*.so"))
-        assert len(built) == 1 and (bands, 0, "double") in native._libraries
-    assert native._extension.available(bands, slot, True)
-    S.assert_close("value", shh_kernels.sh(xyz, bands), S.reference_for(xyz, bands)[0], "double", bands,
-                   what="native L = 9, compiled on first use")
-    before = sorted(tmp_path.iterdir())
-    shh_kernels.sh(xyz, bands)
-    assert sorted(tmp_path.iterdir()) == before
+FIRST_USE = """
+import pathlib, sys
+import numpy as np
+import shh_kernels
+from shh_kernels import native
+native.library_dir = lambda: pathlib.Path(sys.argv[1])      # as if pip install had compiled nothing
+xyz = np.array([[0.0, 0.6, 0.8], [1.0, 0.0, 0.0]])
+print(repr(shh_kernels.sh(xyz, 9).tolist()))
+print(list(native._libraries.values()))
+"""
+
+
+def test_a_library_missing_from_the_install_is_compiled_on_first_use(tmp_path):
+    """A checkout regenerated after its install lacks libraries: the first call compiles the one it
+    needs into the compile cache (at the users' default flags) and loads it; a second process finds
+    it there and compiles nothing."""
+    import os
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k not in (native.LAZY_FLAGS_ENV, native.FLAGS_ENV)}
+    env["SHH_CACHE_DIR"] = str(tmp_path / "cache")
+    empty = tmp_path / "no-libraries"
+    empty.mkdir()
+    runs = [subprocess.run([sys.executable, "-c", FIRST_USE, str(empty)], capture_output=True, text=True, env=env)
+            for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    assert "compiling the native sh kernels of L = 9 (double) once" in runs[0].stderr
+    assert "compiling" not in runs[1].stderr
+    built = sorted((tmp_path / "cache").glob("shh_native_l09_level0_double-*.so"))
+    assert len(built) == 1 and runs[0].stdout.splitlines()[1] == repr([str(built[0])])
+    assert runs[0].stdout.splitlines()[0] == repr(shh_kernels.sh(np.array([[0.0, 0.6, 0.8], [1.0, 0.0, 0.0]]), 9).tolist())
 
 
 def test_without_the_extension_numpy_runs_with_a_warning(monkeypatch):

@@ -50,11 +50,10 @@ def fresh(tmp_path_factory):
     """(the fresh environment's bin folder, a work folder outside the checkout, its environment)."""
     base = tmp_path_factory.mktemp("wheel")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
-    # the wheel's extension at -O0: this file checks what the wheel carries and that it runs; the
-    # install build (-O3) is what every other test and the bench use
-    build_env = dict(env, SHH_NATIVE_FLAGS="-O0")
+    # the kernel libraries come from the compile cache that the checkout's install filled (the same
+    # sources, flags and compiler): only the binding is compiled again
     run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(base / "dist"),
-         str(S.ROOT)], base, build_env)
+         str(S.ROOT)], base, env)
     wheels = sorted((base / "dist").glob("shh-*.whl"))
     assert len(wheels) == 1, wheels
     run([sys.executable, "-m", "venv", str(base / "venv")], base, env)
@@ -81,8 +80,14 @@ def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
                  "shh_kernels/hlsl/shh_grid_l04.hlsl"):
         assert path in names, path
     assert any(n.startswith("shh_native.") and n.endswith(".so") for n in names), "no compiled extension"
-    for path in ():
-        assert path in names, path
+    # every band count and level compiled (shh_kernels._native_build names the libraries)
+    from shh_kernels import _native_build
+    for bands in range(1, 17):
+        for part in _native_build.parts(bands):
+            assert f"shh_kernels/kernels/{part.name}.so" in names, part.name
+    for module in ("shh_kernels/torch.py", "shh_kernels/jax.py", "shh_kernels/_native_build.py"):
+        assert module in names, module
+    print(f"wheel: {wheel.name}, {wheel.stat().st_size / 2**20:.1f} MiB")
 
 
 def test_generate_from_the_wheel(fresh):
@@ -129,3 +134,46 @@ def test_shh_kernels_from_the_wheel(fresh):
     for language in ("glsl", "hlsl"):
         for name in ("shh_l01", "shh_l16", "shh_l16_double", "shh_grid_l16"):
             assert pathlib.Path(got[language], f"{name}.{language}").is_file(), (language, name)
+
+
+NO_COMPILER = textwrap.dedent("""
+    import json, os, pathlib, shutil
+    import numpy as np
+    import shh_kernels
+    from shh_kernels import native
+    assert shutil.which("g++") is None and shutil.which("c++") is None and "CXX" not in os.environ
+    rng = np.random.default_rng(0)
+    xyz = rng.normal(size=(64, 3))
+    errors = {}
+    for dtype in (np.float64, np.float32):
+        x = xyz.astype(dtype)
+        want = shh_kernels.sh_hessian(x, 16, normalize=True, backend="numpy")
+        for name, got in (("sh", (shh_kernels.sh(x, 16, normalize=True),)),
+                          ("sh_grad", shh_kernels.sh_grad(x, 16, normalize=True)),
+                          ("sh_hessian", shh_kernels.sh_hessian(x, 16, normalize=True)),
+                          ("sh_hessian_packed", shh_kernels.sh_hessian(x, 16, normalize=True, packed=True)[:2])):
+            errors[f"{name} {np.dtype(dtype).name}"] = max(float(np.abs(a - b).max() / np.abs(b).max())
+                                                          for a, b in zip(got, want))
+    centers, radii, radiance = np.array([[0.0, 0.0, 3.0]]), np.array([0.5]), np.ones((1, 3))
+    values, grads, hess = shh_kernels.light_sum(xyz[:4] * 0.1, centers, radii, radiance, 16, level="hessian")
+    lit = bool(np.isfinite(hess).all() and np.abs(values).max() > 0)
+    print(json.dumps({"errors": errors, "light_sum": lit, "loaded": sorted(pathlib.Path(p).parent.name for p in native._libraries.values()),
+                      "cache": sorted(os.listdir(os.environ["SHH_CACHE_DIR"]))}))
+""")
+
+
+def test_every_level_at_l16_runs_from_the_wheel_without_a_compiler(fresh, tmp_path):
+    """No compiler on PATH and an empty compile cache: every kernel of L = 16 (each level, float and
+    double, and the lighting kernel) runs from the libraries the wheel carries, and nothing is compiled."""
+    bin_, work, env = fresh
+    bare = dict(env, PATH=str(bin_), SHH_CACHE_DIR=str(tmp_path / "cache"))
+    bare.pop("CXX", None)
+    (tmp_path / "cache").mkdir()
+    r = run([str(bin_ / "python"), "-c", NO_COMPILER], work, bare)
+    got = json.loads(r.stdout)
+    assert got["cache"] == [], got["cache"]                       # nothing compiled
+    assert set(got["loaded"]) == {"kernels"}, got["loaded"]         # every library from shh_kernels/kernels
+    assert got["light_sum"]
+    assert len(got["errors"]) == 8
+    for name, error in got["errors"].items():
+        assert error < (1e-4 if "float32" in name else 1e-12), (name, error)

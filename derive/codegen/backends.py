@@ -130,9 +130,6 @@ HLSL = Backend(
     shared_files=lookup.FILES["hlsl"],
     per_precision_files=True, extension=".hlsl", harness="hlsl/harness.hlsl.jinja")
 
-NATIVE_INSTALL_BANDS = tuple(range(1, 9))
-"""The bands whose compiled kernels ``pip install`` builds into the extension shh_native; the
-others are compiled on first use (shh_kernels.native)."""
 
 
 def _native_wanted(options, method) -> bool:
@@ -143,7 +140,8 @@ def _native_wanted(options, method) -> bool:
 def _native_context(options) -> dict:
     from ..conventions import MAX_BANDS
     built = options.bands_for("ssh", "cpp") if "ssh" in options.methods else ()
-    return dict(install_bands=[b for b in NATIVE_INSTALL_BANDS if b in built] or [1], max_bands=MAX_BANDS,
+    # pip install compiles every band count generated (setup.py, shh_kernels._native_build)
+    return dict(install_bands=list(built) or [1], max_bands=MAX_BANDS,
                 native_built=_native_wanted(options, None))
 
 
@@ -158,10 +156,11 @@ PYTHON = Backend(
     shared_files=(FileRule("native/shh_native_abi.h", "native/abi.h.jinja", when=_native_wanted),
                   FileRule("native/shh_native.cpp", "native/module.cpp.jinja", when=_native_wanted,
                            context=_native_context),
-                  FileRule("native/install_sources.txt", "native/install_sources.txt.jinja", when=_native_wanted,
-                           context=_native_context),
                   FileRule("python/shh_kernels/native.py", "python/native.py.jinja", context=_native_context),
-                  FileRule("python/shh_kernels/_compile_cache.py", "python/compile_cache.py", copy=True)),
+                  FileRule("python/shh_kernels/_compile_cache.py", "python/compile_cache.py", copy=True),
+                  FileRule("python/shh_kernels/_native_build.py", "python/native_build.py", copy=True),
+                  FileRule("python/shh_kernels/torch.py", "python/torch_ops.py", copy=True),
+                  FileRule("python/shh_kernels/jax.py", "python/jax_ops.py", copy=True)),
     precisions=("double",), extension=".py", comment="#")
 
 BACKENDS: dict[str, Backend] = {b.name: b for b in (CPP, GLSL, HLSL, PYTHON)}

@@ -4,11 +4,11 @@
 // Regenerate with: shh generate --bands 1-16 --levels value,grad,hessian --backends cpp,glsl,hlsl,python --precision float,double --methods ssh,scd,closed_form
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
 //
-// Built into the extension at install (the common bands), or on first use into a shared
-// library (shh_kernels.native). -DSHH_NATIVE_LEVEL=0, 1 or 2 builds only that level's slots
+// Compiled by pip install into shared libraries, one per level and precision (shh_kernels/kernels,
+// shh_kernels._native_build): -DSHH_NATIVE_LEVEL=0, 1 or 2 builds only that level's slots
 // (values; gradients; Hessians full and packed) and -DSHH_NATIVE_SCALAR=double or float only that
 // precision; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level and
-// Hessian form). A first call compiles only what it needs.
+// Hessian form) with the grid builder and lookup.
 #define SHH_MAX_BANDS 13
 #include <chrono>
 #include <cstdio>

@@ -4,13 +4,15 @@
 // Regenerate with: shh generate --bands 1-16 --levels value,grad,hessian --backends cpp,glsl,hlsl,python --precision float,double --methods ssh,scd,closed_form
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
 //
-// Python calls it through shh_kernels (shh_kernels/native.py), which checks shapes, dtypes and
-// memory of the arrays and allocates the outputs; here the rows are checked (zero, NaN, Inf,
-// non-unit), the GIL is released and the points are split over threads. The kernels come in
-// C tables (shh_native_abi.h): those of L = 1, 2, 3, 4, 5, 6, 7, 8 are linked in; the others
-// are compiled on first use and registered by address (register_kernels).
+// shh_kernels' entry points call evaluate and contract directly: every argument (shape, dtype,
+// contiguity, alignment, writability, overlap, rows zero, NaN, Inf or not unit) is checked here,
+// the outputs allocated, the GIL released and the points split over threads. The kernels come in
+// C tables (shh_native_abi.h), one shared library per band count and level (shh_kernels/kernels,
+// compiled by pip install), which load_library opens on a kernel's first call.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
+
+#include <dlfcn.h>
 
 #include <atomic>
 #include <cmath>
@@ -22,17 +24,6 @@
 #include <vector>
 
 #include "shh_native_abi.h"
-
-extern "C" {
-const shh_native_kernels* shh_native_kernels_l01(void);
-const shh_native_kernels* shh_native_kernels_l02(void);
-const shh_native_kernels* shh_native_kernels_l03(void);
-const shh_native_kernels* shh_native_kernels_l04(void);
-const shh_native_kernels* shh_native_kernels_l05(void);
-const shh_native_kernels* shh_native_kernels_l06(void);
-const shh_native_kernels* shh_native_kernels_l07(void);
-const shh_native_kernels* shh_native_kernels_l08(void);
-}
 
 namespace py = pybind11;
 
@@ -199,86 +190,258 @@ std::size_t points_of(const py::array& xyz) {
     return std::size_t(xyz.shape(0));
 }
 
+// --- The calls of shh_kernels' entry points (sh, sh_grad, sh_hessian and their _contract forms).
+// Every argument is checked here, in the compiled call, before the kernel runs: no NumPy call
+// comes first. The common case (a float32/float64 (N, 3) C-contiguous array, new outputs or the
+// caller's exact ones) costs a few attribute reads. Anything else is handed to the one Python
+// function of shh_kernels.native that converts it (a list, an integer or byte-swapped array is
+// converted; a non-contiguous one copied) or words its refusal, so both paths say the same thing.
+
+py::object runtime(const char* name) {
+    static py::handle module = py::module_::import("shh_kernels.native").release();   // kept for the process
+    return module.attr(name);
+}
+
+// An int argument in [lo, hi], fast for Python ints; anything else goes to shh_kernels.native's
+// checker (`checker`), which accepts NumPy integers or raises with its message.
+int int_argument(py::handle value, long lo, long hi, const char* checker) {
+    if (PyLong_CheckExact(value.ptr())) {
+        int overflow = 0;
+        const long v = PyLong_AsLongAndOverflow(value.ptr(), &overflow);
+        if (!overflow && v >= lo && v <= hi) return int(v);
+    }
+    const long v = runtime(checker)(value).cast<long>();
+    if (v < lo || v > hi) throw py::value_error(std::string("shh_native: ") + checker + " accepted an out-of-range value");
+    return int(v);
+}
+
+constexpr int need_in = py::array::c_style | py::detail::npy_api::NPY_ARRAY_ALIGNED_;
+constexpr int need_out = need_in | py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+
+bool is_xyz(py::handle h) {
+    if (!py::isinstance<py::array_t<double>>(h) && !py::isinstance<py::array_t<float>>(h)) return false;
+    const auto a = py::reinterpret_borrow<py::array>(h);
+    return a.ndim() == 2 && a.shape(1) == 3 && (a.flags() & need_in) == need_in;
+}
+
+// xyz as the kernels read it: the caller's array, or shh_kernels.native.points' conversion of it.
+py::array points_argument(py::handle xyz) {
+    if (is_xyz(xyz)) return py::reinterpret_borrow<py::array>(xyz);
+    py::object converted = runtime("points")(xyz);
+    if (!is_xyz(converted)) throw py::type_error("shh_native: shh_kernels.native.points returned no (N, 3) float array");
+    return py::reinterpret_steal<py::array>(converted.release());
+}
+
+using Shape = std::vector<py::ssize_t>;
+
+struct Span {
+    const char *begin, *end;
+};
+Span span(const py::array& a) {
+    const char* p = static_cast<const char*>(a.data());
+    return {p, p + a.nbytes()};
+}
+bool overlap(Span a, Span b) { return a.begin < b.end && b.begin < a.end && a.begin != a.end && b.begin != b.end; }
+
 template <typename T>
-void evaluate_typed(py::array xyz_array, int bands, int slot, bool normalize, bool flip_odd_m, int threads,
-                    py::object ylm_array, py::object grad_array, py::object hess_array) {
-    const auto fn = kernel<T>(bands, slot);
-    if (!fn) throw std::runtime_error("shh_native: no kernel registered for " + std::to_string(bands) + " bands, slot " + std::to_string(slot));
-    const std::size_t n = points_of(xyz_array), size = std::size_t(bands) * bands;
-    const T* xyz = input<T>(xyz_array, 3 * n, "xyz");
-    const int gw = grad_width(slot), hw = hess_width(slot);
-    T* ylm = pointer<T>(ylm_array, n * size, "ylm");
-    T* grad = pointer<T>(grad_array, n * size * gw, "grad");
-    T* hess = pointer<T>(hess_array, n * size * hw, "hess");
+bool exact_output(py::handle h, const Shape& shape) {
+    if (!py::isinstance<py::array_t<T>>(h)) return false;
+    const auto a = py::reinterpret_borrow<py::array>(h);
+    if (a.ndim() != py::ssize_t(shape.size()) || (a.flags() & need_out) != need_out) return false;
+    for (std::size_t d = 0; d < shape.size(); ++d)
+        if (a.shape(d) != shape[d]) return false;
+    return true;
+}
+
+// The output arrays: new ones, or the caller's `out` (a tuple or list with one array per output,
+// or one array where there is one output) when each has exactly the shape and dtype, is
+// C-contiguous, aligned and writable, and none overlaps xyz or another (C-contiguous arrays
+// occupy one range of bytes each, so comparing ranges is exact).
+template <typename T>
+py::tuple output_arrays(py::handle out, const std::vector<Shape>& shapes, const py::array& xyz, py::tuple names) {
+    const std::size_t k = shapes.size();
+    if (out.is_none()) {
+        py::tuple made(k);
+        for (std::size_t i = 0; i < k; ++i) made[i] = py::array_t<T>(shapes[i]);
+        return made;
+    }
+    py::tuple given;
+    bool ok = true;
+    if (k == 1 && py::isinstance<py::array>(out))
+        given = py::make_tuple(out);
+    else if (PyTuple_Check(out.ptr()) || PyList_Check(out.ptr()))
+        given = py::reinterpret_steal<py::tuple>(PySequence_Tuple(out.ptr())), ok = given.size() == k;
+    else
+        ok = false;
+    for (std::size_t i = 0; ok && i < k; ++i) {
+        ok = exact_output<T>(given[i], shapes[i]);
+        if (ok) ok = !overlap(span(py::reinterpret_borrow<py::array>(given[i])), span(xyz));
+        for (std::size_t j = 0; ok && j < i; ++j)
+            ok = !overlap(span(py::reinterpret_borrow<py::array>(given[i])), span(py::reinterpret_borrow<py::array>(given[j])));
+    }
+    if (ok) return given;
+    py::list wanted;
+    for (const auto& s : shapes) {
+        py::tuple t(s.size());
+        for (std::size_t d = 0; d < s.size(); ++d) t[d] = s[d];
+        wanted.append(t);
+    }
+    py::tuple named(k);
+    for (std::size_t i = 0; i < k; ++i) named[i] = names[i];
+    runtime("outputs")(out, wanted, xyz.dtype(), named, xyz);   // raises with the refusal's wording
+    throw py::value_error("shh_native: the out arrays were refused here but accepted by shh_kernels.native.outputs");
+}
+
+template <typename T>
+auto loaded_kernel(int bands, int slot, const py::array& xyz) {
+    auto fn = kernel<T>(bands, slot);
+    if (!fn) {
+        runtime("ensure")(bands, slot, xyz.dtype());   // loads the library pip install compiled
+        fn = kernel<T>(bands, slot);
+        if (!fn) throw std::runtime_error("shh_native: no kernel for " + std::to_string(bands) + " bands, slot " + std::to_string(slot));
+    }
+    return fn;
+}
+
+template <typename T>
+T* data_of(const py::tuple& arrays, std::size_t i) {
+    return i < arrays.size() ? static_cast<T*>(py::reinterpret_borrow<py::array>(arrays[i]).mutable_data()) : nullptr;
+}
+
+// Runs `body(begin, end)` (a kernel over rows [begin, end) that returns the rows it found zero,
+// NaN or Inf) on threads with the GIL released, and raises naming the rows that no kernel may
+// take. The rows are scanned before the kernel where a refusal must leave the outputs untouched
+// (the caller's out=) or where only a scan sees the fault (rows not unit without normalize); the
+// kernels' own count serves new outputs with normalize.
+template <typename T, class Body>
+void run_checked(const T* xyz, std::size_t n, bool normalize, bool scan_first, int threads, Body body) {
     BadRows<T> bad;
     {
         py::gil_scoped_release release;
-        bad = bad_rows(xyz, n, normalize);
-        if (!bad.invalid_count && !bad.not_unit_count)
+        if (scan_first || !normalize) bad = bad_rows(xyz, n, normalize);
+        if (!bad.invalid_count && !bad.not_unit_count) {
+            std::atomic<std::size_t> flagged{0};
             in_parallel(n, threads, [&](std::size_t begin, std::size_t end) {
-                fn(xyz + 3 * begin, end - begin, ylm + begin * size, gw ? grad + begin * size * gw : nullptr,
-                   hw ? hess + begin * size * hw : nullptr);
-                if (flip_odd_m) flip_odd_orders(begin, end, bands, ylm, grad, gw, hess, hw);
+                if (const std::size_t count = body(begin, end)) flagged += count;
             });
+            if (flagged.load()) bad = bad_rows(xyz, n, normalize);
+        }
     }
     raise_bad_rows(bad, xyz);
+}
+
+template <typename T>
+py::tuple evaluate_typed(const py::array& xyz_array, int bands, int slot, bool normalize, bool flip_odd_m, int threads,
+                         py::handle out) {
+    const std::size_t n = std::size_t(xyz_array.shape(0)), size = std::size_t(bands) * bands;
+    const int gw = grad_width(slot), hw = hess_width(slot);
+    const py::ssize_t N = py::ssize_t(n), S = py::ssize_t(size);
+    std::vector<Shape> shapes{Shape{N, S}};
+    if (gw) shapes.push_back({N, S, 3});
+    if (hw == 9) shapes.push_back({N, S, 3, 3});
+    if (hw == 6) shapes.push_back({N, S, 6});
+    static const py::handle names = py::make_tuple("ylm", "grad", "hess").release();
+    const auto fn = loaded_kernel<T>(bands, slot, xyz_array);
+    py::tuple arrays = output_arrays<T>(out, shapes, xyz_array, py::reinterpret_borrow<py::tuple>(names));
+    const T* xyz = static_cast<const T*>(xyz_array.data());
+    T *ylm = data_of<T>(arrays, 0), *grad = gw ? data_of<T>(arrays, 1) : nullptr, *hess = hw ? data_of<T>(arrays, 2) : nullptr;
+    run_checked(xyz, n, normalize, !out.is_none(), threads, [&](std::size_t begin, std::size_t end) {
+        const std::size_t count = fn(xyz + 3 * begin, end - begin, ylm + begin * size, gw ? grad + begin * size * gw : nullptr,
+                                     hw ? hess + begin * size * hw : nullptr);
+        if (flip_odd_m) flip_odd_orders(begin, end, bands, ylm, grad, gw, hess, hw);
+        return count;
+    });
+    return arrays;
+}
+
+// coeffs as the contraction reads them, (C, L*L) in the dtype of xyz: the caller's array, or
+// shh_kernels.native.coefficients' conversion of it (which words every refusal); `single` for (L*L,).
+template <typename T>
+py::array coefficients_argument(py::handle coeffs, const py::array& xyz, bool& single) {
+    if (py::isinstance<py::array_t<T>>(coeffs)) {
+        const auto a = py::reinterpret_borrow<py::array>(coeffs);
+        const py::ssize_t width = a.ndim() >= 1 ? a.shape(a.ndim() - 1) : 0;
+        const auto bands = py::ssize_t(std::lround(std::sqrt(double(width))));
+        if ((a.ndim() == 1 || a.ndim() == 2) && bands >= 1 && bands <= max_bands && bands * bands == width &&
+            (a.ndim() == 1 || a.shape(0) > 0) && (a.flags() & need_in) == need_in) {
+            const T* p = static_cast<const T*>(a.data());
+            bool finite = true;
+            for (py::ssize_t i = 0; i < a.size(); ++i) finite &= std::isfinite(p[i]);
+            if (finite) {
+                single = a.ndim() == 1;
+                return a;
+            }
+        }
+    }
+    py::tuple converted = runtime("coefficients")(coeffs, xyz.dtype());   // (table (C, L*L), single) or raises
+    single = converted[1].cast<bool>();
+    return converted[0].cast<py::array>();
 }
 
 // f[p, c] = sum_i coeffs[c, i] Y_i(p), with its gradient (n, C, 3) and Hessian (n, C, 9 or 6):
 // the kernels run on chunks of points into per-thread rows (Hessians packed), then contract.
 template <typename T>
-void contract_typed(py::array xyz_array, int bands, int slot, bool normalize, bool flip_odd_m, int threads,
-                    py::array coeffs_array, py::object f_array, py::object grad_array, py::object hess_array) {
+py::tuple contract_typed(const py::array& xyz_array, int slot, bool normalize, bool flip_odd_m, int threads,
+                         py::handle coeffs_object, py::handle out) {
+    bool single = false;
+    const py::array coeffs_array = coefficients_argument<T>(coeffs_object, xyz_array, single);
+    const std::size_t size = std::size_t(coeffs_array.shape(coeffs_array.ndim() - 1));
+    const int bands = int(std::lround(std::sqrt(double(size))));
+    const std::size_t channels = coeffs_array.ndim() == 1 ? 1 : std::size_t(coeffs_array.shape(0));
+    const std::size_t n = std::size_t(xyz_array.shape(0));
     const int kernel_slot = slot == SHH_NATIVE_HESSIAN ? SHH_NATIVE_HESSIAN_PACKED : slot;
-    const auto fn = kernel<T>(bands, kernel_slot);
-    if (!fn) throw std::runtime_error("shh_native: no kernel registered for " + std::to_string(bands) + " bands, slot " + std::to_string(kernel_slot));
-    const std::size_t n = points_of(xyz_array), size = std::size_t(bands) * bands;
-    const T* xyz = input<T>(xyz_array, 3 * n, "xyz");
-    if (coeffs_array.ndim() != 2 || std::size_t(coeffs_array.shape(1)) != size)
-        throw py::value_error("shh_native: coeffs must have shape (C, L*L)");
-    const std::size_t channels = std::size_t(coeffs_array.shape(0));
-    const T* given = input<T>(coeffs_array, channels * size, "coeffs");
+    const int gw = grad_width(slot), hw = hess_width(slot);
+    const py::ssize_t N = py::ssize_t(n), C = py::ssize_t(channels);
+    std::vector<Shape> shapes;
+    auto shape = [&](std::initializer_list<py::ssize_t> tail) {
+        Shape s{N};
+        if (!single) s.push_back(C);
+        s.insert(s.end(), tail);
+        shapes.push_back(s);
+    };
+    shape({});
+    if (gw) shape({3});
+    if (hw == 9) shape({3, 3});
+    if (hw == 6) shape({6});
+    static const py::handle names = py::make_tuple("f", "grad", "hess").release();
+    const auto fn = loaded_kernel<T>(bands, kernel_slot, xyz_array);
+    py::tuple arrays = output_arrays<T>(out, shapes, xyz_array, py::reinterpret_borrow<py::tuple>(names));
+    const T* given = static_cast<const T*>(coeffs_array.data());
     std::vector<T> coeffs(given, given + channels * size);
     if (flip_odd_m)
         for (std::size_t c = 0; c < channels; ++c)
             for (std::size_t i = 0; i < size; ++i)
                 if (odd_order(int(i))) coeffs[c * size + i] = -coeffs[c * size + i];
-    const int gw = grad_width(slot), hw = hess_width(slot);
-    T* f = pointer<T>(f_array, n * channels, "f");
-    T* grad = pointer<T>(grad_array, n * channels * gw, "grad");
-    T* hess = pointer<T>(hess_array, n * channels * hw, "hess");
-    BadRows<T> bad;
-    {
-        py::gil_scoped_release release;
-        bad = bad_rows(xyz, n, normalize);
-        if (!bad.invalid_count && !bad.not_unit_count)
-            in_parallel(n, threads, [&](std::size_t begin, std::size_t end) {
-                constexpr std::size_t chunk = 64;
-                std::vector<T> y(chunk * size), g(gw ? chunk * size * 3 : 0), h(hw ? chunk * size * 6 : 0);
-                constexpr int pair[9] = {0, 1, 2, 1, 3, 4, 2, 4, 5};
-                for (std::size_t p0 = begin; p0 < end; p0 += chunk) {
-                    const std::size_t m = std::min(chunk, end - p0);
-                    fn(xyz + 3 * p0, m, y.data(), gw ? g.data() : nullptr, hw ? h.data() : nullptr);
-                    for (std::size_t j = 0; j < m; ++j)
-                        for (std::size_t c = 0; c < channels; ++c) {
-                            const T* k = coeffs.data() + c * size;
-                            T sf = 0, sg[3] = {0, 0, 0}, sh[6] = {0, 0, 0, 0, 0, 0};
-                            for (std::size_t i = 0; i < size; ++i) {
-                                sf += k[i] * y[j * size + i];
-                                if (gw)
-                                    for (int a = 0; a < 3; ++a) sg[a] += k[i] * g[(j * size + i) * 3 + a];
-                                if (hw)
-                                    for (int e = 0; e < 6; ++e) sh[e] += k[i] * h[(j * size + i) * 6 + e];
-                            }
-                            const std::size_t row = (p0 + j) * channels + c;
-                            f[row] = sf;
-                            for (int a = 0; a < gw; ++a) grad[row * 3 + a] = sg[a];
-                            for (int e = 0; e < hw; ++e) hess[row * hw + e] = sh[hw == 9 ? pair[e] : e];
-                        }
+    const T* xyz = static_cast<const T*>(xyz_array.data());
+    T *f = data_of<T>(arrays, 0), *grad = gw ? data_of<T>(arrays, 1) : nullptr, *hess = hw ? data_of<T>(arrays, 2) : nullptr;
+    run_checked(xyz, n, normalize, !out.is_none(), threads, [&](std::size_t begin, std::size_t end) {
+        constexpr std::size_t chunk = 64;
+        std::vector<T> y(chunk * size), g(gw ? chunk * size * 3 : 0), h(hw ? chunk * size * 6 : 0);
+        constexpr int pair[9] = {0, 1, 2, 1, 3, 4, 2, 4, 5};
+        std::size_t flagged = 0;
+        for (std::size_t p0 = begin; p0 < end; p0 += chunk) {
+            const std::size_t m = std::min(chunk, end - p0);
+            flagged += fn(xyz + 3 * p0, m, y.data(), gw ? g.data() : nullptr, hw ? h.data() : nullptr);
+            for (std::size_t j = 0; j < m; ++j)
+                for (std::size_t c = 0; c < channels; ++c) {
+                    const T* k = coeffs.data() + c * size;
+                    T sf = 0, sg[3] = {0, 0, 0}, sh[6] = {0, 0, 0, 0, 0, 0};
+                    for (std::size_t i = 0; i < size; ++i) {
+                        sf += k[i] * y[j * size + i];
+                        if (gw)
+                            for (int a = 0; a < 3; ++a) sg[a] += k[i] * g[(j * size + i) * 3 + a];
+                        if (hw)
+                            for (int e = 0; e < 6; ++e) sh[e] += k[i] * h[(j * size + i) * 6 + e];
+                    }
+                    const std::size_t row = (p0 + j) * channels + c;
+                    f[row] = sf;
+                    for (int a = 0; a < gw; ++a) grad[row * 3 + a] = sg[a];
+                    for (int e = 0; e < hw; ++e) hess[row * hw + e] = sh[hw == 9 ? pair[e] : e];
                 }
-            });
-    }
-    raise_bad_rows(bad, xyz);
+        }
+        return flagged;
+    });
+    return arrays;
 }
 
 // Sum over lights at points (shh::light_sum), points split over threads: returns (pairs inside
@@ -514,31 +677,100 @@ py::tuple grid_shade(py::array domain, py::array header, py::array nodes, py::ar
     return py::make_tuple(rgb, leaves, seconds);
 }
 
-bool is_double(const py::array& xyz) {
-    if (py::isinstance<py::array_t<double>>(xyz)) return true;
-    if (py::isinstance<py::array_t<float>>(xyz)) return false;
-    throw py::type_error("shh_native: xyz must be float32 or float64");
+}  // namespace
+
+// --- XLA FFI handlers for shh_kernels.jax (compiled where jaxlib's FFI headers were found at build
+// time: setup.py adds jax.ffi.include_dir()). Each runs one level's kernels on a buffer of points
+// (any leading dimensions, last 3) into Y, dY, d2Y; shh_kernels.jax loads the kernel library before
+// it traces a call, so a handler never compiles or loads anything. Rows that are zero, NaN or Inf
+// are an InvalidArgument error that names them.
+#if defined(SHH_NATIVE_JAX)
+#include "xla/ffi/api/ffi.h"
+
+namespace ffi = xla::ffi;
+
+namespace {
+
+template <typename T>
+ffi::Error jax_run(int slot, const T* xyz, std::size_t n, std::int64_t bands, bool flip_odd_m, T* ylm, T* grad, T* hess) {
+    if (bands < 1 || bands > max_bands) return ffi::Error::InvalidArgument("shh_kernels.jax: bands must be 1 .. 16");
+    const auto fn = kernel<T>(int(bands), slot);
+    if (!fn) return ffi::Error::Internal("shh_kernels.jax: the kernel library of these bands was not loaded");
+    const int gw = grad_width(slot), hw = hess_width(slot);
+    if (fn(xyz, n, ylm, grad, hess)) {
+        const BadRows<T> bad = bad_rows(xyz, n, true);
+        std::string rows;
+        for (std::size_t k = 0; k < bad.invalid.size(); ++k) rows += (k ? ", " : "") + std::to_string(bad.invalid[k]);
+        return ffi::Error::InvalidArgument("shh_kernels.jax: xyz rows [" + rows + (bad.invalid_count > bad.invalid.size() ? ", ..." : "") +
+                                           "] (of the points flattened to (N, 3)) are zero, NaN or Inf; they have no direction");
+    }
+    if (flip_odd_m) flip_odd_orders(0, n, int(bands), ylm, grad, gw, hess, hw);
+    return ffi::Error::Success();
+}
+
+template <ffi::DataType D>
+std::size_t jax_points(const ffi::Buffer<D>& xyz) { return xyz.element_count() / 3; }
+
+template <ffi::DataType D>
+ffi::Error jax_values(ffi::Buffer<D> xyz, ffi::ResultBuffer<D> y, std::int64_t bands, bool flip) {
+    return jax_run<ffi::NativeType<D>>(SHH_NATIVE_VALUE, xyz.typed_data(), jax_points(xyz), bands, flip, y->typed_data(), nullptr, nullptr);
+}
+template <ffi::DataType D>
+ffi::Error jax_gradients(ffi::Buffer<D> xyz, ffi::ResultBuffer<D> y, ffi::ResultBuffer<D> dy, std::int64_t bands, bool flip) {
+    return jax_run<ffi::NativeType<D>>(SHH_NATIVE_GRAD, xyz.typed_data(), jax_points(xyz), bands, flip, y->typed_data(), dy->typed_data(), nullptr);
+}
+template <ffi::DataType D>
+ffi::Error jax_hessians(ffi::Buffer<D> xyz, ffi::ResultBuffer<D> y, ffi::ResultBuffer<D> dy, ffi::ResultBuffer<D> d2y,
+                        std::int64_t bands, bool flip) {
+    return jax_run<ffi::NativeType<D>>(SHH_NATIVE_HESSIAN, xyz.typed_data(), jax_points(xyz), bands, flip, y->typed_data(), dy->typed_data(),
+                   d2y->typed_data());
+}
+
+#define SHH_JAX_HANDLERS(D, suffix)                                                                                 \
+    XLA_FFI_DEFINE_HANDLER(shh_jax_values_##suffix, jax_values<D>,                                                   \
+                           ffi::Ffi::Bind().Arg<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>().Attr<std::int64_t>("bands").Attr<bool>("flip")); \
+    XLA_FFI_DEFINE_HANDLER(shh_jax_gradients_##suffix, jax_gradients<D>,                                             \
+                           ffi::Ffi::Bind().Arg<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>()         \
+                               .Attr<std::int64_t>("bands").Attr<bool>("flip"));                                      \
+    XLA_FFI_DEFINE_HANDLER(shh_jax_hessians_##suffix, jax_hessians<D>,                                               \
+                           ffi::Ffi::Bind().Arg<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>()         \
+                               .Ret<ffi::Buffer<D>>().Attr<std::int64_t>("bands").Attr<bool>("flip"));
+SHH_JAX_HANDLERS(ffi::F64, f64)
+SHH_JAX_HANDLERS(ffi::F32, f32)
+
+py::dict jax_targets() {
+    py::dict targets;
+    const auto add = [&](const char* name, XLA_FFI_Handler* handler) {
+        targets[name] = py::capsule(reinterpret_cast<void*>(handler));
+    };
+    add("shh_values_f64", shh_jax_values_f64);
+    add("shh_gradients_f64", shh_jax_gradients_f64);
+    add("shh_hessians_f64", shh_jax_hessians_f64);
+    add("shh_values_f32", shh_jax_values_f32);
+    add("shh_gradients_f32", shh_jax_gradients_f32);
+    add("shh_hessians_f32", shh_jax_hessians_f32);
+    return targets;
 }
 
 }  // namespace
+#endif
+
 
 PYBIND11_MODULE(shh_native, module) {
     module.doc() = "The compiled SSH kernels of shh (call them through shh_kernels, which checks the arrays).";
     module.attr("MAX_BANDS") = max_bands;
-    module.attr("INSTALL_BANDS") = py::make_tuple(1, 2, 3, 4, 5, 6, 7, 8);
     module.attr("SLOTS") = py::make_tuple("value", "grad", "hessian", "hessian_packed");
-    add_table(shh_native_kernels_l01());
-    add_table(shh_native_kernels_l02());
-    add_table(shh_native_kernels_l03());
-    add_table(shh_native_kernels_l04());
-    add_table(shh_native_kernels_l05());
-    add_table(shh_native_kernels_l06());
-    add_table(shh_native_kernels_l07());
-    add_table(shh_native_kernels_l08());
-    module.def("register_kernels", [](std::uintptr_t table_function) {
-        if (!table_function) throw std::invalid_argument("shh_native: null kernel table function");
-        add_table(reinterpret_cast<shh_native_table_function>(table_function)());
-    }, py::arg("table_function"), "Adds the kernels of a table function (its address) compiled on first use.");
+#if defined(SHH_NATIVE_JAX)
+    module.def("jax_targets", &jax_targets, "The XLA FFI handlers of shh_kernels.jax (name -> capsule).");
+#endif
+    module.def("load_library", [](const std::string& path, const std::string& symbol) {
+        // kept open for the process: the kernels registered from it are called without locks
+        void* library = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+        if (!library) throw std::runtime_error("shh_native: cannot load " + path + ": " + dlerror());
+        auto table = reinterpret_cast<shh_native_table_function>(dlsym(library, symbol.c_str()));
+        if (!table) throw std::runtime_error("shh_native: " + path + " has no " + symbol);
+        add_table(table());
+    }, py::arg("path"), py::arg("symbol"), "Loads a kernel library (shh_kernels/kernels/*.so) and registers its table.");
     module.def("light_sum", &light_sum, py::arg("points"), py::arg("bands"), py::arg("slot"), py::arg("centers"),
                py::arg("radii"), py::arg("radiance"), py::arg("active"), py::arg("threads"), py::arg("values"),
                py::arg("grads"), py::arg("hess"), py::arg("clearance"), py::arg("support"), py::arg("floor"));
@@ -577,22 +809,27 @@ PYBIND11_MODULE(shh_native, module) {
         check_slot(bands, slot);
         return is_double ? kernel<double>(bands, slot) != nullptr : kernel<float>(bands, slot) != nullptr;
     }, py::arg("bands"), py::arg("slot"), py::arg("is_double"));
-    module.def("evaluate", [](py::array xyz, int bands, int slot, bool normalize, bool flip_odd_m, int threads,
-                              py::object ylm, py::object grad, py::object hess) {
-        check_slot(bands, slot);
-        if (is_double(xyz))
-            evaluate_typed<double>(xyz, bands, slot, normalize, flip_odd_m, threads, ylm, grad, hess);
-        else
-            evaluate_typed<float>(xyz, bands, slot, normalize, flip_odd_m, threads, ylm, grad, hess);
+    // shh_kernels.sh / sh_grad / sh_hessian: (ylm[, grad[, hess]]) at xyz, every argument checked here
+    module.def("evaluate", [](py::handle xyz, py::handle bands, int slot, bool normalize, bool flip_odd_m,
+                              py::handle threads, py::handle out) {
+        const int b = int_argument(bands, 1, max_bands, "check_bands");
+        const int t = int_argument(threads, 0, std::numeric_limits<int>::max(), "check_threads");
+        if (slot < 0 || slot >= SHH_NATIVE_SLOTS) throw py::value_error("shh_native: no kernel slot " + std::to_string(slot));
+        const py::array points = points_argument(xyz);
+        if (py::isinstance<py::array_t<double>>(points))
+            return evaluate_typed<double>(points, b, slot, normalize, flip_odd_m, t, out);
+        return evaluate_typed<float>(points, b, slot, normalize, flip_odd_m, t, out);
     }, py::arg("xyz"), py::arg("bands"), py::arg("slot"), py::arg("normalize"), py::arg("flip_odd_m"),
-       py::arg("threads"), py::arg("ylm"), py::arg("grad"), py::arg("hess"));
-    module.def("contract", [](py::array xyz, int bands, int slot, bool normalize, bool flip_odd_m, int threads,
-                              py::array coeffs, py::object f, py::object grad, py::object hess) {
-        check_slot(bands, slot);
-        if (is_double(xyz))
-            contract_typed<double>(xyz, bands, slot, normalize, flip_odd_m, threads, coeffs, f, grad, hess);
-        else
-            contract_typed<float>(xyz, bands, slot, normalize, flip_odd_m, threads, coeffs, f, grad, hess);
-    }, py::arg("xyz"), py::arg("bands"), py::arg("slot"), py::arg("normalize"), py::arg("flip_odd_m"),
-       py::arg("threads"), py::arg("coeffs"), py::arg("f"), py::arg("grad"), py::arg("hess"));
+       py::arg("threads"), py::arg("out"));
+    // shh_kernels.sh_contract / sh_grad_contract / sh_hessian_contract: (f[, grad[, hess]])
+    module.def("contract", [](py::handle xyz, py::handle coeffs, int slot, bool normalize, bool flip_odd_m,
+                              py::handle threads, py::handle out) {
+        const int t = int_argument(threads, 0, std::numeric_limits<int>::max(), "check_threads");
+        if (slot < 0 || slot >= SHH_NATIVE_SLOTS) throw py::value_error("shh_native: no kernel slot " + std::to_string(slot));
+        const py::array points = points_argument(xyz);
+        if (py::isinstance<py::array_t<double>>(points))
+            return contract_typed<double>(points, slot, normalize, flip_odd_m, t, coeffs, out);
+        return contract_typed<float>(points, slot, normalize, flip_odd_m, t, coeffs, out);
+    }, py::arg("xyz"), py::arg("coeffs"), py::arg("slot"), py::arg("normalize"), py::arg("flip_odd_m"),
+       py::arg("threads"), py::arg("out"));
 }

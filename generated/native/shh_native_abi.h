@@ -4,9 +4,9 @@
 // Regenerate with: shh generate --bands 1-16 --levels value,grad,hessian --backends cpp,glsl,hlsl,python --precision float,double --methods ssh,scd,closed_form
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
 //
-// Each kernels_lNN.cpp defines shh_native_kernels_lNN(), which returns the table of its L. The
-// extension links the tables of the bands built at install; the others are compiled on first use
-// into shared libraries (shh_kernels.native) whose tables the extension is handed by address.
+// Each kernels_lNN.cpp defines shh_native_kernels_lNN(), which returns the table of its L (the
+// slots its build holds). pip install compiles them into shared libraries (shh_kernels/kernels),
+// which the extension opens (dlopen) and whose tables it registers on a kernel's first call.
 // A plain C table, so that those libraries need neither Python's nor pybind11's headers.
 #pragma once
 

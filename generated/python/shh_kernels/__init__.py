@@ -284,11 +284,15 @@ _OPTIONS = """Options (keyword-only): ``out`` the caller's output arrays (a tupl
 
 def sh(xyz, bands, normalize=False, *, out=None, threads=1, backend=None, condon_shortley=True):
     """Values Y_i, i = l*(l+1)+m, shape (N, L*L)."""
+    if backend is None and native._extension is not None:   # the compiled call checks every argument
+        return native._extension.evaluate(xyz, bands, 0, normalize, condon_shortley != GENERATED_CONDON_SHORTLEY, threads, out)[0]
     return _evaluate("sh", xyz, bands, normalize, False, out, threads, backend, condon_shortley)[0]
 
 
 def sh_grad(xyz, bands, normalize=False, *, out=None, threads=1, backend=None, condon_shortley=True):
     """Values and Cartesian gradients, shapes (N, L*L) and (N, L*L, 3)."""
+    if backend is None and native._extension is not None:   # the compiled call checks every argument
+        return native._extension.evaluate(xyz, bands, 1, normalize, condon_shortley != GENERATED_CONDON_SHORTLEY, threads, out)
     return _evaluate("sh_grad", xyz, bands, normalize, False, out, threads, backend, condon_shortley)
 
 
@@ -298,6 +302,8 @@ def sh_hessian(xyz, bands, normalize=False, packed=False, *, out=None, threads=1
 
     packed=True: each Hessian as its six distinct entries, hess (N, L*L, 6), hess[..., k] for
     k = xx, xy, xz, yy, yz, zz (the same values as the full one's upper triangle, a third less memory)."""
+    if backend is None and native._extension is not None:   # the compiled call checks every argument
+        return native._extension.evaluate(xyz, bands, 3 if packed else 2, normalize, condon_shortley != GENERATED_CONDON_SHORTLEY, threads, out)
     return _evaluate("sh_hessian", xyz, bands, normalize, packed, out, threads, backend, condon_shortley)
 
 
@@ -318,11 +324,15 @@ def _contracted(name, xyz, coeffs, normalize, packed, out, threads, backend, con
 
 def sh_contract(xyz, coeffs, normalize=False, *, out=None, threads=1, backend=None, condon_shortley=True):
     """f = sum_i coeffs[..., i] Y_i: shape (N,) for coeffs (L*L,), (N, C) for (C, L*L)."""
+    if backend is None and native._extension is not None:   # the compiled call checks every argument
+        return native._extension.contract(xyz, coeffs, 0, normalize, condon_shortley != GENERATED_CONDON_SHORTLEY, threads, out)[0]
     return _contracted("sh", xyz, coeffs, normalize, False, out, threads, backend, condon_shortley)[0]
 
 
 def sh_grad_contract(xyz, coeffs, normalize=False, *, out=None, threads=1, backend=None, condon_shortley=True):
     """f and its gradient: (N, [C]), (N, [C,] 3)."""
+    if backend is None and native._extension is not None:   # the compiled call checks every argument
+        return native._extension.contract(xyz, coeffs, 1, normalize, condon_shortley != GENERATED_CONDON_SHORTLEY, threads, out)
     return _contracted("sh_grad", xyz, coeffs, normalize, False, out, threads, backend, condon_shortley)
 
 
@@ -330,6 +340,8 @@ def sh_hessian_contract(xyz, coeffs, normalize=False, packed=False, *, out=None,
                         condon_shortley=True):
     """f, its gradient and its Hessian: (N, [C]), (N, [C,] 3), (N, [C,] 3, 3); packed=True: the
     Hessian as (N, [C,] 6), k = xx, xy, xz, yy, yz, zz (accumulated in six entries, not nine)."""
+    if backend is None and native._extension is not None:   # the compiled call checks every argument
+        return native._extension.contract(xyz, coeffs, 3 if packed else 2, normalize, condon_shortley != GENERATED_CONDON_SHORTLEY, threads, out)
     return _contracted("sh_hessian", xyz, coeffs, normalize, packed, out, threads, backend, condon_shortley)
 
 

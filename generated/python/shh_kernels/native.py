@@ -8,11 +8,13 @@
 SSH kernels (blocked SIMD kernels, transposed into rows in cache) on NumPy arrays, with the GIL
 released, on ``threads`` threads.
 
-* Bands 1..8 are compiled by ``pip install``; the others
-  the first time they are called, into the shh compile cache (``$SHH_CACHE_DIR``, else
-  ``~/.cache/shh``), one shared library per band count and level, keyed on the compiler, its flags
-  and the bytes of every source and header (``shh_kernels._compile_cache``, a copy of the
-  generator's compile cache: the runtime imports nothing from ``derive``).
+* Every band count and level is compiled by ``pip install`` (or ``pip wheel``) into shared
+  libraries in ``shh_kernels/kernels/`` (``shh_kernels._native_build`` names them and their flags),
+  which the extension loads itself (dlopen) on a kernel's first call: no compiler is needed at run
+  time.  Only where a library is missing (a checkout regenerated after its install) is it compiled
+  on first use, into the shh compile cache (``$SHH_CACHE_DIR``, else ``~/.cache/shh``), keyed on
+  the compiler, its flags and the bytes of every source and header (``shh_kernels._compile_cache``:
+  the runtime imports nothing from ``derive``).
 * Inputs: ``xyz`` of shape (N, 3), float32 or float64 (integer arrays are converted to float64;
   any other dtype is a TypeError).  Read-only inputs are read in place; a non-contiguous,
   misaligned or byte-swapped input is copied once (C-contiguous, native order) and then read.
@@ -20,13 +22,15 @@ released, on ``threads`` threads.
   ``out=``, which must match exactly (shape, dtype, C-contiguous, aligned, writable, not
   overlapping ``xyz``): they are refused, never copied, because a copy would not be the caller's.
 """
-import ctypes
 import os
+import pathlib
 import shlex
 import sys
 import threading
 
 import numpy as np
+
+from shh_kernels import _native_build
 
 try:
     import shh_native as _extension
@@ -36,26 +40,17 @@ except ImportError as error:  # a build without a C++ compiler: shh_kernels fall
     IMPORT_ERROR = error
 
 MAX_BANDS = 16
-INSTALL_BANDS = (1, 2, 3, 4, 5, 6, 7, 8,)
+INSTALL_BANDS = (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16,)    # compiled by pip install, every level
 SLOTS = {"sh": 0, "sh_grad": 1, "sh_hessian": 2, "sh_hessian_packed": 3}
 _LEVEL_OF_SLOT = (0, 1, 2, 2)    # the -DSHH_NATIVE_LEVEL build that holds a slot
-FLAGS_ENV = "SHH_NATIVE_FLAGS"   # compiler flags of the kernels, at install (setup.py) and on first use
-DEFAULT_FLAGS = "-O3 -march=native"
+FLAGS_ENV = _native_build.FLAGS_ENV      # compiler flags of the kernels, at install (setup.py) and on first use
+DEFAULT_FLAGS = _native_build.DEFAULT_FLAGS
 LAZY_FLAGS_ENV = "SHH_NATIVE_LAZY_FLAGS"   # the flags of kernels compiled on first use, if set
-# Kernels compiled on first use get the install build's flags (FLAGS_ENV, else DEFAULT_FLAGS), and
-# their Hessian kernels are compiled with the degree blocks outlined (SHH_OUTLINE_FROM_LEVEL=2,
-# shh_runtime.hpp): GCC's -O2/-O3 time grows much faster than linearly with the length of the
-# straight-line kernels, and an inlined -O3 build of the L = 16 Hessians ran over 12 minutes; the
-# outlined one takes about 40 s and runs as fast as -O1 inlined did in 60 s.
-OUTLINE_FLAGS = ("-DSHH_OUTLINE_FROM_LEVEL=2",)
-# The lighting kernels of L > 8 (every level and Hessian form in one library) stay at -O1 unless
-# LAZY_FLAGS_ENV says otherwise: at -O3 the L = 16 library takes about 230 s of GCC here. Loop
-# vectorisation is on (the grid builder's and lookup's loops; the straight-line kernels have no
-# loops, so it costs no compile time: 51 s against 52 s for L = 16).
-DEFAULT_LIGHTING_FLAGS = "-O1 -ftree-loop-vectorize -march=native"
+OUTLINE_FLAGS = _native_build.OUTLINE_FLAGS
+DEFAULT_LIGHTING_FLAGS = _native_build.DEFAULT_LIGHTING_FLAGS
 
 _lock = threading.Lock()
-_libraries = {}                  # (bands, level, scalar) -> ctypes.CDLL, kept alive for the kernels' addresses
+_libraries = {}                  # Part -> the path the extension loaded it from
 
 
 def available() -> bool:
@@ -63,21 +58,28 @@ def available() -> bool:
     return _extension is not None
 
 
-def flags() -> list[str]:
-    """The flags of the kernels compiled on first use."""
-    chosen = os.environ.get(LAZY_FLAGS_ENV) or os.environ.get(FLAGS_ENV) or DEFAULT_FLAGS
-    return shlex.split(chosen) + list(OUTLINE_FLAGS)
+def library_dir() -> pathlib.Path:
+    """The kernel libraries ``pip install`` compiled: ``shh_kernels/kernels``."""
+    return pathlib.Path(__file__).resolve().parent / "kernels"
+
+
+def flags(part=None) -> list[str]:
+    """The flags of a kernel library compiled on first use (``part`` None: a Hessian part of L > 8)."""
+    part = part or _native_build.Part(MAX_BANDS, 2)
+    lazy = os.environ.get(LAZY_FLAGS_ENV)
+    if lazy and part.level != _native_build.LIGHTING:
+        return shlex.split(lazy) + (list(OUTLINE_FLAGS) if part.bands > _native_build.INLINED_BANDS and part.level == 2 else [])
+    return shlex.split(lazy) if lazy else _native_build.flags(part)
 
 
 def lighting_flags() -> list[str]:
-    """The flags of the lighting kernels compiled on first use."""
-    return shlex.split(os.environ.get(LAZY_FLAGS_ENV) or DEFAULT_LIGHTING_FLAGS)
+    """The flags of the lighting kernels of L > 8 compiled on first use."""
+    return flags(_native_build.Part(MAX_BANDS, _native_build.LIGHTING))
 
 
 def source_dir() -> str:
     """The kernels' sources (kernels_lNN.cpp): shh_kernels/native_sources in a wheel, generated/native
     in a checkout."""
-    import pathlib
     here = pathlib.Path(__file__).resolve().parent
     for folder in (here / "native_sources", here.parents[1] / "native"):
         if (folder / "shh_native_abi.h").is_file():
@@ -85,31 +87,38 @@ def source_dir() -> str:
     raise FileNotFoundError(f"no native kernel sources beside {here}")
 
 
+def _load(part) -> None:
+    """Loads the library of ``part``: the one pip install compiled, else one compiled now (cached)."""
+    path = library_dir() / f"{part.name}.so"
+    if not path.is_file():
+        from shh_kernels import _compile_cache as compile_cache
+        from shh_kernels import get_include
+        try:
+            compile_cache.compiler()
+        except compile_cache.CompileError as error:
+            raise RuntimeError(f"shh_kernels: the kernel library {part.name}.so is not in {library_dir()} and there "
+                               f"is no compiler to build it ({error}); reinstall shh (pip install compiles every "
+                               f"band count)") from None
+        cache = compile_cache.default_cache_dir()
+        if not (cache.is_dir() and any(cache.glob(part.name + "-*.so"))):
+            what = "lighting" if part.level == _native_build.LIGHTING else ("sh", "sh_grad", "sh_hessian")[part.level]
+            print(f"shh_kernels: compiling the native {what} kernels of L = {part.bands} ({part.scalar}) once, "
+                  f"into {cache}", file=sys.stderr)
+        path = compile_cache.build([os.path.join(source_dir(), part.source)],
+                                   _native_build.command_flags(part, flags(part), get_include(), source_dir()),
+                                   kind="shared", name=part.name)
+    _extension.load_library(str(path), part.symbol)
+    _libraries[part] = str(path)
+
+
 def ensure(bands: int, slot: int, dtype) -> None:
-    """Makes the kernel of ``bands``, ``slot`` and ``dtype`` callable: built in, or compiled once (cached)."""
+    """Makes the kernel of ``bands``, ``slot`` and ``dtype`` callable (its library loaded once)."""
     is_double = np.dtype(dtype) == np.float64
     if _extension.available(bands, slot, is_double):
         return
     with _lock:
-        if _extension.available(bands, slot, is_double):
-            return
-        from shh_kernels import _compile_cache as compile_cache
-        from shh_kernels import get_include
-        level, scalar = _LEVEL_OF_SLOT[slot], "double" if is_double else "float"
-        tag = f"l{bands:02d}"
-        source = os.path.join(source_dir(), f"kernels_{tag}.cpp")
-        cache = compile_cache.default_cache_dir()
-        name = f"shh_native_{tag}_level{level}_{scalar}"
-        if not (cache.is_dir() and any(cache.glob(name + "-*.so"))):
-            print(f"shh_kernels: compiling the native {('sh', 'sh_grad', 'sh_hessian')[level]} kernels of "
-                  f"L = {bands} ({scalar}) once, into {cache}", file=sys.stderr)
-        path = compile_cache.build([source], ["-std=c++17", *flags(), "-fvisibility=hidden",
-                                               f"-DSHH_NATIVE_LEVEL={level}", f"-DSHH_NATIVE_SCALAR={scalar}",
-                                               "-I", get_include(), "-I", source_dir()], kind="shared", name=name)
-        library = ctypes.CDLL(str(path))
-        table = getattr(library, f"shh_native_kernels_{tag}")
-        _extension.register_kernels(ctypes.cast(table, ctypes.c_void_p).value)
-        _libraries[(bands, level, scalar)] = library
+        if not _extension.available(bands, slot, is_double):
+            _load(_native_build.Part(bands, _LEVEL_OF_SLOT[slot], "double" if is_double else "float"))
 
 
 def check_bands(bands) -> int:
@@ -170,23 +179,16 @@ def outputs(out, shapes, dtype, names, xyz) -> tuple:
 
 def evaluate(kernel: str, xyz, bands, normalize: bool, packed: bool, flip_odd_m: bool, threads, out):
     """Values (and gradients, Hessians) of ``kernel`` (sh, sh_grad, sh_hessian) at the rows of xyz;
-    ``flip_odd_m`` negates the outputs of odd m (the other Condon-Shortley convention)."""
-    bands, threads = check_bands(bands), check_threads(threads)
-    slot = SLOTS[kernel + ("_packed" if packed else "")]
-    xyz = points(xyz)
-    n, size = xyz.shape[0], bands * bands
-    shapes = [(n, size), (n, size, 3), (n, size, 6) if packed else (n, size, 3, 3)][:_LEVEL_OF_SLOT[slot] + 1]
-    arrays = outputs(out, shapes, xyz.dtype, ("ylm", "grad", "hess")[:len(shapes)], xyz)
-    ensure(bands, slot, xyz.dtype)
-    padded = arrays + (None,) * (3 - len(arrays))
-    _extension.evaluate(xyz, bands, slot, bool(normalize), bool(flip_odd_m), threads, *padded)
-    return arrays
+    ``flip_odd_m`` negates the outputs of odd m (the other Condon-Shortley convention).  The
+    extension checks every argument (with points, outputs, check_bands and check_threads above
+    wording what it refuses)."""
+    return _extension.evaluate(xyz, bands, SLOTS[kernel + ("_packed" if packed else "")], bool(normalize),
+                               bool(flip_odd_m), threads, out)
 
 
-def contract(kernel: str, xyz, coeffs, normalize: bool, packed: bool, flip_odd_m: bool, threads, out):
-    """f = sum_i coeffs[..., i] Y_i (and its gradient, Hessian) at the rows of xyz."""
-    threads = check_threads(threads)
-    xyz = points(xyz)
+def coefficients(coeffs, dtype) -> tuple:
+    """``coeffs`` as a contraction reads them: ((C, L*L) C-contiguous array of ``dtype``, whether
+    the caller gave one row (L*L,)); the errors of a bad table."""
     table = np.asarray(coeffs)
     single = table.ndim == 1
     table = table[None, :] if single else table
@@ -196,18 +198,17 @@ def contract(kernel: str, xyz, coeffs, normalize: bool, packed: bool, flip_odd_m
     check_bands(bands)
     if table.dtype.kind not in "fiub":
         raise TypeError(f"coeffs must be real numbers, got dtype {table.dtype}")
-    table = np.ascontiguousarray(table, dtype=xyz.dtype)
+    table = np.ascontiguousarray(table, dtype=dtype)
     if not np.isfinite(table).all():
         raise ValueError("coeffs contain NaN or Inf")
-    slot = SLOTS[kernel + ("_packed" if packed else "")]
-    n, channels = xyz.shape[0], table.shape[0]
-    tail = [(), (3,), (6,) if packed else (3, 3)][:_LEVEL_OF_SLOT[slot] + 1]
-    shapes = [(n,) + t if single else (n, channels) + t for t in tail]
-    arrays = outputs(out, shapes, xyz.dtype, ("f", "grad", "hess")[:len(shapes)], xyz)
-    ensure(bands, 3 if slot == 2 else slot, xyz.dtype)   # contracted Hessians run the packed kernel
-    padded = arrays + (None,) * (3 - len(arrays))
-    _extension.contract(xyz, bands, slot, bool(normalize), bool(flip_odd_m), threads, table, *padded)
-    return arrays
+    return table, single
+
+
+def contract(kernel: str, xyz, coeffs, normalize: bool, packed: bool, flip_odd_m: bool, threads, out):
+    """f = sum_i coeffs[..., i] Y_i (and its gradient, Hessian) at the rows of xyz (checked by the
+    extension, as evaluate)."""
+    return _extension.contract(xyz, coeffs, SLOTS[kernel + ("_packed" if packed else "")], bool(normalize),
+                               bool(flip_odd_m), threads, out)
 
 
 LIGHT_FORMS = ("full", "packed", "diagonal")
@@ -215,27 +216,12 @@ _HESSIAN_WIDTH = {"full": (3, 3), "packed": (6,), "diagonal": (3,)}
 
 
 def ensure_lighting(bands: int, slot: int) -> None:
-    """Makes the lighting kernel of ``bands`` callable: built in, or compiled once (cached)."""
+    """Makes the lighting kernels (and grid builder, lookup) of ``bands`` callable (loaded once)."""
     if _extension.light_available(bands, slot):
         return
     with _lock:
-        if _extension.light_available(bands, slot):
-            return
-        from shh_kernels import _compile_cache as compile_cache
-        from shh_kernels import get_include
-        tag = f"l{bands:02d}"
-        name = f"shh_native_{tag}_lighting"
-        cache = compile_cache.default_cache_dir()
-        if not (cache.is_dir() and any(cache.glob(name + "-*.so"))):
-            print(f"shh_kernels: compiling the native lighting kernels of L = {bands} once, into {cache}",
-                  file=sys.stderr)
-        path = compile_cache.build([os.path.join(source_dir(), f"kernels_{tag}.cpp")],
-                                   ["-std=c++17", *lighting_flags(), "-fvisibility=hidden", "-DSHH_NATIVE_LEVEL=3",
-                                    "-DSHH_NATIVE_SCALAR=double", "-I", get_include(), "-I", source_dir()],
-                                   kind="shared", name=name)
-        library = ctypes.CDLL(str(path))
-        _extension.register_kernels(ctypes.cast(getattr(library, f"shh_native_kernels_{tag}"), ctypes.c_void_p).value)
-        _libraries[(bands, "lighting")] = library
+        if not _extension.light_available(bands, slot):
+            _load(_native_build.Part(bands, _native_build.LIGHTING))
 
 
 def _real_array(name, value, shape_tail, rows=None) -> np.ndarray:

@@ -1,0 +1,259 @@
+# shh_kernels.torch: torch operators over the compiled SH kernels, with autograd through the Hessian (a plain source file: shh generate copies it).
+"""torch operators over the compiled kernels of shh_kernels, with autograd to second order.
+
+    import torch, shh_kernels.torch
+    sh = shh_kernels.torch.SphericalHarmonics(l_max=8)          # as sphericart.torch.SphericalHarmonics
+    xyz = torch.randn(100, 3, dtype=torch.float64, requires_grad=True)
+    y = sh(xyz)                                                 # (100, 81)
+    force, = torch.autograd.grad(y.square().sum(), xyz, create_graph=True)
+    force.square().sum().backward()                             # double backward: the Hessian kernel
+
+The operators (``torch.library``, namespace ``shh``; ``torch.compile`` and ``torch.jit.script`` see them):
+
+* ``torch.ops.shh.spherical_harmonics(xyz, bands, normalized, condon_shortley, threads)`` -> Y (N, L*L)
+* ``torch.ops.shh.spherical_harmonics_with_gradients(...)`` -> (Y, dY (N, L*L, 3))
+* ``torch.ops.shh.spherical_harmonics_with_hessians(...)`` -> (Y, dY, d2Y (N, L*L, 3, 3))
+
+with ``bands`` = L = l_max + 1.  Autograd: the backward of Y runs the gradient kernel, the backward of
+dY (so the double backward of Y) runs the Hessian kernel; third derivatives are not implemented (an
+error says so).  CPU, float32 and float64; ``threads`` 0 means ``torch.get_num_threads()``.
+
+``SphericalHarmonics`` and ``SolidHarmonics`` are drop-ins for sphericart.torch's: the same
+constructor (``l_max``), ``forward``/``compute``, ``compute_with_gradients`` and
+``compute_with_hessians``, in sphericart's layouts (gradients (N, 3, L*L), Hessians (N, 3, 3, L*L),
+returned as views of shh's (N, L*L, 3) and (N, L*L, 3, 3) arrays).  ``condon_shortley`` defaults
+to shh_kernels' convention (the Condon-Shortley phase, Y_1^1 = -0.4886 x); ``condon_shortley=False``
+is sphericart's (Y_1^1 = +0.4886 x), whose outputs then match sphericart's.
+"""
+from __future__ import annotations
+
+from typing import Tuple
+
+import torch
+
+from shh_kernels import GENERATED_CONDON_SHORTLEY, native
+
+MAX_BANDS = native.MAX_BANDS
+_SLOT = {"value": 0, "grad": 1, "hessian": 2}
+
+
+def _run(level: str, xyz: torch.Tensor, bands: int, normalized: bool, condon_shortley: bool, threads: int):
+    """The compiled kernels of ``level`` on xyz (checked by the extension; the error of a bad
+    argument names it), into new tensors."""
+    if xyz.device.type != "cpu":
+        raise ValueError(f"shh_kernels.torch runs on the CPU; xyz is on {xyz.device}")
+    if xyz.dtype not in (torch.float32, torch.float64):
+        raise TypeError(f"xyz must be float32 or float64, got {xyz.dtype}")
+    if xyz.dim() != 2 or xyz.shape[1] != 3:
+        raise ValueError(f"xyz must have shape (N, 3), got {tuple(xyz.shape)}")
+    if native._extension is None:
+        raise RuntimeError(f"shh_kernels.torch needs the compiled extension shh_native ({native.IMPORT_ERROR})")
+    arrays = native._extension.evaluate(xyz.detach().numpy(), bands, _SLOT[level], normalized,
+                                        condon_shortley != GENERATED_CONDON_SHORTLEY,
+                                        threads or torch.get_num_threads(), None)
+    return tuple(torch.from_numpy(a) for a in arrays)
+
+
+@torch.library.custom_op("shh::spherical_harmonics", mutates_args=())
+def spherical_harmonics(xyz: torch.Tensor, bands: int, normalized: bool = True, condon_shortley: bool = True,
+                        threads: int = 0) -> torch.Tensor:
+    """Y (N, L*L) at the rows of xyz (normalized: of Y(v/|v|), any non-zero rows; else unit rows)."""
+    return _run("value", xyz, bands, normalized, condon_shortley, threads)[0]
+
+
+@torch.library.custom_op("shh::spherical_harmonics_with_gradients", mutates_args=())
+def spherical_harmonics_with_gradients(xyz: torch.Tensor, bands: int, normalized: bool = True,
+                                       condon_shortley: bool = True, threads: int = 0) -> Tuple[torch.Tensor, torch.Tensor]:
+    """(Y (N, L*L), dY (N, L*L, 3)), dY[n, i, a] = dY_i/dx_a."""
+    y, dy = _run("grad", xyz, bands, normalized, condon_shortley, threads)
+    return y, dy
+
+
+@torch.library.custom_op("shh::spherical_harmonics_with_hessians", mutates_args=())
+def spherical_harmonics_with_hessians(xyz: torch.Tensor, bands: int, normalized: bool = True,
+                                      condon_shortley: bool = True,
+                                      threads: int = 0) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(Y, dY, d2Y (N, L*L, 3, 3)), d2Y[n, i, a, b] = d2Y_i/dx_a dx_b."""
+    y, dy, d2y = _run("hessian", xyz, bands, normalized, condon_shortley, threads)
+    return y, dy, d2y
+
+
+# --- shapes for torch.compile (fake tensors)
+
+def _fake(xyz, bands, extra):
+    return xyz.new_empty((xyz.shape[0], bands * bands) + extra)
+
+
+@spherical_harmonics.register_fake
+def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
+    return _fake(xyz, bands, ())
+
+
+@spherical_harmonics_with_gradients.register_fake
+def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
+    return _fake(xyz, bands, ()), _fake(xyz, bands, (3,))
+
+
+@spherical_harmonics_with_hessians.register_fake
+def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
+    return _fake(xyz, bands, ()), _fake(xyz, bands, (3,)), _fake(xyz, bands, (3, 3))
+
+
+# --- autograd: each level's backward runs the next level's kernel, through an operator that is
+# itself differentiable, so the backward of a backward runs the Hessian kernel
+
+def _save(ctx, inputs, output):
+    xyz, bands, normalized, condon_shortley, threads = inputs
+    ctx.options = (bands, normalized, condon_shortley, threads)
+    ctx.set_materialize_grads(False)        # an output that the loss does not use has no gradient (None)
+    outputs = output if isinstance(output, tuple) else (output,)
+    ctx.save_for_backward(xyz, *outputs)
+
+
+def _contract_gradient(grad_y, dy):
+    """sum_i grad_y[n, i] dY[n, i, a]: (N, 3)."""
+    return torch.bmm(grad_y.unsqueeze(1), dy).squeeze(1)
+
+
+def _contract_hessian(grad_dy, d2y):
+    """sum_{i, a} grad_dy[n, i, a] d2Y[n, i, a, b]: (N, 3)."""
+    n = grad_dy.shape[0]
+    return torch.bmm(grad_dy.reshape(n, 1, -1), d2y.reshape(n, -1, 3)).squeeze(1)
+
+
+def _backward_values(ctx, grad_y):
+    xyz, _ = ctx.saved_tensors
+    if grad_y is None:
+        return None, None, None, None, None
+    _, dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, *ctx.options)
+    return _contract_gradient(grad_y, dy), None, None, None, None
+
+
+def _backward_gradients(ctx, grad_y, grad_dy):
+    xyz, _, dy = ctx.saved_tensors
+    if grad_y is None and grad_dy is None:
+        return None, None, None, None, None
+    grad = _contract_gradient(grad_y, dy) if grad_y is not None else torch.zeros_like(xyz)
+    if grad_dy is not None:
+        _, _, d2y = torch.ops.shh.spherical_harmonics_with_hessians(xyz, *ctx.options)
+        grad = grad + _contract_hessian(grad_dy, d2y)
+    return grad, None, None, None, None
+
+
+def _backward_hessians(ctx, grad_y, grad_dy, grad_d2y):
+    if grad_d2y is not None:
+        raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
+                                  "of their Hessian) are not implemented")
+    xyz, _, dy, d2y = ctx.saved_tensors
+    if grad_y is None and grad_dy is None:
+        return None, None, None, None, None
+    grad = _contract_gradient(grad_y, dy) if grad_y is not None else torch.zeros_like(xyz)
+    if grad_dy is not None:
+        grad = grad + _contract_hessian(grad_dy, d2y)
+    return grad, None, None, None, None
+
+
+spherical_harmonics.register_autograd(_backward_values, setup_context=_save)
+spherical_harmonics_with_gradients.register_autograd(_backward_gradients, setup_context=_save)
+spherical_harmonics_with_hessians.register_autograd(_backward_hessians, setup_context=_save)
+
+
+# --- the drop-ins for sphericart.torch.SphericalHarmonics and SolidHarmonics
+
+def _check_l_max(l_max) -> int:
+    if isinstance(l_max, bool) or not isinstance(l_max, int) or not 0 <= l_max < MAX_BANDS:
+        raise ValueError(f"l_max must be an integer 0 .. {MAX_BANDS - 1} (L = l_max + 1 bands), got {l_max!r}")
+    return l_max
+
+
+class SphericalHarmonics(torch.nn.Module):
+    """Real spherical harmonics Y_l^m(x/|x|) up to degree ``l_max`` (sphericart.torch's interface):
+    ``forward(xyz)`` (N, (l_max+1)**2), differentiable twice in xyz.  ``condon_shortley=False`` is
+    sphericart's convention; ``threads`` 0 means torch.get_num_threads()."""
+
+    def __init__(self, l_max: int, *, condon_shortley: bool = GENERATED_CONDON_SHORTLEY, threads: int = 0):
+        super().__init__()
+        self._l_max = _check_l_max(l_max)
+        self._bands = l_max + 1
+        self._condon_shortley = bool(condon_shortley)
+        self._threads = int(threads)
+        self._normalized = True
+        # the degree l of each flat index i = l*(l+1) + m (the solid harmonics' powers of r)
+        self.register_buffer("_degree", torch.tensor([float(l) for l in range(self._bands) for _ in range(2 * l + 1)],
+                                                     dtype=torch.float64), persistent=False)
+
+    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
+        return self._values(xyz)
+
+    def _values(self, xyz: torch.Tensor) -> torch.Tensor:
+        if xyz.requires_grad and torch.is_grad_enabled():
+            # values and gradients in one kernel: the backward then only contracts
+            return torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
+                                                                    self._condon_shortley, self._threads)[0]
+        return torch.ops.shh.spherical_harmonics(xyz, self._bands, self._normalized, self._condon_shortley,
+                                                 self._threads)
+
+    def compute(self, xyz: torch.Tensor) -> torch.Tensor:
+        """Equivalent to ``forward``."""
+        return self.forward(xyz)
+
+    def compute_with_gradients(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """(Y (N, L*L), dY (N, 3, L*L)), sphericart's layout (a view of shh's (N, L*L, 3))."""
+        y, dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
+                                                                 self._condon_shortley, self._threads)
+        return y, dy.permute(0, 2, 1)
+
+    def compute_with_hessians(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(Y, dY (N, 3, L*L), d2Y (N, 3, 3, L*L)), sphericart's layouts (views of shh's)."""
+        y, dy, d2y = torch.ops.shh.spherical_harmonics_with_hessians(xyz, self._bands, self._normalized,
+                                                                     self._condon_shortley, self._threads)
+        return y, dy.permute(0, 2, 1), d2y.permute(0, 2, 3, 1)
+
+    def omp_num_threads(self) -> int:
+        """The threads the kernels run on."""
+        return self._threads or torch.get_num_threads()
+
+    def l_max(self) -> int:
+        return self._l_max
+
+
+class SolidHarmonics(SphericalHarmonics):
+    """Solid harmonics r^l Y_l^m(x/|x|) up to degree ``l_max`` (sphericart.torch's interface): the
+    spherical harmonics of the compiled kernels, scaled by r^l with the product rule (torch
+    operations, so autograd goes through them and the kernels' own derivatives)."""
+
+    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
+        return self._values(xyz) * self._scale(xyz)[1]
+
+    def _scale(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """(l (L*L,), r^l (N, L*L))."""
+        l = self._degree.to(xyz.dtype)
+        r = torch.linalg.vector_norm(xyz, dim=1, keepdim=True)
+        return l, r ** l
+
+    def compute_with_gradients(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """(S, dS (N, 3, L*L)): dS = l r^(l-2) x Y + r^l dY."""
+        y, dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
+                                                                 self._condon_shortley, self._threads)
+        l, rl = self._scale(xyz)
+        r2 = (xyz * xyz).sum(1, keepdim=True)
+        radial = (l * rl / r2).unsqueeze(-1) * xyz.unsqueeze(1)            # (N, L*L, 3): d(r^l)/dx
+        ds = radial * y.unsqueeze(-1) + rl.unsqueeze(-1) * dy
+        return y * rl, ds.permute(0, 2, 1)
+
+    def compute_with_hessians(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(S, dS (N, 3, L*L), d2S (N, 3, 3, L*L)) by the product rule on r^l Y."""
+        y, dy, d2y = torch.ops.shh.spherical_harmonics_with_hessians(xyz, self._bands, self._normalized,
+                                                                     self._condon_shortley, self._threads)
+        l, rl = self._scale(xyz)
+        r2 = (xyz * xyz).sum(1, keepdim=True)
+        x = xyz.unsqueeze(1)                                                # (N, 1, 3)
+        first = (l * rl / r2).unsqueeze(-1) * x                            # d(r^l)/dx_a, (N, L*L, 3)
+        eye = torch.eye(3, dtype=xyz.dtype)
+        # d2(r^l)/dx_a dx_b = l r^(l-2) delta_ab + l (l-2) r^(l-4) x_a x_b
+        second = ((l * rl / r2)[..., None, None] * eye
+                  + (l * (l - 2) * rl / (r2 * r2))[..., None, None] * (x.unsqueeze(-1) * x.unsqueeze(-2)))
+        ds = first * y.unsqueeze(-1) + rl.unsqueeze(-1) * dy
+        d2s = (second * y[..., None, None] + first.unsqueeze(-1) * dy.unsqueeze(-2)
+               + dy.unsqueeze(-1) * first.unsqueeze(-2) + rl[..., None, None] * d2y)
+        return y * rl, ds.permute(0, 2, 1), d2s.permute(0, 2, 3, 1)
