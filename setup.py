@@ -49,6 +49,13 @@ class build_with_kernels(build_ext):
     the source folder for an editable install, the wheel's build folder otherwise)."""
 
     def run(self):
+        try:
+            compile_cache.compiler()
+            have_compiler = True
+        except compile_cache.CompileError:
+            have_compiler = False
+        for extension in self.extensions:   # optional only without a compiler: a compile error must not
+            extension.optional = not have_compiler   # leave a stale or missing extension behind silently
         super().run()
         if self.inplace:
             target = pathlib.Path(self.get_finalized_command("build_py").get_package_dir("shh_kernels"))

@@ -14,7 +14,7 @@ KEYS = {"method", "precision", "bands", "level", "regime", "ns_per_point", "max_
 @pytest.fixture(scope="module")
 def result():
     return run.bench(bands=(2, 3), levels=("value", "hessian"), points=64, samples=1, stream=False,
-                     probe_sizes=(256 << 10,), large_points=500)
+                     probe_sizes=(256 << 10,), large_points=500, ml_sizes=(64,), ml_repeats=1, ml_seconds=0.0)
 
 
 def test_every_method_is_scored_and_accurate(result):
@@ -124,3 +124,36 @@ def test_targets_follow_the_issue():
 def test_bad_bench_options_are_named():
     with pytest.raises(ValueError, match="level must be one of"):
         run.bench(bands=(2,), levels=("jerk",))
+
+
+def test_the_ml_rows_reach_the_report(result):
+    """Call overhead at N = 1 and 1,000 for every level; torch and JAX against their peers in every
+    mode, both precisions (the frameworks are test dependencies)."""
+    ml = result["ml"]
+    assert {(r["bands"], r["level"], r["n"]) for r in ml["overhead"]} == \
+        {(b, level, n) for b in (2, 3) for level in ("value", "grad", "hessian") for n in (1, 1000)}
+    for r in ml["overhead"]:
+        assert 0 < r["kernel_us"] < r["call_out_us"] and r["call_new_us"] > 0
+    modes = {(r["framework"], r["mode"], r["dtype"], r["bands"]) for r in ml["frameworks"]}
+    assert len(modes) == 2 * 3 * 2 * 2 and not ml.get("missing")
+    assert all(r["shh_ns"] > 0 and r["peer_ns"] > 0 for r in ml["frameworks"])
+    text = report.to_markdown(result)
+    for heading in ("### Call overhead above the C++ batch (target: at most 2 µs)", "### torch vs sphericart-torch",
+                    "### jax vs sphericart-jax", "### NumPy API vs sphericart's Python API"):
+        assert heading in text, heading
+
+
+def test_the_ml_targets_follow_the_issue():
+    rows = [dict(framework="torch", mode=mode, bands=b, n=1000, dtype="float64", shh_ns=10.0, peer_ns=peer)
+            for mode, b, peer in (("forward", 2, 10.0), ("forward+backward", 2, 10.0), ("forward+backward", 4, 19.0),
+                                  ("jit(grad(f))", 16, 21.0))]
+    got = report.framework_targets({"ml": {"frameworks": rows}})
+    assert [(r["target"], r["met"]) for r in got] == [(1.0, True), (None, None), (2.0, False), (2.0, True)]
+    machine = {"write_bytes_per_ns": {"stream": {"one_thread": 8.0}}}
+    rows = [_row("shh-native", 10.5, regime="large", level="value", bytes_per_point=80),
+            _row("sphericart-python", 11.0, regime="large", level="value"),
+            _row("shh-native", 100.0, level="hessian"), _row("sphericart-python", 199.0, level="hessian")]
+    by_level = {r["level"]: r for r in report.numpy_api_targets({"rows": rows, "machine": machine})}
+    value, hessian = by_level["value"], by_level["hessian"]
+    assert value["met"] and "10 ns/pt" in value["target"]          # 10.5 <= 1.1 x 80 B / 8 B/ns
+    assert not hessian["met"] and hessian["achieved"] == "1.99x"

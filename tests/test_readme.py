@@ -49,3 +49,27 @@ def test_glsl_example(tmp_path):
     path.write_text(shader)
     r = subprocess.run(["glslangValidator", str(path)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout
+
+
+def python_block(first_line):
+    """The README's Python example that starts with ``first_line``."""
+    found = [b for b in re.findall(r"```python\n(.*?)```", README, re.S) if b.startswith(first_line)]
+    assert len(found) == 1, f"no single Python example starting with {first_line!r} in the README"
+    return found[0]
+
+
+def _run_as_a_user(code, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_torch_example(tmp_path):
+    out = _run_as_a_user(python_block("import torch\n"), tmp_path)
+    assert out.split() == ["torch.Size([2,", "81])", "torch.Size([2,", "3])", "torch.Size([2,", "3])"]
+
+
+def test_jax_example(tmp_path):
+    out = _run_as_a_user(python_block("import jax\n"), tmp_path)
+    assert out.split() == ["(2,", "3)", "(2,", "3,", "3)"]

@@ -119,25 +119,34 @@ def test_double_backward_is_a_force_loss():
     torch.testing.assert_close(weights.grad, 2 * torch.einsum("na,nia->i", f, -dy), rtol=1e-12, atol=1e-12)
 
 
+COMPILE_AND_SCRIPT = """
+import numpy as np, torch
+import shh_kernels.torch as shh_torch
+module = shh_torch.SphericalHarmonics(5)
+xyz = torch.tensor(np.random.default_rng(6).normal(size=(11, 3)), requires_grad=True)
+eager = module(xyz)
+(eager_grad,) = torch.autograd.grad(eager.sum(), xyz)
+compiled = torch.compile(lambda x: module(x), backend="aot_eager", fullgraph=True)   # no graph break
+scripted = torch.jit.script(shh_torch.SphericalHarmonics(5))
+for f in (compiled, scripted):
+    x = xyz.detach().clone().requires_grad_()
+    out = f(x)
+    torch.testing.assert_close(out, eager, rtol=0, atol=0)
+    (grad,) = torch.autograd.grad(out.sum(), x)
+    torch.testing.assert_close(grad, eager_grad, rtol=0, atol=0)
+print("ok")
+"""
+
+
 def test_torch_compile_and_torch_jit_script_see_the_operators():
-    module = shh_torch.SphericalHarmonics(5)
-    xyz = points(11, seed=6)
-    eager = module(xyz)
-    (eager_grad,) = torch.autograd.grad(eager.sum(), xyz)
-
-    compiled = torch.compile(lambda x: module(x), backend="aot_eager", fullgraph=True)
-    x = xyz.detach().clone().requires_grad_()
-    out = compiled(x)
-    torch.testing.assert_close(out, eager, rtol=0, atol=0)
-    (grad,) = torch.autograd.grad(out.sum(), x)
-    torch.testing.assert_close(grad, eager_grad, rtol=0, atol=0)
-
-    scripted = torch.jit.script(shh_torch.SphericalHarmonics(5))
-    x = xyz.detach().clone().requires_grad_()
-    out = scripted(x)
-    torch.testing.assert_close(out, eager, rtol=0, atol=0)
-    (grad,) = torch.autograd.grad(out.sum(), x)
-    torch.testing.assert_close(grad, eager_grad, rtol=0, atol=0)
+    """In a process of its own: torch.compile imports triton, whose LLVM crashes a process that
+    has Mesa's llvmpipe (another LLVM) loaded, as the GLSL tests' workers have."""
+    import os
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-c", COMPILE_AND_SCRIPT], capture_output=True, text=True,
+                       env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+    assert r.returncode == 0 and r.stdout.split() == ["ok"], r.stderr[-3000:]
 
 
 def test_bad_input_is_refused_by_name():

@@ -196,7 +196,7 @@ def _target(t):
     return "—" if t is None else f"{t:g}x"
 
 
-DERIVED_KEYS = ("speed_targets", "stream_targets", "python_targets")
+DERIVED_KEYS = ("speed_targets", "stream_targets", "python_targets", "numpy_api_targets", "framework_targets")
 
 
 def _map_scalars(value, leaf):
@@ -223,7 +223,8 @@ def to_json(result) -> str:
     def clean(v):
         return str(v) if isinstance(v, float) and (math.isinf(v) or math.isnan(v)) else v
     payload = dict(result, speed_targets=speed_targets(result), stream_targets=stream_targets(result),
-                   python_targets=python_targets(result))
+                   python_targets=python_targets(result), numpy_api_targets=numpy_api_targets(result),
+                   framework_targets=framework_targets(result))
     return json.dumps(_map_scalars(payload, clean), indent=1, sort_keys=True) + "\n"
 
 
@@ -294,6 +295,7 @@ def to_markdown(result) -> str:
                      f"{s['fraction_of_memory_bound']:.2f} | {'yes' if s['met'] else '**no**'} |")
 
     lines += _python_section(result)
+    lines += _ml_section(result)
     lines += ["", "## Every method", ""]
     rows = sorted(result["rows"], key=lambda r: (r["bands"], run.LEVELS.index(r["level"]),
                                                  r["regime"] != "cache", ORDER.index(r["method"]), r["precision"]))
@@ -442,3 +444,95 @@ def plot_pareto(result, path: str) -> list[str]:
     written.append(base + ".svg")
     plt.close(fig)
     return written
+
+
+# --- issue 23: the NumPy API's targets, the call overhead, torch and JAX
+
+OVERHEAD_TARGET_US = 2.0           # a shh_kernels call above the C++ batch it wraps
+FRAMEWORK_TARGET = 2.0             # torch and JAX over their sphericart peers, from forward + backward up ...
+FORWARD_TARGET = 1.0               # ... and forward only
+FRAMEWORK_TARGET_BANDS = (4, 8, 16)
+WRITE_BOUND_SLACK = 1.1            # values at large N: within this factor of the write bound
+
+
+def numpy_api_targets(result) -> list[dict]:
+    """shh-native against sphericart-python (issue 23): 2x at the Hessian level at every L and N;
+    values at N = 100,000, where sphericart writes at the streaming bound, within 1.1x of that bound."""
+    rows, out = result["rows"], []
+    stream = result["machine"]["write_bytes_per_ns"]["stream"]["one_thread"]
+    for r in rows:
+        if (r["method"], r["precision"]) != ("shh-native", "double"):
+            continue
+        peer = _find(rows, method="sphericart-python", precision="double", regime=r["regime"], bands=r["bands"],
+                     level=r["level"])
+        if not peer:
+            continue
+        if r["level"] == "hessian":
+            ratio = peer["ns_per_point"] / r["ns_per_point"]
+            out.append(dict(bands=r["bands"], level=r["level"], points=r["points"], native_ns=r["ns_per_point"],
+                            peer_ns=peer["ns_per_point"], target=f"{NATIVE_VS_PYTHON_TARGET:g}x sphericart",
+                            achieved=f"{ratio:.2f}x", met=ratio >= NATIVE_VS_PYTHON_TARGET))
+        elif r["level"] == "value" and r["regime"] == "large":
+            bound = r["bytes_per_point"] / stream
+            out.append(dict(bands=r["bands"], level=r["level"], points=r["points"], native_ns=r["ns_per_point"],
+                            peer_ns=peer["ns_per_point"], target=f"<= {WRITE_BOUND_SLACK:g}x the write bound "
+                            f"({_g(bound)} ns/pt)", achieved=f"{r['ns_per_point'] / bound:.2f}x the bound",
+                            met=r["ns_per_point"] <= WRITE_BOUND_SLACK * bound))
+    return sorted(out, key=lambda r: (r["level"] != "hessian", r["points"], r["bands"]))
+
+
+def framework_targets(result) -> list[dict]:
+    out = []
+    for r in (result.get("ml") or {}).get("frameworks", []):
+        forward = r["mode"] in ("forward", "jit(f)")
+        target = FORWARD_TARGET if forward else (FRAMEWORK_TARGET if r["bands"] in FRAMEWORK_TARGET_BANDS else None)
+        ratio = r["peer_ns"] / r["shh_ns"]
+        out.append(dict(r, ratio=ratio, target=target, met=None if target is None else ratio >= target))
+    return out
+
+
+def _ml_section(result) -> list[str]:
+    ml = result.get("ml")
+    if not ml:
+        return []
+    lines = ["", "## Python and ML users: call overhead, torch and JAX (issue 23)", "",
+             "Measured in one subprocess on one thread (OMP_NUM_THREADS=1, torch.set_num_threads(1), XLA's CPU "
+             "client on one thread); the best of repeated calls after a warm-up (derive/bench/ml.py).", "",
+             "### NumPy API vs sphericart's Python API", "",
+             "| L | level | N | shh-native ns/pt | sphericart-python ns/pt | target | achieved | met |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in numpy_api_targets(result):
+        lines.append(f"| {r['bands']} | {r['level']} | {r['points']:,} | {_g(r['native_ns'])} | {_g(r['peer_ns'])} | "
+                     f"{r['target']} | {r['achieved']} | {_yes(r['met'])} |")
+    lines += ["", f"### Call overhead above the C++ batch (target: at most {OVERHEAD_TARGET_US:g} µs)", "",
+              "`shh_kernels.sh*(xyz, L, normalize=True, out=...)` into the caller's arrays, minus the same kernel "
+              "called from C++ on the same arrays (`shh_native.time_kernel`: no checks, no allocation). The "
+              "overhead holds the Python call, every argument check (in the compiled call) and the scan of the "
+              "rows that protects `out=` from a refused row. \"new arrays\" is the same call allocating its "
+              "outputs (allocation and first-touch page faults, not the binding).", "",
+              "| L | level | N | C++ kernel µs | call with out= µs | overhead µs | met | call with new arrays µs |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in ml["overhead"]:
+        lines.append(f"| {r['bands']} | {r['level']} | {r['n']:,} | {_g(r['kernel_us'])} | {_g(r['call_out_us'])} | "
+                     f"{r['overhead_us']:+.2f} | {_yes(r['overhead_us'] <= OVERHEAD_TARGET_US)} | {_g(r['call_new_us'])} |")
+    rows = framework_targets(result)
+    if ml.get("missing"):
+        lines += ["", "Not measured (not installed): " + "; ".join(ml["missing"])]
+    for framework, peer, modes in (("torch", "sphericart-torch", "forward: `sh(xyz)` without grad; forward+backward: "
+                                    "`sum(c Y)` backward; forward+double backward: the force `F = -d sum(c Y)/dx` with "
+                                    "create_graph, then `sum(F^2)` backward (the drop-ins, `condon_shortley=False`)"),
+                                   ("jax", "sphericart-jax", "`jit(f)` of `Y(xyz)`; `jit(grad(f))` of `f = sum(c Y)`; "
+                                    "`jit(vmap(hessian(f1)))` of the one-point loss (the per-point 3x3 Hessians)")):
+        mine = [r for r in rows if r["framework"] == framework]
+        if not mine:
+            continue
+        lines += ["", f"### {framework} vs {peer} (target: {FRAMEWORK_TARGET:g}x from forward + backward up at "
+                  f"L = {', '.join(map(str, FRAMEWORK_TARGET_BANDS))}, {FORWARD_TARGET:g}x forward)", "", modes + ".", "",
+                  f"| mode | L | N | dtype | shh ns/pt | {peer} ns/pt | speed-up | target | met |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for r in sorted(mine, key=lambda r: (r["dtype"], r["n"], r["bands"], r["mode"])):
+            target = "—" if r["target"] is None else f"{r['target']:g}x"
+            met = "—" if r["met"] is None else _yes(r["met"])
+            lines.append(f"| {r['mode']} | {r['bands']} | {r['n']:,} | {r['dtype']} | {_g(r['shh_ns'])} | "
+                         f"{_g(r['peer_ns'])} | {r['ratio']:.2f}x | {target} | {met} |")
+    return lines

@@ -26,7 +26,7 @@ import shh_kernels
 from .. import compile_cache, opcount
 from ..codegen.methods import METHODS
 from ..conventions import LEVELS, Level
-from . import accuracy, machine, native, peers
+from . import accuracy, machine, ml, native, peers
 
 CPP_HEADERS = pathlib.Path(shh_kernels.get_include())  # the generated C++ the drivers include
 CHANNELS = 3
@@ -155,7 +155,7 @@ GROUP_ORDER = ["pole", "pole + 1e-15", "pole + 1e-12", "pole + 1e-09", "pole + 1
 
 def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7, stream=True,
           build_dir=None, progress=None, probe_sizes=(256 << 10, 2 << 20, 32 << 20),
-          large_points=None) -> dict:
+          large_points=None, ml_sizes=(1000, 100_000), ml_repeats=5, ml_seconds=0.5) -> dict:
     """Run the whole benchmark; returns {"rows": [...], "machine": {...}, "hard_cases": [...], ...}."""
     say = progress or (lambda msg: None)
     for level in levels:
@@ -226,7 +226,9 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
                                  say)
     say("the lighting kernel: light-vertex pairs per second")
     lighting_rows = lighting_throughput([b for b in bands if b in LIGHTING_BANDS] or [max(bands)], levels)
-    return {"rows": rows, "hard_cases": hard_rows, "lighting": lighting_rows, "machine": mach, "threads": threads,
+    ml_rows = ml.run(bands, sizes=ml_sizes, repeats=ml_repeats, seconds=ml_seconds, say=say) if shh_kernels.native.available() and threads == 1 else None
+    return {"rows": rows, "hard_cases": hard_rows, "lighting": lighting_rows, "ml": ml_rows, "machine": mach,
+            "threads": threads,
             "points": points,
             "accuracy_points": {"random": len(random_acc), "hard": len(hard)}, "stream_bytes": STREAM_BYTES,
             "flags": " ".join(native.FLAGS)}

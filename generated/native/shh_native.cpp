@@ -15,6 +15,7 @@
 #include <dlfcn.h>
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -97,6 +98,27 @@ BadRows<T> bad_rows(const T* xyz, std::size_t n, bool normalize) {
     return bad;
 }
 
+// A quick pass over the rows that vectorises (one branch-free test per row): true where every row
+// is clearly fine. False may be a false alarm (|v|^2 overflowing or underflowing for a valid row):
+// bad_rows decides then.
+template <typename T>
+bool rows_look_fine(const T* xyz, std::size_t n, bool normalize) {
+    const T tolerance = 100 * std::numeric_limits<T>::epsilon(), huge = std::numeric_limits<T>::max();
+    bool fine = true;
+    if (normalize) {
+        for (std::size_t p = 0; p < n; ++p) {
+            const T s = xyz[3 * p] * xyz[3 * p] + xyz[3 * p + 1] * xyz[3 * p + 1] + xyz[3 * p + 2] * xyz[3 * p + 2];
+            fine &= (s > T(0)) & (s <= huge);
+        }
+    } else {
+        for (std::size_t p = 0; p < n; ++p) {
+            const T s = xyz[3 * p] * xyz[3 * p] + xyz[3 * p + 1] * xyz[3 * p + 1] + xyz[3 * p + 2] * xyz[3 * p + 2];
+            fine &= std::abs(s - T(1)) <= tolerance;
+        }
+    }
+    return fine;
+}
+
 // "xyz rows [i, j ...] <what> (first: [x, y, z])", as the NumPy path words it.
 template <typename T>
 std::string describe(const std::vector<std::size_t>& rows, std::size_t count, const T* xyz, const char* what) {
@@ -137,25 +159,35 @@ void in_parallel(std::size_t n, int threads, Body body) {
     for (auto& t : pool) t.join();
 }
 
-// Sign of Y_l^m between the conventions: (-1)^m for the flat index i = l*(l+1) + m.
+// Whether m is odd for the flat index i = l*(l+1) + m (the outputs that the other Condon-Shortley
+// convention negates).
 inline bool odd_order(int i) {
     const int l = int(std::sqrt(double(i)) + 1e-9);
     return ((i - l * (l + 1)) & 1) != 0;
 }
 
 // The other Condon-Shortley convention than the generated one, in rows [begin, end): negates every
-// output of odd m.
+// output of odd m, as a product with a row of signs (contiguous, so it vectorises).
+template <typename T>
+void flip_rows(T* data, std::size_t begin, std::size_t end, int bands, int width) {
+    const std::size_t size = std::size_t(bands) * bands, row = size * std::size_t(width);
+    T sign[2304];
+    std::size_t i = 0;
+    for (int l = 0; l < bands; ++l)
+        for (int m = -l; m <= l; ++m, ++i)
+            for (int e = 0; e < width; ++e) sign[i * width + e] = (m & 1) ? T(-1) : T(1);
+    for (std::size_t p = begin; p < end; ++p) {
+        T* out = data + p * row;
+        for (std::size_t k = 0; k < row; ++k) out[k] *= sign[k];
+    }
+}
+
 template <typename T>
 void flip_odd_orders(std::size_t begin, std::size_t end, int bands, T* ylm, T* grad, int grad_width, T* hess,
-                          int hess_width) {
-    const int size = bands * bands;
-    for (std::size_t p = begin; p < end; ++p)
-        for (int i = 0; i < size; ++i) {
-            if (!odd_order(i)) continue;
-            ylm[p * size + i] = -ylm[p * size + i];
-            for (int e = 0; e < grad_width; ++e) grad[(p * size + i) * grad_width + e] *= T(-1);
-            for (int e = 0; e < hess_width; ++e) hess[(p * size + i) * hess_width + e] *= T(-1);
-        }
+                     int hess_width) {
+    flip_rows(ylm, begin, end, bands, 1);
+    if (grad_width) flip_rows(grad, begin, end, bands, grad_width);
+    if (hess_width) flip_rows(hess, begin, end, bands, hess_width);
 }
 
 int grad_width(int slot) { return slot >= SHH_NATIVE_GRAD ? 3 : 0; }
@@ -318,7 +350,7 @@ void run_checked(const T* xyz, std::size_t n, bool normalize, bool scan_first, i
     BadRows<T> bad;
     {
         py::gil_scoped_release release;
-        if (scan_first || !normalize) bad = bad_rows(xyz, n, normalize);
+        if ((scan_first || !normalize) && !rows_look_fine(xyz, n, normalize)) bad = bad_rows(xyz, n, normalize);
         if (!bad.invalid_count && !bad.not_unit_count) {
             std::atomic<std::size_t> flagged{0};
             in_parallel(n, threads, [&](std::size_t begin, std::size_t end) {
@@ -679,6 +711,35 @@ py::tuple grid_shade(py::array domain, py::array header, py::array nodes, py::ar
 
 }  // namespace
 
+// out[n, a] = sum_k rows[n, k] columns[n, k, a], a < 3: the contractions of shh_kernels.torch's backward
+// (grad_y . dY and grad_dY : d2Y), which torch's batched matrix products take ~90 ns a point for.
+template <typename T>
+py::array row_contract_typed(const py::array& rows, const py::array& columns) {
+    const std::size_t n = std::size_t(rows.shape(0)), k = std::size_t(rows.shape(1));
+    if (std::size_t(columns.size()) != n * k * 3 || !py::isinstance<py::array_t<T>>(columns) ||
+        (columns.flags() & need_in) != need_in)
+        throw py::value_error("shh_native.row_contract: columns must be a C-contiguous (N, K, 3) array of the rows' dtype");
+    py::array_t<T> out({py::ssize_t(n), py::ssize_t(3)});
+    const T* a = static_cast<const T*>(rows.data());
+    const T* b = static_cast<const T*>(columns.data());
+    T* o = out.mutable_data();
+    {
+        py::gil_scoped_release release;
+        for (std::size_t p = 0; p < n; ++p) {
+            const T* ap = a + p * k;
+            const T* bp = b + p * k * 3;
+            T s0 = 0, s1 = 0, s2 = 0;
+            for (std::size_t j = 0; j < k; ++j) {
+                s0 += ap[j] * bp[3 * j];
+                s1 += ap[j] * bp[3 * j + 1];
+                s2 += ap[j] * bp[3 * j + 2];
+            }
+            o[3 * p] = s0, o[3 * p + 1] = s1, o[3 * p + 2] = s2;
+        }
+    }
+    return out;
+}
+
 // --- XLA FFI handlers for shh_kernels.jax (compiled where jaxlib's FFI headers were found at build
 // time: setup.py adds jax.ffi.include_dir()). Each runs one level's kernels on a buffer of points
 // (any leading dimensions, last 3) into Y, dY, d2Y; shh_kernels.jax loads the kernel library before
@@ -763,6 +824,40 @@ PYBIND11_MODULE(shh_native, module) {
 #if defined(SHH_NATIVE_JAX)
     module.def("jax_targets", &jax_targets, "The XLA FFI handlers of shh_kernels.jax (name -> capsule).");
 #endif
+    module.def("time_kernel", [](py::array xyz, int bands, int slot, py::tuple out, int calls, int repeats) {
+        // the bench's reference for the call overhead: the kernel alone on the caller's arrays, the best
+        // of `repeats` loops of `calls` calls, in seconds per call (no checks, no allocation)
+        if (bands < 1 || bands > max_bands || slot < 0 || slot >= SHH_NATIVE_SLOTS || calls < 1 || repeats < 1)
+            throw py::value_error("shh_native.time_kernel: bad bands, slot, calls or repeats");
+        if (!py::isinstance<py::array_t<double>>(xyz) || !is_xyz(xyz))
+            throw py::value_error("shh_native.time_kernel: xyz must be a C-contiguous (N, 3) float64 array");
+        const auto fn = loaded_kernel<double>(bands, slot, xyz);
+        const std::size_t n = std::size_t(xyz.shape(0)), size = std::size_t(bands) * bands;
+        const std::size_t widths[3] = {size, size * grad_width(slot), size * hess_width(slot)};
+        double* outputs[3] = {nullptr, nullptr, nullptr};
+        for (std::size_t k = 0; k < out.size() && k < 3; ++k) {
+            const bool fits = py::isinstance<py::array_t<double>>(out[k]);
+            auto a = py::reinterpret_borrow<py::array>(out[k]);
+            if (!fits || (a.flags() & need_out) != need_out || std::size_t(a.size()) != n * widths[k])
+                throw py::value_error("shh_native.time_kernel: out must hold the call's arrays (float64, C-contiguous)");
+            outputs[k] = static_cast<double*>(a.mutable_data());
+        }
+        const double* points = static_cast<const double*>(xyz.data());
+        double best = std::numeric_limits<double>::infinity();
+        for (int r = 0; r < repeats; ++r) {
+            const auto start = std::chrono::steady_clock::now();
+            for (int c = 0; c < calls; ++c) fn(points, n, outputs[0], outputs[1], outputs[2]);
+            best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / calls);
+        }
+        return best;
+    }, py::arg("xyz"), py::arg("bands"), py::arg("slot"), py::arg("out"), py::arg("calls"), py::arg("repeats"));
+    module.def("row_contract", [](py::array rows, py::array columns) {
+        if (rows.ndim() != 2 || (rows.flags() & need_in) != need_in)
+            throw py::value_error("shh_native.row_contract: rows must be a C-contiguous (N, K) array");
+        if (py::isinstance<py::array_t<double>>(rows)) return row_contract_typed<double>(rows, columns);
+        if (py::isinstance<py::array_t<float>>(rows)) return row_contract_typed<float>(rows, columns);
+        throw py::type_error("shh_native.row_contract: float32 or float64 arrays");
+    }, py::arg("rows"), py::arg("columns"), "out[n, a] = sum_k rows[n, k] columns[n, k, a] (shh_kernels.torch's backward).");
     module.def("load_library", [](const std::string& path, const std::string& symbol) {
         // kept open for the process: the kernels registered from it are called without locks
         void* library = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);

@@ -66,6 +66,14 @@ def _call(level: int, xyz, bands: int, flip: bool):
     return tuple(call(xyz, bands=np.int64(bands), flip=bool(flip)))
 
 
+def _along(derivative, dxyz):
+    """derivative[..., a] contracted with the tangent dxyz[..., a] (over the harmonics' axes): a product
+    and a sum, which XLA fuses into one loop (a batched dot of N tiny matrices runs several times slower
+    on the CPU); linear in dxyz, so JAX transposes it for reverse mode."""
+    tangent = dxyz.reshape(dxyz.shape[:-1] + (1,) * (derivative.ndim - dxyz.ndim) + (3,))
+    return (derivative * tangent).sum(-1)
+
+
 @functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))
 def _values(xyz, bands, flip):
     return _call(0, xyz, bands, flip)[0]
@@ -75,7 +83,7 @@ def _values(xyz, bands, flip):
 def _values_jvp(bands, flip, primals, tangents):
     (xyz,), (dxyz,) = primals, tangents
     y, dy = _gradients(xyz, bands, flip)
-    return y, jnp.einsum("...ia,...a->...i", dy, dxyz)
+    return y, _along(dy, dxyz)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))
@@ -87,7 +95,7 @@ def _gradients(xyz, bands, flip):
 def _gradients_jvp(bands, flip, primals, tangents):
     (xyz,), (dxyz,) = primals, tangents
     y, dy, d2y = _hessians(xyz, bands, flip)
-    return (y, dy), (jnp.einsum("...ia,...a->...i", dy, dxyz), jnp.einsum("...iab,...b->...ia", d2y, dxyz))
+    return (y, dy), (_along(dy, dxyz), _along(d2y, dxyz))
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2))

@@ -25,9 +25,8 @@ returned as views of shh's (N, L*L, 3) and (N, L*L, 3, 3) arrays).  ``condon_sho
 to shh_kernels' convention (the Condon-Shortley phase, Y_1^1 = -0.4886 x); ``condon_shortley=False``
 is sphericart's (Y_1^1 = +0.4886 x), whose outputs then match sphericart's.
 """
-from __future__ import annotations
 
-from typing import Tuple
+from typing import List, Tuple
 
 import torch
 
@@ -51,31 +50,41 @@ def _run(level: str, xyz: torch.Tensor, bands: int, normalized: bool, condon_sho
     arrays = native._extension.evaluate(xyz.detach().numpy(), bands, _SLOT[level], normalized,
                                         condon_shortley != GENERATED_CONDON_SHORTLEY,
                                         threads or torch.get_num_threads(), None)
-    return tuple(torch.from_numpy(a) for a in arrays)
+    return tuple(map(torch.from_numpy, arrays))
 
 
-@torch.library.custom_op("shh::spherical_harmonics", mutates_args=())
+# The operators are defined with torch.library.Library (schemas, CPU kernels, fake kernels and autograd
+# registered one by one) rather than torch.library.custom_op, whose kernels import torch._dynamo (and
+# with it triton) on their first call: in a process where Mesa's llvmpipe has loaded its LLVM, that
+# import crashes (two LLVMs), and a plain kernel needs none of it.
+_library = torch.library.Library("shh", "DEF")
+_ARGUMENTS = "Tensor xyz, int bands, bool normalized=True, bool condon_shortley=True, int threads=0"
+_library.define(f"spherical_harmonics({_ARGUMENTS}) -> Tensor")
+_library.define(f"spherical_harmonics_with_gradients({_ARGUMENTS}) -> (Tensor, Tensor)")
+_library.define(f"spherical_harmonics_with_hessians({_ARGUMENTS}) -> (Tensor, Tensor, Tensor)")
+
+
 def spherical_harmonics(xyz: torch.Tensor, bands: int, normalized: bool = True, condon_shortley: bool = True,
                         threads: int = 0) -> torch.Tensor:
     """Y (N, L*L) at the rows of xyz (normalized: of Y(v/|v|), any non-zero rows; else unit rows)."""
     return _run("value", xyz, bands, normalized, condon_shortley, threads)[0]
 
 
-@torch.library.custom_op("shh::spherical_harmonics_with_gradients", mutates_args=())
 def spherical_harmonics_with_gradients(xyz: torch.Tensor, bands: int, normalized: bool = True,
                                        condon_shortley: bool = True, threads: int = 0) -> Tuple[torch.Tensor, torch.Tensor]:
     """(Y (N, L*L), dY (N, L*L, 3)), dY[n, i, a] = dY_i/dx_a."""
-    y, dy = _run("grad", xyz, bands, normalized, condon_shortley, threads)
-    return y, dy
+    return _run("grad", xyz, bands, normalized, condon_shortley, threads)
 
 
-@torch.library.custom_op("shh::spherical_harmonics_with_hessians", mutates_args=())
 def spherical_harmonics_with_hessians(xyz: torch.Tensor, bands: int, normalized: bool = True,
                                       condon_shortley: bool = True,
                                       threads: int = 0) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(Y, dY, d2Y (N, L*L, 3, 3)), d2Y[n, i, a, b] = d2Y_i/dx_a dx_b."""
-    y, dy, d2y = _run("hessian", xyz, bands, normalized, condon_shortley, threads)
-    return y, dy, d2y
+    return _run("hessian", xyz, bands, normalized, condon_shortley, threads)
+
+
+for _kernel in (spherical_harmonics, spherical_harmonics_with_gradients, spherical_harmonics_with_hessians):
+    _library.impl(_kernel.__name__, _kernel, "CPU")
 
 
 # --- shapes for torch.compile (fake tensors)
@@ -84,17 +93,17 @@ def _fake(xyz, bands, extra):
     return xyz.new_empty((xyz.shape[0], bands * bands) + extra)
 
 
-@spherical_harmonics.register_fake
+@torch.library.register_fake("shh::spherical_harmonics", lib=_library)
 def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
     return _fake(xyz, bands, ())
 
 
-@spherical_harmonics_with_gradients.register_fake
+@torch.library.register_fake("shh::spherical_harmonics_with_gradients", lib=_library)
 def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
     return _fake(xyz, bands, ()), _fake(xyz, bands, (3,))
 
 
-@spherical_harmonics_with_hessians.register_fake
+@torch.library.register_fake("shh::spherical_harmonics_with_hessians", lib=_library)
 def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
     return _fake(xyz, bands, ()), _fake(xyz, bands, (3,)), _fake(xyz, bands, (3, 3))
 
@@ -110,15 +119,27 @@ def _save(ctx, inputs, output):
     ctx.save_for_backward(xyz, *outputs)
 
 
+def _row_contract(rows, columns):
+    """sum_k rows[n, k] columns[n, k, a]: (N, 3).  Inside a backward that builds a graph (create_graph:
+    the double backward differentiates it) a torch product; otherwise the extension's loop, which is
+    several times faster than torch's batched product of N tiny matrices."""
+    n = rows.shape[0]
+    rows, columns = rows.reshape(n, -1), columns.reshape(n, -1, 3)
+    traced = type(rows) is not torch.Tensor or type(columns) is not torch.Tensor   # fake tensors: torch.compile
+    if traced or (torch.is_grad_enabled() and (rows.requires_grad or columns.requires_grad)):
+        return torch.bmm(rows.unsqueeze(1), columns).squeeze(1)
+    return torch.from_numpy(native._extension.row_contract(rows.detach().contiguous().numpy(),
+                                                           columns.detach().contiguous().numpy()))
+
+
 def _contract_gradient(grad_y, dy):
     """sum_i grad_y[n, i] dY[n, i, a]: (N, 3)."""
-    return torch.bmm(grad_y.unsqueeze(1), dy).squeeze(1)
+    return _row_contract(grad_y, dy)
 
 
 def _contract_hessian(grad_dy, d2y):
     """sum_{i, a} grad_dy[n, i, a] d2Y[n, i, a, b]: (N, 3)."""
-    n = grad_dy.shape[0]
-    return torch.bmm(grad_dy.reshape(n, 1, -1), d2y.reshape(n, -1, 3)).squeeze(1)
+    return _row_contract(grad_dy, d2y)
 
 
 def _backward_values(ctx, grad_y):
@@ -153,12 +174,67 @@ def _backward_hessians(ctx, grad_y, grad_dy, grad_d2y):
     return grad, None, None, None, None
 
 
-spherical_harmonics.register_autograd(_backward_values, setup_context=_save)
-spherical_harmonics_with_gradients.register_autograd(_backward_gradients, setup_context=_save)
-spherical_harmonics_with_hessians.register_autograd(_backward_hessians, setup_context=_save)
+torch.library.register_autograd("shh::spherical_harmonics", _backward_values, setup_context=_save, lib=_library)
+torch.library.register_autograd("shh::spherical_harmonics_with_gradients", _backward_gradients, setup_context=_save,
+                                lib=_library)
+torch.library.register_autograd("shh::spherical_harmonics_with_hessians", _backward_hessians, setup_context=_save,
+                                lib=_library)
+
+
+# --- the eager path of the drop-ins: the same kernels and derivatives through torch.autograd.Function,
+# without the dispatcher's Python-kernel round trip (about 17 µs a call here); torch.compile and
+# torch.jit.script take the operators above
+
+class _Gradients(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, xyz, bands: int, condon_shortley: bool, threads: int):
+        y, dy = _run("grad", xyz, bands, True, condon_shortley, threads)
+        ctx.options = (bands, condon_shortley, threads)
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(xyz, dy)
+        return y, dy
+
+    @staticmethod
+    def backward(ctx, grad_y, grad_dy):
+        xyz, dy = ctx.saved_tensors
+        if grad_y is None and grad_dy is None:
+            return None, None, None, None
+        grad = _contract_gradient(grad_y, dy) if grad_y is not None else torch.zeros_like(xyz)
+        if grad_dy is not None:
+            grad = grad + _contract_hessian(grad_dy, _Hessians.apply(xyz, *ctx.options)[2])
+        return grad, None, None, None
+
+
+class _Hessians(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, xyz, bands: int, condon_shortley: bool, threads: int):
+        y, dy, d2y = _run("hessian", xyz, bands, True, condon_shortley, threads)
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(dy, d2y)
+        return y, dy, d2y
+
+    @staticmethod
+    def backward(ctx, grad_y, grad_dy, grad_d2y):
+        if grad_d2y is not None:
+            raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
+                                      "of their Hessian) are not implemented")
+        if grad_y is None and grad_dy is None:
+            return None, None, None, None
+        dy, d2y = ctx.saved_tensors
+        grad = _contract_gradient(grad_y, dy) if grad_y is not None else None
+        if grad_dy is not None:
+            term = _contract_hessian(grad_dy, d2y)
+            grad = term if grad is None else grad + term
+        return grad, None, None, None
 
 
 # --- the drop-ins for sphericart.torch.SphericalHarmonics and SolidHarmonics
+
+@torch.jit.ignore
+def _compiling() -> bool:
+    """Whether torch.compile is tracing (it takes the operators, whose fake kernels it can trace)."""
+    return torch.compiler.is_compiling()
+
 
 def _check_l_max(l_max) -> int:
     if isinstance(l_max, bool) or not isinstance(l_max, int) or not 0 <= l_max < MAX_BANDS:
@@ -186,12 +262,23 @@ class SphericalHarmonics(torch.nn.Module):
         return self._values(xyz)
 
     def _values(self, xyz: torch.Tensor) -> torch.Tensor:
-        if xyz.requires_grad and torch.is_grad_enabled():
-            # values and gradients in one kernel: the backward then only contracts
-            return torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
-                                                                    self._condon_shortley, self._threads)[0]
-        return torch.ops.shh.spherical_harmonics(xyz, self._bands, self._normalized, self._condon_shortley,
-                                                 self._threads)
+        if torch.jit.is_scripting() or _compiling():
+            if xyz.requires_grad and torch.is_grad_enabled():
+                # values and gradients in one kernel: the backward then only contracts
+                return torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
+                                                                        self._condon_shortley, self._threads)[0]
+            return torch.ops.shh.spherical_harmonics(xyz, self._bands, self._normalized, self._condon_shortley,
+                                                     self._threads)
+        return self._eager(xyz, 0)[0]
+
+    @torch.jit.unused
+    def _eager(self, xyz: torch.Tensor, level: int) -> List[torch.Tensor]:
+        """The eager path: the kernels of ``level`` (0, 1, 2), differentiable as the operators are."""
+        if level == 2:
+            return list(_Hessians.apply(xyz, self._bands, self._condon_shortley, self._threads))
+        if level == 1 or (xyz.requires_grad and torch.is_grad_enabled()):
+            return list(_Gradients.apply(xyz, self._bands, self._condon_shortley, self._threads))
+        return list(_run("value", xyz, self._bands, True, self._condon_shortley, self._threads))
 
     def compute(self, xyz: torch.Tensor) -> torch.Tensor:
         """Equivalent to ``forward``."""
@@ -199,14 +286,26 @@ class SphericalHarmonics(torch.nn.Module):
 
     def compute_with_gradients(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         """(Y (N, L*L), dY (N, 3, L*L)), sphericart's layout (a view of shh's (N, L*L, 3))."""
-        y, dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
-                                                                 self._condon_shortley, self._threads)
+        y, dy = self._with_gradients(xyz)
         return y, dy.permute(0, 2, 1)
+
+    def _with_gradients(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        if torch.jit.is_scripting() or _compiling():
+            return torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
+                                                                    self._condon_shortley, self._threads)
+        r = self._eager(xyz, 1)
+        return r[0], r[1]
+
+    def _with_hessians(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        if torch.jit.is_scripting() or _compiling():
+            return torch.ops.shh.spherical_harmonics_with_hessians(xyz, self._bands, self._normalized,
+                                                                   self._condon_shortley, self._threads)
+        r = self._eager(xyz, 2)
+        return r[0], r[1], r[2]
 
     def compute_with_hessians(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(Y, dY (N, 3, L*L), d2Y (N, 3, 3, L*L)), sphericart's layouts (views of shh's)."""
-        y, dy, d2y = torch.ops.shh.spherical_harmonics_with_hessians(xyz, self._bands, self._normalized,
-                                                                     self._condon_shortley, self._threads)
+        y, dy, d2y = self._with_hessians(xyz)
         return y, dy.permute(0, 2, 1), d2y.permute(0, 2, 3, 1)
 
     def omp_num_threads(self) -> int:
@@ -233,8 +332,7 @@ class SolidHarmonics(SphericalHarmonics):
 
     def compute_with_gradients(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         """(S, dS (N, 3, L*L)): dS = l r^(l-2) x Y + r^l dY."""
-        y, dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
-                                                                 self._condon_shortley, self._threads)
+        y, dy = self._with_gradients(xyz)
         l, rl = self._scale(xyz)
         r2 = (xyz * xyz).sum(1, keepdim=True)
         radial = (l * rl / r2).unsqueeze(-1) * xyz.unsqueeze(1)            # (N, L*L, 3): d(r^l)/dx
@@ -243,8 +341,7 @@ class SolidHarmonics(SphericalHarmonics):
 
     def compute_with_hessians(self, xyz: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(S, dS (N, 3, L*L), d2S (N, 3, 3, L*L)) by the product rule on r^l Y."""
-        y, dy, d2y = torch.ops.shh.spherical_harmonics_with_hessians(xyz, self._bands, self._normalized,
-                                                                     self._condon_shortley, self._threads)
+        y, dy, d2y = self._with_hessians(xyz)
         l, rl = self._scale(xyz)
         r2 = (xyz * xyz).sum(1, keepdim=True)
         x = xyz.unsqueeze(1)                                                # (N, 1, 3)
