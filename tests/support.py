@@ -14,6 +14,17 @@ from derive.conventions import LEVELS, Level, degrees_of_coefficients
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
+# what an editable install builds inside generated/ (git ignores it): the kernel libraries that
+# pip install compiles into the package's kernels/ folder (setup.py), not emitted code
+BUILD_OUTPUTS = ("python/shh_kernels/kernels",)
+
+
+def generated_files():
+    """The emitted files under generated/: no __pycache__, no build outputs."""
+    for p in sorted(GENERATED.rglob("*")):
+        rel = p.relative_to(GENERATED).as_posix()
+        if p.is_file() and "__pycache__" not in p.parts and not any(rel.startswith(b + "/") for b in BUILD_OUTPUTS):
+            yield p
 BUILD = ROOT / "build" / "tests"
 EPS = {"double": np.finfo(np.float64).eps, "float": np.finfo(np.float32).eps}
 

@@ -24,8 +24,7 @@ from derive.conventions import LEVELS, MAX_BANDS, Level, sh_index
 def test_committed_generated_code_is_reproduced():
     """Fails with a diff when generated/ is stale: run `make generate` (or `make reproduce`) and commit."""
     fresh = render_all(GenerateOptions(methods=tuple(METHODS)))  # as `make generate` runs it
-    on_disk = {str(p.relative_to(S.GENERATED)): p.read_text()
-               for p in sorted(S.GENERATED.rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
+    on_disk = {str(p.relative_to(S.GENERATED)): p.read_text() for p in S.generated_files()}
     assert sorted(on_disk) == sorted(fresh), "file sets differ: " + str(set(on_disk) ^ set(fresh))
     for path, text in fresh.items():
         if on_disk[path] != text:
@@ -47,9 +46,7 @@ def test_generation_is_the_same_under_any_hash_seed(tmp_path):
 
 
 def test_every_file_has_a_banner_naming_its_generator():
-    for path in sorted(S.GENERATED.rglob("*")):
-        if not path.is_file() or "__pycache__" in path.parts:
-            continue
+    for path in S.generated_files():
         head = "\n".join(path.read_text().splitlines()[:8])
         assert "DO NOT EDIT BY HAND" in head and "Regenerate with: shh generate" in head, path
         assert "Condon-Shortley" in head and "index i = l*(l+1) + m" in head, path
@@ -59,8 +56,7 @@ def test_the_manifest_lists_every_file_with_its_hash():
     import hashlib
     lines = [l for l in (S.GENERATED / "MANIFEST").read_text().splitlines() if l and not l.startswith("#")]
     listed = dict(reversed(l.split("  ", 1)) for l in lines)
-    files = {str(p.relative_to(S.GENERATED)) for p in S.GENERATED.rglob("*")
-             if p.is_file() and "__pycache__" not in p.parts and p.name != "MANIFEST"}
+    files = {str(p.relative_to(S.GENERATED)) for p in S.generated_files() if p.name != "MANIFEST"}
     assert set(listed) == files
     for path, digest in listed.items():
         assert hashlib.sha256((S.GENERATED / path).read_bytes()).hexdigest() == digest, path
