@@ -29,7 +29,7 @@ def points(n=7, seed=0, dtype=torch.float64, scale=True):
 @pytest.mark.parametrize("bands", [1, 2, 4, 16])
 @pytest.mark.parametrize("condon_shortley", [True, False])
 def test_gradcheck_and_gradgradcheck_at_every_level(bands, condon_shortley):
-    xyz = points(5, seed=bands)
+    xyz = points(2 if bands == 16 else 4, seed=bands)   # gradgradcheck perturbs every grad output too: few points
     values = lambda x: torch.ops.shh.spherical_harmonics(x, bands, True, condon_shortley, 1)
     gradients = lambda x: torch.ops.shh.spherical_harmonics_with_gradients(x, bands, True, condon_shortley, 1)
     hessians = lambda x: torch.ops.shh.spherical_harmonics_with_hessians(x, bands, True, condon_shortley, 1)[:2]
