@@ -176,3 +176,26 @@ def test_a_non_contiguous_input_is_read_correctly():
     assert not strided.is_contiguous()
     torch.testing.assert_close(torch.ops.shh.spherical_harmonics(strided, 4, True, True, 1),
                                torch.ops.shh.spherical_harmonics(strided.contiguous(), 4, True, True, 1), rtol=0, atol=0)
+
+
+BESIDE_MESA = """
+import moderngl, torch
+context = moderngl.create_context(standalone=True, backend="egl")   # Mesa's llvmpipe loads its LLVM
+import shh_kernels.torch as shh_torch
+x = torch.tensor([[0.3, -0.2, 0.9], [1.0, 0.5, -0.4]], dtype=torch.float64, requires_grad=True)
+force, = torch.autograd.grad(shh_torch.SphericalHarmonics(4)(x).sum(), x, create_graph=True)
+force.square().sum().backward()
+torch.ops.shh.spherical_harmonics(x.detach(), 3, True, True, 1)
+print("ok")
+"""
+
+
+def test_the_operators_run_beside_mesas_llvm():
+    """The operators' kernels import nothing of torch._dynamo (torch.library.custom_op's do, and with it
+    triton, whose LLVM crashed a process where Mesa's llvmpipe had loaded its own)."""
+    import os
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-c", BESIDE_MESA], capture_output=True, text=True,
+                       env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+    assert r.returncode == 0 and r.stdout.split() == ["ok"], r.stderr[-3000:]
