@@ -44,10 +44,7 @@ INSTALL_BANDS = (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16,)    # co
 SLOTS = {"sh": 0, "sh_grad": 1, "sh_hessian": 2, "sh_hessian_packed": 3}
 _LEVEL_OF_SLOT = (0, 1, 2, 2)    # the -DSHH_NATIVE_LEVEL build that holds a slot
 FLAGS_ENV = _native_build.FLAGS_ENV      # compiler flags of the kernels, at install (setup.py) and on first use
-DEFAULT_FLAGS = _native_build.DEFAULT_FLAGS
 LAZY_FLAGS_ENV = "SHH_NATIVE_LAZY_FLAGS"   # the flags of kernels compiled on first use, if set
-OUTLINE_FLAGS = _native_build.OUTLINE_FLAGS
-DEFAULT_LIGHTING_FLAGS = _native_build.DEFAULT_LIGHTING_FLAGS
 
 _lock = threading.Lock()
 _libraries = {}                  # Part -> the path the extension loaded it from
@@ -63,18 +60,11 @@ def library_dir() -> pathlib.Path:
     return pathlib.Path(__file__).resolve().parent / "kernels"
 
 
-def flags(part=None) -> list[str]:
-    """The flags of a kernel library compiled on first use (``part`` None: a Hessian part of L > 8)."""
-    part = part or _native_build.Part(MAX_BANDS, 2)
+def flags(part) -> list[str]:
+    """The flags of a kernel library compiled on first use: the install's (shh_kernels._native_build),
+    or ``SHH_NATIVE_LAZY_FLAGS`` in place of both of its flag sets where set."""
     lazy = os.environ.get(LAZY_FLAGS_ENV)
-    if lazy and part.level != _native_build.LIGHTING:
-        return shlex.split(lazy) + (list(OUTLINE_FLAGS) if part.bands > _native_build.INLINED_BANDS and part.level == 2 else [])
-    return shlex.split(lazy) if lazy else _native_build.flags(part)
-
-
-def lighting_flags() -> list[str]:
-    """The flags of the lighting kernels of L > 8 compiled on first use."""
-    return flags(_native_build.Part(MAX_BANDS, _native_build.LIGHTING))
+    return _native_build.flags(part, {FLAGS_ENV: lazy, _native_build.LIGHTING_FLAGS_ENV: lazy} if lazy else os.environ)
 
 
 def source_dir() -> str:

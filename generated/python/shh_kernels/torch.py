@@ -136,46 +136,40 @@ def _row_contract(rows, columns):
                                                            columns.detach().contiguous().numpy()))
 
 
-def _contract_gradient(grad_y, dy):
-    """sum_i grad_y[n, i] dY[n, i, a]: (N, 3)."""
-    return _row_contract(grad_y, dy)
+def _xyz_gradient(grad_y, dy, grad_dy, hessians):
+    """The gradient in xyz of a loss on (Y, dY): grad_y . dY + grad_dY : d2Y, with ``hessians()`` giving
+    d2Y only where dY's gradient is used; None where neither output's is."""
+    if grad_y is None and grad_dy is None:
+        return None
+    grad = _row_contract(grad_y, dy) if grad_y is not None else None
+    if grad_dy is not None:
+        term = _row_contract(grad_dy, hessians())
+        grad = term if grad is None else grad + term
+    return grad
 
 
-def _contract_hessian(grad_dy, d2y):
-    """sum_{i, a} grad_dy[n, i, a] d2Y[n, i, a, b]: (N, 3)."""
-    return _row_contract(grad_dy, d2y)
+def _third_order(grad_d2y) -> None:
+    if grad_d2y is not None:
+        raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
+                                  "of their Hessian) are not implemented")
 
 
 def _backward_values(ctx, grad_y):
     xyz, _ = ctx.saved_tensors
-    if grad_y is None:
-        return None, None, None, None, None
-    _, dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, *ctx.options)
-    return _contract_gradient(grad_y, dy), None, None, None, None
+    dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, *ctx.options)[1] if grad_y is not None else None
+    return _xyz_gradient(grad_y, dy, None, None), None, None, None, None
 
 
 def _backward_gradients(ctx, grad_y, grad_dy):
     xyz, _, dy = ctx.saved_tensors
-    if grad_y is None and grad_dy is None:
-        return None, None, None, None, None
-    grad = _contract_gradient(grad_y, dy) if grad_y is not None else torch.zeros_like(xyz)
-    if grad_dy is not None:
-        _, _, d2y = torch.ops.shh.spherical_harmonics_with_hessians(xyz, *ctx.options)
-        grad = grad + _contract_hessian(grad_dy, d2y)
-    return grad, None, None, None, None
+    hessians = lambda: torch.ops.shh.spherical_harmonics_with_hessians(xyz, *ctx.options)[2]
+    return _xyz_gradient(grad_y, dy, grad_dy, hessians), None, None, None, None
 
 
 def _backward_hessians(ctx, grad_y, grad_dy, grad_d2y):
-    if grad_d2y is not None:
-        raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
-                                  "of their Hessian) are not implemented")
-    xyz, _, dy, d2y = ctx.saved_tensors
-    if grad_y is None and grad_dy is None:
-        return None, None, None, None, None
-    grad = _contract_gradient(grad_y, dy) if grad_y is not None else torch.zeros_like(xyz)
-    if grad_dy is not None:
-        grad = grad + _contract_hessian(grad_dy, d2y)
-    return grad, None, None, None, None
+    _third_order(grad_d2y)
+    _, _, dy, d2y = ctx.saved_tensors
+    return _xyz_gradient(grad_y, dy, grad_dy, lambda: d2y), None, None, None, None
 
 
 torch.library.register_autograd("shh::spherical_harmonics", _backward_values, setup_context=_save, lib=_library)
@@ -201,12 +195,7 @@ class _Gradients(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_y, grad_dy):
         xyz, dy = ctx.saved_tensors
-        if grad_y is None and grad_dy is None:
-            return None, None, None, None
-        grad = _contract_gradient(grad_y, dy) if grad_y is not None else torch.zeros_like(xyz)
-        if grad_dy is not None:
-            grad = grad + _contract_hessian(grad_dy, _Hessians.apply(xyz, *ctx.options)[2])
-        return grad, None, None, None
+        return _xyz_gradient(grad_y, dy, grad_dy, lambda: _Hessians.apply(xyz, *ctx.options)[2]), None, None, None
 
 
 class _Hessians(torch.autograd.Function):
@@ -219,17 +208,9 @@ class _Hessians(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_y, grad_dy, grad_d2y):
-        if grad_d2y is not None:
-            raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
-                                      "of their Hessian) are not implemented")
-        if grad_y is None and grad_dy is None:
-            return None, None, None, None
+        _third_order(grad_d2y)
         dy, d2y = ctx.saved_tensors
-        grad = _contract_gradient(grad_y, dy) if grad_y is not None else None
-        if grad_dy is not None:
-            term = _contract_hessian(grad_dy, d2y)
-            grad = term if grad is None else grad + term
-        return grad, None, None, None
+        return _xyz_gradient(grad_y, dy, grad_dy, lambda: d2y), None, None, None
 
 
 # --- the drop-ins for sphericart.torch.SphericalHarmonics and SolidHarmonics
