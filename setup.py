@@ -1,8 +1,8 @@
 """The compiled part of shh: the extension ``shh_native`` (pybind11, generated/native/shh_native.cpp:
 the binding, which checks the arrays and runs the kernels) and the kernels it loads, one shared
-library per band count, level and precision, compiled from generated/native/kernels_lNN.cpp and
-the generated/cpp headers into shh_kernels/kernels/ (shh_kernels/_native_build.py says which
-libraries and which flags).  Everything else about the package is declared in pyproject.toml.
+library per band count (beyond L = 8 one per level, and one for the lighting), compiled from
+generated/native/kernels_lNN.cpp and the generated/cpp headers into shh_kernels/kernels/
+(shh_kernels/_native_build.py says which libraries and which flags).  Everything else about the package is declared in pyproject.toml.
 
 * Every band count present (1-16) and every level is compiled here, so no compiler is needed at
   run time.  The libraries go through the compile cache (``$SHH_CACHE_DIR``, else
@@ -70,6 +70,8 @@ class build_with_kernels(build_ext):
             print(f"shh: not compiling the kernel libraries ({error})", file=sys.stderr)
             return
         target.mkdir(parents=True, exist_ok=True)
+        for stale in set(target.glob("*.so")) - {target / f"{part.name}.so" for part in parts}:
+            stale.unlink()      # a library of an older layout: never loaded, and it must not ship
         jobs = int(os.environ.get("SHH_BUILD_JOBS") or 0) or os.cpu_count() or 1
         print(f"shh: compiling {len(parts)} kernel libraries of L = {bands[0]}..{bands[-1]} on {jobs} jobs "
               f"(cached in {compile_cache.default_cache_dir()})", file=sys.stderr)

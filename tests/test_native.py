@@ -31,9 +31,12 @@ def test_native_is_the_default_and_every_band_is_built_at_install():
     its library (the extension opens it), and no compile happens."""
     from shh_kernels import _native_build
     assert set(native.INSTALL_BANDS) == set(range(1, 17))
+    expected = {f"{part.name}.so" for bands in native.INSTALL_BANDS for part in _native_build.parts(bands)}
+    assert len(expected) == 8 + 8 * 4     # one library per band count to L = 8, four beyond
+    assert {p.name for p in native.library_dir().glob("*.so")} == expected    # nothing stale beside them
     for bands in native.INSTALL_BANDS:
-        for part in _native_build.parts(bands):
-            assert (native.library_dir() / f"{part.name}.so").is_file(), part.name
+        for level in (0, 1, 2, _native_build.LIGHTING):    # each level's library is one of the band's
+            assert _native_build.part_for(bands, level) in _native_build.parts(bands), (bands, level)
     for bands in (1, 8, 9, 16):
         for slot in native.SLOTS.values():
             for dtype in (np.float64, np.float32):
@@ -44,6 +47,19 @@ def test_native_is_the_default_and_every_band_is_built_at_install():
     for name in ENTRIES:
         for a, b in zip(call(name, xyz, 5), call(name, xyz, 5, backend="native")):
             np.testing.assert_array_equal(a, b)
+
+
+def test_only_the_long_parts_beyond_eight_bands_are_outlined():
+    from shh_kernels import _native_build as nb
+    env = {nb.FLAGS_ENV: "-O2 -mavx2"}
+    assert nb.flags(nb.Part(8), env) == ["-O2", "-mavx2"]
+    for level in (0, 1):
+        assert nb.flags(nb.Part(9, level), env) == ["-O2", "-mavx2"]
+    for level in (2, nb.LIGHTING):
+        assert nb.flags(nb.Part(16, level), env) == ["-O2", "-mavx2", "-DSHH_OUTLINE_FROM_LEVEL=2"]
+    assert nb.flags(nb.Part(3), {}) == ["-O3", "-march=native"]
+    whole, level2 = (nb.command_flags(p, [], "inc", "src") for p in (nb.Part(8), nb.Part(9, 2)))
+    assert not any(f.startswith("-DSHH_NATIVE_LEVEL") for f in whole) and "-DSHH_NATIVE_LEVEL=2" in level2
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
@@ -246,9 +262,9 @@ def test_a_library_missing_from_the_install_is_compiled_on_first_use(tmp_path):
             for _ in range(2)]
     for r in runs:
         assert r.returncode == 0, r.stderr
-    assert "compiling the native sh kernels of L = 9 (double) once" in runs[0].stderr
+    assert "compiling the native sh kernels of L = 9 once" in runs[0].stderr
     assert "compiling" not in runs[1].stderr
-    built = sorted((tmp_path / "cache").glob("shh_native_l09_level0_double-*.so"))
+    built = sorted((tmp_path / "cache").glob("shh_native_l09_level0-*.so"))
     assert len(built) == 1 and runs[0].stdout.splitlines()[1] == repr([str(built[0])])
     assert runs[0].stdout.splitlines()[0] == repr(shh_kernels.sh(np.array([[0.0, 0.6, 0.8], [1.0, 0.0, 0.0]]), 9).tolist())
 

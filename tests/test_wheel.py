@@ -82,9 +82,8 @@ def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
     assert any(n.startswith("shh_native.") and n.endswith(".so") for n in names), "no compiled extension"
     # every band count and level compiled (shh_kernels._native_build names the libraries)
     from shh_kernels import _native_build
-    for bands in range(1, 17):
-        for part in _native_build.parts(bands):
-            assert f"shh_kernels/kernels/{part.name}.so" in names, part.name
+    libraries = {f"shh_kernels/kernels/{part.name}.so" for bands in range(1, 17) for part in _native_build.parts(bands)}
+    assert {n for n in names if n.startswith("shh_kernels/kernels/")} == libraries    # all of them, nothing else
     for module in ("shh_kernels/torch.py", "shh_kernels/jax.py", "shh_kernels/_native_build.py"):
         assert module in names, module
     print(f"wheel: {wheel.name}, {wheel.stat().st_size / 2**20:.1f} MiB")

@@ -4,11 +4,11 @@
 // Regenerate with: shh generate --bands 1-16 --levels value,grad,hessian --backends cpp,glsl,hlsl,python --precision float,double --methods ssh,scd,closed_form
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
 //
-// Compiled by pip install into shared libraries, one per level and precision (shh_kernels/kernels,
-// shh_kernels._native_build): -DSHH_NATIVE_LEVEL=0, 1 or 2 builds only that level's slots
-// (values; gradients; Hessians full and packed) and -DSHH_NATIVE_SCALAR=double or float only that
-// precision; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level and
-// Hessian form) with the grid builder and lookup.
+// Compiled by pip install into shared libraries (shh_kernels/kernels, shh_kernels._native_build):
+// without -DSHH_NATIVE_LEVEL, everything of L = 14 in one library; -DSHH_NATIVE_LEVEL=0, 1 or
+// 2 builds only that level's slots (values; gradients; Hessians full and packed), in both
+// precisions; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level
+// and Hessian form) with the grid builder and lookup.
 #define SHH_MAX_BANDS 14
 #include <chrono>
 #include <cstdio>
@@ -172,21 +172,9 @@ int grid_shade(const shh_native_grid_view* v, const double* geometry, const std:
 #define SHH_NATIVE_GRID nullptr, nullptr, nullptr, nullptr
 #endif
 
-#if !defined(SHH_NATIVE_SCALAR)
 #define SHH_NATIVE_SLOTS_OF(T) {SHH_NATIVE_VALUE_OF(T), SHH_NATIVE_GRAD_OF(T), SHH_NATIVE_HESSIAN_OF(T)}
 #define SHH_NATIVE_F64 SHH_NATIVE_SLOTS_OF(double)
 #define SHH_NATIVE_F32 SHH_NATIVE_SLOTS_OF(float)
-#else
-#define SHH_NATIVE_SLOTS_OF(T) {SHH_NATIVE_VALUE_OF(T), SHH_NATIVE_GRAD_OF(T), SHH_NATIVE_HESSIAN_OF(T)}
-#define SHH_NATIVE_PICK(a, b) SHH_NATIVE_PICK_(a, b)
-#define SHH_NATIVE_PICK_(a, b) a##b
-#define SHH_NATIVE_F64 SHH_NATIVE_PICK(SHH_NATIVE_DOUBLE_, SHH_NATIVE_SCALAR)
-#define SHH_NATIVE_F32 SHH_NATIVE_PICK(SHH_NATIVE_FLOAT_, SHH_NATIVE_SCALAR)
-#define SHH_NATIVE_DOUBLE_double SHH_NATIVE_SLOTS_OF(double)
-#define SHH_NATIVE_DOUBLE_float {}
-#define SHH_NATIVE_FLOAT_float SHH_NATIVE_SLOTS_OF(float)
-#define SHH_NATIVE_FLOAT_double {}
-#endif
 
 const shh_native_kernels table = {14, SHH_NATIVE_F64, SHH_NATIVE_F32, SHH_NATIVE_LIGHTS, SHH_NATIVE_GRID};
 

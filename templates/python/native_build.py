@@ -9,22 +9,25 @@ flags: ``pip install`` (or ``pip wheel``) compiles every library of every band c
 runtime compiles one on first use only where a library is missing (a checkout regenerated after
 its install).
 
-One library per band count L and *part*: each level (values, gradients, Hessians full and packed)
-in each precision, ``shh_native_lNN_level{0,1,2}_{double,float}.so``, and the lighting kernels with
-the grid builder and lookup (double, every level), ``shh_native_lNN_lighting.so``.  Each exports
-``shh_native_kernels_lNN()`` (shh_native_abi.h) and hides every other symbol, so parts compiled
-with different flags never share an out-of-line copy of a function.
+Up to ``INLINED_BANDS`` one library per band count holds everything of it (every level in both
+precisions, and the lighting kernels with the grid builder and lookup): ``shh_native_lNN.so``.
+Beyond it, where the parts need different flags, one library per level holds both precisions,
+``shh_native_lNN_level{0,1,2}.so`` (values; gradients; Hessians full and packed), and one the
+lighting, ``shh_native_lNN_lighting.so``: 40 libraries for L = 1..16.  A library per level and
+precision, as before, compiled the same code in 112 translation units; the 72 more parsed the
+headers again (about 1.5 s each) for nothing.  Each library exports ``shh_native_kernels_lNN()``
+(shh_native_abi.h) and hides every other symbol, so parts compiled with different flags never
+share an out-of-line copy of a function.
 
 Flags (``SHH_NATIVE_FLAGS``, default ``-O3 -march=native``: a build from source is for the machine
-that builds it), with two exceptions beyond ``INLINED_BANDS`` that tame GCC's compile time, which
-grows much faster than linearly with the length of the straight-line kernels:
-
-* the Hessian parts are compiled with their degree blocks outlined (``SHH_OUTLINE_FROM_LEVEL=2``,
-  shh_runtime.hpp): an inlined -O3 build of the L = 16 Hessians ran over 12 minutes, the outlined
-  one takes about 40 s and runs as fast as -O1 inlined did in 60 s;
-* the lighting parts stay at ``-O1 -ftree-loop-vectorize`` (``SHH_NATIVE_LIGHTING_FLAGS``): at -O3
-  the L = 16 library took about 230 s; loop vectorisation costs nothing there (the straight-line
-  kernels have no loops) and speeds the grid builder's and lookup's loops.
+that builds it), with one exception beyond ``INLINED_BANDS`` that tames GCC's compile time, which
+grows much faster than linearly with the length of the straight-line kernels: the Hessian and
+lighting parts are compiled with their degree blocks outlined (``SHH_OUTLINE_FROM_LEVEL=2``,
+shh_runtime.hpp).  An inlined -O3 build of the L = 16 Hessians ran over 12 minutes, the outlined
+one takes about 40 s and runs as fast as -O1 inlined did in 60 s.  The L = 16 lighting library
+took about 230 s inlined at -O3 and 52 s inlined at -O1; outlined at -O3 it takes 36 s and its
+Hessian-level light_sum runs 9% faster than the inlined -O1 one (3.50 against 3.82 us per
+(point, light) pair, measured here).
 """
 from __future__ import annotations
 
@@ -36,19 +39,15 @@ MAX_BANDS = 16
 INLINED_BANDS = 8
 FLAGS_ENV = "SHH_NATIVE_FLAGS"
 DEFAULT_FLAGS = "-O3 -march=native"
-LIGHTING_FLAGS_ENV = "SHH_NATIVE_LIGHTING_FLAGS"
-DEFAULT_LIGHTING_FLAGS = "-O1 -ftree-loop-vectorize -march=native"
 OUTLINE_FLAGS = ("-DSHH_OUTLINE_FROM_LEVEL=2",)
 LIGHTING = 3                        # the -DSHH_NATIVE_LEVEL of the lighting part
-SCALARS = ("double", "float")
 
 
 class Part(NamedTuple):
     """One shared library: the kernels of ``bands`` at ``level`` (0 values, 1 gradients, 2 Hessians,
-    3 lighting) in ``scalar`` (double or float; the lighting part is double)."""
+    3 lighting; None: every level and the lighting), in both precisions (the lighting is double)."""
     bands: int
-    level: int
-    scalar: str = "double"
+    level: int | None = None
 
     @property
     def tag(self) -> str:
@@ -56,9 +55,11 @@ class Part(NamedTuple):
 
     @property
     def name(self) -> str:
+        if self.level is None:
+            return f"shh_native_{self.tag}"
         if self.level == LIGHTING:
             return f"shh_native_{self.tag}_lighting"
-        return f"shh_native_{self.tag}_level{self.level}_{self.scalar}"
+        return f"shh_native_{self.tag}_level{self.level}"
 
     @property
     def symbol(self) -> str:
@@ -69,10 +70,24 @@ class Part(NamedTuple):
     def source(self) -> str:
         return f"kernels_{self.tag}.cpp"
 
+    @property
+    def what(self) -> str:
+        """What it holds, in words (the first-use compile's message)."""
+        if self.level is None:
+            return "kernels"
+        return ("sh", "sh_grad", "sh_hessian", "lighting")[self.level] + " kernels"
+
+
+def part_for(bands: int, level: int) -> Part:
+    """The library that holds ``level`` (0, 1, 2 or LIGHTING) of ``bands``."""
+    return Part(bands) if bands <= INLINED_BANDS else Part(bands, level)
+
 
 def parts(bands: int) -> list[Part]:
-    """Every library of ``bands``, the Hessians first (the longest compiles start first)."""
-    return [Part(bands, level, scalar) for level in (2, 1, 0) for scalar in SCALARS] + [Part(bands, LIGHTING)]
+    """Every library of ``bands``, the longest compiles first (so they start first)."""
+    if bands <= INLINED_BANDS:
+        return [Part(bands)]
+    return [Part(bands, 2), Part(bands, LIGHTING), Part(bands, 1), Part(bands, 0)]
 
 
 def kernel_flags(environ=os.environ) -> list[str]:
@@ -81,14 +96,11 @@ def kernel_flags(environ=os.environ) -> list[str]:
 
 def flags(part: Part, environ=os.environ) -> list[str]:
     """The optimisation flags of ``part`` (see the module docstring)."""
-    if part.bands <= INLINED_BANDS:
-        return kernel_flags(environ)
-    if part.level == LIGHTING:
-        return shlex.split(environ.get(LIGHTING_FLAGS_ENV) or DEFAULT_LIGHTING_FLAGS)
-    return kernel_flags(environ) + (list(OUTLINE_FLAGS) if part.level == 2 else [])
+    outlined = part.bands > INLINED_BANDS and part.level in (2, LIGHTING)
+    return kernel_flags(environ) + (list(OUTLINE_FLAGS) if outlined else [])
 
 
 def command_flags(part: Part, optimisation: list[str], include_dir: str, source_dir: str) -> list[str]:
     """Every flag of the compile of ``part`` but the kind's (-shared -fPIC): the compile cache's input."""
-    return ["-std=c++17", *optimisation, "-fvisibility=hidden", f"-DSHH_NATIVE_LEVEL={part.level}",
-            f"-DSHH_NATIVE_SCALAR={part.scalar}", "-I", include_dir, "-I", source_dir]
+    level = [] if part.level is None else [f"-DSHH_NATIVE_LEVEL={part.level}"]
+    return ["-std=c++17", *optimisation, "-fvisibility=hidden", *level, "-I", include_dir, "-I", source_dir]

@@ -42,7 +42,7 @@ except ImportError as error:  # a build without a C++ compiler: shh_kernels fall
 MAX_BANDS = 16
 INSTALL_BANDS = (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16,)    # compiled by pip install, every level
 SLOTS = {"sh": 0, "sh_grad": 1, "sh_hessian": 2, "sh_hessian_packed": 3}
-_LEVEL_OF_SLOT = (0, 1, 2, 2)    # the -DSHH_NATIVE_LEVEL build that holds a slot
+_LEVEL_OF_SLOT = (0, 1, 2, 2)    # the level whose library holds a slot (_native_build.part_for)
 FLAGS_ENV = _native_build.FLAGS_ENV      # compiler flags of the kernels, at install (setup.py) and on first use
 LAZY_FLAGS_ENV = "SHH_NATIVE_LAZY_FLAGS"   # the flags of kernels compiled on first use, if set
 
@@ -62,9 +62,9 @@ def library_dir() -> pathlib.Path:
 
 def flags(part) -> list[str]:
     """The flags of a kernel library compiled on first use: the install's (shh_kernels._native_build),
-    or ``SHH_NATIVE_LAZY_FLAGS`` in place of both of its flag sets where set."""
+    with ``SHH_NATIVE_LAZY_FLAGS`` in place of ``SHH_NATIVE_FLAGS`` where set."""
     lazy = os.environ.get(LAZY_FLAGS_ENV)
-    return _native_build.flags(part, {FLAGS_ENV: lazy, _native_build.LIGHTING_FLAGS_ENV: lazy} if lazy else os.environ)
+    return _native_build.flags(part, {FLAGS_ENV: lazy} if lazy else os.environ)
 
 
 def source_dir() -> str:
@@ -91,9 +91,8 @@ def _load(part) -> None:
                                f"band count)") from None
         cache = compile_cache.default_cache_dir()
         if not (cache.is_dir() and any(cache.glob(part.name + "-*.so"))):
-            what = "lighting" if part.level == _native_build.LIGHTING else ("sh", "sh_grad", "sh_hessian")[part.level]
-            print(f"shh_kernels: compiling the native {what} kernels of L = {part.bands} ({part.scalar}) once, "
-                  f"into {cache}", file=sys.stderr)
+            print(f"shh_kernels: compiling the native {part.what} of L = {part.bands} once, into {cache}",
+                  file=sys.stderr)
         path = compile_cache.build([os.path.join(source_dir(), part.source)],
                                    _native_build.command_flags(part, flags(part), get_include(), source_dir()),
                                    kind="shared", name=part.name)
@@ -108,7 +107,7 @@ def ensure(bands: int, slot: int, dtype) -> None:
         return
     with _lock:
         if not _extension.available(bands, slot, is_double):
-            _load(_native_build.Part(bands, _LEVEL_OF_SLOT[slot], "double" if is_double else "float"))
+            _load(_native_build.part_for(bands, _LEVEL_OF_SLOT[slot]))
 
 
 def check_bands(bands) -> int:
@@ -211,7 +210,7 @@ def ensure_lighting(bands: int, slot: int) -> None:
         return
     with _lock:
         if not _extension.light_available(bands, slot):
-            _load(_native_build.Part(bands, _native_build.LIGHTING))
+            _load(_native_build.part_for(bands, _native_build.LIGHTING))
 
 
 def _real_array(name, value, shape_tail, rows=None) -> np.ndarray:
