@@ -22,11 +22,14 @@ $(DEBIAN_STAMP): | $(STAMP)
 	touch $@
 
 # pip install builds the extension shh_native from generated/native and the generated/cpp headers
-# (setup.py): reinstall when they change
+# (setup.py): reinstall when they change. The build requirements (pyproject.toml) go into the venv
+# itself and the build uses them there (--no-build-isolation): no second environment to fill, and
+# tests/test_wheel.py's wheel build finds the binding in the compile cache.
 $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard generated/cpp/*.hpp) generated/python/shh_kernels/_native_build.py
 	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires']))" | xargs -d '\n' $(BIN)/pip install -q
+	$(BIN)/pip install -q --no-build-isolation -e '.[test]'
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/

@@ -20,9 +20,9 @@ import concurrent.futures
 import importlib.util
 import os
 import pathlib
-import shlex
 import shutil
 import sys
+import sysconfig
 
 from pybind11.setup_helpers import Pybind11Extension, build_ext
 from setuptools import setup
@@ -45,18 +45,22 @@ native_build = _load("shh_native_build", RUNTIME / "_native_build.py")
 
 
 class build_with_kernels(build_ext):
-    """build_ext, then every kernel library into shh_kernels/kernels/ (beside the package's modules:
-    the source folder for an editable install, the wheel's build folder otherwise)."""
+    """build_ext: the binding, and beside it every kernel library into shh_kernels/kernels/ (next to
+    the package's modules: the source folder for an editable install, the wheel's build folder
+    otherwise).  Both go through the compile cache."""
 
     def run(self):
         try:
             compile_cache.compiler()
-            have_compiler = True
-        except compile_cache.CompileError:
-            have_compiler = False
+            self.have_compiler = True
+        except compile_cache.CompileError as error:
+            self.have_compiler = False
+            print(f"shh: not compiling the extension or the kernel libraries ({error}): the NumPy kernels "
+                  f"run instead", file=sys.stderr)
         for extension in self.extensions:   # optional only without a compiler: a compile error must not
-            extension.optional = not have_compiler   # leave a stale or missing extension behind silently
-        super().run()
+            extension.optional = not self.have_compiler   # leave a stale or missing extension behind silently
+        if not self.have_compiler:
+            return super().run()
         if self.inplace:
             target = pathlib.Path(self.get_finalized_command("build_py").get_package_dir("shh_kernels"))
         else:
@@ -64,11 +68,6 @@ class build_with_kernels(build_ext):
         target = target / "kernels"
         bands = sorted(int(p.stem[-2:]) for p in NATIVE.glob("kernels_l[0-9][0-9].cpp"))
         parts = [part for b in sorted(bands, reverse=True) for part in native_build.parts(b)]
-        try:
-            compile_cache.compiler()
-        except compile_cache.CompileError as error:   # no compiler: the NumPy kernels run instead
-            print(f"shh: not compiling the kernel libraries ({error})", file=sys.stderr)
-            return
         target.mkdir(parents=True, exist_ok=True)
         for stale in set(target.glob("*.so")) - {target / f"{part.name}.so" for part in parts}:
             stale.unlink()      # a library of an older layout: never loaded, and it must not ship
@@ -84,9 +83,26 @@ class build_with_kernels(build_ext):
             shutil.copyfile(path, target / f"{part.name}.so")
             return part
 
+        # the libraries start first (the longest first), the binding compiles beside them
         with concurrent.futures.ThreadPoolExecutor(jobs) as pool:
-            for done, part in enumerate(pool.map(build, parts), 1):
-                print(f"shh: [{done}/{len(parts)}] {part.name}", file=sys.stderr)
+            futures = [pool.submit(build, part) for part in parts]
+            super().run()
+            for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
+                print(f"shh: [{done}/{len(parts)}] {future.result().name}", file=sys.stderr)
+
+    def build_extension(self, ext):
+        """The binding through the compile cache as well: a second build from the same checkout and
+        build environment (tests/test_wheel.py's pip wheel after the editable install) reuses it."""
+        if not self.have_compiler:
+            return super().build_extension(ext)
+        python = sorted({sysconfig.get_paths()["include"], sysconfig.get_paths()["platinclude"]})
+        flags = ["-std=c++17", *native_build.kernel_flags(), "-fvisibility=hidden", "-DNDEBUG",
+                 *(f"-D{name}={value}" for name, value in ext.define_macros),
+                 *(f"-I{folder}" for folder in [*ext.include_dirs, *python])]
+        path = compile_cache.build(ext.sources, flags, kind="shared", name="shh_native_binding")
+        out = pathlib.Path(self.get_ext_fullpath(ext.name))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, out)
 
 
 def jax_ffi_include():
@@ -111,6 +127,6 @@ setup(
         include_dirs=[str(NATIVE)] + ([JAX_INCLUDE] if JAX_INCLUDE else []), cxx_std=17, optional=True,
         define_macros=[("SHH_NATIVE_JAX", "1")] if JAX_INCLUDE else [],
         depends=[str(NATIVE / "shh_native_abi.h")],
-        extra_compile_args=shlex.split(os.environ.get("SHH_NATIVE_FLAGS", "-O3 -march=native")))],
+        extra_compile_args=native_build.kernel_flags())],   # (as build_extension compiles it)
     cmdclass={"build_ext": build_with_kernels},
 )

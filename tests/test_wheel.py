@@ -50,9 +50,10 @@ def fresh(tmp_path_factory):
     """(the fresh environment's bin folder, a work folder outside the checkout, its environment)."""
     base = tmp_path_factory.mktemp("wheel")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
-    # the kernel libraries come from the compile cache that the checkout's install filled (the same
-    # sources, flags and compiler): only the binding is compiled again
-    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(base / "dist"),
+    # the build requirements of this environment (as the Makefile's install): the binding and the
+    # kernel libraries come from the compile cache that the checkout's install filled (the same
+    # sources, headers, flags and compiler), so nothing is compiled again
+    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(base / "dist"),
          str(S.ROOT)], base, env)
     wheels = sorted((base / "dist").glob("shh-*.whl"))
     assert len(wheels) == 1, wheels

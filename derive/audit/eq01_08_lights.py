@@ -101,25 +101,41 @@ class LightPoint:
     def vsqrt(self, v): return tuple(sp.sqrt(c) for c in v)
 
 
+def _quantity(key):
+    kind, *args = key
+    return {"P": lambda n: SL.legendre(n, SL.cap_cosine()), "a": SL.cap_half_angle, "alpha": SL.cap_cosine,
+            "Lt": SL.zh_coefficient_x, "L": SL.sh_coefficient}[kind](*args)
+
+
+def _at(config):
+    x, y, r = config
+    return dict(zip(SL.X, x)) | dict(zip(SL.Y_CENTRE, y)) | {SL.RADIUS: r}
+
+
+# The derivatives are taken once per quantity, symbolically, and evaluated at each configuration
+# (differentiating again per configuration gave the same expressions at three times the cost).
+@lru_cache(maxsize=None)
+def _symbolic_grad(key):
+    return tuple(sp.diff(_quantity(key), v) for v in SL.X)
+
+
+@lru_cache(maxsize=None)
+def _symbolic_hess(key):
+    return tuple(sp.diff(first, b) for first in _symbolic_grad(key) for b in SL.X)
+
+
 @lru_cache(maxsize=None)
 def _grad(key, config):
     """sympy.diff in x of the quantity ``key``, evaluated exactly at ``config``."""
-    kind, *args = key
-    f = {"P": lambda n: SL.legendre(n, SL.cap_cosine()), "a": SL.cap_half_angle, "alpha": SL.cap_cosine,
-         "Lt": SL.zh_coefficient_x}[kind](*args)
-    x, y, r = config
-    at = dict(zip(SL.X, x)) | dict(zip(SL.Y_CENTRE, y)) | {SL.RADIUS: r}
-    return tuple(sp.radsimp(sp.diff(f, v).xreplace(at)) for v in SL.X)
+    at = _at(config)
+    return tuple(sp.radsimp(d.xreplace(at)) for d in _symbolic_grad(key))
 
 
 @lru_cache(maxsize=None)
 def _hess(key, config):
     """Second sympy.diff in x of Ltilde_l or L_l^m (by diff of the whole expression), exactly at ``config``."""
-    kind, *args = key
-    f = SL.zh_coefficient_x(*args) if kind == "Lt" else SL.sh_coefficient(*args)
-    x, y, r = config
-    at = dict(zip(SL.X, x)) | dict(zip(SL.Y_CENTRE, y)) | {SL.RADIUS: r}
-    return tuple(sp.radsimp(sp.diff(f, a, b).xreplace(at)) for a in SL.X for b in SL.X)
+    at = _at(config)
+    return tuple(sp.radsimp(d.xreplace(at)) for d in _symbolic_hess(key))
 
 
 class AlphaSymbolic:

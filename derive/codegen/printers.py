@@ -10,6 +10,8 @@ undefined for negative bases).
 from __future__ import annotations
 
 
+import functools
+
 import mpmath
 import numpy as np
 import sympy as sp
@@ -27,6 +29,7 @@ def nearest_float32(value: sp.Expr) -> np.float32:
     return min(candidates, key=lambda c: (abs(mpmath.mpf(float(c)) - exact), int(np.frombuffer(c.tobytes(), np.uint32)[0]) & 1))
 
 
+@functools.lru_cache(maxsize=None)   # the same constants recur in every backend and band file
 def decimal_digits(value: sp.Expr, precision: str) -> str:
     """The value's literal digits (no suffix): 17 significant for double, 9 for float."""
     if precision == "double":
@@ -39,8 +42,21 @@ def decimal_digits(value: sp.Expr, precision: str) -> str:
     return text
 
 
+@functools.lru_cache(maxsize=None)
+def _ordered_terms(expr: sp.Expr, order: str) -> tuple:
+    return tuple(expr.as_ordered_terms(order=order))
+
+
 class LiteralRules:
     """Mixin: typed literals, placeholder constants, powers as products."""
+
+    def _as_ordered_terms(self, expr, order=None):
+        # SymPy sorts a sum's terms each time it prints one; every backend prints the same sums
+        # (a quarter of `shh generate`'s printing time), so the order is computed once per sum
+        order = order or self.order
+        if order in ("old", "none"):
+            return super()._as_ordered_terms(expr, order)
+        return list(_ordered_terms(expr, order))
 
     precision = "double"
     constants: dict = {}
