@@ -12,24 +12,28 @@ LMAX ?= 8
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
 # + the Vulkan loader (HLSL compute shaders run as SPIR-V), libglm-dev (the GLM drop-in overload).
 DEBIAN_PACKAGES := g++ cmake glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev mesa-vulkan-drivers libvulkan-dev
-DEBIAN_STAMP := $(VENV)/.shh-debian
+# (first: the install compiles C++)
+DEBIAN_STAMP := build/.shh-debian
 
-$(DEBIAN_STAMP): | $(STAMP)
+$(DEBIAN_STAMP):
 	@if ! dpkg -s $(DEBIAN_PACKAGES) >/dev/null 2>&1; then \
 		echo "installing Debian packages: $(DEBIAN_PACKAGES)"; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PACKAGES); \
 	fi
-	touch $@
+	mkdir -p $(dir $@) && touch $@
 
 # pip install builds the extension shh_native from generated/native and the generated/cpp headers
 # (setup.py): reinstall when they change. The build requirements (pyproject.toml) go into the venv
 # itself and the build uses them there (--no-build-isolation): no second environment to fill, and
-# tests/test_wheel.py's wheel build finds the binding in the compile cache.
-$(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard generated/cpp/*.hpp) generated/python/shh_kernels/_native_build.py
+# tests/test_wheel.py's wheel build finds the binding in the compile cache. The kernel libraries
+# compile into the compile cache while pip fetches and installs the dependencies (_native_build.py
+# needs nothing but Python); pip's build then finds them there, or waits on the ones in progress.
+$(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard generated/cpp/*.hpp) generated/python/shh_kernels/_native_build.py | $(DEBIAN_STAMP)
 	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires']))" | xargs -d '\n' $(BIN)/pip install -q
-	$(BIN)/pip install -q --no-build-isolation -e '.[test]'
+	$(PYTHON) generated/python/shh_kernels/_native_build.py & ahead=$$!; \
+	$(BIN)/pip install -q --upgrade pip && \
+	$(BIN)/python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires']))" | xargs -d '\n' $(BIN)/pip install -q && \
+	$(BIN)/pip install -q --no-build-isolation -e '.[test]'; status=$$?; wait $$ahead; exit $$status
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/

@@ -66,8 +66,8 @@ class build_with_kernels(build_ext):
         else:
             target = pathlib.Path(self.build_lib, "shh_kernels")
         target = target / "kernels"
-        bands = sorted(int(p.stem[-2:]) for p in NATIVE.glob("kernels_l[0-9][0-9].cpp"))
-        parts = [part for b in sorted(bands, reverse=True) for part in native_build.parts(b)]
+        parts = native_build.checkout_parts(str(NATIVE))
+        bands = sorted({part.bands for part in parts})
         target.mkdir(parents=True, exist_ok=True)
         for stale in set(target.glob("*.so")) - {target / f"{part.name}.so" for part in parts}:
             stale.unlink()      # a library of an older layout: never loaded, and it must not ship
@@ -76,10 +76,7 @@ class build_with_kernels(build_ext):
               f"(cached in {compile_cache.default_cache_dir()})", file=sys.stderr)
 
         def build(part):
-            # relative paths: the cache key holds the command line, so a build from the same
-            # checkout (pip wheel after pip install -e) finds what the first one compiled
-            flags = native_build.command_flags(part, native_build.flags(part), "generated/cpp", str(NATIVE))
-            path = compile_cache.build([str(NATIVE / part.source)], flags, kind="shared", name=part.name)
+            path = native_build.compile_library(compile_cache, part, str(NATIVE), "generated/cpp")
             shutil.copyfile(path, target / f"{part.name}.so")
             return part
 

@@ -49,6 +49,18 @@ def test_native_is_the_default_and_every_band_is_built_at_install():
             np.testing.assert_array_equal(a, b)
 
 
+def test_the_makefile_s_ahead_compile_fills_the_cache_entries_the_install_takes(monkeypatch):
+    """_native_build.py run as a script (the Makefile, while pip fetches) compiles what setup.py
+    asks the compile cache for: the same parts, the same keys, so the install compiles nothing."""
+    from shh_kernels import _compile_cache, _native_build as nb
+    monkeypatch.chdir(S.ROOT)
+    assert nb.checkout_parts() == [part for bands in range(16, 0, -1) for part in nb.parts(bands)]
+    before = set(_compile_cache.default_cache_dir().glob("shh_native_l01-*.so"))
+    path = nb.compile_library(_compile_cache, nb.Part(1))
+    assert path in before, "the install's library is not under the key the ahead compile uses"
+    assert path.read_bytes() == (native.library_dir() / "shh_native_l01.so").read_bytes()
+
+
 def test_only_the_long_parts_beyond_eight_bands_are_outlined():
     from shh_kernels import _native_build as nb
     env = {nb.FLAGS_ENV: "-O2 -mavx2"}

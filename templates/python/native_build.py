@@ -104,3 +104,48 @@ def command_flags(part: Part, optimisation: list[str], include_dir: str, source_
     """Every flag of the compile of ``part`` but the kind's (-shared -fPIC): the compile cache's input."""
     level = [] if part.level is None else [f"-DSHH_NATIVE_LEVEL={part.level}"]
     return ["-std=c++17", *optimisation, "-fvisibility=hidden", *level, "-I", include_dir, "-I", source_dir]
+
+
+def compile_library(compile_cache, part: Part, source_dir: str = "generated/native",
+                    include_dir: str = "generated/cpp", environ=os.environ):
+    """The library of ``part``, compiled through ``compile_cache`` (the module
+    shh_kernels._compile_cache) at the install's flags; its path in the cache.  Relative paths
+    from the checkout's root keep the cache key the same for every build from that checkout."""
+    flags_ = command_flags(part, flags(part, environ), include_dir, source_dir)
+    return compile_cache.build([f"{source_dir}/{part.source}"], flags_, kind="shared", name=part.name)
+
+
+def checkout_parts(source_dir: str = "generated/native") -> list[Part]:
+    """Every library of the band counts whose sources the checkout holds, the longest compiles first."""
+    import pathlib
+    bands = sorted((int(p.stem[-2:]) for p in pathlib.Path(source_dir).glob("kernels_l[0-9][0-9].cpp")), reverse=True)
+    return [part for b in bands for part in parts(b)]
+
+
+def main() -> int:
+    """``python3 generated/python/shh_kernels/_native_build.py`` from the checkout's root: compiles
+    every kernel library into the compile cache, where ``pip install`` then finds them.  The
+    Makefile runs it while pip fetches and installs the dependencies."""
+    import concurrent.futures
+    import pathlib
+    import sys
+    import time
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    import _compile_cache as compile_cache
+    try:
+        compile_cache.compiler()
+    except compile_cache.CompileError as error:
+        print(f"shh: no kernel libraries compiled ahead ({error})", file=sys.stderr)
+        return 0
+    todo = checkout_parts()
+    jobs = int(os.environ.get("SHH_BUILD_JOBS") or 0) or os.cpu_count() or 1
+    start = time.monotonic()
+    with concurrent.futures.ThreadPoolExecutor(jobs) as pool:
+        list(pool.map(lambda part: compile_library(compile_cache, part), todo))
+    print(f"shh: {len(todo)} kernel libraries in {compile_cache.default_cache_dir()} "
+          f"({time.monotonic() - start:.0f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
