@@ -28,11 +28,13 @@ $(DEBIAN_STAMP):
 # tests/test_wheel.py's wheel build finds the binding in the compile cache. The kernel libraries
 # compile into the compile cache while pip fetches and installs the dependencies (_native_build.py
 # needs nothing but Python); pip's build then finds them there, or waits on the ones in progress.
+# pyproject.toml's build requirements, one per line (tomllib from Python 3.11, pip's own tomli before)
+BUILD_REQUIREMENTS := import sys; toml = __import__("tomllib") if sys.version_info >= (3, 11) else __import__("pip._vendor.tomli", fromlist=["load"]); print(chr(10).join(toml.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))
 $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard generated/cpp/*.hpp) generated/python/shh_kernels/_native_build.py | $(DEBIAN_STAMP)
 	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
 	$(PYTHON) generated/python/shh_kernels/_native_build.py & ahead=$$!; \
 	$(BIN)/pip install -q --upgrade pip && \
-	$(BIN)/python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires']))" | xargs -d '\n' $(BIN)/pip install -q && \
+	$(BIN)/python -c '$(BUILD_REQUIREMENTS)' | xargs -d '\n' $(BIN)/pip install -q && \
 	$(BIN)/pip install -q --no-build-isolation -e '.[test]'; status=$$?; wait $$ahead; exit $$status
 	touch $@
 
