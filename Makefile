@@ -22,14 +22,15 @@ $(DEBIAN_STAMP):
 	fi
 	mkdir -p $(dir $@) && touch $@
 
+# pyproject.toml's build requirements, one per line (tomllib from Python 3.11, pip's own tomli before)
+BUILD_REQUIREMENTS := import sys; toml = __import__("tomllib") if sys.version_info >= (3, 11) else __import__("pip._vendor.tomli", fromlist=["load"]); print(chr(10).join(toml.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))
+
 # pip install builds the extension shh_native from generated/native and the generated/cpp headers
 # (setup.py): reinstall when they change. The build requirements (pyproject.toml) go into the venv
 # itself and the build uses them there (--no-build-isolation): no second environment to fill, and
 # tests/test_wheel.py's wheel build finds the binding in the compile cache. The kernel libraries
 # compile into the compile cache while pip fetches and installs the dependencies (_native_build.py
 # needs nothing but Python); pip's build then finds them there, or waits on the ones in progress.
-# pyproject.toml's build requirements, one per line (tomllib from Python 3.11, pip's own tomli before)
-BUILD_REQUIREMENTS := import sys; toml = __import__("tomllib") if sys.version_info >= (3, 11) else __import__("pip._vendor.tomli", fromlist=["load"]); print(chr(10).join(toml.load(open("pyproject.toml", "rb"))["build-system"]["requires"]))
 $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard generated/cpp/*.hpp) generated/python/shh_kernels/_native_build.py | $(DEBIAN_STAMP)
 	$(PYTHON) -m venv $(VENV) || (apt-get update && apt-get install -y python3-venv && $(PYTHON) -m venv $(VENV))
 	$(PYTHON) generated/python/shh_kernels/_native_build.py & ahead=$$!; \
