@@ -2,7 +2,8 @@
 the binding, which checks the arrays and runs the kernels) and the kernels it loads, one shared
 library per band count (beyond L = 8 one per level, and one for the lighting), compiled from
 generated/native/kernels_lNN.cpp and the generated/cpp headers into shh_kernels/kernels/
-(shh_kernels/_native_build.py says which libraries and which flags).  Everything else about the package is declared in pyproject.toml.
+(shh_kernels/_native_build.py says which libraries and which flags).  Everything else about the
+package is declared in pyproject.toml.
 
 * Every band count present (1-16) and every level is compiled here, so no compiler is needed at
   run time.  The libraries go through the compile cache (``$SHH_CACHE_DIR``, else

@@ -32,6 +32,7 @@ Hessian-level light_sum runs 9% faster than the inlined -O1 one (3.50 against 3.
 from __future__ import annotations
 
 import os
+import pathlib
 import shlex
 from typing import NamedTuple
 
@@ -117,7 +118,6 @@ def compile_library(compile_cache, part: Part, source_dir: str = "generated/nati
 
 def checkout_parts(source_dir: str = "generated/native") -> list[Part]:
     """Every library of the band counts whose sources the checkout holds, the longest compiles first."""
-    import pathlib
     bands = sorted((int(p.stem[-2:]) for p in pathlib.Path(source_dir).glob("kernels_l[0-9][0-9].cpp")), reverse=True)
     return [part for b in bands for part in parts(b)]
 
@@ -127,7 +127,6 @@ def main() -> int:
     every kernel library into the compile cache, where ``pip install`` then finds them.  The
     Makefile runs it while pip fetches and installs the dependencies."""
     import concurrent.futures
-    import pathlib
     import sys
     import time
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))

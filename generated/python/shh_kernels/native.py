@@ -63,8 +63,12 @@ def library_dir() -> pathlib.Path:
 def flags(part) -> list[str]:
     """The flags of a kernel library compiled on first use: the install's (shh_kernels._native_build),
     with ``SHH_NATIVE_LAZY_FLAGS`` in place of ``SHH_NATIVE_FLAGS`` where set."""
+    return _native_build.flags(part, _first_use_environ())
+
+
+def _first_use_environ():
     lazy = os.environ.get(LAZY_FLAGS_ENV)
-    return _native_build.flags(part, {FLAGS_ENV: lazy} if lazy else os.environ)
+    return {FLAGS_ENV: lazy} if lazy else os.environ
 
 
 def source_dir() -> str:
@@ -93,9 +97,7 @@ def _load(part) -> None:
         if not (cache.is_dir() and any(cache.glob(part.name + "-*.so"))):
             print(f"shh_kernels: compiling the native {part.what} of L = {part.bands} once, into {cache}",
                   file=sys.stderr)
-        path = compile_cache.build([os.path.join(source_dir(), part.source)],
-                                   _native_build.command_flags(part, flags(part), get_include(), source_dir()),
-                                   kind="shared", name=part.name)
+        path = _native_build.compile_library(compile_cache, part, source_dir(), get_include(), _first_use_environ())
     _extension.load_library(str(path), part.symbol)
     _libraries[part] = str(path)
 
