@@ -24,5 +24,9 @@ def context(options) -> dict:
     from ..scene import strategies
     from .emit import templates_folder
     return dict(metrics=list(strategies.METRICS.values()), schemes=list(strategies.SCHEMES.values()),
-                relative_floor=repr(strategies.RELATIVE_FLOOR), body_path=f"templates/{BODY}",
+                relative_floor=repr(strategies.RELATIVE_FLOOR), hanging_rules=strategies.HANGING_RULES,
+                twist_limits=strategies.TWIST_LIMITS, consistency_factor=repr(strategies.CONSISTENCY_FACTOR),
+                tensor_factor=repr(strategies.TENSOR_FACTOR), distance_reach=repr(strategies.DISTANCE_REACH),
+                display_floor=repr(strategies.DISPLAY_FLOOR), oracle_t=[repr(t) for t in strategies.ORACLE_T],
+                body_path=f"templates/{BODY}",
                 body=(templates_folder() / BODY).read_text(encoding="utf-8"))

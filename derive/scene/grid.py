@@ -84,8 +84,8 @@ class GridDomain:
 
 @dataclass
 class GridStats:
-    vertices: int                # stored (used by a leaf)
-    evaluated_vertices: int      # lit during the build (the vertex budget counts these)
+    vertices: int                # stored: lit vertices some leaf uses, and derived ones (subdivide)
+    evaluated_vertices: int      # lit during the build (used or not; the vertex budget counts the used ones)
     leaves: int
     depth_histogram: dict
     bytes: int
@@ -100,6 +100,19 @@ class GridStats:
     occupancy_seconds: float = 0.0  # of build_seconds, in the cells' receiver tests (C++ builder)
     finish_seconds: float = 0.0     # of build_seconds, in the limiter, the constraints and the grid's arrays
     builder: str = "numpy"          # "numpy" (derive.scene.grid, the oracle) or "cpp" (shh_grid.hpp)
+    lit_vertices: int = 0           # of vertices, those lit (the rest: derived from a coarser leaf, subdivide)
+    derived_vertices: int = 0       # stored vertices set from a coarser leaf's interpolant, not lit
+    real_leaves: int = 0            # leaves of the refinement (the rest of ``leaves``: virtual, for lookup only)
+    oracle_pairs: int = 0           # light-point pairs the oracle metric lit at its sample points
+    passes: int = 0                 # refinement passes
+    estimate_seconds: float = 0.0   # of build_seconds, in the cells' estimates
+    time_budget: Optional[float] = None   # the budget the build was given (seconds), if any
+
+    @property
+    def lit_unused(self) -> int:
+        """Vertices lit during the build that no leaf uses (corners of split cells whose octant holds
+        no receiver): the work the build could not avoid doing for the estimates."""
+        return self.evaluated_vertices - self.lit_vertices
 
 
 @dataclass
@@ -253,7 +266,19 @@ def constrain_hanging_vertices(grid: Grid) -> int:
     return len(vertices)
 
 
-def limit_slopes(grid: Grid, band_weights: np.ndarray) -> int:
+def coarsest_levels(grid: Grid, vertices: int) -> np.ndarray:
+    """(vertices,) the level of the coarsest leaf that has each of the first ``vertices`` vertices as a
+    corner (max_depth + 1 where none does)."""
+    coarsest = np.full(vertices, grid.domain.max_depth + 1)
+    corners = grid.leaf_corners.ravel()
+    levels = np.repeat(grid.leaf_level, 8)
+    mine = corners < vertices
+    np.minimum.at(coarsest, corners[mine], levels[mine])
+    return coarsest
+
+
+def limit_slopes(grid: Grid, band_weights: np.ndarray, coarsest: Optional[np.ndarray] = None,
+                 twist_limit: str = strategies.DEFAULT_TWIST_LIMIT) -> int:
     """The slope limiter (strategies.SCHEMES, slope_bound): where the grid cannot resolve the field
     (a light's falloff steeper than its cells), a vertex's derivative data are scaled down so that
     its scheme cannot overshoot into negative or far excessive lighting: per vertex v and channel c,
@@ -262,29 +287,181 @@ def limit_slopes(grid: Grid, band_weights: np.ndarray) -> int:
 
     S the shaded size of its value and G_a of its a-derivative (strategies.shaded_size: bounds on
     the shaded radiance and its a-derivative over every normal and material), h the size of the
-    largest leaf using v; where the vertex stores twists [f_yz, f_xz, f_xy] (an adaptive hermite
-    grid) their reach h_b h_c T_bc adds to the denominator, as the tricubic reads them too
-    (without them an adaptive grid of near_lights still went negative); gradients and twists are
-    multiplied by theta.  A resolved field has
+    coarsest leaf using v (``coarsest``: its level per vertex; default: over the grid's leaves).
+    Where the vertex stores twists [f_yz, f_xz, f_xy] (an adaptive hermite grid), their reach
+    h_b h_c T_bc either adds to the same denominator (``twist_limit`` "joint", the rule before) or
+    gets a theta of its own, min(1, bound S / sum h_b h_c T_bc), that scales the twists alone
+    ("separate": twists steep beside a light no longer flatten the gradients).  A resolved field has
     h G <~ S and is untouched, so the scheme's order is kept; the blotches of an unresolved light
     go (their measured cause, paper_checks/stability.md).  Returns the vertices limited."""
     scheme = strategies.scheme(grid.scheme)
     if scheme.slope_bound is None or not len(grid.positions):
         return 0
-    coarsest = np.full(len(grid.positions), grid.domain.max_depth + 1)
-    np.minimum.at(coarsest, grid.leaf_corners.ravel(), np.repeat(grid.leaf_level, 8))
-    h = grid.domain.cell_size(coarsest)                                         # (V, 3)
-    size = strategies.shaded_size(band_weights, grid.values)                    # (V, 3 channels)
-    reach = np.einsum("va,vca->vc", h, strategies.shaded_size(band_weights, grid.gradients))
+    if coarsest is None:
+        coarsest = coarsest_levels(grid, len(grid.positions))
+    rows = np.flatnonzero(coarsest <= grid.domain.max_depth)
+    h = grid.domain.cell_size(coarsest[rows])                                   # (V, 3)
+    size = strategies.shaded_size(band_weights, grid.values[rows])              # (V, 3 channels)
+    reach = np.einsum("va,vca->vc", h, strategies.shaded_size(band_weights, grid.gradients[rows]))
+    twist_reach = None
     if grid.twists is not None:
         pairs = np.stack([h[:, 1] * h[:, 2], h[:, 0] * h[:, 2], h[:, 0] * h[:, 1]], axis=1)
-        reach = reach + np.einsum("va,vca->vc", pairs, strategies.shaded_size(band_weights, grid.twists))
+        twist_reach = np.einsum("va,vca->vc", pairs, strategies.shaded_size(band_weights, grid.twists[rows]))
+        if twist_limit == "joint":
+            reach = reach + twist_reach
+    bound = scheme.slope_bound * size
     with np.errstate(divide="ignore", invalid="ignore"):
-        theta = np.where(reach > 0, np.minimum(1.0, scheme.slope_bound * size / reach), 1.0)
-    grid.gradients *= theta[:, :, None, None]
+        theta = np.where(reach > 0, np.minimum(1.0, bound / reach), 1.0)
+        theta_twist = theta if twist_reach is None or twist_limit == "joint" else \
+            np.where(twist_reach > 0, np.minimum(1.0, bound / twist_reach), 1.0)
+    grid.gradients[rows] *= theta[:, :, None, None]
+    limited = theta < 1
     if grid.twists is not None:
-        grid.twists *= theta[:, :, None, None]
-    return int((theta < 1).any(axis=1).sum())
+        grid.twists[rows] *= theta_twist[:, :, None, None]
+        limited = limited | (theta_twist < 1)
+    return int(limited.any(axis=1).sum())
+
+
+def _on_box_not_corner(q: np.ndarray, first: np.ndarray, size: int) -> np.ndarray:
+    inside = np.all((q >= first) & (q <= first + size), axis=-1)
+    corner = np.all((q == first) | (q == first + size), axis=-1)
+    return inside & ~corner
+
+
+def subdivide_hanging(grid: Grid, kept: Optional[Callable] = None) -> int:
+    """Make ``grid``'s interpolant continuous across leaves of different depth without overwriting any
+    lit vertex (strategies.HANGING_RULES "subdivide"): a leaf on whose boundary a vertex lies without
+    being its corner is split into 8 virtual children, for lookup only. Their new corners are the lit
+    vertices there, with their own data, or vertices derived from the leaf's interpolant (its jet:
+    value, gradient and twists for hermite), one record per leaf and position. Children that still have
+    a lit vertex on their boundary split again, coarsest level first. Then no lit vertex hangs, and
+    every derived one agrees with each leaf whose face it lies on: on a face a hermite (trilinear) leaf
+    is the bicubic Hermite (bilinear) interpolant of the face's corners' in-face data, which the jet of
+    a leaf of that face reproduces.  Records are per leaf, not shared between leaves of different
+    parents: two leaves' jets agree on their common face, not across it.
+
+    Only the children that ``kept(level, ijk (n, 3)) -> bool (n,)`` keeps are made (those that meet a
+    receiver or hold a shading point, as the builder keeps cells; default: all), and only the vertices
+    they use: no other is ever looked up.
+    The grid's leaves become the leaves not split (real ones first, in order; then the virtual ones in
+    the order made), the derived vertices are appended (``grid.constrained``) and the limiter must have
+    run on the lit ones before (:func:`subdivision` gives the leaves for its levels). Returns the
+    number of derived vertices.  The C++ builder does the same, step for step (Builder::subdivision)."""
+    leaves, derived = subdivision(grid, kept)
+    return derive_vertices(grid, leaves, derived)
+
+
+def subdivision(grid: Grid, kept: Optional[Callable] = None) -> tuple:
+    """The virtual leaves and the derived vertices' recipes of :func:`subdivide_hanging`; sets the
+    grid's leaf table to the leaves not split.  Leaves are dicts (level, ijk, corners, real, hanging,
+    split); a recipe is (leaf id, half steps (3,))."""
+    dom, depth = grid.domain, grid.domain.max_depth
+    V = len(grid.positions)
+    lattice = grid.lattice()
+    leaves = [dict(level=int(grid.leaf_level[c]), ijk=grid.leaf_ijk[c].astype(np.int64),
+                   corners=grid.leaf_corners[c].astype(np.int64), real=c, hanging=[], split=False)
+              for c in range(len(grid.leaf_level))]
+    for level in np.unique(grid.leaf_level):
+        level = int(level)
+        at_level = {int(k): c for c, k in enumerate(_key(grid.leaf_ijk)) if grid.leaf_level[c] == level}
+        shift = depth - level
+        mask = (1 << shift) - 1
+        limit = np.array(dom.root, np.int64) << level
+        off = np.any(lattice & mask, axis=1)
+        for v in np.flatnonzero(off):
+            for octant in CORNERS:
+                ijk = np.floor_divide(2 * lattice[v] + 2 * octant - 1, 1 << (shift + 1))
+                if np.any(ijk < 0) or np.any(ijk >= limit):
+                    continue
+                c = at_level.get(int(_key(ijk)))
+                if c is None:
+                    continue
+                hanging = leaves[c]["hanging"]
+                if not hanging or hanging[-1] != v:
+                    hanging.append(int(v))
+    lit = {int(k): v for v, k in enumerate(_key(lattice))}
+    by_level = [[] for _ in range(depth + 2)]
+    for c, leaf in enumerate(leaves):
+        if leaf["hanging"]:
+            by_level[leaf["level"]].append(c)
+    derived = []
+    for level in range(depth):
+        at = 0
+        while at < len(by_level[level]):
+            x = leaves[by_level[level][at]]
+            ident = by_level[level][at]
+            at += 1
+            shift = depth - level - 1
+            kids = 2 * x["ijk"] + CORNERS
+            keep = np.ones(8, bool) if kept is None else np.asarray(kept(level + 1, kids), bool)
+            slots = [[(CORNERS[m][0] + CORNERS[k][0]) + 3 * (CORNERS[m][1] + CORNERS[k][1]) +
+                      9 * (CORNERS[m][2] + CORNERS[k][2]) for k in range(8)] for m in range(8)]
+            wanted = {p for m in range(8) if keep[m] for p in slots[m]}
+            local = np.full(27, -1, np.int64)
+            for p in range(27):
+                abc = np.array([p % 3, (p // 3) % 3, p // 9])
+                if np.all(abc % 2 == 0):
+                    local[p] = x["corners"][abc[0] // 2 + 2 * (abc[1] // 2) + 4 * (abc[2] // 2)]
+                    continue
+                if p not in wanted:
+                    continue
+                q = (2 * x["ijk"] + abc) << shift
+                found = lit.get(int(_key(q)))
+                if found is not None:
+                    local[p] = found
+                else:
+                    local[p] = V + len(derived)
+                    derived.append((ident, abc))
+            for m in range(8):
+                if not keep[m]:
+                    continue
+                ijk = kids[m]
+                hanging = [v for v in x["hanging"] if _on_box_not_corner(lattice[v], ijk << shift, 1 << shift)]
+                leaves.append(dict(level=level + 1, ijk=ijk, corners=local[slots[m]], real=x["real"],
+                                   hanging=hanging, split=False))
+                if hanging:
+                    by_level[level + 1].append(len(leaves) - 1)
+            x["split"] = True
+    kept = [leaf for leaf in leaves if not leaf["split"]]
+    grid.leaf_level = np.array([leaf["level"] for leaf in kept], np.int64)
+    grid.leaf_ijk = np.array([leaf["ijk"] for leaf in kept], np.int64).reshape(-1, 3)
+    grid.leaf_corners = np.array([leaf["corners"] for leaf in kept], np.int64).reshape(-1, 8)
+    if grid.leaf_estimate is not None:
+        grid.leaf_estimate = grid.leaf_estimate[[leaf["real"] for leaf in kept]]
+    return leaves, derived
+
+
+def derive_vertices(grid: Grid, leaves: list, derived: list) -> int:
+    """Appends the derived vertices of :func:`subdivision` to ``grid``, in the order they were made (each
+    from a leaf whose corners are lit or derived before it); returns their number."""
+    if not derived:
+        grid.constrained = np.zeros(0, np.int64)
+        return 0
+    scheme = strategies.scheme(grid.scheme)
+    V, n, dom = len(grid.positions), len(derived), grid.domain
+    grow = lambda a: np.concatenate([a, np.zeros((n,) + a.shape[1:], a.dtype)])
+    grid.positions, grid.values, grid.gradients = grow(grid.positions), grow(grid.values), grow(grid.gradients)
+    if grid.twists is not None:
+        grid.twists = grow(grid.twists)
+    step = dom.cell_size(dom.max_depth)
+    for k, (ident, half) in enumerate(derived):
+        x = leaves[ident]
+        v = V + k
+        shift = dom.max_depth - x["level"] - 1
+        grid.positions[v] = dom.lo + ((2 * x["ijk"] + half) << shift) * step
+        t = (half / 2.0)[None, :]
+        h = dom.cell_size(x["level"])[None, :]
+        corners = x["corners"]
+        if not scheme.uses_gradients:
+            grid.values[v] = interpolation.trilinear(t, grid.values[corners][None])[0]
+            continue
+        jet = interpolation.hermite_jet(t, h, grid.values[corners][None], grid.gradients[corners][None],
+                                        grid.twists[corners][None], derivatives=interpolation.JET[:7])[0]
+        grid.values[v] = jet[..., 0]
+        grid.gradients[v] = jet[..., 1:4]
+        grid.twists[v] = jet[..., 4:7]
+    grid.constrained = np.arange(V, V + n)
+    return n
 
 
 class _Growable:
@@ -315,7 +492,11 @@ class GridBuilder:
 
     ``keep`` says which cells meet a receiver: an :class:`~derive.scene.occupancy.Occupancy` (the
     receivers' triangles and spheres over the domain, tested on the domain's lattice exactly as the C++
-    builder tests them), or a function keep(lo, hi) -> bool of boxes (n, 3); ``cull`` = (light peaks,
+    builder tests them), or a function keep(lo, hi) -> bool of boxes (n, 3); ``points`` (n, 3), where
+    given, keeps instead the cells that hold a shading point (:class:`~derive.scene.occupancy.ShadingPoints`,
+    the paper's occupancy); ``hanging`` and ``twist_limit`` name the rules of
+    :data:`~derive.scene.strategies.HANGING_RULES` and ``TWIST_LIMITS``; ``display`` = (exposure, gamma)
+    of the tone map that display-referred metrics weigh by (exposure 0: radiance); ``cull`` = (light peaks,
     tolerance) and the vertex support decide which lights are skipped (:func:`lighting.skipped_lights`);
     None evaluates every light everywhere.  ``scheme`` and ``metric`` name strategies
     (:mod:`derive.scene.strategies`).  Vertices sample the lights with guard shells where the lights
@@ -325,8 +506,15 @@ class GridBuilder:
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights,
                  bands: int, band_weights: np.ndarray, keep: Callable, cull: Optional[tuple],
                  progress=None, scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC,
-                 threads: int = 1, slope_limiter: bool = True, shell_support: bool = True):
+                 threads: int = 1, slope_limiter: bool = True, shell_support: bool = True,
+                 points: Optional[np.ndarray] = None, hanging: str = strategies.DEFAULT_HANGING,
+                 twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2)):
         domain.check()
+        self.points = None if points is None else occupancy.ShadingPoints.bin(points, domain.lo, domain.hi,
+                                                                                domain.root, domain.max_depth)
+        self.hanging = strategies.hanging_rule(hanging)
+        self.twist_limit = strategies.twist_limit(twist_limit)
+        self.display = (float(display[0]), float(display[1]))
         self.scheme, self.metric = strategies.scheme(scheme), strategies.metric(metric)
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
@@ -352,11 +540,13 @@ class GridBuilder:
         self._values = _Growable((3, b))
         self._gradients = _Growable((3, b, 3))
         self._twists = _Growable((3, b, 3))
+        self._diagonal = _Growable((3, b, 3))
         self._factor = _Growable((3, self.metric.factor_width))
         self._value_size = _Growable((3,))
         self._value_floor = None
-        self.evaluated = self.skipped = 0
+        self.evaluated = self.skipped = self.oracle_pairs = 0
         self.vertex_seconds = 0.0
+        self.passes = 0
 
     keys = property(lambda self: self._keys.view)
     positions = property(lambda self: self._positions.view)
@@ -368,11 +558,23 @@ class GridBuilder:
     # ---------------------------------------------------------- cells
 
     def _kept(self, level: int, ijk: np.ndarray) -> np.ndarray:
+        if self.points is not None:
+            return ijk[self.points.cells_holding(level, ijk)]
         h = self.domain.cell_size(level)
         lo = self.domain.lo + ijk * h
         if isinstance(self.keep, occupancy.Occupancy):
             return ijk[occupancy.cells_meeting(self.keep, lo, lo + h, lattice=(self.domain.lo, h))]
         return ijk[self.keep(lo, lo + h)]
+
+    def _kept_mask(self, level: int, ijk: np.ndarray) -> np.ndarray:
+        """bool (n,): which of the cells (level, ijk) the builder keeps."""
+        if self.points is not None:
+            return self.points.cells_holding(level, ijk)
+        h = self.domain.cell_size(level)
+        lo = self.domain.lo + ijk * h
+        if isinstance(self.keep, occupancy.Occupancy):
+            return occupancy.cells_meeting(self.keep, lo, lo + h, lattice=(self.domain.lo, h))
+        return np.asarray(self.keep(lo, lo + h), bool)
 
     def root_cells(self) -> np.ndarray:
         r = self.domain.root
@@ -426,6 +628,8 @@ class GridBuilder:
             positions = self.domain.lo + new_lattice * self.domain.cell_size(self.domain.max_depth)
             start = time.perf_counter()
             form = self.hessian_form if lighting_level is Level.HESSIAN else "full"
+            if form == "none":
+                form, lighting_level = "full", Level.GRAD
             sample = lighting.evaluate(self.kernels, self.lights, positions, self.bands, lighting_level,
                                        support=np.linalg.norm(self.domain.cell_size(coarsest[missing]), axis=1),
                                        cull=self.cull, hessian_form=form,
@@ -436,23 +640,63 @@ class GridBuilder:
             self._values.append(sample.values)
             self._gradients.append(sample.gradients if sample.gradients is not None else
                                    np.zeros(sample.values.shape + (3,)))
+            self._value_size.append(strategies.shaded_size(self.band_weights, sample.values))
             if sample.hessians is not None:
-                self._factor.append(self.metric.factor(self.band_weights, sample.hessians))
-                self._value_size.append(strategies.shaded_size(self.band_weights, sample.values))
+                self._factor.append(strategies.metric_factor(self.metric, self.band_weights, sample.hessians))
                 if self.scheme.stores_twists:
                     self._twists.append(sample.hessians[..., [4, 2, 1]])       # f_yz, f_xz, f_xy of the packed form
+                if self.metric.consistency:
+                    diagonal = sample.hessians if sample.hessians.shape[-1] == 3 else sample.hessians[..., [0, 3, 5]]
+                    self._diagonal.append(diagonal)
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
             self.skipped += sample.skipped_pairs
         return self._lookup(keys.ravel()).reshape(keys.shape)
 
-    def estimate(self, level: np.ndarray, corners: np.ndarray) -> np.ndarray:
-        """The error estimate of each cell by the builder's metric (strategies.Metric.estimate)."""
-        h2 = self.domain.cell_size(level) ** 2                       # (n, 3)
-        if self.metric.relative and self._value_floor is None:       # the first (root) vertices set it
-            self._value_floor = strategies.RELATIVE_FLOOR * max(float(self._value_size.view.max(initial=0.0)), 1e-300)
-        sizes = self._value_size.view[corners] if self.metric.relative else None
-        return self.metric.estimate(h2, self.factor[corners], sizes, self._value_floor or 0.0)
+    def estimate(self, level: np.ndarray, corners: np.ndarray, ijk: Optional[np.ndarray] = None) -> np.ndarray:
+        """The error estimate of each cell by the builder's metric (strategies.Metric): the corner
+        metrics (diagonal, eigen_*), or per channel the sum of the Hermite consistency, the distance
+        bound and the oracle's sampled error, in display units where the metric says, max over channels."""
+        h = self.domain.cell_size(level)                             # (n, 3)
+        h2 = h ** 2
+        m = self.metric
+        if m.factor_width:
+            if m.relative and self._value_floor is None:             # the first (root) vertices set it
+                self._value_floor = strategies.RELATIVE_FLOOR * max(float(self._value_size.view.max(initial=0.0)), 1e-300)
+            sizes = self._value_size.view[corners] if m.relative else None
+            return strategies.corner_estimate(m, h2, self.factor[corners], sizes, self._value_floor or 0.0)
+        est = np.zeros((len(level), 3))
+        if m.consistency:
+            est += strategies.hermite_consistency(h, self.values[corners], self.gradients[corners],
+                                                  self._diagonal.view[corners], self.band_weights)
+        lo = self.domain.lo + ijk * h if ijk is not None else None
+        if m.distance != "none":
+            peaks = self.lights.radiance * lighting.kernel_bound(self.band_weights)[None, :]
+            est += strategies.distance_bound(lo, lo + h, self.lights.centers, self.lights.radii, self.lights.clearance,
+                                             peaks, self.bands, m.distance == "unresolved")
+        if m.oracle:
+            est += self._oracle(lo, h, corners)
+        if m.display and self.display[0] > 0:
+            est *= strategies.display_slope(self._value_size.view[corners], *self.display)
+        return est.max(axis=1)
+
+    def _oracle(self, lo: np.ndarray, h: np.ndarray, corners: np.ndarray) -> np.ndarray:
+        """(n, 3) the largest band-weighted error of each cell's interpolant at strategies.ORACLE_POINTS
+        against the lighting there (shells of support 0, the builder's culling)."""
+        t = np.tile(strategies.ORACLE_POINTS, (len(lo), 1))                       # (n * 27, 3)
+        cells = np.repeat(np.arange(len(lo)), len(strategies.ORACLE_POINTS))
+        points = lo[cells] + t * h[cells]
+        start = time.perf_counter()
+        exact = lighting.evaluate(self.kernels, self.lights, points, self.bands, Level.VALUE,
+                                  support=np.zeros(len(points)), cull=self.cull, threads=self.threads,
+                                  shells=self.shells, shell_support=self.shell_support)
+        self.vertex_seconds += time.perf_counter() - start
+        self.oracle_pairs += exact.evaluated_pairs
+        c = corners[cells]
+        twists = self.twists[c] if self.scheme.stores_twists else None
+        value = self.scheme.interpolate(t, h[cells], self.values[c], self.gradients[c], twists)
+        error = strategies.shaded_size(self.band_weights, value - exact.values)  # (n * 27, 3)
+        return error.reshape(len(lo), -1, 3).max(axis=1)
 
     # ---------------------------------------------------------- grids
 
@@ -469,19 +713,31 @@ class GridBuilder:
         gradients = self.gradients[used] if self.scheme.uses_gradients else np.zeros_like(self.gradients[used])
         grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], gradients,
                     level, ijk, corners, estimate, scheme=self.scheme.name, twists=twists)
-        limited = limit_slopes(grid, self.band_weights) if self.slope_limiter else 0
-        constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
+        lit = len(grid.positions)
+        real_leaves = len(grid.leaf_level)
+        limiting = self.slope_limiter and self.scheme.slope_bound is not None
+        if self.scheme.continuous and self.hanging == "subdivide":
+            leaves, derived = subdivision(grid, lambda level, ijk: self._kept_mask(level, ijk))
+            limited = limit_slopes(grid, self.band_weights, coarsest_levels(grid, lit), self.twist_limit) \
+                if limiting else 0
+            constrained = derive_vertices(grid, leaves, derived)
+        else:
+            limited = limit_slopes(grid, self.band_weights, twist_limit=self.twist_limit) if limiting else 0
+            constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
+        level = grid.leaf_level
         seconds = time.perf_counter() - start
         self.finish_seconds_per_vertex = (time.perf_counter() - finish_start) / max(len(self.positions), 1)
         levels, counts = np.unique(level, return_counts=True)
         grid.stats = GridStats(
-            vertices=len(used), evaluated_vertices=len(self.positions), leaves=len(level),
+            vertices=len(grid.positions), evaluated_vertices=len(self.positions), leaves=len(level),
             depth_histogram={int(a): int(b) for a, b in zip(levels, counts)},
             bytes=grid.storage_bytes(), build_seconds=seconds,
             max_estimate=float(estimate.max()) if estimate is not None and len(estimate) else float("nan"),
             evaluated_pairs=self.evaluated, skipped_pairs=self.skipped, stopped_by=stopped_by,
             constrained_vertices=constrained, limited_vertices=limited, lighting_seconds=self.vertex_seconds,
-            finish_seconds=time.perf_counter() - finish_start)
+            finish_seconds=time.perf_counter() - finish_start, lit_vertices=lit,
+            derived_vertices=constrained if self.hanging == "subdivide" else 0, real_leaves=real_leaves,
+            oracle_pairs=self.oracle_pairs, passes=self.passes, estimate_seconds=self.estimate_seconds)
         return grid
 
     def _split(self, level: np.ndarray, ijk: np.ndarray):
@@ -496,6 +752,7 @@ class GridBuilder:
         if not 0 <= depth <= self.domain.max_depth:
             raise ValueError(f"uniform depth must be in 0..{self.domain.max_depth}, got {depth}")
         self._reset()
+        self.estimate_seconds = 0.0
         start = time.perf_counter()
         ijk = self.root_cells()
         for level in range(depth):
@@ -504,22 +761,40 @@ class GridBuilder:
         corners = self.ensure_vertices(level, ijk, self.scheme.uniform_level)
         return self._grid(level, ijk, corners, None, start, f"depth {depth}")
 
+    def _estimate(self, level, ijk, corners) -> np.ndarray:
+        start = time.perf_counter()
+        out = self.estimate(level, corners, ijk)
+        self.estimate_seconds += time.perf_counter() - start
+        return out
+
+    def _used_after(self, corners: np.ndarray, chosen: np.ndarray, kid_level, kid_ijk) -> int:
+        """The vertices some leaf would use with the ``chosen`` leaves replaced by these kids."""
+        keep = np.ones(len(corners), bool)
+        keep[chosen] = False
+        kid_keys = np.unique(_key(self._lattice_corners(kid_level, kid_ijk)).ravel())
+        known = self._lookup(kid_keys)
+        return len(np.union1d(np.unique(corners[keep]), known[known >= 0])) + int((known < 0).sum())
+
     def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:
         """Split the leaves of largest estimate until all are below ``tolerance``, or a budget
-        (vertices, seconds) is spent, or the maximum depth is reached.  Each pass splits every
-        leaf above the tolerance, largest estimate first, cut to what the budgets allow."""
+        (vertices some leaf uses, seconds) is spent, or the maximum depth is reached.  Each pass splits
+        every leaf above the tolerance, largest estimate first, cut to what the budgets allow: with a
+        time budget, at most half of what the remaining time fits by the passes before (the C++
+        builder's rule, Builder::adaptive)."""
         if max_vertices < 1:
             raise ValueError("a zero vertex budget: an adaptive grid needs max_vertices >= 1 (the root cells' "
                              "corners are lit first)")
         if time_budget is not None and not time_budget > 0:
             raise ValueError("a zero time budget: give an adaptive grid seconds > 0, or none")
         self._reset()
+        self.estimate_seconds = 0.0
         start = time.perf_counter()
         ijk = self.root_cells()
         level = np.zeros(len(ijk), np.int64)
         corners = self.ensure_vertices(level, ijk, Level.HESSIAN)
-        estimate = self.estimate(level, corners)
+        estimate = self._estimate(level, ijk, corners)
         stopped_by = "tolerance"
+        splits_done, split_seconds = 0, 0.0
         while True:
             splittable = np.flatnonzero((estimate > tolerance) & (level < self.domain.max_depth))
             if not len(splittable):
@@ -527,20 +802,23 @@ class GridBuilder:
                 break
             ranked = splittable[np.argsort(-estimate[splittable], kind="stable")]
             take = len(ranked)
-            per_vertex = self.vertex_seconds / max(len(self.positions), 1)
             if time_budget is not None:
-                left = time_budget - (time.perf_counter() - start) - self.finish_seconds_per_vertex * len(self.positions)
-                # a split adds at most 19 vertices, about half of them shared with a neighbour's
-                # split (and each to be finished): keep the predicted batch inside the budget
-                take = min(take, int(left / max((per_vertex + self.finish_seconds_per_vertex) * 19 * 0.5, 1e-9)))
-                if take < 1:
+                used = len(np.unique(corners))
+                left = time_budget - (time.perf_counter() - start) - self.finish_seconds_per_vertex * used
+                each = split_seconds
+                if splits_done == 0:
+                    per_vertex = self.vertex_seconds / max(len(self.positions), 1)
+                    each = (per_vertex + self.finish_seconds_per_vertex) * 19 * 0.5
+                fits = left / max(each, 1e-9)
+                if fits < 1:
                     stopped_by = "time"
                     break
+                take = min(take, int(fits if splits_done == 0 else max(1.0, fits / 2)))
             chosen = ranked[:take]
+            pass_start = time.perf_counter()
             while True:
                 kid_level, kid_ijk = self._split(level[chosen], ijk[chosen])
-                new = self.new_vertex_count(kid_level, kid_ijk)
-                if len(self.positions) + new <= max_vertices:
+                if self._used_after(corners, chosen, kid_level, kid_ijk) <= max_vertices:
                     break
                 if len(chosen) == 1:
                     chosen = chosen[:0]
@@ -555,5 +833,9 @@ class GridBuilder:
             level = np.concatenate([level[keep], kid_level])
             ijk = np.concatenate([ijk[keep], kid_ijk])
             corners = np.concatenate([corners[keep], kid_corners])
-            estimate = np.concatenate([estimate[keep], self.estimate(kid_level, kid_corners)])
+            estimate = np.concatenate([estimate[keep], self._estimate(kid_level, kid_ijk, kid_corners)])
+            self.passes += 1
+            seconds = time.perf_counter() - pass_start
+            split_seconds = (split_seconds * splits_done + seconds) / (splits_done + len(chosen))
+            splits_done += len(chosen)
         return self._grid(level, ijk, corners, estimate, start, stopped_by)

@@ -22,6 +22,8 @@ from .grid import Grid, GridDomain, GridStats
 
 METRIC_IDS = {name: k for k, name in enumerate(strategies.METRICS)}   # shh::grid::Metric
 SCHEME_IDS = {name: k for k, name in enumerate(strategies.SCHEMES)}   # shh::grid::Scheme (packed.SCHEMES)
+HANGING_IDS = {name: k for k, name in enumerate(strategies.HANGING_RULES)}   # shh::grid::Hanging
+TWIST_LIMIT_IDS = {name: k for k, name in enumerate(strategies.TWIST_LIMITS)}   # shh::grid::TwistLimit
 
 
 def available() -> bool:
@@ -36,7 +38,9 @@ class NativeGridBuilder:
     def __init__(self, domain: GridDomain, kernels: lighting.KernelCalls, lights: lighting.Lights, bands: int,
                  band_weights: np.ndarray, occupancy, cull: Optional[tuple], progress=None,
                  scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC, threads: int = 1,
-                 slope_limiter: bool = True, shell_support: bool = True, dense: bool = False):
+                 slope_limiter: bool = True, shell_support: bool = True, dense: bool = False,
+                 points: Optional[np.ndarray] = None, hanging: str = strategies.DEFAULT_HANGING,
+                 twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2)):
         if not available():
             raise RuntimeError("shh scene builds its grids with the compiled builder, and the extension shh_native "
                                f"is not built ({shh_kernels.native.IMPORT_ERROR}); reinstall with a C++17 compiler")
@@ -50,8 +54,14 @@ class NativeGridBuilder:
         self.slope_limiter = slope_limiter     # False only to measure what the limiter does (stability report)
         self.shell_support = shell_support     # False only to measure what the shells' support does (same)
         self.dense = dense                     # uniform grids of every cell of the box (grid.uniform_cells = "all")
+        # occupancy from shading points (the camera's first hits) instead of the receivers' surfaces
+        self.points = None if points is None else np.ascontiguousarray(points, np.float64).reshape(-1, 3)
+        self.hanging = strategies.hanging_rule(hanging)
+        self.twist_limit = strategies.twist_limit(twist_limit)
+        self.display = (float(display[0]), float(display[1]))   # (exposure, gamma) of display-referred metrics
         self.finish_seconds_per_vertex = 0.0
         self.builder = "cpp"
+        self._budget = None
 
     @property
     def hessian_form(self) -> str:
@@ -72,7 +82,9 @@ class NativeGridBuilder:
             time_budget=-1.0 if time_budget is None else float(time_budget),
             finish_seconds_per_vertex=float(self.finish_seconds_per_vertex), cull_peaks=peaks,
             cull_tolerance=cull_tolerance, shell_floor=lighting.GUARD_SHELL, slope_limiter=bool(self.slope_limiter),
-            shell_support=bool(self.shell_support), dense=bool(dense))
+            shell_support=bool(self.shell_support), dense=bool(dense), points=self.points,
+            hanging=HANGING_IDS[self.hanging], twist_limit=TWIST_LIMIT_IDS[self.twist_limit],
+            display_exposure=self.display[0], display_gamma=self.display[1])
 
     def _grid(self, out: dict) -> Grid:
         level = out["leaf_level"].astype(np.int64)
@@ -92,7 +104,9 @@ class NativeGridBuilder:
             stopped_by=str(out["stopped_by"]), constrained_vertices=len(out["constrained"]),
             limited_vertices=int(out["limited_vertices"]), lighting_seconds=float(out["lighting_seconds"]),
             occupancy_seconds=float(out["occupancy_seconds"]), finish_seconds=float(out["finish_seconds"]),
-            builder="cpp")
+            builder="cpp", lit_vertices=int(out["used_vertices"]), derived_vertices=int(out["derived_vertices"]),
+            real_leaves=int(out["real_leaves"]), oracle_pairs=int(out["oracle_pairs"]), passes=int(out["passes"]),
+            estimate_seconds=float(out["estimate_seconds"]), time_budget=self._budget)
         grid.constrained = out["constrained"].astype(np.int64)
         self.finish_seconds_per_vertex = float(out["finish_seconds"]) / max(int(out["evaluated_vertices"]), 1)
         self._count(grid, Level.HESSIAN if estimate is not None else self.scheme.uniform_level)
@@ -112,11 +126,16 @@ class NativeGridBuilder:
         if not 0 <= depth <= self.domain.max_depth:
             raise ValueError(f"uniform depth must be in 0..{self.domain.max_depth}, got {depth}")
         build, _ = self._call(depth, dense=dense)
+        self._budget = None
         return self._grid(build())
 
     def adaptive(self, tolerance: float, max_vertices: int, time_budget: Optional[float] = None) -> Grid:
         build, _ = self._call(-1, tolerance, max_vertices, time_budget)
-        return self._grid(build())
+        self._budget = time_budget
+        try:
+            return self._grid(build())
+        finally:
+            self._budget = None
 
     def vertex_seconds(self, points: np.ndarray, level: Level) -> float:
         """Seconds to light ``points`` as this builder's vertices at ``level`` (the Hessian level keeps

@@ -181,3 +181,57 @@ def _triangles_meeting(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, chunk: i
         meets = _box_meets_triangle(centre, h / 2, tri[tri_of], normal[tri_of], slack)
         out[index[meets]] = True
     return out
+
+
+# --- occupancy from shading points (the paper's) ------------------------------------------------------
+
+def _spread_bits(v: np.ndarray) -> np.ndarray:
+    v = v.astype(np.uint64) & np.uint64(0x1FFFFF)
+    for shift, mask in ((32, 0x1F00000000FFFF), (16, 0x1F0000FF0000FF), (8, 0x100F00F00F00F00F),
+                        (4, 0x10C30C30C30C30C3), (2, 0x1249249249249249)):
+        v = (v | (v << np.uint64(shift))) & np.uint64(mask)
+    return v
+
+
+def morton(q: np.ndarray) -> np.ndarray:
+    """Morton codes of lattice coordinates (n, 3), each < 2^21: bits interleaved x, y, z from the lowest,
+    so that the finest cells inside any coarser cell are one contiguous range of codes."""
+    q = np.asarray(q, np.int64)
+    return _spread_bits(q[..., 0]) | (_spread_bits(q[..., 1]) << np.uint64(1)) | (_spread_bits(q[..., 2]) << np.uint64(2))
+
+
+@dataclass(frozen=True, eq=False)
+class ShadingPoints:
+    """The cells that hold a shading point (the camera's first hit of a pixel): the paper's occupancy.
+
+    ``codes``: the sorted Morton codes of the finest cells of a grid's lattice that hold a point (box
+    ``lo``, root cells ``root``, depth ``max_depth``); a point within SLACK of the finest step of a cell
+    face counts in the cells on both sides, as a surface through a face does, so that a lookup that
+    rounds it either way finds a kept leaf. The C++ builder bins them the same way (Builder::bin_points)."""
+    codes: np.ndarray
+    max_depth: int
+
+    @classmethod
+    def bin(cls, points: np.ndarray, lo: np.ndarray, hi: np.ndarray, root, max_depth: int) -> "ShadingPoints":
+        points = np.asarray(points, np.float64).reshape(-1, 3)
+        limit = np.array(root, np.int64) << max_depth
+        step = (np.asarray(hi, float) - np.asarray(lo, float)) / np.array(root, float) / 2.0 ** max_depth
+        u = (points - lo) / step
+        slack = SLACK * np.maximum(1.0, np.abs(u))
+        inside = np.all((u >= -slack) & (u <= limit + slack), axis=1)
+        first = np.maximum(0, np.floor(u - slack).astype(np.int64))[inside]
+        last = np.minimum(limit - 1, np.floor(u + slack).astype(np.int64))[inside]
+        codes = []
+        for octant in np.array([[k & 1, (k >> 1) & 1, (k >> 2) & 1] for k in range(8)]):
+            q = np.minimum(first + octant, last)   # the 1 or 2 cells per axis, each combination
+            codes.append(morton(q))
+        return cls(np.unique(np.concatenate(codes)) if codes else np.zeros(0, np.uint64), int(max_depth))
+
+    def cells_holding(self, level: int, ijk: np.ndarray) -> np.ndarray:
+        """bool (n,): the cells (level, ijk (n, 3)) that hold a shading point."""
+        shift = np.uint64(3 * (self.max_depth - level))
+        first = morton(ijk) << shift
+        end = first + (np.uint64(1) << shift)
+        at = np.searchsorted(self.codes, first)
+        return (at < len(self.codes)) & (self.codes[np.minimum(at, max(len(self.codes) - 1, 0))] < end) \
+            if len(self.codes) else np.zeros(len(ijk), bool)

@@ -145,9 +145,13 @@ def assemble(hits: Hits, shaded_radiance: np.ndarray, scene) -> np.ndarray:
     return img.reshape(hits.height, hits.width, 3)
 
 
+GAMMA = 2.2
+"""The display's gamma (tone_map); display-referred grid estimates weigh by its slope."""
+
+
 def tone_map(radiance: np.ndarray, exposure: float) -> np.ndarray:
     """Display values in [0, 1]: exposure, clamp, gamma 2.2."""
-    return np.clip(radiance * exposure, 0.0, 1.0) ** (1 / 2.2)
+    return np.clip(radiance * exposure, 0.0, 1.0) ** (1 / GAMMA)
 
 
 def image_error(display: np.ndarray, reference: np.ndarray, hits: Hits) -> dict:

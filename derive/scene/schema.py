@@ -127,6 +127,10 @@ class GridSettings:
     # the uniform grid's cells: "occupied" (those that meet a receiver: an occupancy grid) or
     # "all" (every cell of the box: the paper's dense grid)
     uniform_cells: str = "occupied"
+    # which cells a grid keeps where it refines or fills: "pixels" (those holding a shaded pixel's
+    # first hit from the scene's camera: the paper's occupancy) or "surfaces" (those meeting a
+    # receiver's surface: view-independent)
+    occupancy: str = "pixels"
 
 
 @dataclass(frozen=True)
@@ -446,8 +450,10 @@ def _radiance(table: _Table, key: str) -> Vec3:
 CAMERA_KEYS: Final = ("position", "target", "up", "fov", "width", "height", "exposure")
 SH_KEYS: Final = ("bands", "band_tolerance")
 GRID_KEYS: Final = ("min", "max", "root", "mode", "uniform_depth", "max_depth",
-                    "tolerance", "max_vertices", "cull_tolerance", "interpolation", "metric", "uniform_cells")
+                    "tolerance", "max_vertices", "cull_tolerance", "interpolation", "metric", "uniform_cells",
+                    "occupancy")
 UNIFORM_CELLS: Final = ("occupied", "all")
+OCCUPANCY: Final = ("pixels", "surfaces")
 OUTPUT_KEYS: Final = ("image", "grid_stats", "irradiance")
 IRRADIANCE_KEYS: Final = ("position", "normal")
 LIGHT_KEYS: Final = ("center", "radius", "radiance")
@@ -507,6 +513,7 @@ def _read_grid(top: _Table) -> GridSettings:
                 f"must exceed grid.min on every axis (axis {axis}: {_show(b)} <= {_show(a)}), "
                 f"got min {_show(list(lo))}, max {_show(list(hi))}")
     uniform_depth = _integer(t, "uniform_depth", 0, MAX_DEPTH, 2)
+    interpolation = _choice(t, "interpolation", tuple(strategies.SCHEMES), strategies.DEFAULT_SCHEME)
     max_depth = _integer(t, "max_depth", 0, MAX_DEPTH, 6)
     if max_depth < uniform_depth:
         raise t.at("max_depth").error(
@@ -519,9 +526,10 @@ def _read_grid(top: _Table) -> GridSettings:
         tolerance=_number(t, "tolerance", POSITIVE, 0.01),
         max_vertices=_integer(t, "max_vertices", 8, None, 200000),
         cull_tolerance=_number(t, "cull_tolerance", NON_NEGATIVE, 1e-3),
-        interpolation=_choice(t, "interpolation", tuple(strategies.SCHEMES), strategies.DEFAULT_SCHEME),
-        metric=_choice(t, "metric", METRICS, strategies.DEFAULT_METRIC),
+        interpolation=interpolation,
+        metric=_choice(t, "metric", METRICS, strategies.default_metric(interpolation)),
         uniform_cells=_choice(t, "uniform_cells", UNIFORM_CELLS, "occupied"),
+        occupancy=_choice(t, "occupancy", OCCUPANCY, "pixels"),
     )
 
 

@@ -74,19 +74,32 @@ def grid_inputs(scene, plan: Plan) -> tuple:
     return domain, lights, occupied
 
 
+def shading_points(scene, hits=None) -> Optional[np.ndarray]:
+    """The points whose cells a grid keeps under ``grid.occupancy = "pixels"``: the first hits of the
+    camera's shaded pixels (``hits``, else traced now); None under "surfaces"."""
+    if scene.grid.occupancy != "pixels":
+        return None
+    hits = render.trace(scene) if hits is None else hits
+    return hits.position
+
+
 def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], threads: int = 1,
-             oracle: bool = False):
+             oracle: bool = False, hits=None, **options):
     """The scene's grid builder: the C++ one (derive.scene.native_grid), or with ``oracle`` its
-    NumPy form (derive.scene.grid.GridBuilder, for tests at small sizes)."""
+    NumPy form (derive.scene.grid.GridBuilder, for tests at small sizes). ``hits``: the camera's
+    (for occupancy from its shading points; traced when needed and not given); ``options``: the
+    builders' study switches (hanging, twist_limit, slope_limiter, shell_support)."""
     domain, lights, occupied = grid_inputs(scene, plan)
     dense = scene.grid.uniform_cells == "all"
     if oracle and dense:
         raise ValueError("the NumPy oracle builds occupancy grids only (grid.uniform_cells = \"occupied\")")
     kind = GridBuilder if oracle else native_grid.NativeGridBuilder
+    points = shading_points(scene, hits)
     return kind(domain, kernels, lights, plan.bands, plan.band_weights, occupied, plan.cull,
                 progress=None if progress is None else progress.advance,
                 scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads,
-                **({"dense": True} if dense else {}))
+                points=points, display=(scene.camera.exposure, render.GAMMA),
+                **({"dense": True} if dense else {}), **options)
 
 
 def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 1,

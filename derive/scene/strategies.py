@@ -86,45 +86,67 @@ def shaded_size(band_weights: np.ndarray, coefficients: np.ndarray) -> np.ndarra
 
 @dataclass(frozen=True)
 class Metric:
-    """An adaptive grid's error estimate of a cell from its corners' Hessians.
+    """An adaptive grid's error estimate of a cell (the builders' ``estimate``).
 
-    ``hessian_form``: the Hessian entries a vertex accumulates over lights ("diagonal": xx yy zz, or
-    "packed": all six); ``factor``: per vertex, from those, the (m, 3 channels, k) that the estimate
-    reads; ``estimate``: per cell, from the cell sizes squared h2 (n, 3) and its corners' factors
-    (n, 8, 3, k) and (for a relative metric) value sizes (n, 8, 3) with their floor."""
+    What it reads is declared here and printed into the C++ builder's policy:
+
+    * ``hessian_form``: the Hessian entries a vertex accumulates over lights ("diagonal": xx yy zz,
+      "packed": all six, "none": no Hessian, the vertices are lit at the gradient level);
+    * ``factor_width``: per vertex and channel, the size factors the corner metrics keep (3 per axis
+      for ``diagonal``, 1 for the eigenvalue metrics, 0 for none);
+    * ``relative``: divided by the corner's shaded value size (eigen_relative);
+    * ``consistency``: the Hermite-consistency estimate (:func:`hermite_consistency`), from each
+      vertex's value, gradient and Hessian diagonal per coefficient;
+    * ``distance``: the light-distance bound (:func:`distance_bound`) over every light near the cell
+      ("all"), or over the lights the corners cannot resolve ("unresolved"), or none;
+    * ``oracle``: the true interpolation error at sample points inside the cell (studies only);
+    * ``display``: the estimate in display units (times the tone map's slope at the cell's darkest
+      corner, :func:`display_slope`), so that a tolerance means the same in every scene.
+    """
     name: str
     hessian_form: str
     factor_width: int
     relative: bool
     title: str
-
-    def factor(self, band_weights: np.ndarray, hessians: np.ndarray) -> np.ndarray:
-        """(m, 3, factor_width) from (m, 3, B, 3) diagonals or (m, 3, B, 6) packed Hessians."""
-        if self.hessian_form == "diagonal":                                  # per axis: |H_aa,l.|
-            return shaded_size(band_weights, hessians if hessians.shape[-1] == 3 else hessians[..., [0, 3, 5]])
-        full = hessians[..., [[0, 1, 2], [1, 3, 4], [2, 4, 5]]]              # (m, 3, B, 3, 3)
-        largest = np.abs(np.linalg.eigvalsh(full)).max(axis=-1)              # (m, 3, B)
-        return shaded_size(band_weights, largest)[..., None]
-
-    def estimate(self, h2: np.ndarray, factors: np.ndarray, value_sizes=None, floor: float = 0.0) -> np.ndarray:
-        if self.name == "diagonal":                 # 1/8 sum_a |H_aa| h_a^2, largest corner (grid.py docstring)
-            worst = factors.max(axis=1)             # (n, 3 channels, 3 axes)
-            return np.einsum("na,nca->nc", h2 / 8, worst).max(axis=1)
-        factor = factors[..., 0]                    # (n, 8, 3): the paper's |lambda|_max
-        if self.relative:
-            factor = factor / np.maximum(value_sizes, floor)
-        return h2.sum(axis=1) / 2 * factor.max(axis=(1, 2))      # |lambda|_max |dx|^2 / 2, dx the diagonal
+    consistency: bool = False
+    distance: str = "none"
+    oracle: bool = False
+    display: bool = False
 
 
 METRICS: dict[str, Metric] = {m.name: m for m in (
     Metric("diagonal", "diagonal", 3, relative=False,
-           title="1/8 sum_a |H_aa| h_a^2: the leading error of the trilinear Taylor blend (the default)"),
+           title="1/8 sum_a |H_aa| h_a^2: the leading error of the trilinear Taylor blend"),
     Metric("eigen_absolute", "packed", 1, relative=False,
            title="the paper's |lambda|_max |dx|^2 / 2, the largest-magnitude Hessian eigenvalue"),
     Metric("eigen_relative", "packed", 1, relative=True,
            title="the paper's metric relative to the shaded size of the lighting at the corner"),
+    Metric("hermite_consistency", "diagonal", 0, relative=False, consistency=True,
+           title="h^2/32 times the mismatch of each edge's cubic Hermite second derivative with the Hessian"),
+    Metric("light_distance", "none", 0, relative=False, distance="all",
+           title="a bound on cubic Hermite's error from each light's distance, radius and power"),
+    Metric("hermite_combined", "diagonal", 0, relative=False, consistency=True, distance="unresolved", display=True,
+           title="Hermite consistency, plus the distance bound of the lights the corners cannot resolve, in display units"),
+    Metric("oracle", "none", 0, relative=False, oracle=True,
+           title="the true interpolation error at 27 points inside the cell (studies only: it lights them)"),
 )}
 DEFAULT_METRIC = "diagonal"
+SCHEME_DEFAULT_METRIC = {"hermite": "hermite_combined"}
+"""The metric a scheme refines by unless the scene names one: hermite's is the estimate of its own error."""
+
+
+def default_metric(scheme_name: str) -> str:
+    return SCHEME_DEFAULT_METRIC.get(scheme_name, DEFAULT_METRIC)
+
+
+def _corner_factor_estimate(metric_: Metric, h2, factors, value_sizes, floor):
+    if metric_.name == "diagonal":              # 1/8 sum_a |H_aa| h_a^2, largest corner (grid.py docstring)
+        worst = factors.max(axis=1)             # (n, 3 channels, 3 axes)
+        return np.einsum("na,nca->nc", h2 / 8, worst).max(axis=1)
+    factor = factors[..., 0]                    # (n, 8, 3): the paper's |lambda|_max
+    if metric_.relative:
+        factor = factor / np.maximum(value_sizes, floor)
+    return h2.sum(axis=1) / 2 * factor.max(axis=(1, 2))      # |lambda|_max |dx|^2 / 2, dx the diagonal
 
 
 def metric(name: str) -> Metric:
@@ -135,7 +157,162 @@ def metric(name: str) -> Metric:
         raise ValueError(f"metric must be one of {', '.join(METRICS)}, got {name!r}") from None
 
 
+def metric_factor(metric_: Metric, band_weights: np.ndarray, hessians: np.ndarray) -> np.ndarray:
+    """(m, 3, factor_width) from (m, 3, B, 3) diagonals or (m, 3, B, 6) packed Hessians: what a corner
+    metric keeps per vertex (``diagonal``: |H_aa,l.| per axis; the eigenvalue metrics: |lambda|_max)."""
+    if metric_.factor_width == 0:
+        return np.zeros(hessians.shape[:2] + (0,))
+    if metric_.hessian_form == "diagonal":                                   # per axis: |H_aa,l.|
+        return shaded_size(band_weights, hessians if hessians.shape[-1] == 3 else hessians[..., [0, 3, 5]])
+    full = hessians[..., [[0, 1, 2], [1, 3, 4], [2, 4, 5]]]                  # (m, 3, B, 3, 3)
+    largest = np.abs(np.linalg.eigvalsh(full)).max(axis=-1)                  # (m, 3, B)
+    return shaded_size(band_weights, largest)[..., None]
+
+
+def corner_estimate(metric_: Metric, h2: np.ndarray, factors: np.ndarray, value_sizes=None,
+                    floor: float = 0.0) -> np.ndarray:
+    """(n,) the corner metrics' estimate (diagonal, eigen_*) from the cell sizes squared h2 (n, 3) and
+    the corners' factors (n, 8, 3, k) and (relative) value sizes (n, 8, 3) with their floor."""
+    return _corner_factor_estimate(metric_, h2, factors, value_sizes, floor)
+
+
+# --- Hermite consistency -----------------------------------------------------------------------
+#
+# On an edge of length h along axis a, the cubic Hermite segment through the end values f0, f1 and
+# slopes g0, g1 has at its ends the second derivatives
+#     p0 = (6 (f1 - f0) - h (4 g0 + 2 g1)) / h^2,   p1 = (6 (f0 - f1) + h (2 g0 + 4 g1)) / h^2.
+# A cubic field has f_aa = p at both ends. For f with a constant fourth derivative c, the segment's
+# error is c/24 t^2 (1 - t)^2 h^4 (largest c h^4 / 384 at the middle) and the mismatch f_aa - p is
+# c h^2 / 12 at both ends: the largest error is h^2 / 32 times the mismatch. Per channel the
+# mismatch vector over the coefficients is band-weighted (shaded_size); per axis the worst of the
+# axis's 4 edges and 2 ends is taken, and the axes add (the tensor product's error is the sum of
+# the 1-D errors to leading order).
+CONSISTENCY_FACTOR = 1.0 / 32.0
+EDGES = tuple((a, k, k | (1 << a)) for a in range(3) for k in range(8) if not k & (1 << a))
+"""The cell's 12 edges: (axis, low corner, high corner), corner k = i + 2 j + 4 l."""
+
+
+def hermite_consistency(h: np.ndarray, values, gradients, diagonals, band_weights) -> np.ndarray:
+    """(n, 3 channels): sum_a h_a^2 / 32 max over the a-edges and ends of the band-weighted mismatch
+    between the corners' f_aa and the second derivative of the edge's cubic Hermite segment.
+    h (n, 3); values (n, 8, 3, B); gradients and diagonals (n, 8, 3, B, 3) [f_x..] and [f_xx, f_yy, f_zz]."""
+    total = np.zeros(values.shape[0:1] + (3,))
+    for a in range(3):
+        ha = h[:, a][:, None, None]
+        worst = np.zeros_like(total)
+        for axis, k0, k1 in EDGES:
+            if axis != a:
+                continue
+            f0, f1 = values[:, k0], values[:, k1]
+            g0, g1 = gradients[:, k0, ..., a], gradients[:, k1, ..., a]
+            p0 = (6 * (f1 - f0) - ha * (4 * g0 + 2 * g1)) / (ha * ha)
+            p1 = (6 * (f0 - f1) + ha * (2 * g0 + 4 * g1)) / (ha * ha)
+            for mismatch in (diagonals[:, k0, ..., a] - p0, diagonals[:, k1, ..., a] - p1):
+                worst = np.maximum(worst, shaded_size(band_weights, mismatch))
+        total += CONSISTENCY_FACTOR * h[:, a][:, None] ** 2 * worst
+    return total
+
+
+# --- the light-distance bound -------------------------------------------------------------------
+#
+# A light j (centre y, radius r) gives each coefficient A(d) g(w), d = |y - x|, w its direction, A
+# falling as the cap's solid angle Omega(r, d) ~ pi r^2 / d^2 and g a band-limited function of degree
+# <= l of the direction. On a segment of the cell along axis a, cubic Hermite errs by at most
+# h_a^4 / 384 max |d^4 f / dx_a^4| (the classical remainder). Bounding the fourth derivative by
+# Leibniz's rule with |A^(k)| <= (k+1)! A / rho^k (the radial profile 1/d^2's) and
+# |g^(j)| <= (l+1)(l+2)...(l+j) max|g| / rho^j (Bernstein's inequality for degree-l harmonics, one
+# more factor per order for the normalisation x/|x|), rho the distance to the light's surface, gives
+#     |d^4 f| <= C4(l) A / rho^4,   C4(l) = sum_k binom(4, k) (k+1)! (l+1)_(4-k).
+# The three axes' errors add, each interpolated again by the other axes' Hermite operators (norm at
+# most 1.3 each: TENSOR_FACTOR = 1.3^2 covers two of them). The shaded size of A is at most
+# radiance_c K_c Omega (K_c = lighting.kernel_bound, as the culling bound), and only shading points
+# count: none is closer to the light than its clearance, so d = max(distance from the cell to y,
+# clearance). Lights farther than DISTANCE_REACH cell diagonals add less than 1/DISTANCE_REACH^4 of
+# a near one's term and are left out.
+TENSOR_FACTOR = 1.69
+DISTANCE_REACH = 4.0
+
+
+def fourth_derivative_factor(bands: int) -> float:
+    """C4(l) / 384 times TENSOR_FACTOR for l = bands - 1 (see above)."""
+    l = bands - 1
+    total = 0.0
+    for k in range(5):
+        rising = math.prod(range(l + 1, l + 1 + 4 - k))
+        total += math.comb(4, k) * math.factorial(k + 1) * rising
+    return TENSOR_FACTOR * total / 384.0
+
+
+def distance_bound(lo: np.ndarray, hi: np.ndarray, centers, radii, clearance, peaks_rgb, bands: int,
+                   unresolved_only: bool) -> np.ndarray:
+    """(n, 3 channels) the bound above for cells [lo, hi] (n, 3), summed over the lights within
+    DISTANCE_REACH cell diagonals (``unresolved_only``: over those whose distance to their surface,
+    rho, is below the cell's largest side, which its corners cannot resolve). ``peaks_rgb`` (M, 3):
+    radiance_jc K_c per light and channel."""
+    h = hi - lo
+    nearest = np.clip(centers[None, :, :], lo[:, None, :], hi[:, None, :])
+    d = np.linalg.norm(nearest - centers[None, :, :], axis=2)                     # (n, M)
+    d_eff = np.maximum(d, clearance[None, :])
+    rho = d_eff - radii[None, :]
+    diagonal = np.linalg.norm(h, axis=1)[:, None]
+    near = d <= DISTANCE_REACH * diagonal
+    if unresolved_only:
+        near &= rho < h.max(axis=1)[:, None]
+    ratio = np.einsum("na,nm->nm", h ** 4, rho ** -4.0)
+    rho2 = (radii[None, :] / d_eff) ** 2
+    omega = 2 * np.pi * rho2 / (1 + np.sqrt(1 - rho2))
+    term = np.where(near, fourth_derivative_factor(bands) * omega * ratio, 0.0)
+    return term @ peaks_rgb
+
+
+# --- display units ------------------------------------------------------------------------------
+#
+# Images are compared after the tone map clip(e x, 0, 1)^(1/gamma) (derive.scene.render.tone_map),
+# so an error dx of radiance x shows as (e / gamma) (e x)^(1/gamma - 1) dx. A display-referred
+# estimate multiplies by that slope at the cell's darkest corner (the shaded value size, floored
+# at DISPLAY_FLOOR of the display's white and capped at the white): its tolerance is a display
+# error, the same in every scene.
+DISPLAY_FLOOR = 1e-3
+
+
+def display_slope(value_sizes: np.ndarray, exposure: float, gamma: float) -> np.ndarray:
+    """(n, 3) the tone map's slope at the darkest corner's shaded size per channel; value_sizes (n, 8, 3)."""
+    level = np.clip(exposure * value_sizes.min(axis=1), DISPLAY_FLOOR, 1.0)
+    return exposure / gamma * level ** (1.0 / gamma - 1.0)
+
+
+# --- the oracle --------------------------------------------------------------------------------
+ORACLE_T = (0.25, 0.5, 0.75)
+ORACLE_POINTS = np.array([[x, y, z] for z in ORACLE_T for y in ORACLE_T for x in ORACLE_T])
+"""The oracle's 27 sample points in a cell's local coordinates (x fastest)."""
+
+# --- hanging vertices and the slope limiter ---------------------------------------------------------
+HANGING_RULES = ("constrain", "subdivide")
+"""constrain: each hanging vertex is overwritten with its coarser leaf's interpolant (the rule before);
+subdivide: the coarser leaf is split for lookup only, its new corners derived from its interpolant,
+every lit vertex keeping its own data (derive.scene.grid.subdivide_hanging)."""
+DEFAULT_HANGING = "subdivide"
+TWIST_LIMITS = ("joint", "separate")
+"""joint: the stored twists' reach adds to the gradients' in one theta (the rule before); separate: the
+gradients and the twists each get their own theta (grid.limit_slopes)."""
+DEFAULT_TWIST_LIMIT = "separate"
+
+
+def hanging_rule(name: str) -> str:
+    if name not in HANGING_RULES:
+        raise ValueError(f"hanging must be one of {', '.join(HANGING_RULES)}, got {name!r}")
+    return name
+
+
+def twist_limit(name: str) -> str:
+    if name not in TWIST_LIMITS:
+        raise ValueError(f"twist_limit must be one of {', '.join(TWIST_LIMITS)}, got {name!r}")
+    return name
+
+
 def hessian_form(metric_: Metric, scheme_: Scheme) -> str:
     """What an adaptive vertex accumulates of its Hessians: the metric's entries, all six where the
-    scheme keeps the twists too."""
-    return "packed" if scheme_.stores_twists else metric_.hessian_form
+    scheme keeps the twists too; "none" (gradient-level vertices) where neither reads a Hessian."""
+    if scheme_.stores_twists:
+        return "packed"
+    return metric_.hessian_form

@@ -84,6 +84,10 @@ shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
     s.slope_limiter = in->slope_limiter != 0;
     s.shell_support = in->shell_support != 0;
     s.dense = in->dense != 0;
+    s.points = in->points, s.n_points = in->n_points;
+    s.hanging = static_cast<shh::grid::Hanging>(in->hanging);
+    s.twist_limit = static_cast<shh::grid::TwistLimit>(in->twist_limit);
+    s.display_exposure = in->display_exposure, s.display_gamma = in->display_gamma;
     return s;
 }
 
@@ -123,6 +127,9 @@ int grid(const shh_native_grid_inputs* in, shh_native_grid_output* out, char* er
         out->build_seconds = st.build_seconds, out->lighting_seconds = st.lighting_seconds;
         out->occupancy_seconds = st.occupancy_seconds, out->finish_seconds = st.finish_seconds;
         out->max_estimate = st.max_estimate, out->stopped_by = st.stopped_by.c_str();
+        out->used_vertices = st.used_vertices, out->derived_vertices = st.derived_vertices;
+        out->real_leaves = st.real_leaves, out->oracle_pairs = st.oracle_pairs, out->passes = st.passes;
+        out->estimate_seconds = st.estimate_seconds;
         out->owner = g;
         return 0;
     } catch (const std::exception& e) {

@@ -553,7 +553,8 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
                                    int uniform_depth, int threads, py::array band_weights, double tolerance,
                                    std::size_t max_vertices, double time_budget, double finish_seconds_per_vertex,
                                    py::object cull_peaks, double cull_tolerance, double shell_floor,
-                                   bool slope_limiter, bool shell_support, bool dense) {
+                                   bool slope_limiter, bool shell_support, bool dense, py::object points,
+                                   int hanging, int twist_limit, double display_exposure, double display_gamma) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
     const std::size_t m = std::size_t(centers.shape(0));
@@ -586,6 +587,15 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
     in.slope_limiter = slope_limiter ? 1 : 0;
     in.shell_support = shell_support ? 1 : 0;
     in.dense = dense ? 1 : 0;
+    if (!points.is_none()) {
+        const py::array p = py::cast<py::array>(points);
+        if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("shh_native: points must be (P, 3)");
+        in.n_points = std::size_t(p.shape(0));
+        in.points = in.n_points ? input<double>(p, 3 * in.n_points, "points") : nullptr;
+        if (!in.points) throw py::value_error("shh_native: points: no shading points, so no cell would be kept");
+    }
+    in.hanging = hanging, in.twist_limit = twist_limit;
+    in.display_exposure = display_exposure, in.display_gamma = display_gamma;
     return in;
 }
 
@@ -646,6 +656,9 @@ py::dict grid_build(int bands, const GridCall& call) {
     result["build_seconds"] = out.build_seconds, result["lighting_seconds"] = out.lighting_seconds;
     result["occupancy_seconds"] = out.occupancy_seconds, result["finish_seconds"] = out.finish_seconds;
     result["max_estimate"] = out.max_estimate, result["stopped_by"] = std::string(out.stopped_by);
+    result["used_vertices"] = out.used_vertices, result["derived_vertices"] = out.derived_vertices;
+    result["real_leaves"] = out.real_leaves, result["oracle_pairs"] = out.oracle_pairs, result["passes"] = out.passes;
+    result["estimate_seconds"] = out.estimate_seconds;
     return result;
 }
 
@@ -875,19 +888,25 @@ PYBIND11_MODULE(shh_native, module) {
                                  int max_depth, int metric, int scheme, int uniform_depth, int threads,
                                  py::array band_weights, double tolerance, std::size_t max_vertices, double time_budget,
                                  double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
-                                 double shell_floor, bool slope_limiter, bool shell_support, bool dense) {
+                                 double shell_floor, bool slope_limiter, bool shell_support, bool dense,
+                                 py::object points, int hanging, int twist_limit, double display_exposure,
+                                 double display_gamma) {
         GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
                                   metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
                                   time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor,
-                                  slope_limiter, shell_support, dense),
-                      py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks)};
+                                  slope_limiter, shell_support, dense, points, hanging, twist_limit, display_exposure,
+                                  display_gamma),
+                      py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks,
+                                     points)};
         return call;
     }, py::arg("bands"), py::arg("centers"), py::arg("radii"), py::arg("radiance"), py::arg("clearance"),
        py::arg("triangles"), py::arg("spheres"), py::arg("lo"), py::arg("hi"), py::arg("root"), py::arg("max_depth"),
        py::arg("metric"), py::arg("scheme"), py::arg("uniform_depth"), py::arg("threads"), py::arg("band_weights"),
        py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
        py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"),
-       py::arg("shell_support") = true, py::arg("dense") = false);
+       py::arg("shell_support") = true, py::arg("dense") = false, py::arg("points") = py::none(),
+       py::arg("hanging") = 1, py::arg("twist_limit") = 1, py::arg("display_exposure") = 0.0,
+       py::arg("display_gamma") = 2.2);
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
                "Builds a lighting grid (shh::grid); use derive.scene.native_grid.");
     module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),

@@ -60,6 +60,10 @@ struct shh_native_grid_inputs {
     const double* cull_peaks;
     double cull_tolerance, shell_floor;
     int slope_limiter, shell_support, dense;
+    const double* points;          // shading points (n, 3): occupancy from them; null: from the receivers
+    std::size_t n_points;
+    int hanging, twist_limit;      // shh::grid::Hanging, shh::grid::TwistLimit
+    double display_exposure, display_gamma;
 };
 
 // A built grid: views of the builder's arrays (null where absent), kept by `owner` until released.
@@ -68,7 +72,8 @@ struct shh_native_grid_output {
     const double *positions, *values, *gradients, *twists, *leaf_estimate;
     const std::int32_t *leaf_level, *leaf_ijk, *leaf_corners, *constrained;
     std::size_t evaluated_vertices, evaluated_pairs, skipped_pairs, limited_vertices;
-    double build_seconds, lighting_seconds, occupancy_seconds, finish_seconds, max_estimate;
+    std::size_t used_vertices, derived_vertices, real_leaves, oracle_pairs, passes;
+    double build_seconds, lighting_seconds, occupancy_seconds, finish_seconds, max_estimate, estimate_seconds;
     const char* stopped_by;
     void* owner;
 };
