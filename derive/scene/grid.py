@@ -508,8 +508,10 @@ class GridBuilder:
                  progress=None, scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC,
                  threads: int = 1, slope_limiter: bool = True, shell_support: bool = True,
                  points: Optional[np.ndarray] = None, hanging: str = strategies.DEFAULT_HANGING,
-                 twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2)):
+                 twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2),
+                 hessian_reach: float = strategies.HESSIAN_REACH):
         domain.check()
+        self.hessian_reach = float(hessian_reach)
         self.points = None if points is None else occupancy.ShadingPoints.bin(points, domain.lo, domain.hi,
                                                                                 domain.root, domain.max_depth)
         self.hanging = strategies.hanging_rule(hanging)
@@ -634,7 +636,7 @@ class GridBuilder:
                                        support=np.linalg.norm(self.domain.cell_size(coarsest[missing]), axis=1),
                                        cull=self.cull, hessian_form=form,
                                        progress=self.progress, threads=self.threads, shells=self.shells,
-                                       shell_support=self.shell_support)
+                                       shell_support=self.shell_support, hessian_reach=self.hessian_reach)
             self._keys.append(unique[missing])
             self._positions.append(positions)
             self._values.append(sample.values)
@@ -717,9 +719,12 @@ class GridBuilder:
         real_leaves = len(grid.leaf_level)
         limiting = self.slope_limiter and self.scheme.slope_bound is not None
         if self.scheme.continuous and self.hanging == "subdivide":
+            # the limiter's h: the coarsest leaf whose interpolant reads the vertex, real (its jet gives the
+            # derived vertices) or virtual
+            coarsest = coarsest_levels(grid, lit)
             leaves, derived = subdivision(grid, lambda level, ijk: self._kept_mask(level, ijk))
-            limited = limit_slopes(grid, self.band_weights, coarsest_levels(grid, lit), self.twist_limit) \
-                if limiting else 0
+            coarsest = np.minimum(coarsest, coarsest_levels(grid, lit))
+            limited = limit_slopes(grid, self.band_weights, coarsest, self.twist_limit) if limiting else 0
             constrained = derive_vertices(grid, leaves, derived)
         else:
             limited = limit_slopes(grid, self.band_weights, twist_limit=self.twist_limit) if limiting else 0
@@ -800,6 +805,9 @@ class GridBuilder:
             if not len(splittable):
                 stopped_by = "tolerance" if not np.any(estimate > tolerance) else "max depth"
                 break
+            # the marking: within 2^order of the largest splittable estimate (strategies.Metric.order)
+            marked = max(tolerance, estimate[splittable].max() / 2.0 ** self.metric.order)
+            splittable = splittable[estimate[splittable] >= marked]
             ranked = splittable[np.argsort(-estimate[splittable], kind="stable")]
             take = len(ranked)
             if time_budget is not None:

@@ -171,7 +171,7 @@ _HESSIAN_TAIL = {"full": (3, 3), "diagonal": (3,), "packed": (6,)}
 def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: int, level: Level | str,
              support: Optional[np.ndarray] = None, cull: Optional[tuple] = None, hessian_form: str = "full",
              chunk: int = 1024, progress: Optional[Callable[[int], None]] = None, threads: int = 1,
-             shells: bool = False, shell_support: bool = True) -> LightingSample:
+             shells: bool = False, shell_support: bool = True, hessian_reach: float = 0.0) -> LightingSample:
     """Sum of all lights at ``points`` (M, 3), at ``level`` (a Level or its name: value, grad, hessian),
     Hessians in ``hessian_form`` (full, packed: xx xy xz yy yz zz, diagonal: xx yy zz).
 
@@ -180,7 +180,10 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
     adds the guard shells (module docstring; needs ``lights.clearance``), R = min(clearance,
     max(GUARD_SHELL r, support)), or without ``shell_support`` min(clearance, GUARD_SHELL r).  Points go
     in chunks of ``chunk``, each one call of shh_kernels.light_sum (counted as one call of the level's
-    SH kernel over the chunk's evaluated pairs), on ``threads`` threads where compiled."""
+    SH kernel over the chunk's evaluated pairs), on ``threads`` threads where compiled.  At the Hessian
+    level, ``hessian_reach`` > 0 takes the lights farther than that many ``support`` from a point
+    without their Hessians (strategies.HESSIAN_REACH: lit at the gradient level, then the near ones
+    with theirs; the C++ grid builder does the same)."""
     level = Level.parse(level)
     if hessian_form not in HESSIAN_FORMS:
         raise ValueError(f"hessian_form must be one of {', '.join(HESSIAN_FORMS)}, got {hessian_form!r}")
@@ -205,11 +208,23 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
         skipped += len(pts) * len(lights) - pairs
         kernels.count_call(level.kernel, bands, pairs)
         if len(lights):
-            v, g, h = shh_kernels.light_sum(pts, lights.centers, lights.radii, lights.radiance, bands, level.value,
-                                            hessian_form, active, threads=threads, backend=kernels.backend,
-                                            clearance=lights.clearance if shells else None,
-                                            support=(support[start:stop] if shell_support else np.zeros(stop - start))
-                                            if shells else None, floor=GUARD_SHELL)
+            call = lambda lv, form, mask: shh_kernels.light_sum(
+                pts, lights.centers, lights.radii, lights.radiance, bands, lv, form, mask, threads=threads,
+                backend=kernels.backend, clearance=lights.clearance if shells else None,
+                support=(support[start:stop] if shell_support else np.zeros(stop - start)) if shells else None,
+                floor=GUARD_SHELL)
+            if level is Level.HESSIAN and hessian_reach > 0:
+                near = np.ones((len(pts), len(lights)), bool) if active is None else active.copy()
+                diff = pts[:, None, :] - lights.centers[None, :, :]
+                d2 = diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1] + diff[..., 2] * diff[..., 2]
+                reach = hessian_reach * support[start:stop]
+                far = near & (d2 > (reach * reach)[:, None])
+                near &= ~far
+                v_far, g_far, _ = call(Level.GRAD.value, "full", far)
+                v, g, h = call(level.value, hessian_form, near)
+                v, g = v_far + v, g_far + g
+            else:
+                v, g, h = call(level.value, hessian_form, active)
             values[start:stop] = v
             if gradients is not None:
                 gradients[start:stop] = g

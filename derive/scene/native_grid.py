@@ -40,7 +40,8 @@ class NativeGridBuilder:
                  scheme: str = strategies.DEFAULT_SCHEME, metric: str = strategies.DEFAULT_METRIC, threads: int = 1,
                  slope_limiter: bool = True, shell_support: bool = True, dense: bool = False,
                  points: Optional[np.ndarray] = None, hanging: str = strategies.DEFAULT_HANGING,
-                 twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2)):
+                 twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2),
+                 hessian_reach: float = strategies.HESSIAN_REACH):
         if not available():
             raise RuntimeError("shh scene builds its grids with the compiled builder, and the extension shh_native "
                                f"is not built ({shh_kernels.native.IMPORT_ERROR}); reinstall with a C++17 compiler")
@@ -59,6 +60,7 @@ class NativeGridBuilder:
         self.hanging = strategies.hanging_rule(hanging)
         self.twist_limit = strategies.twist_limit(twist_limit)
         self.display = (float(display[0]), float(display[1]))   # (exposure, gamma) of display-referred metrics
+        self.hessian_reach = float(hessian_reach)
         self.finish_seconds_per_vertex = 0.0
         self.builder = "cpp"
         self._budget = None
@@ -84,7 +86,7 @@ class NativeGridBuilder:
             cull_tolerance=cull_tolerance, shell_floor=lighting.GUARD_SHELL, slope_limiter=bool(self.slope_limiter),
             shell_support=bool(self.shell_support), dense=bool(dense), points=self.points,
             hanging=HANGING_IDS[self.hanging], twist_limit=TWIST_LIMIT_IDS[self.twist_limit],
-            display_exposure=self.display[0], display_gamma=self.display[1])
+            display_exposure=self.display[0], display_gamma=self.display[1], hessian_reach=self.hessian_reach)
 
     def _grid(self, out: dict) -> Grid:
         level = out["leaf_level"].astype(np.int64)

@@ -101,7 +101,12 @@ class Metric:
       ("all"), or over the lights the corners cannot resolve ("unresolved"), or none;
     * ``oracle``: the true interpolation error at sample points inside the cell (studies only);
     * ``display``: the estimate in display units (times the tone map's slope at the cell's darkest
-      corner, :func:`display_slope`), so that a tolerance means the same in every scene.
+      corner, :func:`display_slope`), so that a tolerance means the same in every scene;
+    * ``order``: the power of the cell size the estimate falls with (2: the linear blend's h^2 f'';
+      4: cubic Hermite's h^4 f^(4)). A refinement pass splits the leaves whose estimate is above the
+      tolerance and within a factor 2^order of the largest: splitting the worst leaf divides its
+      estimate by about 2^order, so a leaf below that is not yet the worst that any split would leave
+      (the greedy order, in passes).
     """
     name: str
     hessian_form: str
@@ -112,6 +117,7 @@ class Metric:
     distance: str = "none"
     oracle: bool = False
     display: bool = False
+    order: int = 2
 
 
 METRICS: dict[str, Metric] = {m.name: m for m in (
@@ -121,13 +127,14 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
            title="the paper's |lambda|_max |dx|^2 / 2, the largest-magnitude Hessian eigenvalue"),
     Metric("eigen_relative", "packed", 1, relative=True,
            title="the paper's metric relative to the shaded size of the lighting at the corner"),
-    Metric("hermite_consistency", "diagonal", 0, relative=False, consistency=True,
+    Metric("hermite_consistency", "diagonal", 0, relative=False, consistency=True, order=4,
            title="h^2/32 times the mismatch of each edge's cubic Hermite second derivative with the Hessian"),
-    Metric("light_distance", "none", 0, relative=False, distance="all",
+    Metric("light_distance", "none", 0, relative=False, distance="all", order=4,
            title="a bound on cubic Hermite's error from each light's distance, radius and power"),
     Metric("hermite_combined", "diagonal", 0, relative=False, consistency=True, distance="unresolved", display=True,
+           order=4,
            title="Hermite consistency, plus the distance bound of the lights the corners cannot resolve, in display units"),
-    Metric("oracle", "none", 0, relative=False, oracle=True,
+    Metric("oracle", "none", 0, relative=False, oracle=True, display=True, order=4,
            title="the true interpolation error at 27 points inside the cell (studies only: it lights them)"),
 )}
 DEFAULT_METRIC = "diagonal"
@@ -279,6 +286,16 @@ def display_slope(value_sizes: np.ndarray, exposure: float, gamma: float) -> np.
     """(n, 3) the tone map's slope at the darkest corner's shaded size per channel; value_sizes (n, 8, 3)."""
     level = np.clip(exposure * value_sizes.min(axis=1), DISPLAY_FLOOR, 1.0)
     return exposure / gamma * level ** (1.0 / gamma - 1.0)
+
+
+# --- which lights a Hessian-level vertex takes with their Hessians ----------------------------------
+#
+# A light at distance d from a vertex whose cells have size ~support s contributes second derivatives
+# ~ f / d^2: to the stored twists, which the tricubic weighs by h^2 (4/27)^2, and to the consistency
+# estimate, a part of relative size (s / d)^2 against its value. Beyond HESSIAN_REACH supports that is
+# below 1/HESSIAN_REACH^2 = 1/16 of a near light's; those lights are lit at the gradient level (values
+# and gradients exact), the near ones with their Hessians. 0 lights every light with its Hessian.
+HESSIAN_REACH = 4.0
 
 
 # --- the oracle --------------------------------------------------------------------------------

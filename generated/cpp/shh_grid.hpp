@@ -63,17 +63,18 @@ struct MetricPolicy {
     int distance;
     bool oracle, display;
     int factor_width;
+    int order;   // the power of h the estimate falls with: a pass splits the leaves within 2^order of the largest
 };
 
 inline MetricPolicy metric_policy(Metric m) {
     switch (m) {
-        case Metric::diagonal: return {true, false, 3, false, 0, false, false, 3};
-        case Metric::eigen_absolute: return {false, false, 6, false, 0, false, false, 1};
-        case Metric::eigen_relative: return {false, true, 6, false, 0, false, false, 1};
-        case Metric::hermite_consistency: return {false, false, 3, true, 0, false, false, 0};
-        case Metric::light_distance: return {false, false, 0, false, 1, false, false, 0};
-        case Metric::hermite_combined: return {false, false, 3, true, 2, false, true, 0};
-        case Metric::oracle: return {false, false, 0, false, 0, true, false, 0};
+        case Metric::diagonal: return {true, false, 3, false, 0, false, false, 3, 2};
+        case Metric::eigen_absolute: return {false, false, 6, false, 0, false, false, 1, 2};
+        case Metric::eigen_relative: return {false, true, 6, false, 0, false, false, 1, 2};
+        case Metric::hermite_consistency: return {false, false, 3, true, 0, false, false, 0, 4};
+        case Metric::light_distance: return {false, false, 0, false, 1, false, false, 0, 4};
+        case Metric::hermite_combined: return {false, false, 3, true, 2, false, true, 0, 4};
+        case Metric::oracle: return {false, false, 0, false, 0, true, true, 0, 4};
     }
     throw std::invalid_argument("shh::grid: unknown metric");
 }
@@ -184,6 +185,8 @@ struct Settings {
     std::size_t n_points = 0;
     Hanging hanging = Hanging::subdivide;     // continuous schemes: how hanging vertices are made continuous
     TwistLimit twist_limit = TwistLimit::separate;
+    T hessian_reach = T(0);                   // Hessian-level vertices: lights beyond this many supports lit at
+                                              // the gradient level (0: every light with its Hessian)
     T display_exposure = T(0);                // display-referred metrics: the tone map's exposure (0: radiance)
     T display_gamma = T(2.2);                 // and its gamma
 };
@@ -391,19 +394,21 @@ struct GridRows {
     bool diagonal_metric, twists, diagonal;
     std::size_t factor_width;
 
-    void none(std::size_t) const {}  // zero already
+    void none(std::size_t) const {}  // zero already, or the far lights' sums (see light)
+    // Adds the point's sums to its values and gradients (zero before, or the far lights' sums), and keeps
+    // of its Hessians what the grid reads.
     void operator()(std::size_t p, const T* sums) const {
         const std::size_t v = first + p;
         T* values = data->values.data() + v * 3 * N;
         for (std::size_t c = 0; c < 3; ++c)
-            for (std::size_t i = 0; i < N; ++i) values[c * N + i] = sums[(c * N + i) * Q];
+            for (std::size_t i = 0; i < N; ++i) values[c * N + i] += sums[(c * N + i) * Q];
         if constexpr (level != Level::value) {
             T* grads = data->gradients.data() + v * 9 * N;
             for (std::size_t c = 0; c < 3; ++c)
                 for (std::size_t i = 0; i < N; ++i)
-                    for (std::size_t a = 0; a < 3; ++a) grads[(c * N + i) * 3 + a] = sums[(c * N + i) * Q + 1 + a];
+                    for (std::size_t a = 0; a < 3; ++a) grads[(c * N + i) * 3 + a] += sums[(c * N + i) * Q + 1 + a];
         }
-        for (std::size_t c = 0; c < 3; ++c) data->value_size[v * 3 + c] = shaded_size<L>(scale + c * L, sums + c * N * Q, Q);
+        for (std::size_t c = 0; c < 3; ++c) data->value_size[v * 3 + c] = shaded_size<L>(scale + c * L, values + c * N, 1);
         if constexpr (level == Level::hessian) {
             for (std::size_t c = 0; c < 3; ++c) {
                 const T* sc = scale + c * L;
@@ -474,6 +479,17 @@ class Builder {
             for (int l = 0; l < L; ++l)
                 scale_[c * L + l] = s.band_weights[c * L + l] * std::sqrt(T(2 * l + 1) / (T(4) * T(pi)));
         factor_width_ = std::size_t(metric_.factor_width);
+        if (s.cull_peaks && s.cull_tolerance > 0) {
+            // per light, the distance from which its culling bound peak Omega(r, d) can be within the
+            // tolerance: Omega = 2 pi (1 - cos a) = tolerance / peak, d = r / sin a; a relative 1e-6 inside
+            // it, so that rounding never drops a light that the exact test would skip
+            cull_radius_.resize(lights.count);
+            for (std::size_t j = 0; j < lights.count; ++j) {
+                const T omega = s.cull_tolerance / std::max(s.cull_peaks[j], std::numeric_limits<T>::min());
+                const T cos_a = T(1) - omega / (T(2) * T(pi));
+                cull_radius_[j] = !(cos_a > 0) ? T(0) : lights.radii[j] / std::sqrt(T(1) - cos_a * cos_a) * T(1 - 1e-6);
+            }
+        }
         if (metric_.distance) {
             // radiance_jc K_c, K_c = sum_l W_cl (2l+1)/(4 pi): a bound on light j's shaded size per solid angle
             T K[3] = {0, 0, 0};
@@ -521,10 +537,15 @@ class Builder {
         for (;;) {
             std::vector<std::size_t> splittable;
             bool above = false;
+            // the marking: within 2^order of the largest splittable estimate (strategies.Metric.order)
+            T largest = -std::numeric_limits<T>::infinity();
+            for (std::size_t k = 0; k < estimate.size(); ++k)
+                if (estimate[k] > s_.tolerance && leaves.level[k] < s_.max_depth) largest = std::max(largest, estimate[k]);
+            const T marked = std::max(s_.tolerance, largest / std::pow(T(2), T(metric_.order)));
             for (std::size_t k = 0; k < estimate.size(); ++k) {
                 if (!(estimate[k] > s_.tolerance)) continue;
                 above = true;
-                if (leaves.level[k] < s_.max_depth) splittable.push_back(k);
+                if (leaves.level[k] < s_.max_depth && estimate[k] >= marked) splittable.push_back(k);
             }
             if (splittable.empty()) {
                 stopped_by = above ? "max depth" : "tolerance";
@@ -929,19 +950,28 @@ class Builder {
         const std::size_t m = lights_.count;
         std::fill(active, active + m, 1);
         if (!s_.cull_peaks || !(s_.cull_tolerance > 0)) return;
+        // only a light whose bound alone is within the tolerance can be skipped, and its bound falls with
+        // the distance: closer than its cull radius (cull_radius_, a hair inside the exact one) it cannot
+        // be, so only the others' bounds are computed, then sorted (the skipped ones are a prefix of the
+        // ascending order, which the filter keeps, ties in light order)
+        std::size_t candidates = 0;
         for (std::size_t j = 0; j < m; ++j) {
             const T* c = lights_.centers + 3 * j;
             const T dx = x[0] - c[0], dy = x[1] - c[1], dz = x[2] - c[2];
-            const T reach = std::sqrt(dx * dx + dy * dy + dz * dz) - reach_support;
+            const T d2 = dx * dx + dy * dy + dz * dz, far = cull_radius_[j] + reach_support;
+            if (d2 < far * far) continue;
+            const T reach = std::sqrt(d2) - reach_support;
             bound[j] = reach > lights_.radii[j] ? s_.cull_peaks[j] * solid_angle(lights_.radii[j], reach)
                                                  : std::numeric_limits<T>::infinity();
+            if (bound[j] <= s_.cull_tolerance) order[candidates++] = j;
         }
-        for (std::size_t j = 0; j < m; ++j) order[j] = j;
-        std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return bound[a] < bound[b]; });
+        std::stable_sort(order.begin(), order.begin() + std::ptrdiff_t(candidates),
+                         [&](std::size_t a, std::size_t b) { return bound[a] < bound[b]; });
         T running = 0;
-        for (std::size_t k = 0; k < m; ++k) {
+        for (std::size_t k = 0; k < candidates; ++k) {
             running += bound[order[k]];
-            if (running <= s_.cull_tolerance) active[order[k]] = 0;
+            if (!(running <= s_.cull_tolerance)) break;
+            active[order[k]] = 0;
         }
     }
 
@@ -970,6 +1000,29 @@ class Builder {
             const std::vector<T> no_support(s_.shell_support ? 0 : n, T(0));
             const Shells<T> shells{lights_.clearance, s_.shell_support ? support_of.data() : no_support.data(),
                                    s_.shell_floor};
+            if constexpr (level == Level::hessian) {
+                if (s_.hessian_reach > 0) {
+                    // the lights beyond hessian_reach supports: their Hessians are left out (their part
+                    // of the twists and of the estimate falls as (support / distance)^2), so they are
+                    // lit at the gradient level first, and the near ones with their Hessians after
+                    std::vector<unsigned char> far(n * m, 0);
+                    for (std::size_t p = 0; p < n; ++p) {
+                        const T* x = &positions[3 * (first + begin + p)];
+                        const T reach = s_.hessian_reach * support_of[p];
+                        for (std::size_t j = 0; j < m; ++j) {
+                            if (!active[p * m + j]) continue;
+                            const T* c = lights_.centers + 3 * j;
+                            const T dx = x[0] - c[0], dy = x[1] - c[1], dz = x[2] - c[2];
+                            if (dx * dx + dy * dy + dz * dz > reach * reach) far[p * m + j] = 1, active[p * m + j] = 0;
+                        }
+                    }
+                    using FarRows = GridRows<L, T, Level::grad, HessianForm::full>;
+                    FarRows far_rows{&data, first + begin, scale_, false, false, false, 0};
+                    light_sum_rows<L, T, Level::grad, HessianForm::full>(&positions[3 * (first + begin)], n, lights_.centers,
+                                                                         lights_.radii, lights_.radiance, m, far.data(),
+                                                                         far_rows, nullptr, &shells);
+                }
+            }
             light_sum_rows<L, T, level, form>(&positions[3 * (first + begin)], n, lights_.centers, lights_.radii,
                                               lights_.radiance, m, active.data(), rows, nullptr, &shells);
         });
@@ -1268,8 +1321,13 @@ class Builder {
         g.stats.real_leaves = n;
         const bool limit = scheme_.slope_bound > 0 && s_.slope_limiter;
         if (scheme_.continuous && s_.hanging == Hanging::subdivide) {
+            // the limiter's h: the coarsest leaf whose interpolant reads the vertex, real (its jet gives
+            // the derived vertices) or virtual
+            std::vector<int> coarsest = coarsest_level(g, V);
             std::vector<VirtualLeaf> split = subdivision(g, lattice, leaves);
-            if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest_level(g, V));
+            const std::vector<int> virtual_coarsest = coarsest_level(g, V);
+            for (std::size_t v = 0; v < V; ++v) coarsest[v] = std::min(coarsest[v], virtual_coarsest[v]);
+            if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest);
             derive_vertices(g, split, lattice);
         } else {
             if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest_level(g, V));
@@ -1745,6 +1803,7 @@ class Builder {
     std::size_t used_ = 0;            // the lit vertices with one at least
     std::vector<std::uint64_t> codes_;   // the shading points' finest cells (Morton, sorted)
     std::vector<T> peaks_rgb_;        // per light and channel: radiance K_c (the distance bound)
+    std::vector<T> cull_radius_;      // per light: closer than this it is never culled
     T fourth_ = 0;                    // the distance bound's C4 / 384 factor
     T value_floor_ = 0;
     bool value_floor_set_ = false;

@@ -88,6 +88,7 @@ shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
     s.hanging = static_cast<shh::grid::Hanging>(in->hanging);
     s.twist_limit = static_cast<shh::grid::TwistLimit>(in->twist_limit);
     s.display_exposure = in->display_exposure, s.display_gamma = in->display_gamma;
+    s.hessian_reach = in->hessian_reach;
     return s;
 }
 

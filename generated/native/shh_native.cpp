@@ -554,7 +554,8 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
                                    std::size_t max_vertices, double time_budget, double finish_seconds_per_vertex,
                                    py::object cull_peaks, double cull_tolerance, double shell_floor,
                                    bool slope_limiter, bool shell_support, bool dense, py::object points,
-                                   int hanging, int twist_limit, double display_exposure, double display_gamma) {
+                                   int hanging, int twist_limit, double display_exposure, double display_gamma,
+                                   double hessian_reach) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
     const std::size_t m = std::size_t(centers.shape(0));
@@ -596,6 +597,7 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
     }
     in.hanging = hanging, in.twist_limit = twist_limit;
     in.display_exposure = display_exposure, in.display_gamma = display_gamma;
+    in.hessian_reach = hessian_reach;
     return in;
 }
 
@@ -890,12 +892,12 @@ PYBIND11_MODULE(shh_native, module) {
                                  double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
                                  double shell_floor, bool slope_limiter, bool shell_support, bool dense,
                                  py::object points, int hanging, int twist_limit, double display_exposure,
-                                 double display_gamma) {
+                                 double display_gamma, double hessian_reach) {
         GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
                                   metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
                                   time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor,
                                   slope_limiter, shell_support, dense, points, hanging, twist_limit, display_exposure,
-                                  display_gamma),
+                                  display_gamma, hessian_reach),
                       py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks,
                                      points)};
         return call;
@@ -906,7 +908,7 @@ PYBIND11_MODULE(shh_native, module) {
        py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"),
        py::arg("shell_support") = true, py::arg("dense") = false, py::arg("points") = py::none(),
        py::arg("hanging") = 1, py::arg("twist_limit") = 1, py::arg("display_exposure") = 0.0,
-       py::arg("display_gamma") = 2.2);
+       py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0);
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
                "Builds a lighting grid (shh::grid); use derive.scene.native_grid.");
     module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),

@@ -64,6 +64,7 @@ struct shh_native_grid_inputs {
     std::size_t n_points;
     int hanging, twist_limit;      // shh::grid::Hanging, shh::grid::TwistLimit
     double display_exposure, display_gamma;
+    double hessian_reach;          // lights beyond this many vertex supports lit without their Hessians (0: none)
 };
 
 // A built grid: views of the builder's arrays (null where absent), kept by `owner` until released.
