@@ -543,6 +543,8 @@ class GridBuilder:
         self._gradients = _Growable((3, b, 3))
         self._twists = _Growable((3, b, 3))
         self._diagonal = _Growable((3, b, 3))
+        self._near_values = _Growable((3, b))
+        self._near_gradients = _Growable((3, b, 3))
         self._factor = _Growable((3, self.metric.factor_width))
         self._value_size = _Growable((3,))
         self._value_floor = None
@@ -636,7 +638,8 @@ class GridBuilder:
                                        support=np.linalg.norm(self.domain.cell_size(coarsest[missing]), axis=1),
                                        cull=self.cull, hessian_form=form,
                                        progress=self.progress, threads=self.threads, shells=self.shells,
-                                       shell_support=self.shell_support, hessian_reach=self.hessian_reach)
+                                       shell_support=self.shell_support,
+                                       hessian_reach=self.hessian_reach if self.metric.factor_width == 0 else 0.0)
             self._keys.append(unique[missing])
             self._positions.append(positions)
             self._values.append(sample.values)
@@ -650,6 +653,9 @@ class GridBuilder:
                 if self.metric.consistency:
                     diagonal = sample.hessians if sample.hessians.shape[-1] == 3 else sample.hessians[..., [0, 3, 5]]
                     self._diagonal.append(diagonal)
+                    if sample.near_values is not None:
+                        self._near_values.append(sample.near_values)
+                        self._near_gradients.append(sample.near_gradients)
             self.vertex_seconds += time.perf_counter() - start
             self.evaluated += sample.evaluated_pairs
             self.skipped += sample.skipped_pairs
@@ -669,7 +675,11 @@ class GridBuilder:
             return strategies.corner_estimate(m, h2, self.factor[corners], sizes, self._value_floor or 0.0)
         est = np.zeros((len(level), 3))
         if m.consistency:
-            est += strategies.hermite_consistency(h, self.values[corners], self.gradients[corners],
+            # the lights lit with their Hessians: all, or the near ones (hessian_reach)
+            near = len(self._near_values.view) == len(self.positions) and len(self.positions)
+            values = self._near_values.view if near else self.values
+            gradients = self._near_gradients.view if near else self.gradients
+            est += strategies.hermite_consistency(h, values[corners], gradients[corners],
                                                   self._diagonal.view[corners], self.band_weights)
         lo = self.domain.lo + ijk * h if ijk is not None else None
         if m.distance != "none":

@@ -160,6 +160,8 @@ class LightingSample:
     hessians: Optional[np.ndarray]
     evaluated_pairs: int
     skipped_pairs: int
+    near_values: Optional[np.ndarray] = None       # with hessian_reach: the near lights' alone (M, 3, B)
+    near_gradients: Optional[np.ndarray] = None    # and their gradients (M, 3, B, 3)
 
 
 # The packed form of a symmetric 3x3 Hessian: its entries xx xy xz yy yz zz (shh_kernels' "packed")
@@ -195,6 +197,8 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
     values = np.zeros((m, 3, size))
     gradients = np.zeros((m, 3, size, 3)) if level.includes(Level.GRAD) else None
     hessians = np.zeros((m, 3, size) + _HESSIAN_TAIL[hessian_form]) if level is Level.HESSIAN else None
+    split = level is Level.HESSIAN and hessian_reach > 0
+    near_values, near_gradients = (np.zeros_like(values), np.zeros_like(gradients)) if split else (None, None)
     evaluated = skipped = 0
     for start in range(0, m, chunk):
         stop = min(start + chunk, m)
@@ -222,6 +226,7 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
                 near &= ~far
                 v_far, g_far, _ = call(Level.GRAD.value, "full", far)
                 v, g, h = call(level.value, hessian_form, near)
+                near_values[start:stop], near_gradients[start:stop] = v, g
                 v, g = v_far + v, g_far + g
             else:
                 v, g, h = call(level.value, hessian_form, active)
@@ -232,7 +237,7 @@ def evaluate(kernels: KernelCalls, lights: Lights, points: np.ndarray, bands: in
                 hessians[start:stop] = h
         if progress is not None:
             progress(stop - start)
-    return LightingSample(values, gradients, hessians, evaluated, skipped)
+    return LightingSample(values, gradients, hessians, evaluated, skipped, near_values, near_gradients)
 
 
 def kernel_bound(band_weights: np.ndarray) -> np.ndarray:

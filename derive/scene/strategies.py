@@ -291,10 +291,13 @@ def display_slope(value_sizes: np.ndarray, exposure: float, gamma: float) -> np.
 # --- which lights a Hessian-level vertex takes with their Hessians ----------------------------------
 #
 # A light at distance d from a vertex whose cells have size ~support s contributes second derivatives
-# ~ f / d^2: to the stored twists, which the tricubic weighs by h^2 (4/27)^2, and to the consistency
-# estimate, a part of relative size (s / d)^2 against its value. Beyond HESSIAN_REACH supports that is
-# below 1/HESSIAN_REACH^2 = 1/16 of a near light's; those lights are lit at the gradient level (values
-# and gradients exact), the near ones with their Hessians. 0 lights every light with its Hessian.
+# ~ f / d^2: to the stored twists, which the tricubic weighs by h^2 (4/27)^2, a part of relative size
+# below (s / d)^2 (4/27)^2. Beyond HESSIAN_REACH supports that is below 1/16 (4/27)^2 = 0.14% of the
+# light's value; those lights are lit at the gradient level (values and gradients exact), the near ones
+# with their Hessians. The consistency estimate then compares the near lights' values, gradients and
+# Hessians alone (a far light's Hermite error is below (s / d)^4 = 1/256 of its value); the corner
+# metrics (diagonal, eigen_*) read whole Hessians and light every light with its Hessian. 0: every
+# light with its Hessian.
 HESSIAN_REACH = 4.0
 
 

@@ -257,6 +257,9 @@ struct VertexData {
     static constexpr std::size_t B = std::size_t(L) * L;
     std::vector<T> values, gradients, twists, factor, value_size;  // per vertex: 3B, 9B, 9B, 3F, 3
     std::vector<T> diagonal;   // per vertex 9B: the Hessian diagonal [f_xx, f_yy, f_zz] (Hermite consistency)
+    // with Settings::hessian_reach, the near lights' values and gradients alone (3B, 9B): what the
+    // consistency estimate compares with their Hessians
+    std::vector<T> near_values, near_gradients;
 };
 
 // light_sum's rows for a grid: values and gradients into the vertex arrays, and of the Hessians
@@ -285,6 +288,16 @@ struct GridRows {
             for (std::size_t c = 0; c < 3; ++c)
                 for (std::size_t i = 0; i < N; ++i)
                     for (std::size_t a = 0; a < 3; ++a) grads[(c * N + i) * 3 + a] += sums[(c * N + i) * Q + 1 + a];
+        }
+        if constexpr (level == Level::hessian) {
+            if (!data->near_values.empty()) {
+                T* nv = data->near_values.data() + v * 3 * N;
+                T* ng = data->near_gradients.data() + v * 9 * N;
+                for (std::size_t q = 0; q < 3 * N; ++q) {
+                    nv[q] = sums[q * Q];
+                    for (std::size_t a = 0; a < 3; ++a) ng[q * 3 + a] = sums[q * Q + 1 + a];
+                }
+            }
         }
         for (std::size_t c = 0; c < 3; ++c) data->value_size[v * 3 + c] = shaded_size<L>(scale + c * L, values + c * N, 1);
         if constexpr (level == Level::hessian) {
@@ -357,6 +370,10 @@ class Builder {
             for (int l = 0; l < L; ++l)
                 scale_[c * L + l] = s.band_weights[c * L + l] * std::sqrt(T(2 * l + 1) / (T(4) * T(pi)));
         factor_width_ = std::size_t(metric_.factor_width);
+        // the far lights go without Hessians only where the estimate compares like with like (the
+        // consistency's near values, gradients and Hessians) or reads no Hessian: the corner metrics
+        // read whole Hessians
+        hessian_reach_ = metric_.factor_width == 0 ? s.hessian_reach : T(0);
         if (s.cull_peaks && s.cull_tolerance > 0) {
             // per light, the distance from which its culling bound peak Omega(r, d) can be within the
             // tolerance: Omega = 2 pi (1 - cos a) = tolerance / peak, d = r / sin a; a relative 1e-6 inside
@@ -879,14 +896,14 @@ class Builder {
             const Shells<T> shells{lights_.clearance, s_.shell_support ? support_of.data() : no_support.data(),
                                    s_.shell_floor};
             if constexpr (level == Level::hessian) {
-                if (s_.hessian_reach > 0) {
+                if (hessian_reach_ > 0) {
                     // the lights beyond hessian_reach supports: their Hessians are left out (their part
                     // of the twists and of the estimate falls as (support / distance)^2), so they are
                     // lit at the gradient level first, and the near ones with their Hessians after
                     std::vector<unsigned char> far(n * m, 0);
                     for (std::size_t p = 0; p < n; ++p) {
                         const T* x = &positions[3 * (first + begin + p)];
-                        const T reach = s_.hessian_reach * support_of[p];
+                        const T reach = hessian_reach_ * support_of[p];
                         for (std::size_t j = 0; j < m; ++j) {
                             if (!active[p * m + j]) continue;
                             const T* c = lights_.centers + 3 * j;
@@ -933,6 +950,8 @@ class Builder {
         data.gradients.resize(total * 9 * B, T(0));
         if (scheme_.stores_twists && hessian) data.twists.resize(total * 9 * B, T(0));
         if (metric_.consistency) data.diagonal.resize(total * 9 * B, T(0));
+        if (metric_.consistency && hessian_reach_ > 0 && hessian)
+            data.near_values.resize(total * 3 * B, T(0)), data.near_gradients.resize(total * 9 * B, T(0));
         data.factor.resize(total * 3 * factor_width_, T(0));
         data.value_size.resize(total * 3, T(0));
     }
@@ -998,6 +1017,10 @@ class Builder {
 
     // strategies.hermite_consistency of one cell: per channel, into est[3].
     void consistency(const std::int32_t* k8, const T* h, T* est) const {
+        // the lights lit with their Hessians: all, or the near ones (hessian_reach)
+        const bool near = !data_.near_values.empty();
+        const T* values = near ? data_.near_values.data() : data_.values.data();
+        const T* gradients = near ? data_.near_gradients.data() : data_.gradients.data();
         T m0[B], m1[B];
         for (int a = 0; a < 3; ++a) {
             T worst[3] = {0, 0, 0};
@@ -1007,8 +1030,8 @@ class Builder {
                 for (int c = 0; c < 3; ++c) {
                     for (std::size_t i = 0; i < B; ++i) {
                         const std::size_t r0 = (v0 * 3 + std::size_t(c)) * B + i, r1 = (v1 * 3 + std::size_t(c)) * B + i;
-                        const T f0 = data_.values[r0], f1 = data_.values[r1];
-                        const T g0 = data_.gradients[3 * r0 + std::size_t(a)], g1 = data_.gradients[3 * r1 + std::size_t(a)];
+                        const T f0 = values[r0], f1 = values[r1];
+                        const T g0 = gradients[3 * r0 + std::size_t(a)], g1 = gradients[3 * r1 + std::size_t(a)];
                         const T p0 = (6 * (f1 - f0) - h[a] * (4 * g0 + 2 * g1)) / (h[a] * h[a]);
                         const T p1 = (6 * (f0 - f1) + h[a] * (2 * g0 + 4 * g1)) / (h[a] * h[a]);
                         m0[i] = data_.diagonal[3 * r0 + std::size_t(a)] - p0;
@@ -1682,6 +1705,7 @@ class Builder {
     std::vector<std::uint64_t> codes_;   // the shading points' finest cells (Morton, sorted)
     std::vector<T> peaks_rgb_;        // per light and channel: radiance K_c (the distance bound)
     std::vector<T> cull_radius_;      // per light: closer than this it is never culled
+    T hessian_reach_ = 0;             // Settings::hessian_reach where the metric allows it
     T fourth_ = 0;                    // the distance bound's C4 / 384 factor
     T value_floor_ = 0;
     bool value_floor_set_ = false;
