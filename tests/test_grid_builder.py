@@ -1,9 +1,10 @@
 """The C++ lighting grid builder (generated/cpp/shh_grid.hpp, run by `shh scene` through
 derive.scene.native_grid) against its NumPy oracle (derive.scene.grid.GridBuilder, the same
-algorithm step for step, lit by the NumPy lighting kernels): on small scenes the same leaves, the
-same hanging vertices constrained, the same vertices limited, values, gradients and twists within
-1e-12; the bytes do not depend on the thread count; bad inputs are errors that name them, from
-the C++ entry points and from the binding."""
+algorithm step for step, lit by the NumPy lighting kernels): on small scenes, for every metric and
+both hanging-vertex rules, the same leaves (virtual ones included), the same vertices constrained or
+derived, the same vertices limited, values, gradients and twists within 1e-12; occupancy from
+shading points the same; the bytes do not depend on the thread count; bad inputs are errors that
+name them, from the C++ entry points and from the binding."""
 from __future__ import annotations
 
 import subprocess
@@ -43,12 +44,13 @@ def _scene(seed: int, sphere: bool):
     return domain, lights, occ, weights, (peaks, 1e-4)
 
 
-def _builders(seed, sphere, scheme, metric, threads=2):
+def _builders(seed, sphere, scheme, metric, threads=2, **rules):
     domain, lights, occ, weights, cull = _scene(seed, sphere)
+    rules.setdefault("display", (1.5, 2.2))        # display-referred metrics weigh by the tone map's slope
     oracle = GridBuilder(domain, lighting.KernelCalls("numpy"), lights, BANDS, weights, occ, cull,
-                         scheme=scheme, metric=metric)
+                         scheme=scheme, metric=metric, **rules)
     native = native_grid.NativeGridBuilder(domain, lighting.KernelCalls(), lights, BANDS, weights, occ, cull,
-                                           scheme=scheme, metric=metric, threads=threads)
+                                           scheme=scheme, metric=metric, threads=threads, **rules)
     return oracle, native
 
 
@@ -60,6 +62,8 @@ def _assert_same(a, b):
     assert (a.stats.evaluated_pairs, a.stats.skipped_pairs) == (b.stats.evaluated_pairs, b.stats.skipped_pairs)
     assert a.stats.constrained_vertices == b.stats.constrained_vertices == len(b.constrained)
     assert a.stats.limited_vertices == b.stats.limited_vertices
+    assert (a.stats.lit_vertices, a.stats.derived_vertices, a.stats.real_leaves, a.stats.oracle_pairs) == \
+        (b.stats.lit_vertices, b.stats.derived_vertices, b.stats.real_leaves, b.stats.oracle_pairs)
     # the C++ may fuse lo + q h into one rounding (FMA): positions agree to an ulp
     np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=4e-16 * np.abs(a.positions).max())
     for name in ("values", "gradients", "twists", "leaf_estimate"):
@@ -69,25 +73,51 @@ def _assert_same(a, b):
             assert np.abs(x - y).max() <= 1e-12 * max(np.abs(x).max(), 1e-300), name
 
 
-CASES = [(scheme, metric) for scheme in strategies.SCHEMES for metric in strategies.METRICS
-         if metric == "diagonal" or scheme == "hermite"]
+# every metric with hermite (the scheme that reads them all), both hanging rules with the default
+# metric, and the other schemes with the metrics that read no twists
+CASES = [("hermite", metric, "subdivide") for metric in strategies.METRICS] + \
+        [("hermite", "diagonal", "constrain"), ("hermite", "hermite_combined", "constrain"),
+         ("trilinear", "diagonal", "subdivide"), ("trilinear", "diagonal", "constrain"),
+         ("taylor_blend", "diagonal", "subdivide"), ("taylor_blend", "light_distance", "subdivide")]
 
 
-@pytest.mark.parametrize("scheme, metric", CASES)
-def test_the_cpp_builder_gives_the_oracles_grid(scheme, metric):
+@pytest.mark.parametrize("scheme, metric, hanging", CASES)
+def test_the_cpp_builder_gives_the_oracles_grid(scheme, metric, hanging):
+    from derive.scene.grid import hanging_vertices
     for seed, sphere in ((1, False), (2, True)):
-        oracle, native = _builders(seed, sphere, scheme, metric)
-        a, b = oracle.uniform(3), native.uniform(3)
-        _assert_same(a, b)
-        assert b.stats.builder == "cpp" and b.leaf_estimate is None
-        a, b = oracle.adaptive(1e-3, 1500), native.adaptive(1e-3, 1500)
+        oracle, native = _builders(seed, sphere, scheme, metric, hanging=hanging)
+        if seed == 1:
+            a, b = oracle.uniform(3), native.uniform(3)
+            _assert_same(a, b)
+            assert b.stats.builder == "cpp" and b.leaf_estimate is None and b.stats.derived_vertices == 0
+        a, b = oracle.adaptive(1e-3, 1200), native.adaptive(1e-3, 1200)
         _assert_same(a, b)
         assert len(np.unique(b.leaf_level)) >= 2                       # refined unevenly: not vacuous
-        if strategies.scheme(scheme).continuous:
+        assert b.stats.lit_vertices <= 1200 < b.stats.evaluated_vertices + 19   # the budget counts used vertices
+        if not strategies.scheme(scheme).continuous:
+            assert b.stats.constrained_vertices == 0 and b.stats.leaves == b.stats.real_leaves
+        elif hanging == "constrain":
             assert b.stats.constrained_vertices > 0
             # the constrained vertices are the oracle's hanging vertices
-            from derive.scene.grid import hanging_vertices
             assert np.array_equal(hanging_vertices(a)[0], b.constrained)
+        else:
+            # subdivide: no lit vertex hangs on any leaf (virtual ones included), the derived ones follow
+            # the lit ones, and there are virtual leaves
+            assert b.stats.derived_vertices == b.stats.constrained_vertices > 0
+            assert np.array_equal(b.constrained, np.arange(b.stats.lit_vertices, b.stats.vertices))
+            assert b.stats.leaves > b.stats.real_leaves
+            hanging_now = hanging_vertices(b)[0]
+            assert not np.any(hanging_now < b.stats.lit_vertices)
+
+
+def test_occupancy_from_shading_points_is_the_oracles_too():
+    domain, lights, occ, weights, cull = _scene(6, True)
+    rng = np.random.default_rng(6)
+    points = np.c_[rng.uniform(-1, 1, (400, 2)), np.zeros(400)]               # hits on the floor
+    oracle, native = _builders(6, True, "hermite", "hermite_combined", points=points)
+    for a, b in ((oracle.uniform(3), native.uniform(3)), (oracle.adaptive(1e-3, 900), native.adaptive(1e-3, 900))):
+        _assert_same(a, b)
+        assert np.all(b.locate(points) >= 0)
 
 
 def test_a_tolerance_stop_and_the_limiter_are_the_oracles_too():

@@ -194,21 +194,32 @@ def test_an_adaptive_hermite_grid_is_continuous_across_depths(default_hermite):
 
 
 def test_an_adaptive_hermite_grid_stores_the_hessians_twists(default_hermite):
-    builder, grid = default_hermite
-    hanging = set(G.hanging_vertices(grid)[0].tolist())
-    free = np.array([k for k in range(len(grid.positions)) if k not in hanging][:64])
+    """Every lit vertex keeps its own lighting (the subdivide rule overwrites none): with the slope
+    limiter off, its twists are its Hessian's (the guard shells and culling as the grid's)."""
+    builder, _ = default_hermite
+    builder.slope_limiter = False
+    try:
+        grid = builder.adaptive(1e-3, 2500, None)
+    finally:
+        builder.slope_limiter = True
+    assert grid.stats.derived_vertices > 0 and grid.stats.vertices == grid.stats.lit_vertices + grid.stats.derived_vertices
+    lit = np.arange(grid.stats.lit_vertices)
+    free = lit[:: max(1, len(lit) // 64)]
     lattice = grid.lattice()[free]
     depth = grid.domain.max_depth
     zeros = np.full(lattice.shape, depth)
     for k in range(depth):
         zeros = np.where((lattice >> k) & 1, np.minimum(zeros, k), zeros)
+    # the support the builder gave each vertex (the diagonal of the coarsest cell it was first a corner
+    # of) sets its culling: no finer than its lattice allows
     support = np.linalg.norm(grid.domain.cell_size(depth - zeros.min(axis=1)), axis=1)
-    # no culling: the grid's vertices skip lights below its tolerance; the grid's guard shells
     exact = lighting.evaluate(builder.kernels, builder.lights, grid.positions[free], builder.bands, Level.HESSIAN,
-                              support=support, shells=True)
+                              support=support, shells=True, cull=builder.cull)
+    # shells (R <= clearance) cannot touch a vertex no closer to any light than its clearance
+    far = ~np.any(np.linalg.norm(grid.positions[free][:, None] - builder.lights.centers[None], axis=2)
+                  < builder.lights.clearance[None], axis=1)
+    assert far.sum() >= 16
     want = np.stack([exact.hessians[..., 1, 2], exact.hessians[..., 0, 2], exact.hessians[..., 0, 1]], axis=-1)
     scale = float(np.abs(want).max())
-    # the vertices the slope limiter left alone (it scales gradients and twists together)
-    alone = np.abs(grid.gradients[free] - exact.gradients).max(axis=(1, 2, 3)) <= 1e-3 * np.abs(exact.gradients).max()
-    assert alone.sum() >= 32
-    np.testing.assert_allclose(grid.twists[free][alone], want[alone], rtol=0, atol=1e-3 * scale)
+    np.testing.assert_allclose(grid.values[free][far], exact.values[far], rtol=1e-9, atol=1e-12 * scale)
+    np.testing.assert_allclose(grid.twists[free][far], want[far], rtol=1e-9, atol=1e-9 * scale)

@@ -1,9 +1,11 @@
 """derive.scene.grid's error metrics (grid.metric): the paper's eigenvalue metric, absolute and
-relative, beside the diagonal estimate; and the planner's levels for each interpolation.
+relative, beside the diagonal estimate; the estimates of cubic Hermite's own error (the Hermite
+consistency, the light-distance bound, their combination) and the oracle; and the planner's levels
+for each interpolation.
 
-Expectations come from hand-made Hessians with known eigenvalues, the closed forms of the
-metrics' definitions (METRICS in derive/scene/strategies.py), direct lighting evaluations and
-kernel-call counts.
+Expectations come from hand-made Hessians with known eigenvalues, polynomial fields whose Hermite
+error is known in closed form, the closed forms of the metrics' definitions (METRICS in
+derive/scene/strategies.py), direct lighting evaluations and kernel-call counts.
 """
 import math
 
@@ -34,7 +36,7 @@ def test_the_eigen_metrics_factor_takes_the_largest_magnitude_eigenvalue_band_by
     for i, lam in eig.items():
         h[0, :, i] = q @ np.diag(lam) @ q.T                      # a rotated diagonal: eigenvalues lam
     packed = h[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]      # xx xy xz yy yz zz
-    got = strategies.metric("eigen_absolute").factor(WEIGHTS, packed)
+    got = strategies.metric_factor(strategies.metric("eigen_absolute"), WEIGHTS, packed)
     largest = np.array([3.0, 0.5, 2.0, 4.0])
     want = SCALE[:, 0] * largest[0] + SCALE[:, 1] * np.sqrt((largest[1:] ** 2).sum())
     np.testing.assert_allclose(got[0, :, 0], want, rtol=1e-12)
@@ -80,21 +82,29 @@ def test_eigen_metrics_follow_their_definition_on_the_root_cells(metric):
 
 # tolerances at which each metric stops by its tolerance on this scene (their scales differ:
 # |dx|^2 / 2 against 1/8 per axis; the relative metric is a fraction)
-TOLERANCE = {"diagonal": 1e-3, "eigen_absolute": 3e-2, "eigen_relative": 0.2}
+TOLERANCE = {"diagonal": 1e-3, "eigen_absolute": 3e-2, "eigen_relative": 0.2, "hermite_consistency": 3e-5,
+             "light_distance": 1e-4, "hermite_combined": 3e-5, "oracle": 3e-3}
 
 
 @pytest.mark.parametrize("metric", list(strategies.METRICS))
 def test_every_metric_stops_with_every_leaf_within_its_tolerance(metric):
+    """Threshold refinement, as in the paper: split while an estimate exceeds the tolerance."""
     grid = _builder(metric).adaptive(TOLERANCE[metric], max_vertices=3000)
     assert grid.stats.stopped_by == "tolerance"
     assert grid.leaf_level.max() > grid.leaf_level.min()
     assert (grid.leaf_estimate <= TOLERANCE[metric]).all()
+    # halving the tolerance refines: more vertices, every estimate below the new one
+    finer = _builder(metric).adaptive(TOLERANCE[metric] / 2, max_vertices=6000)
+    assert finer.stats.stopped_by == "tolerance" and finer.stats.lit_vertices > grid.stats.lit_vertices
+    assert (finer.leaf_estimate <= TOLERANCE[metric] / 2).all()
 
 
 @pytest.mark.parametrize("metric", ["diagonal", "eigen_absolute"])
 def test_absolute_metrics_refine_toward_the_light(metric):
     """The deepest leaves lie nearer the light's foot than the average leaf."""
     grid = _builder(metric).adaptive(TOLERANCE[metric], max_vertices=3000)
+    real = slice(0, grid.stats.real_leaves)       # the refinement's leaves (the virtual ones follow them)
+    grid.leaf_ijk, grid.leaf_level = grid.leaf_ijk[real], grid.leaf_level[real]
     centers = DOMAIN.lo + (grid.leaf_ijk + 0.5) * DOMAIN.cell_size(grid.leaf_level)
     distance = np.linalg.norm(centers[:, :2] - LIGHTS.centers[0, :2], axis=1)
     deepest = grid.leaf_level == grid.leaf_level.max()
@@ -102,8 +112,9 @@ def test_absolute_metrics_refine_toward_the_light(metric):
 
 
 def test_a_bad_metric_is_named():
-    with pytest.raises(ValueError, match="metric must be one of diagonal, eigen_absolute, eigen_relative, got 'max'"):
+    with pytest.raises(ValueError, match=f"metric must be one of {', '.join(strategies.METRICS)}, got 'max'"):
         _builder("max")
+    assert "hermite_combined" in strategies.METRICS and "oracle" in strategies.METRICS
 
 
 def test_the_diagonal_metric_keeps_per_axis_factors_and_eigen_metrics_one_per_channel():
@@ -184,10 +195,123 @@ def test_the_eigen_metric_bounds_a_cells_interpolation_error_on_an_analytic_fiel
     corners = (lo[:, None, :] + I.CORNERS[None] * size).reshape(-1, 3)
     one_band = np.ones((3, 1))                                       # one coefficient, weight 1
     full = np.broadcast_to(hess(corners)[:, None, None], (len(corners), 3, 1, 3, 3))
-    factor = strategies.metric("eigen_absolute").factor(one_band, full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]])
+    factor = strategies.metric_factor(strategies.metric("eigen_absolute"), one_band,
+                                      full[..., [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]])
     estimate = (h ** 2).sum(axis=1) / 2 * factor[:, 0, 0].reshape(n, 8).max(axis=1)
     t = rng.uniform(0, 1, (n, 3))
     got = I.taylor_blend(t, h, f(corners).reshape(n, 8), grad(corners).reshape(n, 8, 3))
     error = np.abs(got - f(lo + t * h)) * math.sqrt(1 / (4 * math.pi))   # the reducer's band-0 weight
     assert np.all(error <= estimate * (1 + 0.2)), (error / estimate).max()
     assert (error / estimate).max() > 0.05, (error / estimate).max()   # a bound, not a loose constant
+
+
+# --- the estimates of cubic Hermite's own error ------------------------------------------------------
+
+def _polynomial_corners(f, grad, diag, lo, h):
+    """Corner data (n, 8, 3 channels, 1 coefficient[, 3]) of a scalar field on cells [lo, lo + h]."""
+    from derive.scene import interpolation as I
+    corners = lo[:, None, :] + I.CORNERS[None] * h[:, None, :]                    # (n, 8, 3)
+    tile = lambda a: np.repeat(a[:, :, None, None], 3, axis=2) if a.ndim == 2 else np.repeat(a[:, :, None, None, :], 3, axis=2)
+    return tile(f(corners)), tile(grad(corners)), tile(diag(corners))
+
+
+ONE = np.ones((3, 1))                                          # one coefficient, band weight 1
+ONE_SCALE = math.sqrt(1 / (4 * math.pi))                        # its shaded-size factor
+
+
+def test_hermite_consistency_is_zero_on_a_cubic_field():
+    rng = np.random.default_rng(21)
+    c = rng.standard_normal(10)
+    f = lambda p: (c[0] + c[1] * p[..., 0] ** 3 + c[2] * p[..., 0] ** 2 * p[..., 1] + c[3] * p[..., 1] * p[..., 2] ** 2
+                   + c[4] * p[..., 0] * p[..., 1] * p[..., 2] + c[5] * p[..., 2] ** 3 + c[6] * p[..., 1] ** 2)
+    grad = lambda p: np.stack([3 * c[1] * p[..., 0] ** 2 + 2 * c[2] * p[..., 0] * p[..., 1] + c[4] * p[..., 1] * p[..., 2],
+                               c[2] * p[..., 0] ** 2 + c[3] * p[..., 2] ** 2 + c[4] * p[..., 0] * p[..., 2] + 2 * c[6] * p[..., 1],
+                               2 * c[3] * p[..., 1] * p[..., 2] + c[4] * p[..., 0] * p[..., 1] + 3 * c[5] * p[..., 2] ** 2], -1)
+    diag = lambda p: np.stack([6 * c[1] * p[..., 0] + 2 * c[2] * p[..., 1], 2 * c[6] + 0 * p[..., 0],
+                               2 * c[3] * p[..., 1] + 6 * c[5] * p[..., 2]], -1)
+    lo, h = rng.uniform(-1, 1, (50, 3)), rng.uniform(0.05, 0.5, (50, 3))
+    est = strategies.hermite_consistency(h, *_polynomial_corners(f, grad, diag, lo, h), ONE)
+    assert est.shape == (50, 3) and np.abs(est).max() < 1e-12 * (1 + np.abs(c).max())
+
+
+def test_hermite_consistency_is_the_largest_error_of_a_quartic_along_an_axis():
+    """For f = c x^4 (fourth derivative 24 c) the cubic Hermite segment errs by c t^2 (1 - t)^2 h^4,
+    largest 24 c h^4 / 384; the estimate (h^2 / 32 times the mismatch of the second derivatives) is
+    exactly that."""
+    from derive.scene import interpolation as I
+    rng = np.random.default_rng(22)
+    n, cq = 40, 1.7
+    lo, h = rng.uniform(-1, 1, (n, 3)), rng.uniform(0.05, 0.5, (n, 3))
+    f = lambda p: cq * p[..., 0] ** 4
+    grad = lambda p: np.stack([4 * cq * p[..., 0] ** 3, 0 * p[..., 0], 0 * p[..., 0]], -1)
+    diag = lambda p: np.stack([12 * cq * p[..., 0] ** 2, 0 * p[..., 0], 0 * p[..., 0]], -1)
+    values, gradients, diagonals = _polynomial_corners(f, grad, diag, lo, h)
+    est = strategies.hermite_consistency(h, values, gradients, diagonals, ONE)[:, 0] / ONE_SCALE
+    # the true largest error along x, measured by the tricubic itself on a fine line through the cell
+    t = np.linspace(0, 1, 401)
+    worst = np.zeros(n)
+    for k in range(len(t)):
+        tt = np.tile([t[k], 0.3, 0.6], (n, 1))
+        got = I.hermite(tt, h, values[:, :, 0, 0], gradients[:, :, 0, 0], np.zeros((n, 8, 3)))
+        worst = np.maximum(worst, np.abs(got - f(lo + tt * h)))
+    np.testing.assert_allclose(est, 24 * cq * h[:, 0] ** 4 / 384, rtol=1e-9)
+    np.testing.assert_allclose(worst, est, rtol=2e-4)
+    assert np.all(est > 0)
+
+
+def test_the_distance_bound_holds_the_measured_error_of_cells_near_a_light():
+    """On random cells whose nearest point lies 1.5-12 radii from a light (no closer than its
+    clearance, where shading points lie), the bound is at least the tricubic's error from exact
+    values, gradients and twists at the corners, measured at points inside; and it is not loose
+    by orders of magnitude."""
+    from derive.scene import interpolation as I
+    rng = np.random.default_rng(23)
+    bands = 4
+    weights = np.abs(rng.uniform(0.2, 2.0, (3, bands)))
+    light = lighting.Lights(np.array([[0.1, -0.2, 0.3]]), np.array([0.05]), np.array([[1.0, 0.6, 0.3]]),
+                            np.array([0.075]))
+    n = 60
+    h = rng.uniform(0.02, 0.4, (n, 3))
+    direction = rng.standard_normal((n, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    near = light.centers[0] + direction * (light.radii[0] * rng.uniform(1.5, 12.0, n))[:, None]
+    lo = near - h * (direction < 0)            # the cell's corner nearest the light is ``near``
+    corners = (lo[:, None, :] + I.CORNERS[None] * h[:, None, :]).reshape(-1, 3)
+    exact = lighting.evaluate(lighting.KernelCalls(), light, corners, bands, Level.HESSIAN)
+    B = bands * bands
+    values = exact.values.reshape(n, 8, 3, B)
+    gradients = exact.gradients.reshape(n, 8, 3, B, 3)
+    twists = I.hessian_twists(exact.hessians).reshape(n, 8, 3, B, 3)
+    peaks = light.radiance * lighting.kernel_bound(weights)[None, :]
+    bound = strategies.distance_bound(lo, lo + h, light.centers, light.radii, light.clearance, peaks, bands, False)
+    worst = np.zeros((n, 3))
+    t = rng.uniform(0, 1, (64, 3))
+    for k in range(len(t)):
+        tt = np.tile(t[k], (n, 1))
+        points = lo + tt * h
+        keep = np.linalg.norm(points - light.centers[0], axis=1) >= light.clearance[0]
+        got = I.hermite(tt, h, values, gradients, twists)
+        truth = lighting.evaluate(lighting.KernelCalls(), light, points, bands, Level.VALUE).values
+        err = strategies.shaded_size(weights, got - truth)
+        worst = np.where(keep[:, None], np.maximum(worst, err), worst)
+    assert np.all(worst <= bound), (worst / bound).max()
+    assert (worst / bound).max() > 1e-3, (worst / bound).max()     # a bound of the right size, not a constant
+
+
+def test_the_oracle_is_the_largest_sampled_error():
+    """The oracle metric's estimate of a root cell is the largest band-weighted error of its
+    interpolant at the 27 sample points against the lighting there."""
+    builder = _builder("oracle")
+    ijk = builder.root_cells()
+    level = np.zeros(len(ijk), np.int64)
+    corners = builder.ensure_vertices(level, ijk, Level.HESSIAN)
+    got = builder.estimate(level, corners, ijk)
+    h = DOMAIN.cell_size(0)
+    for c in range(len(ijk)):
+        points = DOMAIN.lo + (ijk[c] + strategies.ORACLE_POINTS) * h
+        truth = lighting.evaluate(lighting.KernelCalls(), LIGHTS, points, BANDS, Level.VALUE).values
+        t = strategies.ORACLE_POINTS
+        value = G.interpolation.taylor_blend(t, np.tile(h, (27, 1)), builder.values[corners[c]][None].repeat(27, 0),
+                                             builder.gradients[corners[c]][None].repeat(27, 0))
+        want = strategies.shaded_size(WEIGHTS, value - truth).max()
+        assert got[c] == pytest.approx(want, rel=1e-12)

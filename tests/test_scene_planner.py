@@ -252,14 +252,16 @@ def test_packaged_scenes_are_listed_and_cover_the_issue(capsys):
     from derive.scene.schema import Mesh
     paper = [s for s in scenes if len(s.lights) >= 2000 and (s.camera.width, s.camera.height) == (1024, 768)
              and s.sh.bands == 4 and sum(r.triangles for r in s.receivers if isinstance(r, Mesh)) >= 100_000]
-    assert [s.name for s in paper] == ["paper_object", "paper_room", "paper_scale"]
+    assert [s.name for s in paper] == ["paper_object", "paper_regime_object", "paper_regime_room", "paper_room",
+                                       "paper_scale"]
     # the paper's two scene classes (issue 22): one object of >= 500K triangles with >= 2,500 lights,
     # a room of >= 1M triangles; both on a 1x1x1 root lattice (2^N cells per side)
     triangles = {s.name: sum(r.triangles for r in s.receivers if isinstance(r, Mesh)) for s in paper}
     by_name = {s.name: s for s in paper}
     assert triangles["paper_object"] >= 500_000 and len(by_name["paper_object"].lights) >= 2500
     assert triangles["paper_room"] >= 1_000_000
-    assert all(tuple(by_name[n].grid.root) == (1, 1, 1) for n in ("paper_object", "paper_room"))
+    assert all(tuple(by_name[n].grid.root) == (1, 1, 1)
+               for n in ("paper_object", "paper_room", "paper_regime_object", "paper_regime_room"))
     radii = [l.radius for s in scenes for l in s.lights]
     assert max(radii) / min(radii) > 10
     # a light close to a receiver: within a few radii of a plane

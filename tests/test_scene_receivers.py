@@ -248,7 +248,7 @@ def _lattice(lo0, hi0, root, depth):
 
 # the paper-class scenes' 0.5-1M triangles take the NumPy walks below minutes; the C++ builder's
 # cells are proved against the same NumPy tests on small scenes (tests/test_grid_builder.py)
-LARGE_SCENES = {"paper_object", "paper_room"}
+LARGE_SCENES = {"paper_object", "paper_room", "paper_regime_object", "paper_regime_room"}
 
 
 @pytest.mark.parametrize("name", [n for n in packaged_scenes() if n not in LARGE_SCENES])

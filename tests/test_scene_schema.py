@@ -110,6 +110,7 @@ tolerance = 0.002
 max_vertices = 1000
 cull_tolerance = 0
 interpolation = "hermite"
+occupancy = "surfaces"
 
 [outputs]
 image = false
@@ -159,8 +160,10 @@ def test_full_scene_reads_every_key():
     assert scene.camera == Camera((0.0, -6.0, 2.0), (0.0, 0.0, 0.0), (0.0, 1.0, 3.0),
                                   35.5, 640, 480, 2.0)
     assert scene.sh == SHSettings(bands=8, band_tolerance=0.01)
+    # hermite's default metric is its own error estimate (strategies.SCHEME_DEFAULT_METRIC)
     assert scene.grid == GridSettings((-2.0, -2.0, -1.0), (2.0, 2.0, 1.0), (8, 8, 2),
-                                      "uniform", 3, 5, 0.002, 1000, 0.0, "hermite")
+                                      "uniform", 3, 5, 0.002, 1000, 0.0, "hermite", "hermite_combined", "occupied",
+                                      "surfaces")
     assert not scene.outputs.image and not scene.outputs.grid_stats
     normals = [p.normal for p in scene.outputs.irradiance]
     assert normals == [(0.0, 0.0, 1.0), (0.6, 0.8, 0.0)]

@@ -639,7 +639,8 @@ class GridBuilder:
                                        cull=self.cull, hessian_form=form,
                                        progress=self.progress, threads=self.threads, shells=self.shells,
                                        shell_support=self.shell_support,
-                                       hessian_reach=self.hessian_reach if self.metric.factor_width == 0 else 0.0)
+                                       hessian_reach=self.hessian_reach
+                                       if self.metric.factor_width == 0 and not self.metric.consistency else 0.0)
             self._keys.append(unique[missing])
             self._positions.append(positions)
             self._values.append(sample.values)
@@ -684,7 +685,10 @@ class GridBuilder:
         lo = self.domain.lo + ijk * h if ijk is not None else None
         if m.distance != "none":
             peaks = self.lights.radiance * lighting.kernel_bound(self.band_weights)[None, :]
-            est += strategies.distance_bound(lo, lo + h, self.lights.centers, self.lights.radii, self.lights.clearance,
+            # no clearances (no receivers given): a shading point may be as close as the smallest shell
+            clearance = self.lights.clearance if self.lights.clearance is not None else \
+                lighting.GUARD_SHELL * self.lights.radii
+            est += strategies.distance_bound(lo, lo + h, self.lights.centers, self.lights.radii, clearance,
                                              peaks, self.bands, m.distance == "unresolved")
         if m.oracle:
             est += self._oracle(lo, h, corners)

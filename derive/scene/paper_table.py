@@ -12,14 +12,23 @@ the same columns on a scene of ours:
 * the adaptive row: the scene's adaptive grid (max_depth N = 6), given as its time budget the
   dense grid's build time at the scene's uniform_depth (the paper's headline setup: its adaptive
   grid and its dense 16^3 grid take the same 1.5 s);
-* the gains at equal time: the adaptive PSNR against the coarsest uniform grid whose build takes
-  at least as long as the adaptive build (to EQUAL_TIME_SLACK), per baseline (dense, occupancy):
-  the rule the paper's own comparisons follow (+23.8 dB against dense 16^3, +6.2 and +17.7 dB
-  against occupied 32^3);
-  the JSON adds the grid just below and the PSNR interpolated in log time between the two;
+* the gains at equal time, per baseline (dense, occupancy): the headline is the adaptive PSNR
+  against the uniform curve's PSNR at the adaptive build's time, interpolated in log time between
+  the two uniform grids around it; beside it, the rule the paper's own comparisons follow (the
+  coarsest uniform grid whose build takes at least as long as the adaptive build, to
+  EQUAL_TIME_SLACK: +23.8 dB against dense 16^3, +6.2 and +17.7 dB against occupied 32^3), whose
+  pick jumps with timing noise;
+* reruns: the equal-time measurement (the uniform grids near the adaptive time rebuilt, the adaptive
+  grid rebuilt with its budget) is repeated until both figures of the last RERUNS_STABLE reruns lie
+  within +-STABLE_DB of their median (at most MAX_RERUNS); the headline figures are the medians;
+* the budget: each adaptive build's time over its budget (a time-budgeted build ends within 10%);
+* equal vertices: the adaptive grid at the 16^3 and 32^3 occupancy grids' lit vertex counts;
+* threshold refinement, as in the paper: adaptive grids split while the estimate exceeds a tolerance
+  (no budget), PSNR and build time against the tolerance, halved each row;
 * the curve: adaptive grids given each occupancy grid's build time, for the PSNR-against-Tg plot.
 
-Build times are the median of ``repeats`` builds (one build where a build takes over
+Occupancy is the paper's: a cell is kept where a shaded pixel's first hit lies (grid.occupancy =
+"pixels"). Build times are the median of ``repeats`` builds (one build where a build takes over
 ``REPEAT_BELOW_SECONDS``); builds, reference and Tr use ``threads`` (0: every core).  The committed
 report is ``paper_checks/paper_table.md`` (and ``.json``, figures under ``paper_checks/paper_table/``),
 written by ``make paper-table`` (``make reproduce``).
@@ -45,6 +54,11 @@ TR_RUNS = 3
 # a uniform grid counts as built in the adaptive grid's time from (1 - EQUAL_TIME_SLACK) of it: an
 # adaptive build finishes the refinement pass its budget ends in (measured: up to 11% over)
 EQUAL_TIME_SLACK = 0.15
+MAX_RERUNS = 7
+RERUNS_STABLE = 3
+STABLE_DB = 1.0
+THRESHOLD_ROWS = 5          # tolerances: the scene's, then halved each row
+RERUN_REACH = 8.0           # a rerun rebuilds the uniform grids built within this factor of the budget
 
 # The paper's table (its public description: 16 coefficients, 1024x768, Apple M1 Max CPU): per
 # scene class, (N, points K all, points K occupied, Tg s dense, Tg s occupancy, Tr ms, PSNR dB);
@@ -78,6 +92,7 @@ class GridRow:
     lighting_seconds: Optional[float] = None
     occupancy_seconds: Optional[float] = None
     pairs: Optional[int] = None
+    points_lit: Optional[int] = None   # the occupancy grid's lit vertices (what equal-vertex grids are given)
 
 
 @dataclass
@@ -90,6 +105,9 @@ class Gain:
     below_n: Optional[int]            # the finest uniform grid built in less time
     interpolated_psnr: Optional[float]  # the uniform PSNR at the adaptive Tg, log-time interpolated
     note: str = ""
+    reruns: list = field(default_factory=list)   # per rerun: {"tg", "psnr", "gain_db", "interpolated_gain_db", "n"}
+    median_gain_db: Optional[float] = None            # over the reruns: the rule's figure
+    median_interpolated_gain_db: Optional[float] = None   # and the headline
 
 
 @dataclass
@@ -111,6 +129,14 @@ class SceneTable:
     # the adaptive grid at the occupancy grid's vertex count (level uniform_depth), no time limit:
     # the estimate's placement apart from the cost of Hessian-level vertices
     equal_vertices: Optional[dict] = None
+    metric: str = ""
+    occupancy: str = "pixels"
+    reruns: int = 0                   # equal-time reruns it took for both figures to be stable
+    stable: bool = False              # whether they were (within +-STABLE_DB over RERUNS_STABLE reruns)
+    budget_ratios: list = field(default_factory=list)   # each adaptive build's Tg over its budget
+    equal_vertices_by_level: list = field(default_factory=list)   # as equal_vertices, at 16^3 and 32^3
+    threshold: list = field(default_factory=list)   # threshold refinement rows: tolerance, vertices, Tg, PSNR
+    per_pair_cost: Optional[float] = None   # a Hessian-level light-vertex pair over a gradient-level one, in builds
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -156,9 +182,14 @@ class _Scene:
         return render.image_error(display, self.display, self.hits)["psnr"], display, 1e3 * best
 
 
-def _gain(baseline: str, rows: list, adaptive: GridRow) -> Gain:
-    """The adaptive grid against the coarsest uniform grid of ``baseline`` built in at least its time."""
+def _gain(baseline: str, rows: list, adaptive: GridRow, times: Optional[dict] = None) -> Gain:
+    """The adaptive grid against the coarsest uniform grid of ``baseline`` built in at least its time,
+    and against the uniform curve interpolated in log time at its time; ``times``: {(baseline, n): Tg}
+    in place of the rows' (a rerun's)."""
     key = "tg_dense" if baseline == "dense" else "tg_occupancy"
+    if times is not None:
+        rows = [dataclasses.replace(r, **{key: times.get((baseline, r.n), getattr(r, key))}) if r.grid == "uniform"
+                else r for r in rows]
     uniform = sorted((r for r in rows if r.grid == "uniform"), key=lambda r: r.n)
     tg = adaptive.tg_dense
     equal = (1 - EQUAL_TIME_SLACK) * tg
@@ -197,28 +228,84 @@ def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repe
         rows.append(GridRow("uniform", n, dense.stats.vertices, occupied.stats.vertices, tg_dense, tg_occupied, tr,
                             psnr, psnr_dense, {"dense": dense_runs, "occupancy": occupied_runs}, None,
                             occupied.stats.lighting_seconds, occupied.stats.occupancy_seconds,
-                            occupied.stats.evaluated_pairs))
+                            occupied.stats.evaluated_pairs, occupied.stats.lit_vertices))
         pictures[f"uniform_{n}"] = picture
         say(f"{scene.name}: N = {n}: {dense.stats.vertices} / {occupied.stats.vertices} points, Tg {tg_dense:.3g} / "
             f"{tg_occupied:.3g} s, Tr {tr:.1f} ms, PSNR {psnr:.2f} dB")
-    budget = next(r.tg_dense for r in rows if r.n == scene.grid.uniform_depth) \
-        if scene.grid.uniform_depth in levels else None
-    grid, tg, runs = _median_build(
-        lambda: s.builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, budget), repeats)
+    budget_row = next((r for r in rows if r.n == scene.grid.uniform_depth), None)
+    budget = None if budget_row is None else budget_row.tg_dense
+    tolerance, most = scene.grid.tolerance, scene.grid.max_vertices
+    grid, tg, runs = _median_build(lambda: s.builder.adaptive(tolerance, most, budget), repeats)
     psnr, pictures["adaptive"], tr = s.image(grid)
-    adaptive = GridRow("adaptive", int(grid.leaf_level.max()) if len(grid.leaf_level) else 0, grid.stats.vertices,
+    adaptive = GridRow("adaptive", int(grid.leaf_level.max()) if len(grid.leaf_level) else 0, grid.stats.lit_vertices,
                        None, tg, None, tr, psnr, None, {"adaptive": runs}, grid.stats.stopped_by,
                        grid.stats.lighting_seconds, grid.stats.occupancy_seconds, grid.stats.evaluated_pairs)
     rows.insert(0, adaptive)
-    say(f"{scene.name}: adaptive: {grid.stats.vertices} points, Tg {tg:.3g} s, PSNR {psnr:.2f} dB")
+    say(f"{scene.name}: adaptive: {grid.stats.lit_vertices} lit points ({grid.stats.vertices} stored), Tg {tg:.3g} s, "
+        f"PSNR {psnr:.2f} dB")
     gains = [_gain(b, rows, adaptive) for b in ("dense", "occupancy")]
-    equal_vertices = None
-    if scene.grid.uniform_depth in levels:
-        at = next(r for r in rows[1:] if r.n == scene.grid.uniform_depth)
-        g = s.builder.adaptive(scene.grid.tolerance, at.points_occupied)
-        equal_vertices = {"n": at.n, "vertices": g.stats.vertices, "psnr": s.image(g)[0], "uniform_psnr": at.psnr,
-                          "tg": g.stats.build_seconds, "depths": {str(k): v for k, v in g.stats.depth_histogram.items()}}
-        say(f"{scene.name}: adaptive at {g.stats.vertices} vertices: {equal_vertices['psnr']:.2f} dB")
+    ratios = [t / budget for t in runs] if budget else []
+    # reruns until both figures are stable: the uniform grids near the budget and the adaptive grid again
+    reruns = 0
+    stable = budget is None
+    while budget is not None and reruns < MAX_RERUNS:
+        reruns += 1
+        times = {}
+        for r in rows[1:]:
+            for kind, key in (("dense", "tg_dense"), ("occupancy", "tg_occupancy")):
+                if getattr(r, key) <= RERUN_REACH * budget:
+                    times[(kind, r.n)] = s.builder.uniform(r.n, dense=kind == "dense").stats.build_seconds
+        rerun_budget = times.get(("dense", budget_row.n), budget)
+        g = s.builder.adaptive(tolerance, most, rerun_budget)
+        ratios.append(g.stats.build_seconds / rerun_budget)
+        again = dataclasses.replace(adaptive, tg_dense=g.stats.build_seconds, psnr=s.image(g)[0])
+        for gain in gains:
+            other = _gain(gain.baseline, rows, again, times)
+            gain.reruns.append({"tg": again.tg_dense, "psnr": again.psnr, "n": other.n, "gain_db": other.gain_db,
+                                "interpolated_gain_db": None if other.interpolated_psnr is None
+                                else again.psnr - other.interpolated_psnr})
+        last = [x for gain in gains for run in gain.reruns[-RERUNS_STABLE:]
+                for x in (run["gain_db"], run["interpolated_gain_db"])]
+        if reruns >= RERUNS_STABLE and all(v is not None for v in last):
+            spread = [np.array([run[k] for run in gain.reruns[-RERUNS_STABLE:]])
+                      for gain in gains for k in ("gain_db", "interpolated_gain_db")]
+            if all(np.abs(x - np.median(x)).max() <= STABLE_DB for x in spread):
+                stable = True
+                break
+    for gain in gains:
+        figures_ = [run for run in gain.reruns if run["gain_db"] is not None]
+        if figures_:
+            gain.median_gain_db = float(np.median([run["gain_db"] for run in figures_]))
+        inter = [run["interpolated_gain_db"] for run in gain.reruns if run["interpolated_gain_db"] is not None]
+        if inter:
+            gain.median_interpolated_gain_db = float(np.median(inter))
+    say(f"{scene.name}: equal time: " + ", ".join(
+        f"{g.baseline} {g.median_interpolated_gain_db if g.median_interpolated_gain_db is not None else float('nan'):+.2f} dB "
+        f"interpolated, {g.median_gain_db if g.median_gain_db is not None else float('nan'):+.2f} dB by the rule"
+        for g in gains) + f" ({reruns} reruns, {'stable' if stable else 'not stable'})")
+    equal_vertices, by_level = None, []
+    for n in (scene.grid.uniform_depth, scene.grid.uniform_depth + 1):
+        at = next((r for r in rows[1:] if r.n == n), None)
+        if at is None:
+            continue
+        g = s.builder.adaptive(0.0, at.points_lit)
+        entry = {"n": at.n, "vertices": g.stats.lit_vertices, "stored": g.stats.vertices, "psnr": s.image(g)[0],
+                 "uniform_psnr": at.psnr, "tg": g.stats.build_seconds,
+                 "depths": {str(k): v for k, v in g.stats.depth_histogram.items()}}
+        by_level.append(entry)
+        if n == scene.grid.uniform_depth:
+            equal_vertices = entry
+        say(f"{scene.name}: adaptive at the {2 ** n}^3 occupancy grid's {at.points_lit} lit vertices: "
+            f"{entry['psnr']:.2f} dB against {at.psnr:.2f}")
+    threshold = []
+    for k in range(THRESHOLD_ROWS):
+        eps = tolerance / 2 ** k
+        g = s.builder.adaptive(eps, most)
+        threshold.append({"tolerance": eps, "vertices": g.stats.lit_vertices, "stored": g.stats.vertices,
+                          "tg": g.stats.build_seconds, "psnr": s.image(g)[0], "stopped_by": g.stats.stopped_by,
+                          "max_estimate": g.stats.max_estimate})
+        say(f"{scene.name}: threshold {eps:.3g}: {g.stats.lit_vertices} lit vertices, {g.stats.build_seconds:.3g} s, "
+            f"{threshold[-1]['psnr']:.2f} dB ({g.stats.stopped_by})")
     curve = []
     for r in rows[1:]:
         g = s.builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, r.tg_occupancy)
@@ -227,9 +314,16 @@ def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repe
     if images is not None:
         files = write_figures(Path(images), scene, pictures, rows, gains, curve)
     triangles = sum(rec.triangles for rec in scene.receivers if isinstance(rec, Mesh))
+    at = next((r for r in rows[1:] if r.n == scene.grid.uniform_depth), None)
+    per_pair = None
+    if at is not None and at.pairs and adaptive.pairs:
+        per_pair = (adaptive.lighting_seconds / adaptive.pairs) / (at.lighting_seconds / at.pairs)
     return SceneTable(scene.name, paper_class, triangles, len(scene.lights), s.plan.bands,
                       [scene.camera.width, scene.camera.height], int(len(s.hits.shaded)), threads,
-                      s.reference_seconds, budget, rows, gains, curve, files, equal_vertices)
+                      s.reference_seconds, budget, rows, gains, curve, files, equal_vertices,
+                      metric=scene.grid.metric, occupancy=scene.grid.occupancy, reruns=reruns, stable=stable,
+                      budget_ratios=ratios, equal_vertices_by_level=by_level, threshold=threshold,
+                      per_pair_cost=per_pair)
 
 
 def write_figures(folder: Path, scene, pictures: dict, rows: list, gains: list, curve: list) -> dict:
@@ -308,7 +402,9 @@ def report(tables: list) -> str:
              "Generated by `shh paper-table` (derive/scene/paper_table.py). Per scene: the adaptive grid (finest "
              "level 6, given the dense 16^3 grid's build time as its budget, as in the paper) and uniform grids "
              "of finest level N (2^N cells per side); *points*: the dense grid's (every vertex of the box) / the "
-             "occupancy grid's (cells that meet a receiver); *Tg*: their build times; *Tr*: shading 1024x768 "
+             "occupancy grid's (the paper's occupancy: cells that hold a shaded pixel's first hit); the adaptive "
+             "grid's are its lit vertices (the vertices it stores, with those derived for continuity across "
+             "depths, are in the JSON); *Tg*: their build times; *Tr*: shading 1024x768 "
              "pixels from the grid (C++ lookup, best of 3); PSNR of the image against the per-pixel SH "
              "reference (display values, peak 1; the dense and the occupancy grid give the same image). The "
              "paper's figures (Iwasaki & Dobashi 2025, 16 coefficients, 1024x768, a 10-core Apple M1 Max) "
@@ -332,20 +428,31 @@ def report(tables: list) -> str:
                         f"{_t(r.tg_dense)} / {_t(r.tg_occupancy)}", f"{r.tr_ms:.1f}", f"{r.psnr:.2f}"]
                 theirs = _paper_row(paper_uniform[r.n]) if r.n in paper_uniform else ["—"] * 5
             lines.append("| " + " | ".join(ours + theirs) + " |")
-        lines += ["", f"| at equal time, against | uniform grid (built in at least {1 - EQUAL_TIME_SLACK:.2f}x the adaptive "
-                  "time) | its PSNR (dB) | "
-                  "gain (dB) | log-time interpolated gain (dB) | the paper's gain by the same rule |",
+        f = lambda v: "—" if v is None else f"{v:+.2f}"
+        lines += ["", f"At equal time (metric `{t.metric}`; {t.reruns} reruns, "
+                  f"{'stable' if t.stable else 'not stable'} to ±{STABLE_DB:g} dB over the last {RERUNS_STABLE}; "
+                  f"each adaptive build's time over its budget: "
+                  f"{', '.join(f'{r:.2f}' for r in t.budget_ratios)}):", "",
+                  "| against | **log-time interpolated gain (dB), median of reruns** | gain by the rule (dB), median | "
+                  f"first run: uniform grid built in at least {1 - EQUAL_TIME_SLACK:.2f}x the adaptive time | its PSNR (dB) "
+                  "| the paper's gain by the rule |",
                   "|---|---|---|---|---|---|"]
-        adaptive = t.rows[0]
         for g in t.gains:
             pg = _paper_gain(paper, g.baseline)
             theirs = "—" if pg is None else f"{pg[1]:+.1f} ({2 ** pg[0]}^3)"
-            if g.n is None:
-                lines.append(f"| {g.baseline} | none: {g.note} | — | — | — | {theirs} |")
-                continue
-            interp = "—" if g.interpolated_psnr is None else f"{adaptive.psnr - g.interpolated_psnr:+.2f}"
-            lines.append(f"| {g.baseline} | {2 ** g.n}^3 in {_t(g.tg)} | {g.psnr:.2f} | {g.gain_db:+.2f} | {interp} | "
-                         f"{theirs} |")
+            first = f"none: {g.note}" if g.n is None else f"{2 ** g.n}^3 in {_t(g.tg)}"
+            lines.append(f"| {g.baseline} | **{f(g.median_interpolated_gain_db)}** | {f(g.median_gain_db)} | {first} | "
+                         f"{'—' if g.psnr is None else f'{g.psnr:.2f}'} | {theirs} |")
+        if t.equal_vertices_by_level:
+            lines += ["", "| at equal lit vertices, the occupancy grid of | vertices | adaptive PSNR (dB) | uniform PSNR (dB) "
+                      "| gain (dB) | stored (with derived) |", "|---|---|---|---|---|---|"]
+            lines += [f"| {2 ** e['n']}^3 | {e['vertices']:,} | {e['psnr']:.2f} | {e['uniform_psnr']:.2f} | "
+                      f"{e['psnr'] - e['uniform_psnr']:+.2f} | {e['stored']:,} |" for e in t.equal_vertices_by_level]
+        if t.threshold:
+            lines += ["", "Threshold refinement (split while the estimate exceeds the tolerance, no budget):", "",
+                      "| tolerance | lit vertices | Tg | PSNR (dB) | stopped by |", "|---|---|---|---|---|"]
+            lines += [f"| {r['tolerance']:.3g} | {r['vertices']:,} | {_t(r['tg'])} | {r['psnr']:.2f} | {r['stopped_by']} |"
+                      for r in t.threshold]
         lines += ["", _why(t)]
         if t.images:
             lines += ["", f"![{t.scene}: reference, adaptive and equal-time grids, with errors]"
@@ -366,18 +473,17 @@ def _why(t: SceneTable) -> str:
         parts.append(f"A light-vertex pair costs {per_pair:.2f}x at the Hessian level (adaptive) what it costs at "
                      f"the gradient level (the {2 ** at.n}^3 occupancy grid), the paper's +44-77% being 1.44-1.77x.")
         parts.append(f"Of the adaptive build's {_t(adaptive.tg_dense)}, {adaptive.lighting_seconds / adaptive.tg_dense:.0%} "
-                     f"went to lighting and {adaptive.occupancy_seconds / adaptive.tg_dense:.0%} to testing cells "
-                     f"against the {t.triangles:,} triangles; of the {2 ** at.n}^3 occupancy grid's "
-                     f"{_t(at.tg_occupancy)}, {at.lighting_seconds / at.tg_occupancy:.0%} and "
-                     f"{at.occupancy_seconds / at.tg_occupancy:.0%} (the paper's occupancy grid keeps the cells that hold "
-                     f"shading points, which a dense grid's cost does not pay either).")
+                     f"went to lighting and {adaptive.occupancy_seconds / adaptive.tg_dense:.1%} to binning the "
+                     f"{t.shaded_pixels:,} shading points and testing cells against them; of the {2 ** at.n}^3 "
+                     f"occupancy grid's {_t(at.tg_occupancy)}, {at.lighting_seconds / at.tg_occupancy:.0%} and "
+                     f"{at.occupancy_seconds / at.tg_occupancy:.1%}.")
     if t.equal_vertices:
         e = t.equal_vertices
         depths = ", ".join(f"{k}: {v}" for k, v in e["depths"].items())
         verdict = "better" if e["psnr"] > e["uniform_psnr"] else "worse"
-        parts.append(f"At the {2 ** e['n']}^3 occupancy grid's vertex count, with no time limit, the adaptive grid "
+        parts.append(f"At the {2 ** e['n']}^3 occupancy grid's lit vertex count, with no time limit, the adaptive grid "
                      f"reaches {e['psnr']:.2f} dB against {e['uniform_psnr']:.2f} dB ({e['psnr'] - e['uniform_psnr']:+.2f} "
-                     f"dB; leaves per level {depths}): the Hessian estimate places vertices {verdict} than the "
+                     f"dB; leaves per level {depths}): the estimate places vertices {verdict} than the "
                      f"uniform lattice here.")
     return " ".join(parts)
 

@@ -76,11 +76,13 @@ def grid_inputs(scene, plan: Plan) -> tuple:
 
 def shading_points(scene, hits=None) -> Optional[np.ndarray]:
     """The points whose cells a grid keeps under ``grid.occupancy = "pixels"``: the first hits of the
-    camera's shaded pixels (``hits``, else traced now); None under "surfaces"."""
+    camera's shaded pixels (``hits``, else traced now) and the scene's irradiance points
+    (``outputs.irradiance``), every point the grid is ever asked for; None under "surfaces"."""
     if scene.grid.occupancy != "pixels":
         return None
     hits = render.trace(scene) if hits is None else hits
-    return hits.position
+    extra = np.array([p.position for p in scene.outputs.irradiance], float).reshape(-1, 3)
+    return np.concatenate([hits.position, extra])
 
 
 def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], threads: int = 1,

@@ -234,8 +234,9 @@ def hermite_consistency(h: np.ndarray, values, gradients, diagonals, band_weight
 # most 1.3 each: TENSOR_FACTOR = 1.3^2 covers two of them). The shaded size of A is at most
 # radiance_c K_c Omega (K_c = lighting.kernel_bound, as the culling bound), and only shading points
 # count: none is closer to the light than its clearance, so d = max(distance from the cell to y,
-# clearance). Lights farther than DISTANCE_REACH cell diagonals add less than 1/DISTANCE_REACH^4 of
-# a near one's term and are left out.
+# clearance). The combined metric takes only the lights its corners cannot resolve, rho below the
+# cell's largest side: none of them is farther than DISTANCE_REACH cell diagonals (for r below three
+# sides), which the builders use to skip the rest quickly.
 TENSOR_FACTOR = 1.69
 DISTANCE_REACH = 4.0
 
@@ -252,8 +253,8 @@ def fourth_derivative_factor(bands: int) -> float:
 
 def distance_bound(lo: np.ndarray, hi: np.ndarray, centers, radii, clearance, peaks_rgb, bands: int,
                    unresolved_only: bool) -> np.ndarray:
-    """(n, 3 channels) the bound above for cells [lo, hi] (n, 3), summed over the lights within
-    DISTANCE_REACH cell diagonals (``unresolved_only``: over those whose distance to their surface,
+    """(n, 3 channels) the bound above for cells [lo, hi] (n, 3), summed over the lights (with
+    ``unresolved_only``: over those within DISTANCE_REACH cell diagonals whose distance to their surface,
     rho, is below the cell's largest side, which its corners cannot resolve). ``peaks_rgb`` (M, 3):
     radiance_jc K_c per light and channel."""
     h = hi - lo
@@ -262,9 +263,9 @@ def distance_bound(lo: np.ndarray, hi: np.ndarray, centers, radii, clearance, pe
     d_eff = np.maximum(d, clearance[None, :])
     rho = d_eff - radii[None, :]
     diagonal = np.linalg.norm(h, axis=1)[:, None]
-    near = d <= DISTANCE_REACH * diagonal
+    near = np.ones(d.shape, bool)
     if unresolved_only:
-        near &= rho < h.max(axis=1)[:, None]
+        near = (d <= DISTANCE_REACH * diagonal) & (rho < h.max(axis=1)[:, None])
     ratio = np.einsum("na,nm->nm", h ** 4, rho ** -4.0)
     rho2 = (radii[None, :] / d_eff) ** 2
     omega = 2 * np.pi * rho2 / (1 + np.sqrt(1 - rho2))
@@ -292,13 +293,14 @@ def display_slope(value_sizes: np.ndarray, exposure: float, gamma: float) -> np.
 #
 # A light at distance d from a vertex whose cells have size ~support s contributes second derivatives
 # ~ f / d^2: to the stored twists, which the tricubic weighs by h^2 (4/27)^2, a part of relative size
-# below (s / d)^2 (4/27)^2. Beyond HESSIAN_REACH supports that is below 1/16 (4/27)^2 = 0.14% of the
-# light's value; those lights are lit at the gradient level (values and gradients exact), the near ones
-# with their Hessians. The consistency estimate then compares the near lights' values, gradients and
-# Hessians alone (a far light's Hermite error is below (s / d)^4 = 1/256 of its value); the corner
-# metrics (diagonal, eigen_*) read whole Hessians and light every light with its Hessian. 0: every
-# light with its Hessian.
-HESSIAN_REACH = 4.0
+# below (s / d)^2 (4/27)^2. With hessian_reach = k > 0 the lights beyond k supports are lit at the
+# gradient level (values and gradients exact), the near ones with their Hessians: only for metrics
+# that read no Hessian (light_distance, oracle), where the Hessians serve the twists alone. The
+# estimates that read Hessians need every light's: the corner metrics read whole Hessians, and the
+# consistency estimate compares each edge's two ends, whose near lights differ (measured: a cell
+# straddling the reach took a jump of a light's whole value into its mismatch). The default lights
+# every light with its Hessian.
+HESSIAN_REACH = 0.0
 
 
 # --- the oracle --------------------------------------------------------------------------------

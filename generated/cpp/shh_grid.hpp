@@ -94,7 +94,7 @@ enum class TwistLimit : int {
 // The estimates' constants (derive.scene.strategies, where each is derived).
 constexpr double consistency_factor = 0.03125;   // h^2/32 times the mismatch
 constexpr double tensor_factor = 1.69;             // the distance bound's tensor-product factor
-constexpr double distance_reach = 4.0;           // lights within this many cell diagonals
+constexpr double distance_reach = 4.0;           // unresolved lights lie within this many cell diagonals
 constexpr double display_floor = 0.001;             // the display slope's darkest level
 constexpr double oracle_t[3] = {0.25, 0.5, 0.75};   // the oracle's sample coordinates per axis
 
@@ -492,10 +492,9 @@ class Builder {
             for (int l = 0; l < L; ++l)
                 scale_[c * L + l] = s.band_weights[c * L + l] * std::sqrt(T(2 * l + 1) / (T(4) * T(pi)));
         factor_width_ = std::size_t(metric_.factor_width);
-        // the far lights go without Hessians only where the estimate compares like with like (the
-        // consistency's near values, gradients and Hessians) or reads no Hessian: the corner metrics
-        // read whole Hessians
-        hessian_reach_ = metric_.factor_width == 0 ? s.hessian_reach : T(0);
+        // the far lights go without Hessians only where the estimate reads no Hessian
+        // (strategies.HESSIAN_REACH)
+        hessian_reach_ = metric_.factor_width == 0 && !metric_.consistency ? s.hessian_reach : T(0);
         if (s.cull_peaks && s.cull_tolerance > 0) {
             // per light, the distance from which its culling bound peak Omega(r, d) can be within the
             // tolerance: Omega = 2 pi (1 - cos a) = tolerance / peak, d = r / sin a; a relative 1e-6 inside
@@ -1180,7 +1179,7 @@ class Builder {
                 d2 += n * n;
             }
             const T d = std::sqrt(d2);
-            if (!(d <= T(distance_reach) * diagonal)) continue;
+            if (metric_.distance == 2 && !(d <= T(distance_reach) * diagonal)) continue;
             const T r = lights_.radii[j];
             const T d_eff = std::max(d, lights_.clearance[j]);
             const T rho = d_eff - r;
