@@ -27,6 +27,6 @@ def context(options) -> dict:
                 relative_floor=repr(strategies.RELATIVE_FLOOR), hanging_rules=strategies.HANGING_RULES,
                 twist_limits=strategies.TWIST_LIMITS, consistency_factor=repr(strategies.CONSISTENCY_FACTOR),
                 tensor_factor=repr(strategies.TENSOR_FACTOR), distance_reach=repr(strategies.DISTANCE_REACH),
-                display_floor=repr(strategies.DISPLAY_FLOOR), oracle_t=[repr(t) for t in strategies.ORACLE_T],
+                display_floor=repr(strategies.DISPLAY_FLOOR), twist_weight=repr(strategies.TWIST_WEIGHT), oracle_t=[repr(t) for t in strategies.ORACLE_T],
                 body_path=f"templates/{BODY}",
                 body=(templates_folder() / BODY).read_text(encoding="utf-8"))

@@ -290,8 +290,9 @@ def limit_slopes(grid: Grid, band_weights: np.ndarray, coarsest: Optional[np.nda
     coarsest leaf using v (``coarsest``: its level per vertex; default: over the grid's leaves).
     Where the vertex stores twists [f_yz, f_xz, f_xy] (an adaptive hermite grid), their reach
     h_b h_c T_bc either adds to the same denominator (``twist_limit`` "joint", the rule before) or
-    gets a theta of its own, min(1, bound S / sum h_b h_c T_bc), that scales the twists alone
-    ("separate": twists steep beside a light no longer flatten the gradients).  A resolved field has
+    adds strategies.TWIST_WEIGHT of it there and gets a theta of its own, min(1, bound S /
+    sum h_b h_c T_bc), that scales the twists alone ("separate": twists steep beside a light flatten
+    the gradients only as far as they could move the interpolant).  A resolved field has
     h G <~ S and is untouched, so the scheme's order is kept; the blotches of an unresolved light
     go (their measured cause, paper_checks/stability.md).  Returns the vertices limited."""
     scheme = strategies.scheme(grid.scheme)
@@ -307,8 +308,7 @@ def limit_slopes(grid: Grid, band_weights: np.ndarray, coarsest: Optional[np.nda
     if grid.twists is not None:
         pairs = np.stack([h[:, 1] * h[:, 2], h[:, 0] * h[:, 2], h[:, 0] * h[:, 1]], axis=1)
         twist_reach = np.einsum("va,vca->vc", pairs, strategies.shaded_size(band_weights, grid.twists[rows]))
-        if twist_limit == "joint":
-            reach = reach + twist_reach
+        reach = reach + (twist_reach if twist_limit == "joint" else strategies.TWIST_WEIGHT * twist_reach)
     bound = scheme.slope_bound * size
     with np.errstate(divide="ignore", invalid="ignore"):
         theta = np.where(reach > 0, np.minimum(1.0, bound / reach), 1.0)

@@ -318,6 +318,13 @@ TWIST_LIMITS = ("joint", "separate")
 """joint: the stored twists' reach adds to the gradients' in one theta (the rule before); separate: the
 gradients and the twists each get their own theta (grid.limit_slopes)."""
 DEFAULT_TWIST_LIMIT = "separate"
+TWIST_WEIGHT = 4.0 / 27.0
+"""The separate limiter: what a twist's reach h_b h_c T_bc counts against a slope's h_a G_a in the
+gradients' theta. Along an edge a corner's slope enters through a cubic Hermite slope basis, at most
+4/27; on a face a corner's twist enters through the product of two, at most (4/27)^2: a twist of the
+same reach moves the interpolant 4/27 as far. (Counting it fully, the joint rule, flattens the
+gradients beside a light whose twists are steep; leaving it out let a coarse adaptive grid of the
+stability test go negative at dark pixels.)"""
 
 
 def hanging_rule(name: str) -> str:
