@@ -71,11 +71,12 @@ scenes: $(STAMP)
 	$(BIN)/shh scene $(SCENES) --compare --sweep=-3,-2,-1,1 --metrics --images paper_checks/scenes --image-link scenes \
 		--out paper_checks/scenes.md --json paper_checks/scenes.json
 
-## the paper's results table on the two paper-class scenes (paper_object, paper_room): adaptive, dense and
-## occupancy grids at finest levels 3-6, side by side with the paper's figures, with images and the PSNR-Tg plot
+## the paper's results table on the four paper-class scenes (the paper's regime: paper_regime_object, paper_regime_room;
+## lights near the surfaces: paper_object, paper_room): adaptive, dense and occupancy grids at finest levels 3-6, side
+## by side with the paper's figures, with images and the PSNR-Tg plot
 paper-table: $(STAMP)
 	rm -rf paper_checks/paper_table
-	$(BIN)/shh paper-table paper_object paper_room --quiet --images paper_checks/paper_table \
+	$(BIN)/shh paper-table paper_regime_object paper_regime_room paper_object paper_room --quiet --images paper_checks/paper_table \
 		--out paper_checks/paper_table.md --json paper_checks/paper_table.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 30 minutes, half of it compiling)

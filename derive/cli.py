@@ -267,7 +267,8 @@ def cmd_stability(args) -> int:
 
 
 # the paper's scene class each packaged paper-class scene stands beside (derive.scene.paper_table.PAPER)
-PAPER_CLASSES = {"paper_object": "object", "paper_room": "room"}
+PAPER_CLASSES = {"paper_object": "object", "paper_room": "room", "paper_regime_object": "object",
+                 "paper_regime_room": "room"}
 
 
 def _paper_scene(text: str) -> tuple:

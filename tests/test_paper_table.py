@@ -122,11 +122,12 @@ def test_the_paper_table_command_writes_every_column(tmp_path):
                      "--out", str(md), "--json", str(js), "--images", str(images), "--quiet"]) == 0
     text = md.read_text()
     for column in ("| grid | N | points (K) | Tg | Tr (ms) | PSNR (dB) | paper: N |", "dense", "occupancy",
-                   "the paper's gain by the same rule"):
+                   "log-time interpolated gain (dB), median of reruns", "the paper's gain by the rule",
+                   "at equal lit vertices", "Threshold refinement"):
         assert column in text, column
     for label in ("| 2^3 | 1 |", "| 4^3 | 2 |", "| 8^3 | 3 |", "| adaptive ("):
         assert label in text, label
-    assert "A light-vertex pair costs" in text and "At the 4^3 occupancy grid's vertex count" in text
+    assert "A light-vertex pair costs" in text and "At the 4^3 occupancy grid's lit vertex count" in text
     data = json.loads(js.read_text())
     table = data["scenes"][0]
     assert table["paper_class"] == "object" and table["triangles"] == 24 * 12 * 2
@@ -149,6 +150,21 @@ def test_the_paper_table_command_writes_every_column(tmp_path):
             assert g["gain_db"] == pytest.approx(adaptive[0]["psnr"] - g["psnr"])
     assert len(table["curve"]) == 3
     assert table["equal_vertices"]["n"] == 2 and table["equal_vertices"]["psnr"] > 0
+    assert [e["n"] for e in table["equal_vertices_by_level"]] == [2, 3]
+    # reruns until the equal-time figures are stable, each with its build's time over its budget
+    assert 1 <= table["reruns"] <= paper_table.MAX_RERUNS
+    assert len(table["budget_ratios"]) == table["reruns"] + 1 and all(r > 0 for r in table["budget_ratios"])
+    for g in table["gains"]:
+        assert len(g["reruns"]) == table["reruns"]
+        if table["stable"]:
+            last = [r["interpolated_gain_db"] for r in g["reruns"][-paper_table.RERUNS_STABLE:]]
+            assert max(last) - min(last) <= 2 * paper_table.STABLE_DB
+    # threshold refinement: halving the tolerance each row
+    for metric in {r["metric"] for r in table["threshold"]}:
+        tolerances = [r["tolerance"] for r in table["threshold"] if r["metric"] == metric]
+        assert len(tolerances) == paper_table.THRESHOLD_ROWS and all(b == a / 2 for a, b in zip(tolerances, tolerances[1:]))
+    assert {r["metric"] for r in table["threshold"]} == {table["metric"], paper_table.THRESHOLD_PAPER_METRIC}
+    assert table["occupancy"] == "pixels" and table["metric"]
     for name in ("compare.png", "psnr_vs_tg.png", "reference.png", "adaptive.png", "adaptive_error.png"):
         assert (images / "small_paper_object" / name).stat().st_size > 0, name
 

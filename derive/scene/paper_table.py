@@ -57,7 +57,8 @@ EQUAL_TIME_SLACK = 0.15
 MAX_RERUNS = 7
 RERUNS_STABLE = 3
 STABLE_DB = 1.0
-THRESHOLD_ROWS = 5          # tolerances: the scene's, then halved each row
+THRESHOLD_ROWS = 5          # tolerances: 4x the scene's, then halved each row
+THRESHOLD_PAPER_METRIC = "eigen_absolute"   # threshold rows also for the paper's metric
 RERUN_REACH = 8.0           # a rerun rebuilds the uniform grids built within this factor of the budget
 
 # The paper's table (its public description: 16 coefficients, 1024x768, Apple M1 Max CPU): per
@@ -298,14 +299,18 @@ def measure(scene, paper_class: str, levels=(3, 4, 5, 6), threads: int = 0, repe
         say(f"{scene.name}: adaptive at the {2 ** n}^3 occupancy grid's {at.points_lit} lit vertices: "
             f"{entry['psnr']:.2f} dB against {at.psnr:.2f}")
     threshold = []
-    for k in range(THRESHOLD_ROWS):
-        eps = tolerance / 2 ** k
-        g = s.builder.adaptive(eps, most)
-        threshold.append({"tolerance": eps, "vertices": g.stats.lit_vertices, "stored": g.stats.vertices,
-                          "tg": g.stats.build_seconds, "psnr": s.image(g)[0], "stopped_by": g.stats.stopped_by,
-                          "max_estimate": g.stats.max_estimate})
-        say(f"{scene.name}: threshold {eps:.3g}: {g.stats.lit_vertices} lit vertices, {g.stats.build_seconds:.3g} s, "
-            f"{threshold[-1]['psnr']:.2f} dB ({g.stats.stopped_by})")
+    for metric in dict.fromkeys((scene.grid.metric, THRESHOLD_PAPER_METRIC)):
+        builder = s.builder if metric == scene.grid.metric else simulate._builder(
+            dataclasses.replace(scene, grid=dataclasses.replace(scene.grid, metric=metric)), s.plan, s.kernels, None,
+            threads, hits=s.hits)
+        for k in range(THRESHOLD_ROWS):
+            eps = tolerance * 2.0 ** (2 - k)
+            g = builder.adaptive(eps, most)
+            threshold.append({"metric": metric, "tolerance": eps, "vertices": g.stats.lit_vertices,
+                              "stored": g.stats.vertices, "tg": g.stats.build_seconds, "psnr": s.image(g)[0],
+                              "stopped_by": g.stats.stopped_by, "max_estimate": g.stats.max_estimate})
+            say(f"{scene.name}: threshold ({metric}) {eps:.3g}: {g.stats.lit_vertices} lit vertices, "
+                f"{g.stats.build_seconds:.3g} s, {threshold[-1]['psnr']:.2f} dB ({g.stats.stopped_by})")
     curve = []
     for r in rows[1:]:
         g = s.builder.adaptive(scene.grid.tolerance, scene.grid.max_vertices, r.tg_occupancy)
@@ -449,10 +454,12 @@ def report(tables: list) -> str:
             lines += [f"| {2 ** e['n']}^3 | {e['vertices']:,} | {e['psnr']:.2f} | {e['uniform_psnr']:.2f} | "
                       f"{e['psnr'] - e['uniform_psnr']:+.2f} | {e['stored']:,} |" for e in t.equal_vertices_by_level]
         if t.threshold:
-            lines += ["", "Threshold refinement (split while the estimate exceeds the tolerance, no budget):", "",
-                      "| tolerance | lit vertices | Tg | PSNR (dB) | stopped by |", "|---|---|---|---|---|"]
-            lines += [f"| {r['tolerance']:.3g} | {r['vertices']:,} | {_t(r['tg'])} | {r['psnr']:.2f} | {r['stopped_by']} |"
-                      for r in t.threshold]
+            lines += ["", "Threshold refinement (split while the estimate exceeds the tolerance, no budget; the "
+                      "default metric's tolerance is in display units, the paper's in radiance):", "",
+                      "| metric | tolerance | lit vertices | Tg | PSNR (dB) | stopped by | largest estimate |",
+                      "|---|---|---|---|---|---|---|"]
+            lines += [f"| `{r['metric']}` | {r['tolerance']:.3g} | {r['vertices']:,} | {_t(r['tg'])} | {r['psnr']:.2f} | "
+                      f"{r['stopped_by']} | {r['max_estimate']:.3g} |" for r in t.threshold]
         lines += ["", _why(t)]
         if t.images:
             lines += ["", f"![{t.scene}: reference, adaptive and equal-time grids, with errors]"
