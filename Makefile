@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order stability scenes paper-table bench clean
+.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order stability scenes paper-table estimators bench clean
 
 # Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
@@ -40,7 +40,7 @@ $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard gene
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate opcount audit interpolation-order stability scenes paper-table bench
+reproduce: generate opcount audit interpolation-order stability scenes paper-table estimators bench
 
 # `shh generate` replaces generated/ as a whole, atomically (nothing stale survives)
 generate: $(STAMP)
@@ -78,6 +78,13 @@ paper-table: $(STAMP)
 	rm -rf paper_checks/paper_table
 	$(BIN)/shh paper-table paper_regime_object paper_regime_room paper_object paper_room --quiet --images paper_checks/paper_table \
 		--out paper_checks/paper_table.md --json paper_checks/paper_table.json
+
+## which error estimate places the adaptive grid's vertices best: every metric (the oracle included) and rule, at
+## equal vertices and equal time, on the four paper-class scenes and near_lights (images 512 pixels wide)
+estimators: $(STAMP)
+	rm -rf paper_checks/estimators
+	$(BIN)/shh estimators --quiet --images paper_checks/estimators \
+		--out paper_checks/estimators.md --json paper_checks/estimators.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 30 minutes, half of it compiling)
 bench: $(STAMP) $(DEBIAN_STAMP)

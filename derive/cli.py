@@ -316,6 +316,34 @@ def cmd_paper_table(args) -> int:
     return 0
 
 
+def cmd_estimators(args) -> int:
+    from .scene import estimators
+    from .scene.schema import SceneError, load_scene
+
+    try:
+        scenes = [load_scene(spec) for spec in args.scenes]
+    except SceneError as exc:
+        raise SystemExit(f"shh: error: {exc}") from None
+    for path in (args.out, args.json):
+        if path is not None:
+            check_writable(path)
+    say = (lambda text: None) if args.quiet else (lambda text: print(f"shh estimators: {text}", file=sys.stderr,
+                                                                       flush=True))
+    metrics = tuple(args.metrics.split(",")) if args.metrics else estimators.METRICS
+    for metric in metrics:
+        if metric not in estimators.strategies.METRICS:
+            raise SystemExit(f"shh: error: --metrics: {metric!r} is not one of {', '.join(estimators.strategies.METRICS)}")
+    studies = []
+    for scene in scenes:
+        images = None if args.images == "" else args.images
+        studies.append(estimators.measure(scene, args.width or None, metrics, estimators.RULES, args.threads,
+                                          args.repeats, images, say))
+    write_output(estimators.report(studies, args.width or None), args.out)
+    if args.json is not None:
+        write_output(estimators.to_json(studies), args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="shh",
@@ -471,6 +499,30 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write each scene's images to DIR/<scene name> ('' for none)")
     table.add_argument("--quiet", action="store_true", help="no progress lines")
     table.set_defaults(func=cmd_paper_table)
+
+    est = sub.add_parser(
+        "estimators", help="which error estimate places an adaptive grid's vertices best (every metric and rule)",
+        description="Per scene: every error metric (the oracle included) and hanging-vertex and twist-limiter rule, "
+                    "the adaptive grid's PSNR at equal lit vertices and at equal time against uniform occupancy "
+                    "grids at three levels, the oracle's headroom, and pictures of the cells "
+                    "(derive/scene/estimators.py).")
+    est.add_argument("scenes", nargs="*", default=["paper_regime_object", "paper_regime_room", "paper_object",
+                                                   "paper_room", "near_lights"],
+                     metavar="SCENE", help="scene files or packaged names (default: the four paper-class scenes and "
+                                           "near_lights)")
+    est.add_argument("--metrics", default="", metavar="M,M", help="the metrics compared (default: all)")
+    est.add_argument("--width", type=non_negative_int("--width"), default=512, metavar="N",
+                     help="image width in pixels, the camera's aspect kept (default 512; 0: the scene's)")
+    est.add_argument("--threads", type=non_negative_int("--threads"), default=0, metavar="N",
+                     help="threads of the builds, the reference and the lookup (default 0: all cores)")
+    est.add_argument("--repeats", type=positive_int("--repeats"), default=3,
+                     help="median of N uniform builds for the equal-time budgets (default 3)")
+    est.add_argument("--out", metavar="PATH", default=None, help="write the Markdown report to PATH")
+    est.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")
+    est.add_argument("--images", metavar="DIR", default="shh-estimators",
+                     help="write each scene's pictures to DIR/<scene name> ('' for none)")
+    est.add_argument("--quiet", action="store_true", help="no progress lines")
+    est.set_defaults(func=cmd_estimators)
 
     order = sub.add_parser(
         "interpolation-order", help="measure the order of accuracy of the grid interpolation schemes",
