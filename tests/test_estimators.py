@@ -25,7 +25,7 @@ def test_the_estimators_command_writes_every_metric_and_rule(tmp_path):
     assert levels == [2, 3]                       # uniform_depth 2 and the levels above it, to max_depth 3
     assert [u["level"] for u in data["uniform"]] == [1, 2, 3]
     rows = data["rows"]
-    default = [r for r in rows if (r["hanging"], r["twist_limit"]) == list(estimators.DEFAULT_RULES)]
+    default = [r for r in rows if (r["hanging"], r["twist_limit"]) == tuple(estimators.DEFAULT_RULES)]
     for metric in ("diagonal", "hermite_combined", "oracle"):
         for mode in ("vertices", "time") if metric != "oracle" else ("vertices",):
             assert sorted(r["level"] for r in default if r["metric"] == metric and r["mode"] == mode) == levels

@@ -37,6 +37,7 @@ import numpy as np
 from . import lookup, packed, render, simulate, strategies
 from .planner import make_plan
 from . import lighting
+from .results import finite_json
 
 SCENES = ("paper_regime_object", "paper_regime_room", "paper_object", "paper_room", "near_lights")
 METRICS = ("eigen_absolute", "diagonal", "hermite_consistency", "light_distance", "hermite_combined", "oracle")
@@ -282,17 +283,9 @@ def report(studies: list, width: Optional[int]) -> str:
 
 
 def to_json(studies: list) -> str:
-    clean = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v
-
-    def walk(v):
-        if isinstance(v, dict):
-            return {k: walk(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [walk(x) for x in v]
-        return clean(v)
     out = []
     for st in studies:
         d = dataclasses.asdict(st)
         d["headroom"] = {str(n): st.headroom(n) for n in st.levels}
-        out.append(walk(d))
+        out.append(finite_json(d))
     return json.dumps({"default_rules": list(DEFAULT_RULES), "scenes": out}, indent=2) + "\n"

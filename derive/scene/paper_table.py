@@ -47,6 +47,7 @@ import numpy as np
 
 from . import figures, lighting, lookup, packed, render, simulate
 from .receivers import Mesh
+from .results import finite_json
 from .planner import make_plan
 
 REPEAT_BELOW_SECONDS = 2.0
@@ -496,12 +497,4 @@ def _why(t: SceneTable) -> str:
 
 
 def to_json(tables: list) -> str:
-    clean = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v
-
-    def walk(v):
-        if isinstance(v, dict):
-            return {k: walk(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [walk(x) for x in v]
-        return clean(v)
-    return json.dumps({"paper": PAPER, "scenes": [walk(t.to_dict()) for t in tables]}, indent=2) + "\n"
+    return json.dumps({"paper": PAPER, "scenes": [finite_json(t.to_dict()) for t in tables]}, indent=2) + "\n"

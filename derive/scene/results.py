@@ -36,6 +36,16 @@ GRID_NAMES = ("uniform", "adaptive", "adaptive_equal_vertices")
 """The grids a run may build, in the order they are built and reported."""
 
 
+def finite_json(value):
+    """``value`` (dicts, lists, tuples, numbers) with every non-finite float as None: what the studies'
+    JSON reports write (JSON has no NaN or infinity)."""
+    if isinstance(value, dict):
+        return {k: finite_json(x) for k, x in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(x) for x in value]
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
 def _fields(obj) -> dict:
     """The dataclass's fields in declaration order (no deep copy, unlike dataclasses.asdict)."""
     return {f.name: getattr(obj, f.name) for f in fields(obj)}

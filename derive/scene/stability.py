@@ -50,9 +50,9 @@ class Row:
     scene: str
     variant: str
     scheme: str
-    grid: str                        # uniform, or adaptive at the uniform grid's vertex count
+    grid: str                        # uniform, or adaptive at the uniform grid's lit vertex count
     depth: int
-    vertices: int
+    vertices: int                    # lit (what the adaptive grid was given)
     psnr: float
     negative_pixels: int
     brightest_over_reference: float
@@ -60,6 +60,7 @@ class Row:
     vertices_within_1_25_r: int      # vertices closer than 1.25 radii to a light
     vertices_within_clearance: int   # vertices closer to a light than any receiver is
     psnr_without_culling: float      # the same grid with every light at every vertex
+    stored_vertices: int = 0         # lit and derived (the adaptive grid's continuity across depths)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -106,12 +107,13 @@ class _Setup:
             uncull = self._image(again)[1] if self.plan.cull is not None else error
             negative = ((radiance < 0) & (self.reference > self.ringing)).any(axis=1)
             d = np.linalg.norm(grid.positions[:, None, :] - self.lights.centers[None], axis=2)
-            out.append(Row(self.scene.name, variant, self.scene.grid.interpolation, kind, depth, grid.stats.vertices,
+            out.append(Row(self.scene.name, variant, self.scene.grid.interpolation, kind, depth, grid.stats.lit_vertices,
                            error["psnr"], int(negative.sum()),
                            float(radiance.max() / self.reference.max()) if len(radiance) else 0.0,
                            grid.stats.limited_vertices,
                            int((d < lighting.GUARD_SHELL * self.lights.radii[None]).any(axis=1).sum()),
-                           int((d < self.lights.clearance[None]).any(axis=1).sum()), uncull["psnr"]))
+                           int((d < self.lights.clearance[None]).any(axis=1).sum()), uncull["psnr"],
+                           grid.stats.vertices))
         return out
 
 
@@ -158,7 +160,7 @@ def _verdict(rows: list[Row]) -> str:
     return text + f"; negative pixels: {negative['uniform']} uniform, {negative['adaptive']} adaptive"
 
 
-_HEAD = ("| depth | grid | vertices | PSNR (dB) | PSNR, no culling | negative pixels | brightest / reference | "
+_HEAD = ("| depth | grid | lit vertices | PSNR (dB) | PSNR, no culling | negative pixels | brightest / reference | "
          "limited |")
 
 

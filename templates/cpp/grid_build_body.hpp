@@ -109,6 +109,18 @@ inline Key key_of(const std::int64_t* q) {
     return (Key(q[0]) << (2 * key_bits)) | (Key(q[1]) << key_bits) | Key(q[2]);
 }
 
+// The cell of a level (shift = max_depth - level, `limit` cells per axis) that holds the point half a
+// finest lattice step from lattice point q towards octant `bit`; false where it lies outside the lattice.
+inline bool octant_cell(const std::int64_t* q, const int* bit, int shift, const std::int64_t* limit, std::int64_t* ijk) {
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) {
+        const std::int64_t num = 2 * q[a] + 2 * bit[a] - 1, den = std::int64_t(1) << (shift + 1);
+        ijk[a] = num >= 0 ? num / den : -((-num + den - 1) / den);  // floor division
+        inside = inside && ijk[a] >= 0 && ijk[a] < limit[a];
+    }
+    return inside;
+}
+
 inline double seconds_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -1376,13 +1388,7 @@ class Builder {
                 if (!((q[0] & mask) || (q[1] & mask) || (q[2] & mask))) continue;   // a corner at this level
                 for (const auto& bit : corner_bits) {
                     std::int64_t ijk[3];
-                    bool inside = true;
-                    for (int a = 0; a < 3; ++a) {
-                        const std::int64_t num = 2 * q[a] + 2 * bit[a] - 1, den = std::int64_t(1) << (shift + 1);
-                        ijk[a] = num >= 0 ? num / den : -((-num + den - 1) / den);  // floor division
-                        inside = inside && ijk[a] >= 0 && ijk[a] < limit[a];
-                    }
-                    if (!inside) continue;
+                    if (!octant_cell(q, bit, shift, limit, ijk)) continue;
                     const auto found = at_level.find(key_of(ijk));
                     if (found == at_level.end()) continue;
                     auto& list = leaves[std::size_t(found->second)].hanging;
@@ -1540,13 +1546,7 @@ class Builder {
                 if (!off_corner || !(level < best_level[v])) continue;
                 for (const auto& bit : corner_bits) {
                     std::int64_t ijk[3];
-                    bool inside = true;
-                    for (int a = 0; a < 3; ++a) {
-                        const std::int64_t num = 2 * q[a] + 2 * bit[a] - 1, den = std::int64_t(1) << (shift + 1);
-                        ijk[a] = num >= 0 ? num / den : -((-num + den - 1) / den);  // floor division
-                        inside = inside && ijk[a] >= 0 && ijk[a] < limit[a];
-                    }
-                    if (!inside) continue;
+                    if (!octant_cell(q, bit, shift, limit, ijk)) continue;
                     const auto found = at_level.find(key_of(ijk));
                     if (found != at_level.end() && level < best_level[v]) {
                         best_leaf[v] = found->second;
