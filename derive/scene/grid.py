@@ -611,10 +611,6 @@ class GridBuilder:
             idx[hit] = order[pos[hit]]
         return idx
 
-    def new_vertex_count(self, level: np.ndarray, ijk: np.ndarray) -> int:
-        keys = np.unique(_key(self._lattice_corners(level, ijk)).ravel())
-        return int((self._lookup(keys) < 0).sum())
-
     def ensure_vertices(self, level: np.ndarray, ijk: np.ndarray, lighting_level: Level) -> np.ndarray:
         """Light the corners of the cells that are new (in the order of their lattice keys); return
         the (n, 8) corner indices.  Of the Hessians a vertex keeps only what the metric and the

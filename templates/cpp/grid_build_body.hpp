@@ -839,7 +839,6 @@ class Builder {
         return out;
     }
 
-    std::size_t new_vertex_count(const Leaves& cells) const { return new_keys(cells).size(); }
 
     // The diagonal of a cell at `level` (a vertex's support: grid.py ensure_vertices).
     T support(int level) const {
