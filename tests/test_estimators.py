@@ -25,7 +25,8 @@ def test_the_estimators_command_writes_every_metric_and_rule(tmp_path):
     assert levels == [2, 3]                       # uniform_depth 2 and the levels above it, to max_depth 3
     assert [u["level"] for u in data["uniform"]] == [1, 2, 3]
     rows = data["rows"]
-    default = [r for r in rows if (r["hanging"], r["twist_limit"]) == tuple(estimators.DEFAULT_RULES)]
+    rule = lambda r: (r["hanging"], r["twist_limit"], r["twists"])
+    default = [r for r in rows if rule(r) == tuple(estimators.DEFAULT_RULES)]
     for metric in ("diagonal", "hermite_combined", "oracle"):
         for mode in ("vertices", "time") if metric != "oracle" else ("vertices",):
             assert sorted(r["level"] for r in default if r["metric"] == metric and r["mode"] == mode) == levels
@@ -37,8 +38,10 @@ def test_the_estimators_command_writes_every_metric_and_rule(tmp_path):
             assert r["vertices"] <= lit[r["level"]] and r["stored"] >= r["vertices"]
             assert r["gain_db"] == pytest.approx(r["psnr"] - r["uniform_psnr"])
     # the rule variants, with the scene's metric at the first two levels
-    variants = {(r["hanging"], r["twist_limit"]) for r in rows if r["metric"] == "hermite_combined"}
+    variants = {rule(r) for r in rows if r["metric"] == "hermite_combined"}
     assert variants == set(estimators.RULES)
+    # the lit-twist variant is timed too, at every level
+    assert sorted(r["level"] for r in rows if rule(r) == estimators.TIMED_VARIANT and r["mode"] == "time") == levels
     assert set(data["headroom"]) == {str(n) for n in levels}
     text = md.read_text()
     for words in ("| `oracle` |", "The rules, with `hermite_combined`", "Negative pixels over every grid",

@@ -73,19 +73,24 @@ def _assert_same(a, b):
             assert np.abs(x - y).max() <= 1e-12 * max(np.abs(x).max(), 1e-300), name
 
 
-# every metric with hermite (the scheme that reads them all), both hanging rules with the default
-# metric, and the other schemes with the metrics that read no twists
-CASES = [("hermite", metric, "subdivide") for metric in strategies.METRICS] + \
-        [("hermite", "diagonal", "constrain"), ("hermite", "hermite_combined", "constrain"),
-         ("trilinear", "diagonal", "subdivide"), ("trilinear", "diagonal", "constrain"),
-         ("taylor_blend", "diagonal", "subdivide"), ("taylor_blend", "light_distance", "subdivide")]
+# every metric with hermite (the scheme that reads them all) and its default estimated twists; lit
+# twists, and both hanging rules with each; the other schemes with the metrics that read no twists
+CASES = [("hermite", metric, "subdivide", "estimated") for metric in strategies.METRICS] + \
+        [("hermite", "hermite_combined", "subdivide", "lit"), ("hermite", "eigen_absolute", "subdivide", "lit"),
+         ("hermite", "diagonal", "constrain", "lit"), ("hermite", "hermite_combined", "constrain", "lit"),
+         ("hermite", "hermite_combined", "constrain", "estimated"),
+         ("trilinear", "diagonal", "subdivide", "estimated"), ("trilinear", "diagonal", "constrain", "estimated"),
+         ("taylor_blend", "diagonal", "subdivide", "estimated"),
+         ("taylor_blend", "light_distance", "subdivide", "estimated")]
 
 
-@pytest.mark.parametrize("scheme, metric, hanging", CASES)
-def test_the_cpp_builder_gives_the_oracles_grid(scheme, metric, hanging):
+@pytest.mark.parametrize("scheme, metric, hanging, twists", CASES)
+def test_the_cpp_builder_gives_the_oracles_grid(scheme, metric, hanging, twists):
     from derive.scene.grid import hanging_vertices
     for seed, sphere in ((1, False), (2, True)):
-        oracle, native = _builders(seed, sphere, scheme, metric, hanging=hanging)
+        oracle, native = _builders(seed, sphere, scheme, metric, hanging=hanging, twists=twists)
+        # the lighting keeps Hessian twists exactly where a hermite grid lights them
+        assert oracle.stores_twists == (scheme == "hermite" and twists == "lit")
         if seed == 1:
             a, b = oracle.uniform(3), native.uniform(3)
             _assert_same(a, b)
@@ -108,6 +113,10 @@ def test_the_cpp_builder_gives_the_oracles_grid(scheme, metric, hanging):
             assert b.stats.leaves > b.stats.real_leaves
             hanging_now = hanging_vertices(b)[0]
             assert not np.any(hanging_now < b.stats.lit_vertices)
+        # an adaptive hermite grid stores twists per vertex, lit or estimated
+        assert (b.twists is not None) == (scheme == "hermite")
+        if twists == "estimated":   # the lighting accumulates only the Hessian entries the metric reads
+            assert oracle.hessian_form == native.hessian_form == strategies.metric(metric).hessian_form
 
 
 def test_occupancy_from_shading_points_is_the_oracles_too():

@@ -177,26 +177,35 @@ def test_the_hermite_jet_at_a_corner_is_the_corner_data():
 
 
 @pytest.fixture(scope="module")
-def default_hermite():
+def hermite_builds():
+    """twists ("estimated", the default, or "lit") -> (builder, adaptive grid) of the default scene."""
     scene = schema.load_scene("default")
     scene = dataclasses.replace(scene, grid=dataclasses.replace(scene.grid, interpolation="hermite"))
     plan = make_plan(scene, compare=True)
-    builder = simulate._builder(scene, plan, lighting.KernelCalls(), None)
-    return builder, builder.adaptive(scene.grid.tolerance, 2500, None)
+    built = {}
+
+    def build(twists):
+        if twists not in built:
+            builder = simulate._builder(scene, plan, lighting.KernelCalls(), None, twists=twists)
+            built[twists] = builder, builder.adaptive(scene.grid.tolerance, 2500, None)
+        return built[twists]
+    return build
 
 
-def test_an_adaptive_hermite_grid_is_continuous_across_depths(default_hermite):
-    _, grid = default_hermite
+@pytest.mark.parametrize("twists", ["estimated", "lit"])
+def test_an_adaptive_hermite_grid_is_continuous_across_depths(hermite_builds, twists):
+    _, grid = hermite_builds(twists)
+    assert grid.twists is not None                   # stored per vertex, lit or estimated
     assert len(grid.stats.depth_histogram) > 1 and grid.stats.constrained_vertices > 0
     jump, probes = _largest_jump(grid, samples=80)
     assert probes > 100
     assert jump < 1e-12 * float(np.abs(grid.values).max())
 
 
-def test_an_adaptive_hermite_grid_stores_the_hessians_twists(default_hermite):
+def test_an_adaptive_hermite_grid_stores_the_hessians_twists(hermite_builds):
     """Every lit vertex keeps its own lighting (the subdivide rule overwrites none): with the slope
-    limiter off, its twists are its Hessian's (the guard shells and culling as the grid's)."""
-    builder, _ = default_hermite
+    limiter off, its twists (lit) are its Hessian's (the guard shells and culling as the grid's)."""
+    builder, _ = hermite_builds("lit")
     builder.slope_limiter = False
     try:
         grid = builder.adaptive(1e-3, 2500, None)
@@ -223,3 +232,16 @@ def test_an_adaptive_hermite_grid_stores_the_hessians_twists(default_hermite):
     scale = float(np.abs(want).max())
     np.testing.assert_allclose(grid.values[free][far], exact.values[far], rtol=1e-9, atol=1e-12 * scale)
     np.testing.assert_allclose(grid.twists[free][far], want[far], rtol=1e-9, atol=1e-9 * scale)
+
+
+def test_estimated_vertex_twists_are_exact_for_a_quadratic_field():
+    """grid.vertex_twists (twists = "estimated"): differences of the gradients along the finest leaves'
+    edges are exact where the gradients are linear, at every vertex of an octree of two depths."""
+    grid = _hand_grid(TWO_LEVELS, (2, 1, 1), 3, "hermite")
+    rng = np.random.default_rng(RNG_SEED + 2)
+    a, b, c = rng.standard_normal((3, 3, BANDS * BANDS))        # f = a xy + b xz + c yz + x^2
+    x, y, z = (grid.positions[:, k, None, None] for k in range(3))
+    grid.gradients = np.stack([a * y + b * z + 2 * x, a * x + c * z, b * x + c * y], axis=-1)
+    twists = G.vertex_twists(grid)
+    want = np.broadcast_to(np.stack([c, b, a], axis=-1), twists.shape)
+    np.testing.assert_allclose(twists, want, rtol=1e-12, atol=1e-12)

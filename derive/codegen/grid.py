@@ -25,7 +25,7 @@ def context(options) -> dict:
     from .emit import templates_folder
     return dict(metrics=list(strategies.METRICS.values()), schemes=list(strategies.SCHEMES.values()),
                 relative_floor=repr(strategies.RELATIVE_FLOOR), hanging_rules=strategies.HANGING_RULES,
-                twist_limits=strategies.TWIST_LIMITS, consistency_factor=repr(strategies.CONSISTENCY_FACTOR),
+                twist_limits=strategies.TWIST_LIMITS, twist_sources=strategies.TWIST_SOURCES, consistency_factor=repr(strategies.CONSISTENCY_FACTOR),
                 tensor_factor=repr(strategies.TENSOR_FACTOR), distance_reach=repr(strategies.DISTANCE_REACH),
                 display_floor=repr(strategies.DISPLAY_FLOOR), twist_weight=repr(strategies.TWIST_WEIGHT), oracle_t=[repr(t) for t in strategies.ORACLE_T],
                 body_path=f"templates/{BODY}",

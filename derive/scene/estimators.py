@@ -3,8 +3,8 @@
 Per scene (the four paper-class scenes and near_lights), per metric (the paper's eigenvalue
 metric, the linear blend's diagonal, the Hermite consistency, the light-distance bound, their
 combination, the default for hermite, and the oracle: the true error at sample points, which
-shows how much placement can win at all), per hanging-vertex rule (subdivide, constrain) and
-twist limiter (separate, joint) kept in the builders:
+shows how much placement can win at all), per hanging-vertex rule (subdivide, constrain),
+twist limiter (separate, joint) and twist source (estimated per cell, lit per vertex) kept in the builders:
 
 * at equal lit vertices: the adaptive grid given the lit vertex count of the uniform occupancy
   grid at each of three levels (the 16^3, 32^3 and 64^3 grids for a 1x1x1 root), its PSNR against
@@ -41,8 +41,13 @@ from .results import finite_json
 
 SCENES = ("paper_regime_object", "paper_regime_room", "paper_object", "paper_room", "near_lights")
 METRICS = ("eigen_absolute", "diagonal", "hermite_consistency", "light_distance", "hermite_combined", "oracle")
-DEFAULT_RULES = (strategies.DEFAULT_HANGING, strategies.DEFAULT_TWIST_LIMIT)
-RULES = tuple((h, t) for h in strategies.HANGING_RULES[::-1] for t in strategies.TWIST_LIMITS[::-1])
+DEFAULT_RULES = (strategies.DEFAULT_HANGING, strategies.DEFAULT_TWIST_LIMIT, strategies.DEFAULT_TWIST_SOURCE)
+# (hanging, twist limiter, twists): the default, then lit twists under each hanging rule and limiter (the
+# limiter's twist rule has nothing to act on where the twists are estimated; constrain needs lit ones)
+RULES = (DEFAULT_RULES,) + tuple((h, t, "lit") for h in strategies.HANGING_RULES[::-1]
+                                 for t in strategies.TWIST_LIMITS[::-1])
+TIMED_VARIANT = (strategies.DEFAULT_HANGING, "separate", "lit")
+"""The variant also measured at equal time (the method before twists were estimated)."""
 WIDTH = 512
 REPEATS = 3
 
@@ -64,6 +69,11 @@ class Row:
     negative_pixels: int
     brightest_over_reference: float
     stopped_by: str
+    twists: str = strategies.DEFAULT_TWIST_SOURCE   # lit or estimated (strategies.TWIST_SOURCES)
+
+    @property
+    def rules(self) -> tuple:
+        return self.hanging, self.twist_limit, self.twists
 
 
 @dataclass
@@ -91,7 +101,7 @@ class SceneStudy:
     def headroom(self, level: int) -> dict:
         """Per metric (default rules), its equal-vertex gain as a share of the oracle's at ``level``."""
         at = {r.metric: r.gain_db for r in self.rows if r.mode == "vertices" and r.level == level
-              and (r.hanging, r.twist_limit) == DEFAULT_RULES}
+              and r.rules == DEFAULT_RULES}
         oracle = at.get("oracle")
         if oracle is None or not oracle > 0:
             return {}
@@ -124,10 +134,10 @@ class _Setup:
     def _display(self, radiance):
         return render.tone_map(render.assemble(self.hits, radiance, self.scene), self.scene.camera.exposure)
 
-    def builder(self, metric: str, hanging: str, twist_limit: str):
+    def builder(self, metric: str, hanging: str, twist_limit: str, twists: str):
         scene = dataclasses.replace(self.scene, grid=dataclasses.replace(self.scene.grid, metric=metric))
         return simulate._builder(scene, self.plan, self.kernels, None, self.threads, hits=self.hits, hanging=hanging,
-                                 twist_limit=twist_limit)
+                                 twist_limit=twist_limit, twists=twists)
 
     def measure(self, grid):
         """(PSNR, negative pixels, brightest over the reference's, display image, each pixel's leaf)."""
@@ -173,30 +183,32 @@ def measure(scene, width: Optional[int] = WIDTH, metrics=METRICS, rules=RULES, t
     by_level = {u.level: u for u in uniform}
     rows = []
 
-    def add(metric, hanging, twist, n, mode, grid, target_psnr):
+    def add(metric, rule, n, mode, grid, target_psnr):
         psnr, negative, brightest, display, leaves = s.measure(grid)
+        hanging, twist, twists = rule
         rows.append(Row(s.scene.name, metric, hanging, twist, n, mode, grid.stats.lit_vertices, grid.stats.vertices,
                         psnr, target_psnr, psnr - target_psnr if target_psnr is not None else float("nan"),
-                        grid.stats.build_seconds, negative, brightest, grid.stats.stopped_by))
-        say(f"{s.scene.name}: {metric} ({hanging}, {twist}) level {n} at equal {mode}: {psnr:.2f} dB "
-            f"({rows[-1].gain_db:+.2f})")
+                        grid.stats.build_seconds, negative, brightest, grid.stats.stopped_by, twists))
+        say(f"{s.scene.name}: {metric} ({hanging}, {twist}, {twists} twists) level {n} at equal {mode}: "
+            f"{psnr:.2f} dB ({rows[-1].gain_db:+.2f})")
         return display, leaves
 
     for metric in metrics:
-        for hanging, twist in rules:
-            default = (hanging, twist) == DEFAULT_RULES
+        for rule in rules:
+            default = rule == DEFAULT_RULES
             if not default and metric != g.metric:
                 continue
-            builder = s.builder(metric, hanging, twist)
+            builder = s.builder(metric, *rule)
             for n in levels if default else levels[:2]:
                 grid = builder.adaptive(0.0, by_level[n].vertices)
-                shown = add(metric, hanging, twist, n, "vertices", grid, by_level[n].psnr)
+                shown = add(metric, rule, n, "vertices", grid, by_level[n].psnr)
                 if default and metric == g.metric and n == levels[min(1, len(levels) - 1)]:
                     pictures["adaptive"] = (shown[0], shown[1], grid)
-            if default and not strategies.metric(metric).oracle:   # the oracle's time is not the method's
+            timed_rule = default or (rule == TIMED_VARIANT and metric == g.metric)
+            if timed_rule and not strategies.metric(metric).oracle:   # the oracle's time is not the method's
                 for n in levels:
                     grid = builder.adaptive(0.0, g.max_vertices, by_level[n].tg)
-                    add(metric, hanging, twist, n, "time", grid, _curve_psnr(uniform, grid.stats.build_seconds))
+                    add(metric, rule, n, "time", grid, _curve_psnr(uniform, grid.stats.build_seconds))
     files = write_pictures(Path(images) / s.scene.name, s, pictures) if images is not None else {}
     return SceneStudy(s.scene.name, s.plan.bands, len(s.scene.lights), [s.scene.camera.width, s.scene.camera.height],
                       levels, uniform, rows, files)
@@ -237,7 +249,8 @@ def report(studies: list, width: Optional[int]) -> str:
              f"{width or 'full'} pixels wide; occupancy from shading points; every grid built by the C++ builder. "
              "*Gain*: adaptive PSNR minus the uniform occupancy grid's with as many lit vertices (equal vertices), "
              "or minus the uniform curve's PSNR at the adaptive build's time, interpolated in log time (equal "
-             f"time). Default rules: hanging vertices `{DEFAULT_RULES[0]}`, twist limiter `{DEFAULT_RULES[1]}`. "
+             f"time). Default rules: hanging vertices `{DEFAULT_RULES[0]}`, twist limiter `{DEFAULT_RULES[1]}`, "
+             f"twists `{DEFAULT_RULES[2]}` (from each cell's corner gradients; `lit`: each vertex's from its Hessian). "
              "*Vertices* are lit vertices; the adaptive grids also store vertices derived from a coarser leaf "
              "for continuity across depths (JSON: `stored`). The oracle lights its 27 sample points per cell, "
              "so it has no equal-time figures.", ""]
@@ -250,23 +263,28 @@ def report(studies: list, width: Optional[int]) -> str:
                   f"| metric | {head} | {head} (time) |", "|---|" + "---|" * (2 * len(st.levels))]
         for metric in dict.fromkeys(r.metric for r in st.rows):
             cell = lambda mode, n: next((f"{r.gain_db:+.2f}" for r in st.rows if r.metric == metric and r.mode == mode
-                                         and r.level == n and (r.hanging, r.twist_limit) == DEFAULT_RULES
+                                         and r.level == n and r.rules == DEFAULT_RULES
                                          and math.isfinite(r.gain_db)), "—")
             lines.append(f"| `{metric}` | " + " | ".join(cell("vertices", n) for n in st.levels) + " | " +
                          " | ".join(cell("time", n) for n in st.levels) + " |")
-        variants = [r for r in st.rows if (r.hanging, r.twist_limit) != DEFAULT_RULES]
+        variants = [r for r in st.rows if r.rules != DEFAULT_RULES]
         if variants:
             metric = variants[0].metric
-            lines += ["", f"The rules, with `{metric}` at equal lit vertices (gain dB; negative pixels):", "",
-                      "| hanging | twist limiter | " + " | ".join(f"level {n}" for n in st.levels[:2]) + " |",
-                      "|---|---|" + "---|" * len(st.levels[:2])]
-            for hanging, twist in RULES:
+            timed = [n for n in st.levels if any(r.mode == "time" and r.level == n and r.metric == metric
+                                                 for r in st.rows)]
+            lines += ["", f"The rules, with `{metric}`: gain (dB; negative pixels) at equal lit vertices, then at "
+                          "equal time where measured:", "",
+                      "| hanging | twist limiter | twists | " + " | ".join(f"level {n}" for n in st.levels[:2]) +
+                      " | " + " | ".join(f"level {n} (time)" for n in timed) + " |",
+                      "|---|---|---|" + "---|" * (len(st.levels[:2]) + len(timed))]
+            for rule in RULES:
                 cells = []
-                for n in st.levels[:2]:
-                    r = next((r for r in st.rows if r.metric == metric and r.mode == "vertices" and r.level == n
-                              and (r.hanging, r.twist_limit) == (hanging, twist)), None)
-                    cells.append("—" if r is None else f"{r.gain_db:+.2f}; {r.negative_pixels}")
-                lines.append(f"| {hanging} | {twist} | " + " | ".join(cells) + " |")
+                for mode, ns in (("vertices", st.levels[:2]), ("time", timed)):
+                    for n in ns:
+                        r = next((r for r in st.rows if r.metric == metric and r.mode == mode and r.level == n
+                                  and r.rules == rule and math.isfinite(r.gain_db)), None)
+                        cells.append("—" if r is None else f"{r.gain_db:+.2f}; {r.negative_pixels}")
+                lines.append(f"| {rule[0]} | {rule[1]} | {rule[2]} | " + " | ".join(cells) + " |")
         room = st.headroom(st.levels[min(1, len(st.levels) - 1)])
         if room:
             lines += ["", "Share of the oracle's equal-vertex gain at level "

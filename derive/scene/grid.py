@@ -455,13 +455,36 @@ def derive_vertices(grid: Grid, leaves: list, derived: list) -> int:
         if not scheme.uses_gradients:
             grid.values[v] = interpolation.trilinear(t, grid.values[corners][None])[0]
             continue
+        # without stored twists the jet estimates the cell's from its corners' gradients
+        twists = None if grid.twists is None else grid.twists[corners][None]
         jet = interpolation.hermite_jet(t, h, grid.values[corners][None], grid.gradients[corners][None],
-                                        grid.twists[corners][None], derivatives=interpolation.JET[:7])[0]
+                                        twists, derivatives=interpolation.JET[:7])[0]
         grid.values[v] = jet[..., 0]
         grid.gradients[v] = jet[..., 1:4]
-        grid.twists[v] = jet[..., 4:7]
+        if grid.twists is not None:
+            grid.twists[v] = jet[..., 4:7]
     grid.constrained = np.arange(V, V + n)
     return n
+
+
+def vertex_twists(grid: Grid, level: Optional[np.ndarray] = None, corners: Optional[np.ndarray] = None) -> np.ndarray:
+    """(V, 3, B, 3) twists [f_yz, f_xz, f_xy] of an adaptive grid's vertices estimated from their
+    gradients (strategies.TWIST_SOURCES "estimated"): per vertex, the mean over the finest leaves
+    (``level``, ``corners``: the real ones, by default the grid's) it is a corner of of each leaf's
+    estimate there (interpolation.twists, differences of the gradients
+    along the leaf's edges; central differences where leaves lie on both sides). Stored per vertex, as
+    lit twists are, so that a face's interpolant reads its corners' records alone and the grid stays
+    continuous across depths under either hanging rule."""
+    corners = grid.leaf_corners if corners is None else corners
+    level = grid.leaf_level if level is None else level
+    finest = np.full(len(grid.positions), np.iinfo(np.int64).max, np.int64)
+    np.minimum.at(finest, corners.ravel(), np.repeat(level, 8))
+    per_leaf = interpolation.twists(grid.domain.cell_size(level), grid.gradients[corners])   # (n, 8, 3, B, 3)
+    mask = level[:, None] == finest[corners]                                              # (n, 8)
+    sums = np.zeros(grid.gradients.shape)
+    np.add.at(sums, corners[mask], per_leaf[mask])
+    counts = np.bincount(corners[mask], minlength=len(grid.positions))
+    return sums / counts[:, None, None, None]
 
 
 class _Growable:
@@ -494,8 +517,8 @@ class GridBuilder:
     receivers' triangles and spheres over the domain, tested on the domain's lattice exactly as the C++
     builder tests them), or a function keep(lo, hi) -> bool of boxes (n, 3); ``points`` (n, 3), where
     given, keeps instead the cells that hold a shading point (:class:`~derive.scene.occupancy.ShadingPoints`,
-    the paper's occupancy); ``hanging`` and ``twist_limit`` name the rules of
-    :data:`~derive.scene.strategies.HANGING_RULES` and ``TWIST_LIMITS``; ``display`` = (exposure, gamma)
+    the paper's occupancy); ``hanging``, ``twist_limit`` and ``twists`` name the rules of
+    :data:`~derive.scene.strategies.HANGING_RULES`, ``TWIST_LIMITS`` and ``TWIST_SOURCES``; ``display`` = (exposure, gamma)
     of the tone map that display-referred metrics weigh by (exposure 0: radiance); ``cull`` = (light peaks,
     tolerance) and the vertex support decide which lights are skipped (:func:`lighting.skipped_lights`);
     None evaluates every light everywhere.  ``scheme`` and ``metric`` name strategies
@@ -509,7 +532,7 @@ class GridBuilder:
                  threads: int = 1, slope_limiter: bool = True, shell_support: bool = True,
                  points: Optional[np.ndarray] = None, hanging: str = strategies.DEFAULT_HANGING,
                  twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2),
-                 hessian_reach: float = strategies.HESSIAN_REACH):
+                 hessian_reach: float = strategies.HESSIAN_REACH, twists: str = strategies.DEFAULT_TWIST_SOURCE):
         domain.check()
         self.hessian_reach = float(hessian_reach)
         self.points = None if points is None else occupancy.ShadingPoints.bin(points, domain.lo, domain.hi,
@@ -518,6 +541,8 @@ class GridBuilder:
         self.twist_limit = strategies.twist_limit(twist_limit)
         self.display = (float(display[0]), float(display[1]))
         self.scheme, self.metric = strategies.scheme(scheme), strategies.metric(metric)
+        self.twist_source = strategies.twist_source(twists)
+        self.stores_twists = strategies.stores_twists(self.scheme, self.twist_source)
         self.domain, self.kernels, self.lights, self.bands = domain, kernels, lights, bands
         self.band_weights, self.keep, self.cull = band_weights, keep, cull
         self.progress, self.threads = progress, threads
@@ -532,7 +557,7 @@ class GridBuilder:
     @property
     def hessian_form(self) -> str:
         """What an adaptive vertex accumulates of its Hessians (strategies.hessian_form)."""
-        return strategies.hessian_form(self.metric, self.scheme)
+        return strategies.hessian_form(self.metric, self.scheme, self.twist_source)
 
     def _reset(self):
         b = self.bands * self.bands
@@ -645,7 +670,7 @@ class GridBuilder:
             self._value_size.append(strategies.shaded_size(self.band_weights, sample.values))
             if sample.hessians is not None:
                 self._factor.append(strategies.metric_factor(self.metric, self.band_weights, sample.hessians))
-                if self.scheme.stores_twists:
+                if self.stores_twists:
                     self._twists.append(sample.hessians[..., [4, 2, 1]])       # f_yz, f_xz, f_xy of the packed form
                 if self.metric.consistency:
                     diagonal = sample.hessians if sample.hessians.shape[-1] == 3 else sample.hessians[..., [0, 3, 5]]
@@ -705,7 +730,7 @@ class GridBuilder:
         self.vertex_seconds += time.perf_counter() - start
         self.oracle_pairs += exact.evaluated_pairs
         c = corners[cells]
-        twists = self.twists[c] if self.scheme.stores_twists else None
+        twists = self.twists[c] if self.stores_twists else None
         value = self.scheme.interpolate(t, h[cells], self.values[c], self.gradients[c], twists)
         error = strategies.shaded_size(self.band_weights, value - exact.values)  # (n * 27, 3)
         return error.reshape(len(lo), -1, 3).max(axis=1)
@@ -720,11 +745,15 @@ class GridBuilder:
         corners = corners.reshape(-1, 8)
         finish_start = time.perf_counter()
         # twists exist where every vertex was lit with its Hessian (an adaptive grid of a scheme keeping them)
-        twists = self.twists[used] if self.scheme.stores_twists and len(self.twists) == len(self.positions) else None
+        twists = self.twists[used] if self.stores_twists and len(self.twists) == len(self.positions) else None
+        estimated = self.scheme.stores_twists and not self.stores_twists and estimate is not None
         # what the scheme reads: a values-only scheme keeps no gradients (zero), as the C++ builder
         gradients = self.gradients[used] if self.scheme.uses_gradients else np.zeros_like(self.gradients[used])
         grid = Grid(self.domain, self.bands, self.positions[used], self.values[used], gradients,
                     level, ijk, corners, estimate, scheme=self.scheme.name, twists=twists)
+        # an adaptive hermite grid's twists from its limited lit gradients over its real leaves, as a
+        # uniform grid's come from its limited gradients per cell
+        real = (grid.leaf_level.copy(), grid.leaf_corners.copy())
         lit = len(grid.positions)
         real_leaves = len(grid.leaf_level)
         limiting = self.slope_limiter and self.scheme.slope_bound is not None
@@ -734,9 +763,13 @@ class GridBuilder:
             coarsest = coarsest_levels(grid, lit)
             leaves, derived = subdivision(grid, lambda level, ijk: self._kept_mask(level, ijk))
             coarsest = np.minimum(coarsest, coarsest_levels(grid, lit))
+            if estimated:
+                grid.twists = vertex_twists(grid, *real)
             limited = limit_slopes(grid, self.band_weights, coarsest, self.twist_limit) if limiting else 0
             constrained = derive_vertices(grid, leaves, derived)
         else:
+            if estimated:
+                grid.twists = vertex_twists(grid, *real)
             limited = limit_slopes(grid, self.band_weights, twist_limit=self.twist_limit) if limiting else 0
             constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
         level = grid.leaf_level

@@ -24,6 +24,7 @@ METRIC_IDS = {name: k for k, name in enumerate(strategies.METRICS)}   # shh::gri
 SCHEME_IDS = {name: k for k, name in enumerate(strategies.SCHEMES)}   # shh::grid::Scheme (packed.SCHEMES)
 HANGING_IDS = {name: k for k, name in enumerate(strategies.HANGING_RULES)}   # shh::grid::Hanging
 TWIST_LIMIT_IDS = {name: k for k, name in enumerate(strategies.TWIST_LIMITS)}   # shh::grid::TwistLimit
+TWIST_SOURCE_IDS = {name: k for k, name in enumerate(strategies.TWIST_SOURCES)}   # shh::grid::TwistSource
 
 
 def available() -> bool:
@@ -41,7 +42,7 @@ class NativeGridBuilder:
                  slope_limiter: bool = True, shell_support: bool = True, dense: bool = False,
                  points: Optional[np.ndarray] = None, hanging: str = strategies.DEFAULT_HANGING,
                  twist_limit: str = strategies.DEFAULT_TWIST_LIMIT, display: tuple = (0.0, 2.2),
-                 hessian_reach: float = strategies.HESSIAN_REACH):
+                 hessian_reach: float = strategies.HESSIAN_REACH, twists: str = strategies.DEFAULT_TWIST_SOURCE):
         if not available():
             raise RuntimeError("shh scene builds its grids with the compiled builder, and the extension shh_native "
                                f"is not built ({shh_kernels.native.IMPORT_ERROR}); reinstall with a C++17 compiler")
@@ -59,6 +60,7 @@ class NativeGridBuilder:
         self.points = None if points is None else np.ascontiguousarray(points, np.float64).reshape(-1, 3)
         self.hanging = strategies.hanging_rule(hanging)
         self.twist_limit = strategies.twist_limit(twist_limit)
+        self.twist_source = strategies.twist_source(twists)
         self.display = (float(display[0]), float(display[1]))   # (exposure, gamma) of display-referred metrics
         self.hessian_reach = float(hessian_reach)
         self.finish_seconds_per_vertex = 0.0
@@ -67,7 +69,7 @@ class NativeGridBuilder:
 
     @property
     def hessian_form(self) -> str:
-        return strategies.hessian_form(self.metric, self.scheme)
+        return strategies.hessian_form(self.metric, self.scheme, self.twist_source)
 
     def _call(self, uniform_depth: int, tolerance: float = 0.0, max_vertices: int = 0,
               time_budget: Optional[float] = None, dense: bool = False):
@@ -86,7 +88,8 @@ class NativeGridBuilder:
             cull_tolerance=cull_tolerance, shell_floor=lighting.GUARD_SHELL, slope_limiter=bool(self.slope_limiter),
             shell_support=bool(self.shell_support), dense=bool(dense), points=self.points,
             hanging=HANGING_IDS[self.hanging], twist_limit=TWIST_LIMIT_IDS[self.twist_limit],
-            display_exposure=self.display[0], display_gamma=self.display[1], hessian_reach=self.hessian_reach)
+            display_exposure=self.display[0], display_gamma=self.display[1], hessian_reach=self.hessian_reach,
+            twist_source=TWIST_SOURCE_IDS[self.twist_source])
 
     def _grid(self, out: dict) -> Grid:
         level = out["leaf_level"].astype(np.int64)

@@ -317,7 +317,11 @@ DEFAULT_HANGING = "subdivide"
 TWIST_LIMITS = ("joint", "separate")
 """joint: the stored twists' reach adds to the gradients' in one theta (the rule before); separate: the
 gradients and the twists each get their own theta (grid.limit_slopes)."""
-DEFAULT_TWIST_LIMIT = "separate"
+DEFAULT_TWIST_LIMIT = "joint"
+"""With estimated twists (the default) the twists are differences of the gradients, and counting their
+reach fully is what keeps the grids positive: the separate rule left 3 negative pixels on the stability
+test's coarse adaptive grid with them, the joint rule none. With lit twists the separate rule was the
+better one (estimators.md shows both)."""
 TWIST_WEIGHT = 4.0 / 27.0
 """The separate limiter: what a twist's reach h_b h_c T_bc counts against a slope's h_a G_a in the
 gradients' theta. Along an edge a corner's slope enters through a cubic Hermite slope basis, at most
@@ -325,6 +329,27 @@ gradients' theta. Along an edge a corner's slope enters through a cubic Hermite 
 same reach moves the interpolant 4/27 as far. (Counting it fully, the joint rule, flattens the
 gradients beside a light whose twists are steep; leaving it out let a coarse adaptive grid of the
 stability test go negative at dark pixels.)"""
+
+
+TWIST_SOURCES = ("lit", "estimated")
+"""Where an adaptive hermite grid's twists (f_yz, f_xz, f_xy) come from. lit: each vertex's from its
+Hessian (the lighting accumulates all six Hessian entries per light); estimated: from the lit gradients,
+per vertex, by differences along the edges of its finest leaves (grid.vertex_twists), so that the
+lighting accumulates only the Hessian entries the metric reads (the diagonal, for the Hermite
+consistency): the paper's lit data, values and gradients, at the cost of a gradient vertex plus the
+diagonal. Either way the twists are stored per vertex, which keeps the grid continuous across depths."""
+DEFAULT_TWIST_SOURCE = "estimated"
+
+
+def twist_source(name: str) -> str:
+    if name not in TWIST_SOURCES:
+        raise ValueError(f"twists must be one of {', '.join(TWIST_SOURCES)}, got {name!r}")
+    return name
+
+
+def stores_twists(scheme_: Scheme, source: str) -> bool:
+    """Whether an adaptive grid of ``scheme_`` keeps per-vertex twists from its Hessians."""
+    return scheme_.stores_twists and twist_source(source) == "lit"
 
 
 def hanging_rule(name: str) -> str:
@@ -339,9 +364,9 @@ def twist_limit(name: str) -> str:
     return name
 
 
-def hessian_form(metric_: Metric, scheme_: Scheme) -> str:
+def hessian_form(metric_: Metric, scheme_: Scheme, source: str = DEFAULT_TWIST_SOURCE) -> str:
     """What an adaptive vertex accumulates of its Hessians: the metric's entries, all six where the
-    scheme keeps the twists too; "none" (gradient-level vertices) where neither reads a Hessian."""
-    if scheme_.stores_twists:
+    grid keeps lit twists too; "none" (gradient-level vertices) where neither reads a Hessian."""
+    if stores_twists(scheme_, source):
         return "packed"
     return metric_.hessian_form

@@ -91,6 +91,12 @@ enum class TwistLimit : int {
     separate = 1,
 };
 
+// Where an adaptive hermite grid's twists come from (strategies.TWIST_SOURCES).
+enum class TwistSource : int {
+    lit = 0,
+    estimated = 1,
+};
+
 // The estimates' constants (derive.scene.strategies, where each is derived).
 constexpr double consistency_factor = 0.03125;   // h^2/32 times the mismatch
 constexpr double tensor_factor = 1.69;             // the distance bound's tensor-product factor
@@ -185,7 +191,8 @@ struct Settings {
     const T* points = nullptr;
     std::size_t n_points = 0;
     Hanging hanging = Hanging::subdivide;     // continuous schemes: how hanging vertices are made continuous
-    TwistLimit twist_limit = TwistLimit::separate;
+    TwistLimit twist_limit = TwistLimit::joint;
+    TwistSource twist_source = TwistSource::estimated;   // hermite adaptive: twists lit per vertex or estimated per cell
     T hessian_reach = T(0);                   // Hessian-level vertices: lights beyond this many supports lit at
                                               // the gradient level (0: every light with its Hessian)
     T display_exposure = T(0);                // display-referred metrics: the tone map's exposure (0: radiance)
@@ -498,7 +505,8 @@ class Builder {
 
     Builder(const LightsView<T>& lights, const OccupancyView<T>& occupancy, const Settings<T>& s)
         : lights_(lights), occupancy_(occupancy), s_(s), metric_(metric_policy(s.metric)),
-          scheme_(scheme_policy(s.scheme)) {
+          scheme_(scheme_policy(s.scheme)),
+          stores_twists_(scheme_.stores_twists && s.twist_source == TwistSource::lit) {
         check();
         for (int a = 0; a < 3; ++a) base_[a] = (s.hi[a] - s.lo[a]) / T(s.root[a]);
         for (int c = 0; c < 3; ++c)
@@ -675,7 +683,7 @@ class Builder {
 
     // What an adaptive vertex is lit at: the Hessian level where the metric or the scheme reads one.
     Level adaptive_level() const {
-        return metric_.hessian_entries == 0 && !scheme_.stores_twists ? Level::grad : Level::hessian;
+        return metric_.hessian_entries == 0 && !stores_twists_ ? Level::grad : Level::hessian;
     }
 
     double finish_per_vertex() const {
@@ -1022,7 +1030,7 @@ class Builder {
                 for (std::size_t j = 0; j < m; ++j) on += active[p * m + j];
             }
             evaluated += on, skipped += n * m - on;
-            Rows rows{&data, first + begin, scale_, metric_.per_axis, scheme_.stores_twists, metric_.consistency,
+            Rows rows{&data, first + begin, scale_, metric_.per_axis, stores_twists_, metric_.consistency,
                       factor_width_};
             // the shells: R = min(clearance, floor r), or with shell_support max(floor r, support)
             const std::vector<T> no_support(s_.shell_support ? 0 : n, T(0));
@@ -1066,7 +1074,7 @@ class Builder {
             light<Level::value, HessianForm::full>(positions, supports, data, first, count, evaluated, skipped);
         } else if (level == Level::grad) {
             light<Level::grad, HessianForm::full>(positions, supports, data, first, count, evaluated, skipped);
-        } else if (metric_.hessian_entries <= 3 && !scheme_.stores_twists) {
+        } else if (metric_.hessian_entries <= 3 && !stores_twists_) {
             light<Level::hessian, HessianForm::diagonal>(positions, supports, data, first, count, evaluated, skipped);
         } else {
             light<Level::hessian, HessianForm::packed>(positions, supports, data, first, count, evaluated, skipped);
@@ -1081,7 +1089,7 @@ class Builder {
     void resize(VertexData<L, T>& data, std::size_t total, bool hessian) const {
         data.values.resize(total * 3 * B, T(0));
         data.gradients.resize(total * 9 * B, T(0));
-        if (scheme_.stores_twists && hessian) data.twists.resize(total * 9 * B, T(0));
+        if (stores_twists_ && hessian) data.twists.resize(total * 9 * B, T(0));
         if (metric_.consistency) data.diagonal.resize(total * 9 * B, T(0));
         if (metric_.consistency && hessian_reach_ > 0 && hessian)
             data.near_values.resize(total * 3 * B, T(0)), data.near_gradients.resize(total * 9 * B, T(0));
@@ -1242,8 +1250,8 @@ class Builder {
             cell_box(cells.level[c], &cells.ijk[3 * c], lo, hi, h);
             for (std::size_t p = 0; p < S; ++p) {
                 const T t[3] = {T(oracle_t[p % 3]), T(oracle_t[(p / 3) % 3]), T(oracle_t[p / 9])};
-                interpolate_value(data_.values.data(), data_.gradients.data(), data_.twists.data(), &corners[8 * c], h,
-                                  t, value.data());
+                interpolate_value(data_.values.data(), data_.gradients.data(),
+                                  stores_twists_ ? data_.twists.data() : nullptr, &corners[8 * c], h, t, value.data());
                 for (int ch = 0; ch < 3; ++ch) {
                     T err[B];
                     for (std::size_t i = 0; i < B; ++i)
@@ -1329,7 +1337,7 @@ class Builder {
             lattice[3 * k + 1] = std::int64_t((key >> key_bits) & ((Key(1) << key_bits) - 1));
             lattice[3 * k + 2] = std::int64_t(key & ((Key(1) << key_bits) - 1));
         }
-        const bool twists = scheme_.stores_twists && data_.twists.size() == n_vertices() * 9 * B;
+        const bool twists = stores_twists_ && data_.twists.size() == n_vertices() * 9 * B;
         // the used vertices' rows moved down in place (used is ascending, so a row only moves to a
         // lower index), then the arrays handed over: the builder is done with them
         const auto compact = [&](std::vector<T>& a, std::size_t width) {
@@ -1353,6 +1361,12 @@ class Builder {
         }
         g.leaf_estimate = estimate;
         g.stats.real_leaves = n;
+        // an adaptive hermite grid's twists from its limited lit gradients over its real leaves
+        // (TwistSource::estimated), as a uniform grid's come from its limited gradients per cell
+        const bool estimated = scheme_.stores_twists && !stores_twists_ && !estimate.empty();
+        const std::vector<std::int32_t> real_level = estimated ? g.leaf_level : std::vector<std::int32_t>();
+        const std::vector<std::int32_t> real_ijk = estimated ? g.leaf_ijk : std::vector<std::int32_t>();
+        const std::vector<std::int32_t> real_corners = estimated ? g.leaf_corners : std::vector<std::int32_t>();
         const bool limit = scheme_.slope_bound > 0 && s_.slope_limiter;
         if (scheme_.continuous && s_.hanging == Hanging::subdivide) {
             // the limiter's h: the coarsest leaf whose interpolant reads the vertex, real (its jet gives
@@ -1361,9 +1375,11 @@ class Builder {
             std::vector<VirtualLeaf> split = subdivision(g, lattice, leaves);
             const std::vector<int> virtual_coarsest = coarsest_level(g, V);
             for (std::size_t v = 0; v < V; ++v) coarsest[v] = std::min(coarsest[v], virtual_coarsest[v]);
+            if (estimated) vertex_twists(g, V, real_level, real_ijk, real_corners);
             if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest);
             derive_vertices(g, split, lattice);
         } else {
+            if (estimated) vertex_twists(g, V, real_level, real_ijk, real_corners);
             if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest_level(g, V));
             constrain_hanging_vertices(g);
         }
@@ -1378,6 +1394,48 @@ class Builder {
         if (!estimate.empty()) g.stats.max_estimate = double(*std::max_element(estimate.begin(), estimate.end()));
         g.stats.stopped_by = stopped_by;
         return g;
+    }
+
+    // grid.vertex_twists: per lit vertex (the first V), the mean over the finest real leaves (level, ijk,
+    // corners) it is a corner of of each
+    // leaf's estimate there (the jet's estimated twists: differences of the gradients along the leaf's
+    // edges), into g.twists. Stored per vertex, so that the grid stays continuous across depths.
+    void vertex_twists(Grid<T>& g, std::size_t V, const std::vector<std::int32_t>& level,
+                       const std::vector<std::int32_t>& leaf_ijk, const std::vector<std::int32_t>& corners) const {
+        const std::size_t Q = 3 * B, n = level.size();
+        std::vector<int> finest(V, std::numeric_limits<int>::max());
+        for (std::size_t c = 0; c < n; ++c)
+            for (int k = 0; k < 8; ++k) {
+                const std::size_t v = std::size_t(corners[8 * c + k]);
+                finest[v] = std::min(finest[v], int(level[c]));
+            }
+        std::vector<T> sums(V * 3 * Q, T(0));
+        std::vector<int> counts(V, 0);
+        constexpr int pairs[3][2] = {{1, 2}, {0, 2}, {0, 1}};   // f_yz, f_xz, f_xy
+        for (std::size_t c = 0; c < n; ++c) {
+            T lo[3], hi[3], h[3];
+            const std::int64_t ijk[3] = {leaf_ijk[3 * c], leaf_ijk[3 * c + 1], leaf_ijk[3 * c + 2]};
+            cell_box(level[c], ijk, lo, hi, h);
+            const std::int32_t* k8 = &corners[8 * c];
+            for (int k = 0; k < 8; ++k) {
+                const std::size_t v = std::size_t(k8[k]);
+                if (finest[v] != level[c]) continue;
+                ++counts[v];
+                for (int e = 0; e < 3; ++e) {
+                    const int b = pairs[e][0], a = pairs[e][1];
+                    const T* gb_hi = &g.gradients[std::size_t(k8[k | (1 << a)]) * 3 * Q];
+                    const T* gb_lo = &g.gradients[std::size_t(k8[k & ~(1 << a)]) * 3 * Q];
+                    const T* ga_hi = &g.gradients[std::size_t(k8[k | (1 << b)]) * 3 * Q];
+                    const T* ga_lo = &g.gradients[std::size_t(k8[k & ~(1 << b)]) * 3 * Q];
+                    for (std::size_t q = 0; q < Q; ++q)
+                        sums[(v * Q + q) * 3 + std::size_t(e)] +=
+                            T(0.5) * ((gb_hi[3 * q + b] - gb_lo[3 * q + b]) / h[a] + (ga_hi[3 * q + a] - ga_lo[3 * q + a]) / h[b]);
+                }
+            }
+        }
+        for (std::size_t v = 0; v < V; ++v)
+            for (std::size_t j = 0; j < 3 * Q; ++j) sums[v * 3 * Q + j] /= T(counts[v]);
+        g.twists = std::move(sums);
     }
 
     // Per stored vertex (the first V), the level of the coarsest leaf that has it as a corner.
@@ -1696,7 +1754,8 @@ class Builder {
                     for (std::size_t q = 0; q < Q; ++q)
                         for (int a = 0; a < 3; ++a) {
                             g.gradients[(v * Q + q) * 3 + std::size_t(a)] = out[(1 + std::size_t(a)) * Q + q];
-                            g.twists[(v * Q + q) * 3 + std::size_t(a)] = out[(4 + std::size_t(a)) * Q + q];
+                            if (!g.twists.empty())
+                                g.twists[(v * Q + q) * 3 + std::size_t(a)] = out[(4 + std::size_t(a)) * Q + q];
                         }
             }
         std::sort(g.constrained.begin(), g.constrained.end());
@@ -1705,13 +1764,15 @@ class Builder {
     // --- the interpolant of one cell ------------------------------------------------------------------
 
     void jet(const Grid<T>& g, const std::int32_t* k8, const T* h, const T* t, T* out, bool hermite) {
-        jet(g.values.data(), g.gradients.data(), g.twists.data(), k8, h, t, out, hermite ? 7 : 1, hermite);
+        jet(g.values.data(), g.gradients.data(), g.twists.empty() ? nullptr : g.twists.data(), k8, h, t, out,
+            hermite ? 7 : 1, hermite);
     }
 
     // The interpolant of a cell (corners k8, size h) at local t, and its derivatives: out[d * Q + q]
     // (q = channel * B + i) for d < count of f, f_x, f_y, f_z, f_yz, f_xz, f_xy (interpolation.JET).
     // hermite: the tricubic from the corners' values, gradients and stored twists with the cell's f_xyz
-    // (interpolation.triple_derivative); else trilinear (the value only).
+    // (interpolation.triple_derivative), or without stored twists (twists null) the twists estimated
+    // from the corners' gradients (interpolation.twists) and f_xyz = 0; else trilinear (the value only).
     void jet(const T* values, const T* gradients, const T* twists, const std::int32_t* k8, const T* h, const T* t,
              T* out, int count, bool hermite) {
         const std::size_t Q = 3 * B;
@@ -1762,11 +1823,28 @@ class Builder {
             for (std::size_t q = 0; q < Q; ++q)
                 for (int a = 0; a < 3; ++a) {
                     dk[(1 + a) * Q + q] = gradients[(vk * Q + q) * 3 + a];
-                    dk[(4 + a) * Q + q] = twists[(vk * Q + q) * 3 + a];
+                    if (twists) dk[(4 + a) * Q + q] = twists[(vk * Q + q) * 3 + a];
                 }
         }
+        if (!twists) {
+            // interpolation.twists: f_bc at a corner = 1/2 [(f_b across c) / h_c + (f_c across b) / h_b], the
+            // differences along the corner's edges on its b-c face (the same at both ends of an edge)
+            constexpr int pairs[3][2] = {{1, 2}, {0, 2}, {0, 1}};   // f_yz, f_xz, f_xy
+            for (int k = 0; k < 8; ++k)
+                for (int e = 0; e < 3; ++e) {
+                    const int b = pairs[e][0], c = pairs[e][1];
+                    const T* gb_hi = D + std::size_t((k | (1 << c)) * 7 + 1 + b) * Q;
+                    const T* gb_lo = D + std::size_t((k & ~(1 << c)) * 7 + 1 + b) * Q;
+                    const T* gc_hi = D + std::size_t((k | (1 << b)) * 7 + 1 + c) * Q;
+                    const T* gc_lo = D + std::size_t((k & ~(1 << b)) * 7 + 1 + c) * Q;
+                    T* tw = D + std::size_t(k * 7 + 4 + e) * Q;
+                    for (std::size_t q = 0; q < Q; ++q)
+                        tw[q] = T(0.5) * ((gb_hi[q] - gb_lo[q]) / h[c] + (gc_hi[q] - gc_lo[q]) / h[b]);
+                }
+            std::fill_n(triple, Q, T(0));
+        }
         // interpolation.triple_derivative: the mean of d/dx f_yz, d/dy f_xz, d/dz f_xy over the edges
-        for (std::size_t q = 0; q < Q; ++q) {
+        for (std::size_t q = 0; q < Q && twists; ++q) {
             T dx = 0, dy = 0, dz = 0;
             for (int k = 0; k < 8; ++k) {
                 if (corner_bits[k][0]) dx += D[(k * 7 + 4) * Q + q] - D[((k ^ 1) * 7 + 4) * Q + q];
@@ -1814,6 +1892,7 @@ class Builder {
     const Settings<T> s_;
     const MetricPolicy metric_;
     const SchemePolicy scheme_;
+    const bool stores_twists_;        // an adaptive hermite grid with lit twists (Settings::twist_source)
     T base_[3];
     T scale_[3 * L];
     std::size_t factor_width_ = 1;

@@ -89,6 +89,7 @@ shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
     s.twist_limit = static_cast<shh::grid::TwistLimit>(in->twist_limit);
     s.display_exposure = in->display_exposure, s.display_gamma = in->display_gamma;
     s.hessian_reach = in->hessian_reach;
+    s.twist_source = static_cast<shh::grid::TwistSource>(in->twist_source);
     return s;
 }
 

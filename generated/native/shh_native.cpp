@@ -555,7 +555,7 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
                                    py::object cull_peaks, double cull_tolerance, double shell_floor,
                                    bool slope_limiter, bool shell_support, bool dense, py::object points,
                                    int hanging, int twist_limit, double display_exposure, double display_gamma,
-                                   double hessian_reach) {
+                                   double hessian_reach, int twist_source) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
     const std::size_t m = std::size_t(centers.shape(0));
@@ -598,6 +598,7 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
     in.hanging = hanging, in.twist_limit = twist_limit;
     in.display_exposure = display_exposure, in.display_gamma = display_gamma;
     in.hessian_reach = hessian_reach;
+    in.twist_source = twist_source;
     return in;
 }
 
@@ -892,12 +893,12 @@ PYBIND11_MODULE(shh_native, module) {
                                  double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
                                  double shell_floor, bool slope_limiter, bool shell_support, bool dense,
                                  py::object points, int hanging, int twist_limit, double display_exposure,
-                                 double display_gamma, double hessian_reach) {
+                                 double display_gamma, double hessian_reach, int twist_source) {
         GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
                                   metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
                                   time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor,
                                   slope_limiter, shell_support, dense, points, hanging, twist_limit, display_exposure,
-                                  display_gamma, hessian_reach),
+                                  display_gamma, hessian_reach, twist_source),
                       py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks,
                                      points)};
         return call;
@@ -907,8 +908,8 @@ PYBIND11_MODULE(shh_native, module) {
        py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
        py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"),
        py::arg("shell_support") = true, py::arg("dense") = false, py::arg("points") = py::none(),
-       py::arg("hanging") = 1, py::arg("twist_limit") = 1, py::arg("display_exposure") = 0.0,
-       py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0);
+       py::arg("hanging") = 1, py::arg("twist_limit") = 0, py::arg("display_exposure") = 0.0,
+       py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0, py::arg("twist_source") = 1);
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
                "Builds a lighting grid (shh::grid); use derive.scene.native_grid.");
     module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),

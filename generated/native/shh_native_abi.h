@@ -65,6 +65,7 @@ struct shh_native_grid_inputs {
     int hanging, twist_limit;      // shh::grid::Hanging, shh::grid::TwistLimit
     double display_exposure, display_gamma;
     double hessian_reach;          // lights beyond this many vertex supports lit without their Hessians (0: none)
+    int twist_source;              // shh::grid::TwistSource: hermite adaptive twists lit or estimated per cell
 };
 
 // A built grid: views of the builder's arrays (null where absent), kept by `owner` until released.
