@@ -469,18 +469,19 @@ def derive_vertices(grid: Grid, leaves: list, derived: list) -> int:
 
 def vertex_twists(grid: Grid, level: Optional[np.ndarray] = None, corners: Optional[np.ndarray] = None) -> np.ndarray:
     """(V, 3, B, 3) twists [f_yz, f_xz, f_xy] of an adaptive grid's vertices estimated from their
-    gradients (strategies.TWIST_SOURCES "estimated"): per vertex, the mean over the finest leaves
+    gradients (strategies.TWIST_SOURCES "estimated"): per vertex, the mean over the coarsest leaves
     (``level``, ``corners``: the real ones, by default the grid's) it is a corner of of each leaf's
-    estimate there (interpolation.twists, differences of the gradients
-    along the leaf's edges; central differences where leaves lie on both sides). Stored per vertex, as
-    lit twists are, so that a face's interpolant reads its corners' records alone and the grid stays
-    continuous across depths under either hanging rule."""
+    estimate there (interpolation.twists: differences of the gradients along the leaf's edges; central
+    differences where such leaves lie on both sides). The coarsest, so that no leaf using the vertex
+    sees a twist from a finer scale than its own. Stored per vertex, as lit twists are, so that a
+    face's interpolant reads its corners' records alone and the grid stays continuous across depths
+    under either hanging rule."""
     corners = grid.leaf_corners if corners is None else corners
     level = grid.leaf_level if level is None else level
-    finest = np.full(len(grid.positions), np.iinfo(np.int64).max, np.int64)
-    np.minimum.at(finest, corners.ravel(), np.repeat(level, 8))
+    coarsest = np.full(len(grid.positions), np.iinfo(np.int64).max, np.int64)
+    np.minimum.at(coarsest, corners.ravel(), np.repeat(level, 8))
     per_leaf = interpolation.twists(grid.domain.cell_size(level), grid.gradients[corners])   # (n, 8, 3, B, 3)
-    mask = level[:, None] == finest[corners]                                              # (n, 8)
+    mask = level[:, None] == coarsest[corners]                                              # (n, 8)
     sums = np.zeros(grid.gradients.shape)
     np.add.at(sums, corners[mask], per_leaf[mask])
     counts = np.bincount(corners[mask], minlength=len(grid.positions))

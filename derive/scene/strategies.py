@@ -334,7 +334,7 @@ stability test go negative at dark pixels.)"""
 TWIST_SOURCES = ("lit", "estimated")
 """Where an adaptive hermite grid's twists (f_yz, f_xz, f_xy) come from. lit: each vertex's from its
 Hessian (the lighting accumulates all six Hessian entries per light); estimated: from the lit gradients,
-per vertex, by differences along the edges of its finest leaves (grid.vertex_twists), so that the
+per vertex, by differences along the edges of its coarsest leaves (grid.vertex_twists), so that the
 lighting accumulates only the Hessian entries the metric reads (the diagonal, for the Hermite
 consistency): the paper's lit data, values and gradients, at the cost of a gradient vertex plus the
 diagonal. Either way the twists are stored per vertex, which keeps the grid continuous across depths."""

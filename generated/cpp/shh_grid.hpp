@@ -1396,18 +1396,18 @@ class Builder {
         return g;
     }
 
-    // grid.vertex_twists: per lit vertex (the first V), the mean over the finest real leaves (level, ijk,
+    // grid.vertex_twists: per lit vertex (the first V), the mean over the coarsest real leaves (level, ijk,
     // corners) it is a corner of of each
     // leaf's estimate there (the jet's estimated twists: differences of the gradients along the leaf's
     // edges), into g.twists. Stored per vertex, so that the grid stays continuous across depths.
     void vertex_twists(Grid<T>& g, std::size_t V, const std::vector<std::int32_t>& level,
                        const std::vector<std::int32_t>& leaf_ijk, const std::vector<std::int32_t>& corners) const {
         const std::size_t Q = 3 * B, n = level.size();
-        std::vector<int> finest(V, std::numeric_limits<int>::max());
+        std::vector<int> coarsest(V, std::numeric_limits<int>::max());
         for (std::size_t c = 0; c < n; ++c)
             for (int k = 0; k < 8; ++k) {
                 const std::size_t v = std::size_t(corners[8 * c + k]);
-                finest[v] = std::min(finest[v], int(level[c]));
+                coarsest[v] = std::min(coarsest[v], int(level[c]));
             }
         std::vector<T> sums(V * 3 * Q, T(0));
         std::vector<int> counts(V, 0);
@@ -1419,7 +1419,7 @@ class Builder {
             const std::int32_t* k8 = &corners[8 * c];
             for (int k = 0; k < 8; ++k) {
                 const std::size_t v = std::size_t(k8[k]);
-                if (finest[v] != level[c]) continue;
+                if (coarsest[v] != level[c]) continue;
                 ++counts[v];
                 for (int e = 0; e < 3; ++e) {
                     const int b = pairs[e][0], a = pairs[e][1];
