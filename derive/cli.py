@@ -112,7 +112,8 @@ def level_list(text: str):
 
 
 def cmd_generate(args) -> int:
-    from .codegen.emit import GenerateOptions, OutputFolderError, render_all, write_all
+    from .codegen.emit import OutputFolderError, render_all, write_all
+    from .codegen.options import GenerateOptions
 
     out = args.out
     if os.path.exists(out) and not os.path.isdir(out):

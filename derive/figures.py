@@ -10,9 +10,10 @@ import json
 from pathlib import Path
 
 from .codegen.ir import KernelOptions
+from .codegen.counts import emitted_counts
 from .codegen.methods import METHODS, build_kernel
 from .conventions import LEVELS
-from .opcount import count_spec, emitted_counts
+from .opcount import count_spec
 from .progress import bar
 
 LABELS = {"ssh": "SSH (ours)", "scd": "SCD", "closed_form": "closed form + CSE"}

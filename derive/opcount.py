@@ -147,19 +147,3 @@ def kernel_counts(blocks: dict) -> dict[tuple[str, int, str], OpCount]:
             degree += 1
             out[(level, degree, scalar)] = OpCount(**total.as_dict())
     return out
-
-
-def emitted_counts(cpp_folder) -> dict[tuple[str, int, str, str], OpCount]:
-    """{(method, L, level, scalar): counts} of every kernel emitted as C++ under ``cpp_folder``
-    (generated/cpp, or the headers an installed wheel carries), by route 2."""
-    from pathlib import Path
-
-    from .codegen.methods import METHODS
-    out = {}
-    for method in METHODS.values():
-        blocks = {}
-        for path in sorted((Path(cpp_folder) / method.subfolder).glob("shh_l[0-9][0-9].hpp")):
-            blocks.update(count_cpp(path.read_text()))
-        for (level, bands, scalar), counts in kernel_counts(blocks).items():
-            out[(method.name, bands, level, scalar)] = counts
-    return out

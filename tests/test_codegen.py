@@ -14,9 +14,10 @@ import sympy as sp
 
 import support as S
 from derive.codegen.backends import BACKENDS
-from derive.codegen.emit import GenerateOptions, format_bands, render_all
+from derive.codegen.emit import PROGRAMS, render_all
 from derive.codegen.ir import KernelOptions
-from derive.codegen.methods import METHODS, PROGRAMS, build_kernel, build_program
+from derive.codegen.methods import METHODS, build_kernel, build_program
+from derive.codegen.options import GenerateOptions, format_bands
 from derive.codegen.printers import CppPrinter, decimal_digits, nearest_float32
 from derive.conventions import LEVELS, MAX_BANDS, Level, sh_index
 
@@ -111,7 +112,7 @@ def test_blocks_are_cut_by_degree_with_no_dead_code(method):
     define (their state) and the program's inputs; no kernel of L bands computes what it does not use."""
     horizon = min(6, PROGRAMS[method].max_bands)
     inputs = {"x", "y", "z"} | {s.name for s in PROGRAMS[method].inputs}
-    blocks = build_program(method, Level.HESSIAN, True, horizon)
+    blocks = build_program(PROGRAMS[method], Level.HESSIAN, True, horizon)
     defined: dict = {}
     for l, block in enumerate(blocks):
         assert {s.index // {"ylm": 1, "grad": 3, "hess": 9}[s.array] for s in block.stores} == \

@@ -46,7 +46,8 @@ def test_values_gradients_hessians_against_sphericart(bands):
 
 def test_no_condon_shortley_generation_equals_sphericart(tmp_path):
     """Kernels generated with --no-condon-shortley match sphericart without any sign conversion."""
-    from derive.codegen.emit import GenerateOptions, render_all, write_all
+    from derive.codegen.emit import render_all, write_all
+    from derive.codegen.options import GenerateOptions
     import importlib.util
     write_all(render_all(GenerateOptions(bands=(5,), backends=("python",), condon_shortley=False)), tmp_path)
     spec = importlib.util.spec_from_file_location("nocs_l05", tmp_path / "python" / "shh_kernels" / "l05.py")

@@ -11,7 +11,8 @@ import pytest
 
 import support as S
 from derive.codegen import emit
-from derive.codegen.emit import GenerateOptions, OutputFolderError, render_all, write_all
+from derive.codegen.emit import OutputFolderError, render_all, write_all
+from derive.codegen.options import GenerateOptions
 
 
 def tree(folder):

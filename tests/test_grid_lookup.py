@@ -229,7 +229,7 @@ def test_glslang_validates_every_lookup_file(tmp_path):
 # --- the emitted files --------------------------------------------------------------
 
 def test_lookup_files_are_registered_per_band_count():
-    from derive.codegen.emit import GenerateOptions
+    from derive.codegen.options import GenerateOptions
     files = emitted.FILES
     assert [r.path for r in files["cpp"]] == ["cpp/shh_grid_lookup.hpp"]
     for backend in ("glsl", "hlsl"):
@@ -241,7 +241,8 @@ def test_lookup_files_are_registered_per_band_count():
 
 
 def test_render_is_what_shh_generate_writes():
-    from derive.codegen.emit import GenerateOptions, render_all
+    from derive.codegen.emit import render_all
+    from derive.codegen.options import GenerateOptions
     options = GenerateOptions(bands=(1, 2), levels=("value",), backends=("cpp", "glsl", "hlsl"))
     files = render_all(options, workers=1)
     rendered = {"cpp/shh_grid_lookup.hpp": emitted.render("cpp", options=options)}
@@ -258,7 +259,7 @@ def test_render_is_what_shh_generate_writes():
 
 
 def test_the_cpp_header_is_the_derived_part_and_the_static_body():
-    from derive.codegen.emit import templates_folder
+    from derive.codegen.templates import templates_folder
     text = emitted.render("cpp")
     assert text == emitted.render("cpp")
     assert (templates_folder() / emitted.CPP_BODY).read_text() in text

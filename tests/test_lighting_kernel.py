@@ -602,9 +602,10 @@ def test_the_tangency_switch_bounds_rounding():
 
 
 def test_the_lighting_program_is_emitted_wherever_ssh_is():
-    from derive.codegen.emit import GenerateOptions
-    assert "lighting" in GenerateOptions(bands=(1, 2)).programs
-    assert "lighting" not in GenerateOptions(methods=("scd",)).programs
+    from derive.codegen.emit import programs
+    from derive.codegen.options import GenerateOptions
+    assert "lighting" in programs(GenerateOptions(bands=(1, 2)))
+    assert "lighting" not in programs(GenerateOptions(methods=("scd",)))
     files = LK_render(GenerateOptions(bands=(2,), backends=("python",)))
     assert "python/shh_kernels/lighting/l02.py" in files and "cpp/shh_lighting.hpp" not in files
 

@@ -23,7 +23,8 @@ import time
 import numpy as np
 import shh_kernels
 
-from .. import compile_cache, opcount
+from .. import compile_cache
+from ..codegen.counts import emitted_counts
 from ..codegen.methods import METHODS
 from ..conventions import LEVELS, Level
 from . import accuracy, machine, ml, native, peers
@@ -46,7 +47,7 @@ def _kernel_flops(method: str, bands: int, level: str) -> int:
 
 @functools.lru_cache(maxsize=None)
 def _emitted() -> dict:
-    return opcount.emitted_counts(CPP_HEADERS)
+    return emitted_counts(CPP_HEADERS)
 
 
 # flops of detail::to_unit (2 max, 3 div, 5 for |v|^2, 4 start, 4 x 4 Newton, 4 products)

@@ -1,12 +1,22 @@
 """Code emission: symbolic core -> method program -> printer + template -> generated/ files.
 
-``methods``         the registry of methods (ssh, scd, closed_form): each writes the steps of
-                    one degree from the formulas it proves (``derive.ssh``, ``derive.scd``, ...);
-``ir``              the shared intermediate form: steps, stores, constants; a method's degrees
-                    become one program (one CSE) cut into per-degree blocks;
-``printers``        one SymPy printer subclass per backend (literals typed for the precision);
-``backends``        the registry of backends (cpp, glsl, hlsl, python): printer, type names and
-                    the files each renders;
-``emit``            renders the Jinja templates and writes the tree, atomically and deterministically;
-``shader_harness``  a compute shader around one shading-language kernel, for the tests.
+Layered (a checked contract, ``[tool.importlinter]`` in pyproject.toml); each row imports only
+from the rows below it:
+
+``emit``            the composition root: the programs (SH methods and the lighting program) and
+                    every product's file rules meet here; renders and writes the tree, atomically
+                    and deterministically;
+``sh_kernels``, ``lighting``, ``grid``, ``lookup``, ``shader_harness``, ``counts``
+                    the products: the SH kernels' runtime and binding files; the lighting program
+                    (``LIGHTING``) and its files; the C++ grid builder; the grid lookups; a compute
+                    shader around one kernel (tests); the op counts of the emitted C++;
+``options``         ``GenerateOptions``: what one generation emits;
+``methods``, ``backends``
+                    the registries: methods (ssh, scd, closed_form), each writing the steps of one
+                    degree from the formulas it proves, with ``build_program``; backends (cpp,
+                    glsl, hlsl, python), each a printer, type names and the band file of a method;
+``ir``, ``printers``, ``files``, ``templates``
+                    the pieces: steps, stores and constants (a method's degrees become one program,
+                    one CSE, cut into per-degree blocks); one SymPy printer per backend; the
+                    ``FileRule``; the Jinja environment.
 """

@@ -1,5 +1,9 @@
 """Render kernel specs through each backend's printer and templates; write the tree atomically.
 
+The composition root of ``shh generate``: the programs (:data:`PROGRAMS`: the SH methods and the
+lighting program) and every product's file rules (:func:`shared_rules`: the SH kernels' runtime
+and binding, the grid builder, the lookups) meet here, and nothing below imports this module.
+
 Pipeline: ``methods.build_program`` (one method and level: SymPy, cut into degree blocks) ->
 ``print_block`` (one block for one backend and precision: lines of text) -> templates.
 Composing backends (C++) render one file per degree; flat backends render one function per
@@ -18,99 +22,53 @@ import contextlib
 import ctypes
 import fcntl
 import hashlib
-import importlib.resources
 import os
 import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import jinja2
 import sympy as sp
 
-from ..conventions import LEVELS, MAX_BANDS, PRECISIONS, Level, band_tag, check_bands, condon_shortley_text
+from ..conventions import Level, band_tag
 from ..opcount import OpCount, count_spec
 from ..progress import bar
+from . import grid, lookup, sh_kernels
 from .backends import BACKENDS, Backend
+from .files import FileRule
 from .ir import Block, Output, coefficient_of
-from .methods import LIGHTING, METHODS, PROGRAMS, build_program
+from .lighting import LIGHTING
+from .methods import METHODS, Method, build_program
+from .options import GenerateOptions
+from .templates import environment, read_template
 
 MANIFEST = "MANIFEST"
 """The file that marks a folder as written by ``shh generate``: every file with its SHA-256."""
 
 
-def templates_folder() -> Path:
-    """The Jinja templates: the top-level templates/ folder, installed as the package derive.templates."""
-    return Path(str(importlib.resources.files("derive.templates")))
+PROGRAMS: dict[str, Method] = {**METHODS, LIGHTING.name: LIGHTING}
+"""Every program ``shh generate`` prints: the SH methods and the lighting program."""
 
 
-@dataclass(frozen=True)
-class GenerateOptions:
-    bands: tuple = tuple(range(1, MAX_BANDS + 1))
-    levels: tuple = LEVELS
-    backends: tuple = tuple(BACKENDS)
-    precisions: tuple = PRECISIONS
-    condon_shortley: bool = True
-    methods: tuple = ("ssh",)
-
-    def __post_init__(self):
-        for b in self.bands:
-            check_bands(b)
-        object.__setattr__(self, "levels", tuple(Level.parse(l) for l in self.levels))
-        for name, registry, what in ((self.backends, BACKENDS, "backend"), (self.methods, METHODS, "method")):
-            bad = [n for n in name if n not in registry]
-            if bad:
-                raise ValueError(f"{what} must be among {', '.join(registry)}, got {', '.join(bad)}")
-        bad = [p for p in self.precisions if p not in PRECISIONS]
-        if bad:
-            raise ValueError(f"precision must be among {', '.join(PRECISIONS)}, got {', '.join(bad)}")
-
-    @property
-    def programs(self) -> tuple:
-        """The programs emitted: the methods, and the lighting program wherever SSH is (it runs
-        SSH's degree steps)."""
-        return self.methods + ((LIGHTING.name,) if "ssh" in self.methods else ())
-
-    def bands_for(self, method: str, backend: str) -> tuple:
-        """The band counts emitted for program ``method`` on ``backend``.  A composing backend (C++)
-        emits every band count up to the largest requested: L needs the degrees below it."""
-        m, b = PROGRAMS[method], BACKENDS[backend]
-        if backend not in m.backends:
-            return ()
-        wanted = m.bands(self.bands)
-        if b.composes_degrees and wanted:
-            return tuple(range(1, max(wanted) + 1))
-        return wanted
-
-    def horizon(self, method: str) -> int:
-        """The largest L any backend emits for ``method`` (0 for none): every kernel of the method
-        is cut from the program of that many degrees."""
-        return max((max(self.bands_for(method, b), default=0) for b in self.backends), default=0)
-
-    def command(self) -> str:
-        """The command line that regenerates exactly these files (without --out)."""
-        parts = ["shh generate", f"--bands {format_bands(self.bands)}", f"--levels {','.join(self.levels)}",
-                 f"--backends {','.join(self.backends)}", f"--precision {','.join(self.precisions)}"]
-        if not self.condon_shortley:
-            parts.append("--no-condon-shortley")
-        if self.methods != ("ssh",):
-            parts.append(f"--methods {','.join(self.methods)}")
-        return " ".join(parts)
-
-    @property
-    def convention(self) -> str:
-        return condon_shortley_text(self.condon_shortley)
+def programs(options: GenerateOptions) -> tuple[str, ...]:
+    """The programs emitted: the methods, and the lighting program wherever SSH is (it runs
+    SSH's degree steps)."""
+    return options.methods + ((LIGHTING.name,) if "ssh" in options.methods else ())
 
 
-def format_bands(bands) -> str:
-    """(1, 2, 3, 4, 8) -> '1-4,8'."""
-    runs, bands = [], sorted(bands)
-    for b in bands:
-        if runs and b == runs[-1][1] + 1:
-            runs[-1][1] = b
-        else:
-            runs.append([b, b])
-    return ",".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+def shared_rules(backend: str) -> tuple[FileRule, ...]:
+    """The files rendered once per generation for ``backend``: every product's."""
+    return tuple(rule for product in (sh_kernels.SHARED_FILES, lookup.FILES, grid.FILES)
+                 for rule in product.get(backend, ()))
+
+
+def method_rules(method: Method, backend: Backend) -> tuple[tuple[FileRule, ...], tuple[FileRule, ...]]:
+    """(the band file rules, the method file rules) of ``method`` on ``backend``: its own, or the SH
+    kernels' (the backend's band file, with the SH kernels' files beside it)."""
+    if backend.name in method.files:
+        return method.files[backend.name]
+    return (backend.band_files + sh_kernels.BAND_FILES.get(backend.name, ()),
+            sh_kernels.METHOD_FILES.get(backend.name, ()))
 
 
 # --- printing ---------------------------------------------------------------------
@@ -225,9 +183,10 @@ def _print_program(options: GenerateOptions, method: str, level: Level) -> dict:
     """One job: the blocks of one method and level, printed for every backend and precision that
     needs them.  Returns {(backend, degree, precision): PrintedBlock}."""
     out = {}
-    for block in build_program(method, level, options.condon_shortley, options.horizon(method)):
+    program = PROGRAMS[method]
+    for block in build_program(program, level, options.condon_shortley, options.horizon(program)):
         for name in options.backends:
-            bands = options.bands_for(method, name)
+            bands = options.bands_for(program, name)
             if not bands or block.options.degree >= max(bands):
                 continue
             backend = BACKENDS[name]
@@ -238,17 +197,10 @@ def _print_program(options: GenerateOptions, method: str, level: Level) -> dict:
 
 # --- rendering ----------------------------------------------------------------------
 
-def environment() -> jinja2.Environment:
-    return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(templates_folder())),
-        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
-        autoescape=False)
-
-
 def _printed_blocks(options: GenerateOptions, progress: bool, workers: int | None) -> dict:
     """{(method, level): {(backend, degree, precision): PrintedBlock}} for every block needed."""
     # Hessian programs first: they take the longest, and the slowest job should not start last
-    jobs = sorted(((m, level) for m in options.programs if options.horizon(m) for level in options.levels),
+    jobs = sorted(((m, level) for m in programs(options) if options.horizon(PROGRAMS[m]) for level in options.levels),
                   key=lambda j: (-j[1].order, j[0]))
     workers = workers or min(len(jobs), os.cpu_count() or 1) or 1
     results = {}
@@ -273,14 +225,13 @@ def render_all(options: GenerateOptions, progress: bool = False, workers: int | 
     """Every file of the generation as {path relative to the output folder: text}."""
     printed = _printed_blocks(options, progress, workers)
     env = environment()
-    common = dict(command=options.command(), convention=options.convention, options=options,
-                  levels=options.levels, all_levels=LEVELS)
+    common = options.common_context()
     files: dict[str, str] = {}
     for backend in (BACKENDS[name] for name in options.backends):
-        methods = [PROGRAMS[m] for m in options.programs if options.bands_for(m, backend.name)]
+        methods = [PROGRAMS[m] for m in programs(options) if options.bands_for(PROGRAMS[m], backend.name)]
         for method in methods:
             files.update(_render_method(env, common, options, printed, backend, method))
-        for rule in backend.shared_files if methods else ():
+        for rule in shared_rules(backend.name) if methods else ():
             if rule.when(options, None):
                 files[rule.target()] = _render(env, rule, backend=backend, methods=methods, **common,
                                                **rule.context(options))
@@ -291,7 +242,7 @@ def render_all(options: GenerateOptions, progress: bool = False, workers: int | 
 def _render_method(env, common: dict, options: GenerateOptions, printed: dict, backend: Backend, method) -> dict:
     """The band files and method files of one method on one backend."""
     files = {}
-    band_list = options.bands_for(method.name, backend.name)
+    band_list = options.bands_for(method, backend.name)
     where = dict(common, method=method, backend=backend, band_list=band_list,
                  kernel_names=[method.kernel(level) for level in options.levels])
     precisions = backend.precisions_for(options.precisions)
@@ -299,7 +250,7 @@ def _render_method(env, common: dict, options: GenerateOptions, printed: dict, b
     def block(level, degree, precision):
         return printed[(method.name, level)][(backend.name, degree, precision)]
 
-    band_rules, method_rules = method.files.get(backend.name, (backend.band_files, backend.method_files))
+    band_rules, method_files = method_rules(method, backend)
     per_band = []
     for bands in band_list:
         kernels = [flatten([block(level, d, p) for d in range(bands)]) for level in options.levels for p in precisions]
@@ -315,7 +266,7 @@ def _render_method(env, common: dict, options: GenerateOptions, printed: dict, b
                 if rule.when(options, method):
                     path = rule.target(method, band_tag(bands), group[0].types["suffix"])
                     files[path] = _render(env, rule, **context)
-    for rule in method_rules:
+    for rule in method_files:
         if rule.when(options, method):
             files[rule.target(method)] = _render(env, rule, per_band=per_band, **where)
     return files
@@ -326,7 +277,7 @@ def _render(env, rule, **context) -> str:
     generator's banner after its first line (what the file is)."""
     if not rule.copy:
         return env.get_template(rule.template).render(**context)
-    first, _, rest = (templates_folder() / rule.template).read_text(encoding="utf-8").partition("\n")
+    first, _, rest = read_template(rule.template).partition("\n")
     c = context["backend"].comment
     banner = [c, f"{c} Generated by derive.codegen (templates/{rule.template}, copied) -- DO NOT EDIT BY HAND.",
               f"{c} Regenerate with: {context['command']}",

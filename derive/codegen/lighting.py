@@ -1,6 +1,6 @@
 """The spherical-light lighting program: per (point, light) pair, the light's SH coefficients and
 their gradients and Hessians in the receiver, derived from :mod:`derive.spherical_light` and
-emitted through the same IR, printers and op counter as the SH kernels (``methods.LIGHTING``:
+emitted through the same IR, printers and op counter as the SH kernels (:data:`LIGHTING`:
 C++ ``lighting/shh_lNN.hpp`` driven by ``shh::light_sum``, GLSL and HLSL ``shh_light_lNN``, NumPy
 ``shh_kernels.lighting``).
 
@@ -43,7 +43,10 @@ import sympy as sp
 from .. import harmonics as H
 from .. import spherical_light as S
 from ..conventions import MAX_BANDS, Level, sh_index
+from .files import FileRule
 from .ir import X, Y, Z, Step, Store, grad_local, hess_local, run_blocks, value_local
+from .methods import Method, build_program
+from .methods import ssh as ssh_method
 
 ALPHA = sp.Symbol("alpha", positive=True)       # cap cosine
 BETA = sp.Symbol("beta", positive=True)         # alpha^2
@@ -371,7 +374,6 @@ def degree_steps(l: int, level: Level, condon_shortley: bool):
     method's value, gradient and Hessian of Y(v/|v|) at w (its degree
     steps, kept as locals the outputs read and one CSE shares).  slope = 0 freezes the zonal
     factor: the outputs are then those of f_l(R) Y(w(x)) (spherical_light.frozen_coefficient)."""
-    from .methods import ssh as ssh_method   # here: the methods registry imports this module
     ssh_state, ssh_outputs, _ = ssh_method.degree_steps(l, level, condon_shortley)
     state = _legendre_steps(l) + ssh_state + zonal_steps(l, level)
     # the SSH outputs that are numbers (Y_0^0, its derivatives, ...) go into the lighting outputs as such
@@ -405,6 +407,29 @@ def degree_steps(l: int, level: Level, condon_shortley: bool):
 
 
 # ------------------------------------------------------------------------------- proof
+
+
+# --- the program and its files -------------------------------------------------------------
+
+FILES = {
+    "cpp": ((FileRule("cpp/{sub}shh_{tag}.hpp", "cpp/band.hpp.jinja"),),
+            (FileRule("cpp/{sub}shh_entries.hpp", "cpp/light_entries.hpp.jinja"),
+             FileRule("cpp/{method.cpp_header}", "cpp/umbrella.hpp.jinja"),
+             FileRule("cpp/shh_lighting.hpp", "cpp/shh_lighting.hpp", copy=True))),
+    "glsl": ((FileRule("glsl/shh_light_{tag}{suffix}.glsl", "glsl/light.glsl.jinja"),), ()),
+    "hlsl": ((FileRule("hlsl/shh_light_{tag}{suffix}.hlsl", "hlsl/light.hlsl.jinja"),), ()),
+    "python": ((FileRule("python/shh_kernels/{sub}{tag}.py", "python/light.py.jinja"),),
+               (FileRule("python/shh_kernels/{sub}__init__.py", "python/lighting_runtime.py", copy=True),)),
+}
+"""The lighting program's files per backend, (per band count, once): in C++ one file per degree
+(cpp/lighting/), its entry points and the runtime shh_lighting.hpp (shh::light_sum); in the
+shading languages and NumPy one file per band count, and the NumPy runtime."""
+
+LIGHTING = Method("lighting", "SH coefficients of spherical lights with their gradients and Hessians (SSH)",
+                  degree_steps, cpp_namespace="shh::lighting", cpp_header="shh_light_kernels.hpp",
+                  subfolder="lighting", max_bands=MAX_BANDS, backends=("cpp", "glsl", "hlsl", "python"), simd=True,
+                  kernel_prefix="light", inputs=INPUTS, files=FILES)
+"""The lighting program: emitted wherever the SSH method is (it runs SSH's degree steps)."""
 
 
 def _run_recurrences(bands: int):
@@ -481,8 +506,7 @@ def program_inputs(w, d, r, slope=1) -> dict:
 
 
 def _program(bands: int, level: Level):
-    from .methods import build_program
-    return build_program("lighting", Level.parse(level), True, bands)
+    return build_program(LIGHTING, Level.parse(level), True, bands)
 
 
 def mp_number(dps: int):

@@ -17,7 +17,7 @@ fields, and the cubic Hermite bases (:func:`hermite_bases`, solved from their en
 with SymPy and printed by each backend's printer), whose operations :func:`operations` counts
 from the same expressions.
 
-``FILES[backend]``: the FileRules each backend renders for it (see ``derive.codegen.backends``).
+``FILES[backend]``: the FileRules of this product per backend, composed by ``derive.codegen.emit``.
 """
 from __future__ import annotations
 
@@ -27,6 +27,14 @@ from pathlib import Path
 import sympy as sp
 
 from ..conventions import MAX_BANDS, Level, band_tag
+from ..opcount import OpCount, count_expr
+from ..scene.packed import HEADER, SCHEMES
+from .backends import backend as backend_named
+from .files import FileRule
+from .methods import SSH
+from .options import GenerateOptions
+from .printers import CppPrinter, GlslPrinter, HlslPrinter
+from .templates import environment, read_template
 
 T, S = sp.symbols("t s")
 """The 1-D local coordinate t in [0, 1] and s = 1 - t (computed once, shared by the bases)."""
@@ -49,7 +57,7 @@ SHADERS = {
                  harness="hlsl/grid_harness.hlsl.jinja"),
 }
 """The shading languages' lookup files: their templates (type names and printers come from
-derive.codegen.backends; the file name's extension is needed before that module is complete)."""
+derive.codegen.backends)."""
 
 CPP_HEADER = "cpp/shh_grid_lookup.hpp"
 CPP_TEMPLATE = "cpp/grid_lookup.hpp.jinja"
@@ -103,7 +111,6 @@ def printed_bases(backend: str, precision: str) -> tuple[str, tuple[str, ...]]:
 
 
 def _printer(backend: str, precision: str):
-    from .printers import CppPrinter, GlslPrinter, HlslPrinter
     return {"cpp": CppPrinter, "glsl": GlslPrinter, "hlsl": HlslPrinter}[backend](precision)
 
 
@@ -111,7 +118,6 @@ def _printer(backend: str, precision: str):
 
 @lru_cache(maxsize=None)
 def _basis_operations():
-    from ..opcount import OpCount, count_expr
     total = count_expr(1 - T)
     for name in BASES:
         total += count_expr(printed_form(hermite_bases()[name]))
@@ -140,10 +146,8 @@ def operations(bands: int, scheme: str, stored_twists: bool = False, sh_value=No
     * ``shade``: per coefficient 2 mul (factor times Y, diffuse and glossy) and per channel 2 mul
       2 add; then per channel 2 mul 1 add;
     * ``sh``: the two SH value kernels (normal and reflected direction), when ``sh_value`` (the
-      OpCount of one, e.g. ``derive.opcount.emitted_counts``) is given.
+      OpCount of one, e.g. ``derive.codegen.counts.emitted_counts``) is given.
     """
-    from ..opcount import OpCount
-    from ..scene.packed import SCHEMES
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     stored = bool(stored_twists) and scheme == "hermite"
@@ -176,7 +180,6 @@ def operations(bands: int, scheme: str, stored_twists: bool = False, sh_value=No
 
 def operations_lines(bands: int) -> list[str]:
     """Per scheme, the total of :func:`operations` (without the SH kernels), for a banner."""
-    from ..scene.packed import SCHEMES
     rows = []
     for scheme in SCHEMES:
         for stored in ((False, True) if scheme == "hermite" else (False,)):
@@ -189,32 +192,26 @@ def operations_lines(bands: int) -> list[str]:
 # --- the files ---------------------------------------------------------------------------
 
 def _common(options) -> dict:
-    from ..scene.packed import HEADER, SCHEMES
     return dict(schemes=SCHEMES, header_fields=HEADER, buffers=BUFFERS)
 
 
 def _cpp_context(options) -> dict:
-    from .emit import templates_folder
-    from .methods import METHODS
     bases = []
     for precision in ("float", "double"):
         s_code, codes = printed_bases("cpp", precision)
         bases.append((precision, s_code, codes))
-    return dict(_common(options), bases=bases, sh_header=METHODS["ssh"].cpp_header,
-                body=(templates_folder() / CPP_BODY).read_text(), body_path=f"templates/{CPP_BODY}")
+    return dict(_common(options), bases=bases, sh_header=SSH.cpp_header,
+                body=read_template(CPP_BODY), body_path=f"templates/{CPP_BODY}")
 
 
 def _kernel_file(backend: str, bands: int) -> str:
     """The float SSH kernel file of ``bands`` bands that a shader lookup is pasted after (glsl/shh_l03.glsl)."""
-    from .backends import backend as backend_named
-    from .methods import SSH
     b = backend_named(backend)
     return b.band_files[0].target(SSH, band_tag(bands), b.types["float"]["suffix"])
 
 
 def _shader_context(backend: str, bands: int):
     def context(options) -> dict:
-        from .backends import backend as backend_named
         printer = _printer(backend, "float")
         s_code, codes = printed_bases(backend, "float")
         return dict(_common(options), bands=bands, size=bands * bands, s_code=s_code, bases=codes,
@@ -236,9 +233,7 @@ def _shader_wanted(backend: str, bands: int):
     return wanted
 
 
-@lru_cache(maxsize=None)
 def _rules() -> dict:
-    from .backends import FileRule
     rules = {"cpp": (FileRule(CPP_HEADER, CPP_TEMPLATE, when=_cpp_wanted, context=_cpp_context),)}
     for backend, names in SHADERS.items():
         rules[backend] = tuple(FileRule(shader_path(backend, b), names["lookup_template"],
@@ -247,17 +242,12 @@ def _rules() -> dict:
     return rules
 
 
-def __getattr__(name: str):
-    # FILES: backends.py imports this module before it defines FileRule and reads FILES after,
-    # so the rules are made on first use, when FileRule exists
-    if name == "FILES":
-        return _rules()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+FILES = _rules()
 
 
 def _rule(backend: str, bands: int | None):
     path = CPP_HEADER if backend == "cpp" else shader_path(backend, bands)
-    for rule in _rules()[backend]:
+    for rule in FILES[backend]:
         if rule.path == path:
             return rule
     raise ValueError(f"no lookup file {path!r} for backend {backend!r}")
@@ -267,20 +257,13 @@ def render(backend: str, bands: int | None = None, options=None) -> str:
     """The text of one lookup file as ``shh generate`` writes it (``options``: its
     GenerateOptions, default every band; ``bands`` for the shading languages), without writing
     anything."""
-    from ..conventions import LEVELS
-    from .backends import backend as backend_named
-    from .emit import GenerateOptions, environment
-    from .methods import METHODS
     options = options or GenerateOptions()
     rule = _rule(backend, bands)
     if not rule.when(options, None):
         raise ValueError(f"{rule.path} is not generated with {options.command()}")
-    # what emit.render_all renders a shared file with
-    common = dict(command=options.command(), convention=options.convention, options=options,
-                  levels=options.levels, all_levels=LEVELS)
-    methods = [METHODS[m] for m in options.methods if options.bands_for(m, backend)]
-    return environment().get_template(rule.template).render(backend=backend_named(backend), methods=methods,
-                                                            **common, **rule.context(options))
+    # what emit.render_all renders a shared file with (the lookups read no method list)
+    return environment().get_template(rule.template).render(backend=backend_named(backend),
+                                                            **options.common_context(), **rule.context(options))
 
 
 def compute_shader(backend: str, bands: int, generated, lookup: str | None = None, kernel: str | None = None) -> str:
@@ -289,8 +272,6 @@ def compute_shader(backend: str, bands: int, generated, lookup: str | None = Non
     generate wrote), the lookup (``lookup``, default :func:`render`), and the harness template.
     Bindings: :data:`BUFFERS` then :data:`HARNESS_BUFFERS`; results per pixel: rgb, the leaf (-1:
     not located), the 3 x L^2 coefficients."""
-    from .backends import backend as backend_named
-    from .emit import environment
     if kernel is None:
         kernel = (Path(generated) / _kernel_file(backend, bands)).read_text()
     return environment().get_template(SHADERS[backend]["harness"]).render(

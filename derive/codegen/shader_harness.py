@@ -13,7 +13,7 @@ import numpy as np
 
 from ..conventions import ARRAY_WIDTH, PACKED_HESSIAN, Level, band_tag
 from .backends import Backend, backend as backend_named
-from .emit import environment
+from .templates import environment
 from .methods import SSH
 
 FULL_VARIANTS = ("", "_normalized", "_contract", "_contract_normalized")

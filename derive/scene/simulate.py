@@ -351,8 +351,10 @@ def lookup_flops(bands: int, scheme: str, stored_twists: bool) -> int:
 
 @functools.lru_cache(maxsize=1)
 def _sh_value_counts():
-    from .. import opcount
-    return opcount.emitted_counts(Path(__file__).resolve().parents[2] / "generated" / "cpp")
+    import shh_kernels
+
+    from ..codegen.counts import emitted_counts
+    return emitted_counts(shh_kernels.get_include())   # the headers the runtime carries
 
 
 def render_time(scene, plan: Plan, grid, name: str, threads: int = 0) -> RenderTime:

@@ -4,8 +4,10 @@ A :class:`Method` knows how to write the block of one degree (``degree_steps``: 
 output steps, stores; see ``derive.codegen.ir``), where its code goes (C++ namespace and
 header, the folder or Python subpackage of its files), how many bands it supports and which
 backends emit it.  The emitter, the op counter, the bench and the tests loop over ``METHODS``.
+The lighting program is a Method too, defined by its product (``derive.codegen.lighting.LIGHTING``):
+this registry knows only the methods that compute SH, and imports no product.
 
-``build_program`` (cached) builds the degree blocks of one method, level and convention from
+``build_program`` (cached) builds the degree blocks of one Method, level and convention from
 one program; ``build_kernel`` takes a kernel's blocks from it.
 """
 from __future__ import annotations
@@ -19,7 +21,7 @@ from ..ir import Block, KernelOptions, KernelSpec, finish_program
 from . import closed_form, scd, ssh
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # one object per program: compared and hashed by identity
 class Method:
     """A program of degree blocks.  The SH methods (``METHODS``) compute Y_l^m and its
     derivatives at a unit x, y, z; the lighting program (``LIGHTING``) computes a spherical
@@ -61,34 +63,18 @@ METHODS: dict[str, Method] = {m.name: m for m in (SSH, SCD, CLOSED_FORM)}
 """The methods that compute SH: what --methods chooses, and what the op counter and bench compare."""
 
 
-def _lighting() -> Method:
-    from .. import lighting
-    from ..backends import lighting_files
-    return Method("lighting", "SH coefficients of spherical lights with their gradients and Hessians (SSH)",
-                  lighting.degree_steps, cpp_namespace="shh::lighting", cpp_header="shh_light_kernels.hpp",
-                  subfolder="lighting", max_bands=MAX_BANDS, backends=("cpp", "glsl", "hlsl", "python"), simd=True,
-                  kernel_prefix="light", inputs=lighting.INPUTS, files=lighting_files())
-
-
-LIGHTING = _lighting()
-"""The lighting program: emitted wherever the SSH method is (it runs SSH's degree steps)."""
-
-PROGRAMS: dict[str, Method] = {**METHODS, LIGHTING.name: LIGHTING}
-
-
 def method(name: str) -> Method:
-    """The program called ``name`` (a method or the lighting program); ValueError names the choices."""
+    """The SH method called ``name``; ValueError names the choices."""
     try:
-        return PROGRAMS[name]
+        return METHODS[name]
     except KeyError:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {name!r}") from None
 
 
 @lru_cache(maxsize=None)
-def build_program(name: str, level: Level, condon_shortley: bool, horizon: int) -> tuple[Block, ...]:
-    """The blocks of degrees 0 .. horizon-1 of one method, level and convention, cut from one
-    program (``ir.finish_program``); cached."""
-    m = method(name)
+def build_program(m: Method, level: Level, condon_shortley: bool, horizon: int) -> tuple[Block, ...]:
+    """The blocks of degrees 0 .. horizon-1 of one Method (an SH method or the lighting program),
+    level and convention, cut from one program (``ir.finish_program``); cached."""
     check_bands(horizon, m.max_bands)
     level = Level.parse(level)
     degrees = [m.degree_steps(l, level, condon_shortley) for l in range(horizon)]
@@ -103,5 +89,5 @@ def build_kernel(options: KernelOptions, horizon: int | None = None) -> KernelSp
     horizon = options.bands if horizon is None else horizon
     if horizon < options.bands:
         raise ValueError(f"horizon {horizon} is below the kernel's {options.bands} bands")
-    blocks = build_program(options.method, options.level, options.condon_shortley, horizon)
+    blocks = build_program(method(options.method), options.level, options.condon_shortley, horizon)
     return KernelSpec(options, list(blocks[:options.bands]))
