@@ -16,7 +16,10 @@ from derive.codegen.shader_harness import compute_shader, kernel_file, stride, u
 from derive.conventions import MAX_BANDS, PACKED_HESSIAN
 
 moderngl = pytest.importorskip("moderngl")
-EXECUTED_BANDS = range(1, 9)
+# Executed on llvmpipe at every L to 6 and at 8, whose function prints the blocks of degrees 0-7
+# (a flat kernel is its degree blocks one after the other, the same text at every L): L = 7 added
+# a minute of shader compiling for no block the L = 8 run does not execute.
+EXECUTED_BANDS = (1, 2, 3, 4, 5, 6, 8)
 PACKED_BANDS = range(1, 5)  # the packed entry points print the same kernel text: small L suffices
 
 

@@ -11,8 +11,9 @@ from derive.codegen.methods import METHODS
 
 LIMIT = {name: METHODS[name].max_bands for name in ("scd", "closed_form")}
 # C++ SCD kernels compile about twice as slowly as SSH ones (55 s for L = 16): the C++ test covers
-# L <= 8 and 16; the NumPy test, printed from the same specs, covers every L to 16.
-CPP_BANDS = {"scd": list(range(1, 9)) + [16], "closed_form": list(range(1, 9))}
+# L <= 8; the NumPy test, printed from the same specs, covers every L to 16, and `shh bench`
+# scores the C++ SCD kernels at L = 16 against the 50-digit reference (paper_checks/bench.md).
+CPP_BANDS = {"scd": list(range(1, 9)), "closed_form": list(range(1, 9))}
 
 
 def directions(method, precision="double"):

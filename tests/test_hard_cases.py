@@ -3,7 +3,10 @@
 Directions: exactly at the poles and 1e-15 .. 1e-3 from them, on the equator, along each axis,
 the eight octant diagonals (``derive.bench.accuracy.hard_directions``), for every L to 16 in
 double and to 8 in float; inputs of any length through the normalising entry points; zero, NaN
-and Inf rows; the contracted kernels.
+and Inf rows; the contracted kernels.  Every L to 16 runs through the compiled binding (the
+installed kernels, every level); the headers compiled here run at every L to 8 and at 16, each
+harness built once (the AoS batch and the other entry points share a library where both are
+tested).
 
 The error bound (``support.tolerance``), written down: for band l, with s_l = sqrt((2l+1)/(4 pi))
 the size of the band and eps the unit roundoff of the precision,
@@ -46,14 +49,23 @@ BIG_ENTRIES = ("normalized_block", "contract_normalized_block")
 NAMES, HARD = accuracy.hard_directions()
 
 
-@pytest.fixture(scope="module")
-def batch_libs():
-    return {b: S.CppKernels(p) for b, p in S.build_all(DOUBLE_BANDS).items()}
+# The headers compiled here for the AoS batch: every L to 8, and 16. Between them the compiled
+# binding carries every level at every L (test_python_is_stable_on_the_hard_set): a harness per L
+# of 9-15 would add minutes of compiling and no code path the binding does not run.
+BATCH_BANDS = list(range(1, 9)) + [MAX_BANDS]
 
 
 @pytest.fixture(scope="module")
 def libs():
     return {b: S.CppKernels(p) for b, p in S.build_all(ENTRY_BANDS, entries=True).items()}
+
+
+@pytest.fixture(scope="module")
+def batch_libs(libs):
+    """The harnesses the AoS batch runs from: the entry-point builds, which carry it too, where
+    there is one; batch-only builds for the other band counts."""
+    others = [b for b in BATCH_BANDS if b not in libs]
+    return {**libs, **{b: S.CppKernels(p) for b, p in S.build_all(others).items()}}
 
 
 def reference(xyz, bands):
@@ -100,7 +112,7 @@ def test_the_hard_set_is_what_it_claims():
         assert np.isclose(sin_theta, eps, rtol=1e-12).sum() >= 4, eps  # near both poles, two azimuths
 
 
-@pytest.mark.parametrize("precision, bands", [("double", b) for b in DOUBLE_BANDS] +
+@pytest.mark.parametrize("precision, bands", [("double", b) for b in BATCH_BANDS] +
                          [("float", b) for b in FLOAT_BANDS])
 def test_the_cpp_batch_is_stable_on_the_hard_set(batch_libs, precision, bands):
     xyz = as_precision(HARD, precision)
@@ -125,6 +137,8 @@ def test_every_other_cpp_entry_point_is_stable_on_the_hard_set(libs, precision, 
 @pytest.mark.parametrize("backend", PYTHON_BACKENDS)
 def test_python_is_stable_on_the_hard_set(bands, backend):
     ref = reference(HARD, bands)
+    check((shh_kernels.sh(HARD, bands, backend=backend),), ref[:1], "double", bands, f"{backend} value")
+    check(shh_kernels.sh_grad(HARD, bands, backend=backend), ref[:2], "double", bands, f"{backend} grad")
     check(shh_kernels.sh_hessian(HARD, bands, backend=backend), ref, "double", bands, backend)
     check(shh_kernels.sh_hessian(HARD * 3.0, bands, normalize=True, backend=backend), ref, "double", bands,
           f"{backend} normalize", scale=np.full(len(HARD), 3.0))
