@@ -168,7 +168,7 @@ def test_time_python_positive():
 
 @pytest.mark.skipif(shutil.which("g++") is None, reason="g++ not installed")
 def test_machine_measure_positive_finite(tmp_path):
-    from derive.bench import machine
+    from derive import machine
     m = machine.measure(tmp_path, stream_bytes=64 << 20, reps=3)
     numbers = [m["flops_per_ns"][p] for p in ("double", "float")]
     numbers += [m["fp_instr_slots_per_ns"][p] for p in ("double", "float")]

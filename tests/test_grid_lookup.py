@@ -27,12 +27,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
+import grid_lookup_drivers as drivers
 import support as S
 from derive.codegen import lookup as emitted
 from derive.conventions import MAX_BANDS
 from derive.opcount import OpCount, count_cpp_expression, count_expr
 from derive.scene import interpolation as I
-from derive.scene import lighting, lookup, packed as P, render, schema, simulate, strategies
+from derive.scene import lighting, packed as P, render, schema, simulate, strategies
 from derive.scene.planner import make_plan
 
 KINDS = ("uniform", "adaptive")
@@ -163,9 +164,9 @@ def _check_against_reference(got, c, rel, what):
 
 
 def test_cpp_double_lookup_equals_python(case):
-    got = lookup.cpp_shade(case.packed, case.pixels, "double", threads=3, cache_dir=S.BUILD)
+    got = drivers.cpp_shade(case.packed, case.pixels, "double", threads=3, cache_dir=S.BUILD)
     _check_against_reference(got, case, EXACT, "C++ double")
-    one = lookup.cpp_shade(case.packed, case.pixels, "double", threads=1, cache_dir=S.BUILD)
+    one = drivers.cpp_shade(case.packed, case.pixels, "double", threads=1, cache_dir=S.BUILD)
     for a, b in ((got.rgb, one.rgb), (got.coefficients, one.coefficients), (got.leaves, one.leaves)):
         assert a.tobytes() == b.tobytes()
 
@@ -174,7 +175,7 @@ def test_cpp_traversal_finds_grid_locates_leaves(case):
     points = _hard_points(case)
     up = np.tile([0.0, 0.0, 1.0], (len(points), 2))
     pixels = P.PackedPixels(np.hstack([points, up]), np.zeros(len(points), np.int32), case.pixels.materials)
-    got = lookup.cpp_shade(case.packed, pixels, "double", threads=2, cache_dir=S.BUILD)
+    got = drivers.cpp_shade(case.packed, pixels, "double", threads=2, cache_dir=S.BUILD)
     assert np.array_equal(got.leaves, case.grid.locate(points))
 
 
@@ -182,7 +183,7 @@ def test_cpp_refuses_a_material_out_of_range(cases):
     c = cases[("trilinear", "uniform")]
     bad = dataclasses.replace(c.pixels, material=np.full(len(c.pixels), len(c.pixels.materials), np.int32))
     with pytest.raises(RuntimeError, match="material out of range"):
-        lookup.cpp_shade(c.packed, bad, "double", cache_dir=S.BUILD)
+        drivers.cpp_shade(c.packed, bad, "double", cache_dir=S.BUILD)
 
 
 # --- float: C++, GLSL, HLSL ---------------------------------------------------------
@@ -190,7 +191,7 @@ def test_cpp_refuses_a_material_out_of_range(cases):
 @pytest.fixture(scope="module")
 def glsl():
     pytest.importorskip("moderngl")
-    runner = lookup.GlslLookup(4)
+    runner = drivers.GlslLookup(4)
     yield runner
     runner.release()
 
@@ -198,11 +199,11 @@ def glsl():
 @pytest.mark.parametrize("backend", ["cpp", "glsl", "hlsl"])
 def test_float_lookups_agree_with_the_double_reference(backend, case, request):
     if backend == "cpp":
-        got = lookup.cpp_shade(case.packed, case.pixels, "float", threads=2, cache_dir=S.BUILD)
+        got = drivers.cpp_shade(case.packed, case.pixels, "float", threads=2, cache_dir=S.BUILD)
     elif backend == "glsl":
         got = request.getfixturevalue("glsl")(case.packed, case.pixels)
     else:
-        got = lookup.hlsl_shade(case.packed, case.pixels, cache_dir=S.BUILD)
+        got = drivers.hlsl_shade(case.packed, case.pixels, cache_dir=S.BUILD)
     _check_against_reference(got, case, FLOAT, f"{backend} float")
 
 

@@ -1,1 +1,1 @@
-"""Benchmark support: accuracy metrics, peer implementations, the machine probe."""
+"""Benchmark support: accuracy metrics, peer implementations (the machine probe is derive.machine)."""

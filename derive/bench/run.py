@@ -23,11 +23,11 @@ import time
 import numpy as np
 import shh_kernels
 
-from .. import compile_cache
+from .. import compile_cache, machine
 from ..codegen.counts import emitted_counts
 from ..codegen.methods import METHODS
 from ..conventions import LEVELS, Level
-from . import accuracy, machine, ml, native, peers
+from . import accuracy, ml, native, peers
 
 CPP_HEADERS = pathlib.Path(shh_kernels.get_include())  # the generated C++ the drivers include
 CHANNELS = 3

@@ -1,91 +1,28 @@
-"""Run the emitted grid lookups (:mod:`derive.codegen.lookup`) on packed buffers (:mod:`.packed`).
+"""The grid lookup on packed buffers (:mod:`.packed`) in production: :func:`native_shade` (``shh
+scene``'s grid images and the Tr timing) runs ``shh::grid::shade<L, double>`` inside the extension
+``shh_native`` through ``shh_kernels.native``, its buffers checked here first
+(:func:`check_packed`) so that a malformed grid is an error, never a read out of bounds.
 
-:func:`native_shade` is the production path (``shh scene``'s grid images and the Tr timing):
-``shh::grid::shade<L, double>`` inside the extension ``shh_native`` through ``shh_kernels.native``,
-its buffers checked here first so that a malformed grid is an error, never a read out of bounds.
+Its cost model, :func:`operations`: the floating-point operations per shaded pixel of the
+emitted lookup, counted from the Hermite bases as printed (:mod:`derive.hermite`), and
+:func:`lookup_flops`, with the SH value kernels counted from the C++ headers the runtime carries
+(``derive.opcount``'s second route): what ``shh scene`` sets the Tr timing against.
 
-Three development drivers, each returning :class:`Shaded` (rgb, coefficients and leaf per pixel):
-
-* :func:`cpp_shade`: ``shh::grid::shade<L, T>`` through a small compiled harness
-  (``tests/cpp/grid_lookup_main.cpp``, built once per band count through ``derive.compile_cache``),
-  float or double, on any number of threads;
-* :class:`GlslLookup`: the GLSL lookup in a compute shader (``derive.codegen.lookup.compute_shader``)
-  on an OpenGL 4.5 context (moderngl; headless EGL, Mesa llvmpipe on the test machine), compiled
-  once per band count and run on any number of grids;
-* :func:`hlsl_shade`: the HLSL lookup in a compute shader, compiled to SPIR-V by glslang's HLSL
-  front end and run by the Vulkan runner of the tests (``tests/vulkan/compute.cpp``; Mesa lavapipe).
-
-The shaders compute in float: the grid's and the pixels' floats are rounded to float32 first.
-The lookup files are rendered from the templates (``derive.codegen.lookup.render``), so the
-drivers check what ``shh generate`` would write; the SH kernels they call are read from
-``generated`` (the committed ``generated/`` by default).  Development tools, not a runtime: they
-need the checkout (its tests/ folder) and a compiler.
+The development drivers of the emitted lookups (the C++ harness, GLSL on llvmpipe, HLSL on
+lavapipe) live with the tests that run them, ``tests/grid_lookup_drivers.py``.
 """
 from __future__ import annotations
 
-import functools
-import hashlib
-import subprocess
-import tempfile
-from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from .. import compile_cache
-from ..codegen import lookup as emitted
+from ..hermite import BASES, T, hermite_bases, printed_form
+from ..opcount import OpCount, count_cpp, count_expr, kernel_counts
 from . import strategies
 from .packed import SCHEMES, PackedGrid, PackedPixels
 
-ROOT = Path(__file__).resolve().parents[2]
-GENERATED = ROOT / "generated"
-CPP_HARNESS = ROOT / "tests" / "cpp" / "grid_lookup_main.cpp"
-VULKAN_RUNNER = ROOT / "tests" / "vulkan" / "compute.cpp"
-BUILD = ROOT / "build" / "tests"
-# the tests' flags (tests/support.py), so that the Vulkan runner is the tests' cached binary
-CXXFLAGS = ("-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")
-GLSLANG_HLSL = ("-D", "-V", "-S", "comp")   # HLSL in, SPIR-V for Vulkan out, compute stage
-LOCAL_SIZE = 32                             # the harnesses' work-group size
-
-
-@dataclass
-class Shaded:
-    """What a lookup returned for n pixels."""
-    rgb: np.ndarray            # (n, 3)
-    coefficients: np.ndarray   # (n, 3, L*L)
-    leaves: np.ndarray         # (n,) int64, -1 where no kept leaf holds the pixel
-
-
-def _arrays(packed: PackedGrid, pixels: PackedPixels, dtype) -> list[np.ndarray]:
-    """The inputs in binding order (emitted.BUFFERS, then the pixels), at ``dtype``."""
-    arrays = {"header": packed.header(), "domain": packed.domain(dtype), "nodes": packed.nodes,
-              "leaf_corners": packed.leaf_corners, "values": packed.values.astype(dtype),
-              "gradients": packed.gradients.astype(dtype), "twists": packed.twists.astype(dtype),
-              "materials": pixels.materials.astype(dtype), "pixel_geometry": pixels.geometry.astype(dtype),
-              "pixel_material": pixels.material.astype(np.int32)}
-    return [np.ascontiguousarray(arrays[name]) for name, _ in emitted.BUFFERS + emitted.HARNESS_BUFFERS[:-1]]
-
-
-def _buffers(packed: PackedGrid, pixels: PackedPixels) -> list[np.ndarray]:
-    """The same at float32 for a shader, none empty (a zero-size storage buffer is an error in
-    OpenGL and Vulkan: an unread one holds one 0)."""
-    return [a if a.size else np.zeros(1, a.dtype) for a in _arrays(packed, pixels, np.float32)]
-
-
-def _check_bands(packed: PackedGrid, bands) -> int:
-    bands = packed.bands if bands is None else bands
-    if not 1 <= bands <= packed.bands:
-        raise ValueError(f"the lookup reads at most the grid's {packed.bands} bands, got {bands}")
-    return bands
-
-
-def _unpack_results(results: np.ndarray, n: int, bands: int) -> Shaded:
-    res = results.reshape(n, emitted.RESULTS + 3 * bands * bands).astype(np.float64)
-    return Shaded(res[:, :3].copy(), res[:, emitted.RESULTS:].reshape(n, 3, bands * bands).copy(),
-                  np.rint(res[:, 3]).astype(np.int64))
-
-
-# --- C++ in the extension (production) ------------------------------------------------
 
 def check_packed(packed: PackedGrid, pixels: PackedPixels) -> None:
     """Raise ValueError naming the first buffer that breaks the format of :mod:`.packed` (what the
@@ -142,141 +79,99 @@ def native_shade(packed: PackedGrid, pixels: PackedPixels, threads: int = 1):
     return rgb, leaves.astype(np.int64), float(seconds)
 
 
-# --- C++ harness (development) ---------------------------------------------------------
+# --- the cost model -------------------------------------------------------------------
 
-def cpp_header_folder(cache_dir=BUILD) -> Path:
-    """A folder holding shh_grid_lookup.hpp as rendered now (cached by its content)."""
-    text = emitted.render("cpp")
-    key = hashlib.sha256(text.encode()).hexdigest()[:16]
-    header = compile_cache.stored(f"grid-lookup-{key}/shh_grid_lookup.hpp", lambda tmp: tmp.write_text(text),
-                                  cache_dir)
-    return header.parent
-
-
-@functools.lru_cache(maxsize=None)
-def build_cpp(bands: int, cache_dir=BUILD, generated=GENERATED, flags=()) -> Path:
-    """The C++ harness for ``bands`` (compiled once per content: derive.compile_cache; looked up
-    once per process, as working out the cache key runs the compiler twice)."""
-    include = cpp_header_folder(cache_dir)
-    all_flags = [*CXXFLAGS, "-pthread", *flags, f"-I{include}", f"-I{Path(generated) / 'cpp'}",
-                 f"-DSHH_GRID_BANDS={bands}", f"-DSHH_MAX_BANDS={bands}"]
-    return compile_cache.build([CPP_HARNESS], all_flags, ldflags=["-pthread"], cache_dir=cache_dir,
-                               name=f"grid-lookup-L{bands:02d}")
+@lru_cache(maxsize=None)
+def _basis_operations():
+    total = count_expr(1 - T)
+    for name in BASES:
+        total += count_expr(printed_form(hermite_bases()[name]))
+    return OpCount(**total.as_dict())
 
 
-def cpp_shade(packed: PackedGrid, pixels: PackedPixels, precision: str = "double", threads: int = 1,
-              bands: int | None = None, cache_dir=BUILD, generated=GENERATED) -> Shaded:
-    """Shade every pixel through ``shh::grid::shade<L, T>`` on ``threads`` threads (L = ``bands``,
-    default the grid's; T = ``precision``)."""
-    if precision not in ("float", "double"):
-        raise ValueError(f"precision must be float or double, got {precision!r}")
-    bands = _check_bands(packed, bands)
-    dtype = np.float64 if precision == "double" else np.float32
-    exe = build_cpp(bands, Path(cache_dir), Path(generated))
-    n, k = len(pixels), bands * bands
-    with tempfile.TemporaryDirectory(prefix="shh-grid-lookup-") as tmp:
-        tmp = Path(tmp)
-        inputs = []
-        for i, array in enumerate(_arrays(packed, pixels, dtype)):
-            inputs.append(tmp / f"in{i}.bin")
-            inputs[-1].write_bytes(array.tobytes())
-        outputs = [tmp / name for name in ("rgb.bin", "coefficients.bin", "leaves.bin")]
-        r = subprocess.run([str(exe), precision, str(threads), *map(str, inputs), *map(str, outputs)],
-                           capture_output=True, text=True)
-        if r.returncode != 0:
-            raise RuntimeError(f"the C++ grid lookup failed: {r.stderr.strip()}")
-        rgb = np.fromfile(outputs[0], dtype).reshape(n, 3)
-        coefficients = np.fromfile(outputs[1], dtype).reshape(n, 3, k)
-        leaves = np.fromfile(outputs[2], np.int32).astype(np.int64)
-    return Shaded(rgb, coefficients, leaves)
+def operations(bands: int, scheme: str, stored_twists: bool = False, sh_value=None) -> dict:
+    """Floating-point operations per located, shaded pixel of the emitted lookup, by part, and
+    their ``total`` (``derive.opcount.OpCount``: mul, add, div; FMAs not fused).
+
+    Counted from the structure of the emitted code (templates/cpp/grid_lookup_body.hpp; the
+    shaders' body has the same operations), by derive.opcount's rules, for K = bands^2 coefficients:
+
+    * ``locate``: per axis (hi - lo), / root, / 2^D, (p - lo), / h_D, then for the leaf h_k =
+      base / 2^k, lo + ijk h_k, (p - cell_lo) / h_k: 4 add, 1 mul, 5 div per axis.  Integer work
+      (the traversal's shifts and loads, one node per level) and comparisons are not counted;
+    * ``weights``: trilinear 3 add (1 - t) and 2 mul per corner; taylor_blend also 3 add and 6
+      mul for the Taylor steps t h and (t - 1) h, and 3 mul per corner; hermite the bases of each axis
+      (from the printed SymPy expressions, :func:`printed_form`), 2 mul for the slope bases
+      times h, and per corner 2 mul each for the value and the three gradient weights, then
+      estimated twists: 4 mul 2 add per axis and corner; stored twists: 2 mul 1 div for the
+      cell's f_xyz weight, 2 mul per axis for it, and 2 mul 1 add per twist weight and corner;
+    * ``interpolate``: 8 corners x 3 channels x K coefficients x n data (1 trilinear, 4 with
+      gradients, 7 with stored twists): n mul and n add each (the products, their sum, the
+      accumulation over corners);
+    * ``shade``: per coefficient 2 mul (factor times Y, diffuse and glossy) and per channel 2 mul
+      2 add; then per channel 2 mul 1 add;
+    * ``sh``: the two SH value kernels (normal and reflected direction), when ``sh_value`` (the
+      OpCount of one, e.g. ``sh_value_counts``) is given.
+    """
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    stored = bool(stored_twists) and scheme == "hermite"
+    k = bands * bands
+    parts = {"locate": OpCount(mul=3, add=12, div=15)}
+    if scheme == "hermite":
+        w = OpCount()
+        for _ in range(3):
+            w += _basis_operations()
+        w += OpCount(mul=6 + 8 * 8)
+        w += OpCount(mul=6 + 2 + 8 * 6, add=8 * 3, div=1) if stored else OpCount(mul=8 * 12, add=8 * 6)
+        data = 7 if stored else 4
+    else:
+        w = OpCount(mul=16, add=3)
+        data = 1
+        if scheme == "taylor_blend":
+            w += OpCount(mul=6 + 8 * 3, add=3)
+            data = 4
+    parts["weights"] = w
+    parts["interpolate"] = OpCount(mul=8 * 3 * k * data, add=8 * 3 * k * data)
+    parts["shade"] = OpCount(mul=k * (2 + 3 * 2) + 3 * 2, add=k * 3 * 2 + 3)
+    if sh_value is not None:
+        parts["sh"] = OpCount(**{f: 2 * v for f, v in sh_value.as_dict().items()})
+    total = OpCount()
+    for part in parts.values():
+        total += part
+    parts["total"] = total
+    return parts
 
 
-# --- GLSL ----------------------------------------------------------------------------
-
-class GlslLookup:
-    """The GLSL lookup of ``bands`` bands in a compute shader, compiled once on ``ctx`` (a
-    moderngl context, OpenGL 4.5; default a headless EGL one, released by :meth:`release`)."""
-
-    def __init__(self, bands: int, ctx=None, generated=GENERATED):
-        import moderngl
-        self.owns = ctx is None
-        self.ctx = ctx if ctx is not None else moderngl.create_standalone_context(backend="egl", require=450)
-        self.bands = bands
-        self.program = self.ctx.compute_shader(emitted.compute_shader("glsl", bands, generated))
-
-    def __call__(self, packed: PackedGrid, pixels: PackedPixels) -> Shaded:
-        _check_bands(packed, self.bands)
-        n = len(pixels)
-        stride = emitted.RESULTS + 3 * self.bands * self.bands
-        buffers = [self.ctx.buffer(a.tobytes()) for a in _buffers(packed, pixels)]
-        buffers.append(self.ctx.buffer(reserve=max(n * stride, 1) * 4))
-        try:
-            for binding, buf in enumerate(buffers):
-                buf.bind_to_storage_buffer(binding)
-            self.program["count"].value = n
-            if n:
-                self.program.run(group_x=(n + LOCAL_SIZE - 1) // LOCAL_SIZE)
-            results = np.frombuffer(buffers[-1].read(), np.float32)[:n * stride]
-        finally:
-            for buf in buffers:
-                buf.release()
-        return _unpack_results(results, n, self.bands)
-
-    def release(self) -> None:
-        self.program.release()
-        if self.owns:
-            self.ctx.release()
+def operations_lines(bands: int) -> list[str]:
+    """Per scheme, the total of :func:`operations` (without the SH kernels), for a banner."""
+    rows = []
+    for scheme in SCHEMES:
+        for stored in ((False, True) if scheme == "hermite" else (False,)):
+            c = operations(bands, scheme, stored)["total"]
+            name = scheme + (" (stored twists)" if stored else "")
+            rows.append(f"{name}: {c.mul} mul, {c.add} add, {c.div} div")
+    return rows
 
 
-# --- HLSL ----------------------------------------------------------------------------
-
-@functools.lru_cache(maxsize=None)
-def _glslang_version() -> str:
-    return subprocess.run(["glslangValidator", "--version"], capture_output=True, text=True, check=True).stdout
-
-
-def compile_hlsl(source: str, cache_dir=BUILD, entry: str = "main") -> Path:
-    """SPIR-V of an HLSL compute shader (glslang), cached by source, flags and glslang version."""
-    cmd = ["glslangValidator", *GLSLANG_HLSL, "-e", entry]
-    key = hashlib.sha256("\0".join([source, *cmd, _glslang_version()]).encode()).hexdigest()[:16]
-    folder = Path(cache_dir) / "hlsl"
-
-    def produce(tmp):
-        src = compile_cache.stored(f"grid-{key}.hlsl", lambda t: t.write_text(source), folder)
-        r = subprocess.run(cmd + [str(src), "-o", str(tmp)], capture_output=True, text=True)
-        if r.returncode != 0:
-            raise RuntimeError(f"glslangValidator failed on {src}:\n{r.stdout}{r.stderr}")
-
-    return compile_cache.stored(f"grid-{key}.spv", produce, folder)
+def sh_value_counts(include_dir) -> dict:
+    """{L: OpCount} of the SSH value kernel of every band count in the C++ headers under
+    ``include_dir`` (``shh_kernels.get_include()``: what the runtime carries), by route 2."""
+    blocks = {}
+    for path in sorted(Path(include_dir).glob("shh_l[0-9][0-9].hpp")):
+        blocks.update(count_cpp(path.read_text()))
+    return {bands: c for (level, bands, scalar), c in kernel_counts(blocks).items()
+            if level == "value" and scalar == "double"}
 
 
-@functools.lru_cache(maxsize=None)
-def vulkan_runner(cache_dir=BUILD) -> Path:
-    return compile_cache.build([VULKAN_RUNNER], CXXFLAGS, ldflags=["-lvulkan"], cache_dir=cache_dir,
-                               name="vulkan-compute")
+@lru_cache(maxsize=None)
+def _runtime_sh_value_counts() -> dict:
+    import shh_kernels
+    return sh_value_counts(shh_kernels.get_include())
 
 
-def hlsl_shade(packed: PackedGrid, pixels: PackedPixels, bands: int | None = None, cache_dir=BUILD,
-               generated=GENERATED, device: str | None = None) -> Shaded:
-    """Shade every pixel through the HLSL lookup, as SPIR-V on the first Vulkan device (or the
-    first whose name holds ``device``)."""
-    bands = _check_bands(packed, bands)
-    spirv = compile_hlsl(emitted.compute_shader("hlsl", bands, generated), cache_dir)
-    n = len(pixels)
-    stride = emitted.RESULTS + 3 * bands * bands
-    if n == 0:
-        return _unpack_results(np.zeros(0, np.float32), 0, bands)
-    with tempfile.TemporaryDirectory(prefix="shh-grid-hlsl-") as tmp:
-        tmp = Path(tmp)
-        inputs = []
-        for i, array in enumerate(_buffers(packed, pixels)):
-            inputs.append(tmp / f"in{i}.bin")
-            inputs[-1].write_bytes(array.tobytes())
-        out = tmp / "out.bin"
-        cmd = [str(vulkan_runner(Path(cache_dir)))] + (["--device", device] if device else [])
-        cmd += [str(spirv), "main", str(n), str(LOCAL_SIZE), str(n * stride * 4), str(out), *map(str, inputs)]
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        if r.returncode != 0:
-            raise RuntimeError(f"the Vulkan runner failed: {r.stderr.strip()}\n{r.stdout}")
-        results = np.frombuffer(out.read_bytes(), np.float32)
-    return _unpack_results(results, n, bands)
+def lookup_flops(bands: int, scheme: str, stored_twists: bool) -> int:
+    """Flops of the C++ lookup for one shaded pixel: :func:`operations` with its two SH value kernels
+    counted from the headers the runtime carries (every mul, add and div one flop)."""
+    total = operations(bands, scheme, stored_twists, sh_value=_runtime_sh_value_counts()[bands])["total"]
+    return int(total.mul + total.add + total.div)

@@ -207,8 +207,8 @@ class RenderTime:
     shading_runs_ms: list
     reference_ms: float              # estimated from reference_sample_pixels pixels
     reference_sample_pixels: int
-    flops_per_pixel: int             # derive.codegen.lookup.operations, SH kernels included
-    peak_flops_per_ns: float         # per core, FMA = 2 (derive.bench.machine)
+    flops_per_pixel: int             # derive.scene.lookup.lookup_flops, SH kernels included
+    peak_flops_per_ns: float         # per core, FMA = 2 (derive.machine)
     arithmetic_bound_ms: float       # shaded pixels x flops / (peak x threads)
 
     @property

@@ -332,29 +332,11 @@ REFERENCE_SAMPLE_PIXELS = 4096
 
 @functools.lru_cache(maxsize=1)
 def _peak_flops_per_ns() -> float:
-    """One core's peak double rate, FMA = 2 flops (derive.bench.machine, measured once per process;
+    """One core's peak double rate, FMA = 2 flops (derive.machine, measured once per process;
     a small stream buffer: only the floating-point rate is read here)."""
-    from .. import compile_cache
-    from ..bench import machine
+    from .. import compile_cache, machine
     return float(machine.measure(compile_cache.default_cache_dir() / "bench" / "machine",
                                  stream_bytes=32 << 20, reps=3)["flops_per_ns"]["double"])
-
-
-def lookup_flops(bands: int, scheme: str, stored_twists: bool) -> int:
-    """Flops of the C++ lookup for one shaded pixel: derive.codegen.lookup.operations with its two SH
-    value kernels counted from the emitted C++ (every mul, add and div one flop)."""
-    from ..codegen import lookup as emitted
-    sh = _sh_value_counts()[("ssh", bands, "value", "double")]
-    total = emitted.operations(bands, scheme, stored_twists, sh_value=sh)["total"]
-    return int(total.mul + total.add + total.div)
-
-
-@functools.lru_cache(maxsize=1)
-def _sh_value_counts():
-    import shh_kernels
-
-    from ..codegen.counts import emitted_counts
-    return emitted_counts(shh_kernels.get_include())   # the headers the runtime carries
 
 
 def render_time(scene, plan: Plan, grid, name: str, threads: int = 0) -> RenderTime:
@@ -383,7 +365,7 @@ def render_time(scene, plan: Plan, grid, name: str, threads: int = 0) -> RenderT
     reference_radiance(big, plan, sample, kernels, shader, threads)
     reference_ms = (time.perf_counter() - start) * 1e3 * count / max(len(rows), 1)
     cores = threads if threads > 0 else (os.cpu_count() or 1)
-    flops = lookup_flops(grid.bands, grid.scheme, flat.stored_twists)
+    flops = lookup.lookup_flops(grid.bands, grid.scheme, flat.stored_twists)
     peak = _peak_flops_per_ns()
     return RenderTime(width=width, height=height, shaded_pixels=count, threads=cores, grid=name, scheme=grid.scheme,
                       shading_ms=min(runs), shading_runs_ms=runs, reference_ms=reference_ms,

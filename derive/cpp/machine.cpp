@@ -1,7 +1,7 @@
 // Machine probe for the benchmark model: peak floating-point rate of one core and write
 // bandwidth (cache-resident and streaming, 1 thread and all OpenMP threads).
 //
-// Built by derive/bench/machine.py with  g++ -std=c++17 -O3 -march=native -fopenmp .
+// Built by derive/machine.py with  g++ -std=c++17 -O3 -march=native -fopenmp .
 // Usage:  machine [--cache-bytes N] [--stream-bytes N] [--reps N]
 // Prints one JSON object on stdout (see machine.py for the meaning of every field).
 //

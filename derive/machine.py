@@ -46,7 +46,7 @@ import pathlib
 import subprocess
 import time
 
-from .. import compile_cache
+from . import compile_cache
 
 SOURCE = pathlib.Path(__file__).resolve().parent / "cpp" / "machine.cpp"
 FLAGS = ("-std=c++17", "-O3", "-march=native", "-fopenmp")
@@ -102,6 +102,6 @@ def measure(build_dir, cache_bytes: int = DEFAULT_CACHE_BYTES, stream_bytes: int
     return result
 
 
-if __name__ == "__main__":  # python -m derive.bench.machine [build_dir]
+if __name__ == "__main__":  # python -m derive.machine [build_dir]
     import sys
     print(json.dumps(measure(sys.argv[1] if len(sys.argv) > 1 else "build/bench"), indent=2))
