@@ -21,3 +21,15 @@ def test_the_runtime_is_forbidden_the_generator():
     contracts = tomllib.loads((S.ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
     assert any(c["type"] == "forbidden" and c["source_modules"] == ["shh_kernels"] and c["forbidden_modules"] == ["derive"]
                for c in contracts)
+
+
+def test_the_scene_and_codegen_packages_name_every_module():
+    """A newcomer reads the package docstring first: it names every module of the package."""
+    import derive.codegen
+    import derive.scene
+    for package, pattern in ((derive.scene, ":mod:`.{}`"), (derive.codegen, "``{}``")):
+        folder = pathlib.Path(package.__file__).parent
+        names = sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")
+        names += sorted(p.name for p in folder.iterdir() if (p / "__init__.py").is_file())
+        missing = [n for n in names if pattern.format(n) not in package.__doc__]
+        assert not missing, f"{package.__name__}'s docstring does not name {missing}"

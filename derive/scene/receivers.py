@@ -18,15 +18,13 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Final, Protocol, runtime_checkable
+from typing import Any, ClassVar, Final, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import meshes
+from . import meshes, tables
+from .materials import Material, read_material
 from .occupancy import Occupancy
-
-if TYPE_CHECKING:
-    from .schema import Material, _Table
 
 __all__ = ["Receiver", "Plane", "Sphere", "Mesh", "RECEIVER_TYPES", "ray_sphere_distance"]
 
@@ -74,7 +72,7 @@ class Receiver(Protocol):
         ...
 
     @classmethod
-    def read(cls, table: _Table, name: str, base_dir: Path) -> Receiver:
+    def read(cls, table: tables.Table, name: str, base_dir: Path) -> Receiver:
         """The receiver of a ``[[receivers]]`` table (its ``type`` and ``name`` already read)."""
         ...
 
@@ -205,16 +203,14 @@ class Plane:
         return points, np.tile(np.asarray(self.normal, float), (n, 1))
 
     def describe(self):
-        from .schema import _show
-        return (f"plane {_show(self.name)} through {_show(list(self.point))} with normal "
-                f"{_show(list(self.normal))}")
+        return (f"plane {tables.show(self.name)} through {tables.show(list(self.point))} with normal "
+                f"{tables.show(list(self.normal))}")
 
     @classmethod
     def read(cls, table, name, base_dir):
-        from .schema import _read_material, _unit, _vec3
-        return cls(name=name, point=_vec3(table, "point"),
-                   normal=_unit(_vec3(table, "normal"), table.at("normal")),
-                   material=_read_material(table))
+        return cls(name=name, point=tables.vec3(table, "point"),
+                   normal=tables.unit(tables.vec3(table, "normal"), table.at("normal")),
+                   material=read_material(table))
 
 
 @dataclass(frozen=True)
@@ -248,14 +244,12 @@ class Sphere:
         return np.asarray(self.center, float) + self.radius * direction, direction
 
     def describe(self):
-        from .schema import _show
-        return f"sphere {_show(self.name)}, center {_show(list(self.center))}, radius {_show(self.radius)}"
+        return f"sphere {tables.show(self.name)}, center {tables.show(list(self.center))}, radius {tables.show(self.radius)}"
 
     @classmethod
     def read(cls, table, name, base_dir):
-        from .schema import POSITIVE, _number, _read_material, _vec3
-        return cls(name=name, center=_vec3(table, "center"), radius=_number(table, "radius", POSITIVE),
-                   material=_read_material(table))
+        return cls(name=name, center=tables.vec3(table, "center"), radius=tables.number(table, "radius", tables.POSITIVE),
+                   material=read_material(table))
 
 
 # the keys each procedural shape takes
@@ -304,50 +298,48 @@ class Mesh:
         return points, meshes.smooth_normals(tri[face], corner_normals, weights)
 
     def describe(self):
-        from .schema import _show
-        return f"mesh {_show(self.name)}, {self.source}"
+        return f"mesh {tables.show(self.name)}, {self.source}"
 
     @classmethod
     def read(cls, table, name, base_dir):
-        from .schema import POSITIVE, _choice, _integer, _number, _Range, _read_material, _show, _string, _vec3
         t = table
         has_file, has_shape = "file" in t, "shape" in t
         if has_file == has_shape:
             raise t.where.error('a mesh needs exactly one of "file" (a mesh file) and "shape" '
                                 f'({" or ".join(json.dumps(s) for s in meshes.SHAPES)}), got '
                                 + ("both" if has_file else "neither"))
-        scale = _number(t, "scale", POSITIVE, 1.0)
-        translate = _vec3(t, "translate", (0.0, 0.0, 0.0))
+        scale = tables.number(t, "scale", tables.POSITIVE, 1.0)
+        translate = tables.vec3(t, "translate", (0.0, 0.0, 0.0))
         shape_keys = tuple(k for keys in SHAPE_PARAMETERS.values() for k in keys)
         if has_file:
             for key in shape_keys:
                 if key in t:
                     raise t.at(key).error('a parameter of procedural shapes; a mesh from a "file" takes '
                                           'only "scale" and "translate"')
-            relative = _string(t, "file", non_empty=True)
+            relative = tables.string(t, "file", non_empty=True)
             path = Path(relative) if Path(relative).is_absolute() else base_dir / relative
             if path.suffix.lower() not in meshes.SUFFIXES:
                 raise t.at("file").error(f"must name a mesh file ({', '.join(meshes.SUFFIXES)}), got "
-                                         f"{_show(relative)}")
+                                         f"{tables.show(relative)}")
             try:
                 soup = meshes.load_file(path, scale, translate)
             except meshes.MeshLoadError as exc:
                 raise t.at("file").error(str(exc)) from None
             source = str(path)
         else:
-            shape = _choice(t, "shape", meshes.SHAPES)
+            shape = tables.choice(t, "shape", meshes.SHAPES)
             allowed = SHAPE_PARAMETERS[shape]
             for key in shape_keys:
                 if key in t and key not in allowed:
                     raise t.at(key).error(f"not a parameter of the {shape} (it takes {', '.join(allowed)})")
-            subdivisions = _integer(t, "subdivisions", 0, 7, 3)
-            minor = _number(t, "minor_radius", _Range(0.0, 1.0), 0.25)
-            sections = _integer(t, "sections", 3, 1024, 64)
+            subdivisions = tables.integer(t, "subdivisions", 0, 7, 3)
+            minor = tables.number(t, "minor_radius", tables.Range(0.0, 1.0), 0.25)
+            sections = tables.integer(t, "sections", 3, 1024, 64)
             soup = meshes.procedural(shape, subdivisions, minor, sections, scale, translate)
             params = f"subdivisions={subdivisions}" if shape == "icosphere" else \
                 f"minor_radius={minor!r}, sections={sections}"
-            source = f"{shape}({params}), scale {scale!r}, translate {_show(list(translate))}"
-        return cls(name=name, source=source, soup=soup, material=_read_material(t))
+            source = f"{shape}({params}), scale {scale!r}, translate {tables.show(list(translate))}"
+        return cls(name=name, source=source, soup=soup, material=read_material(t))
 
 
 RECEIVER_TYPES: Final[dict[str, type[Receiver]]] = {cls.kind: cls for cls in (Plane, Sphere, Mesh)}

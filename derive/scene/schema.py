@@ -21,7 +21,6 @@ packaged scene name) and :func:`packaged_scenes`.
 """
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import os
@@ -32,8 +31,10 @@ from typing import Any, Final
 import numpy as np
 
 from ..conventions import MAX_BANDS
-from . import strategies
+from . import strategies, tables
+from .materials import Material
 from .receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere  # the receivers are part of the scene model
+from .tables import Int3, SceneError, Vec3
 
 try:
     import tomllib
@@ -47,9 +48,6 @@ __all__ = [
     "MAX_LIGHTS", "MAX_BANDS", "MAX_DEPTH", "MAX_IMAGE_SIZE",
 ]
 
-Vec3 = tuple[float, float, float]
-Int3 = tuple[int, int, int]
-
 SCENES_DIR: Final = Path(__file__).parent / "scenes"
 MAX_LIGHTS: Final = 4096
 MAX_DEPTH: Final = 10
@@ -59,13 +57,6 @@ METRICS: Final = tuple(strategies.METRICS)
 # sin of the angle below which camera.up counts as parallel to the view
 # direction: the camera basis (up x forward) would be numerically meaningless.
 PARALLEL_SIN_TOLERANCE: Final = 1e-6
-# albedo + specular <= 1 is checked with this slack so that values meant to
-# sum to exactly 1 (0.7 + 0.3 = 1 - 1 ulp, 0.35 + 0.65 = 1 + 1 ulp) pass.
-ENERGY_TOLERANCE: Final = 1e-12
-
-
-class SceneError(ValueError):
-    """An invalid scene: ``"<source>: <key path>: <what is wrong>"``."""
 
 
 # --------------------------------------------------------------------------
@@ -77,19 +68,6 @@ class Light:
     center: Vec3
     radius: float
     radiance: Vec3
-
-
-@dataclass(frozen=True)
-class Material:
-    """Phong material: diffuse albedo plus a specular lobe of the given
-    exponent (None when the material has no specular part)."""
-    albedo: Vec3
-    specular: Vec3
-    exponent: float | None
-
-    @property
-    def glossy(self) -> bool:
-        return any(s > 0 for s in self.specular)
 
 
 @dataclass(frozen=True)
@@ -160,291 +138,6 @@ class Scene:
 
 
 # --------------------------------------------------------------------------
-# Locations, messages and the table reader
-
-REQUIRED: Final = object()  # sentinel default: the key must be present
-
-
-def _show(value: Any) -> str:
-    """A value as it would be written in TOML, for error messages."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        text = json.dumps(value, ensure_ascii=False)
-        return text if len(text) <= 80 else text[:77] + '..."'
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_show(v)}" for k, v in value.items()) + "}"
-    return str(value)
-
-
-def _key(key: str) -> str:
-    """A key for a dotted path: bare when TOML allows it, quoted otherwise."""
-    bare = key and all(c.isascii() and (c.isalnum() or c in "-_") for c in key)
-    return key if bare else json.dumps(key, ensure_ascii=False)
-
-
-def _bound(x: float) -> str:
-    return str(int(x)) if float(x).is_integer() else repr(x)
-
-
-@dataclass(frozen=True)
-class _Where:
-    """Where a value sits: the source name and its dotted key path."""
-    source: str
-    path: str = ""
-
-    def key(self, key: str) -> _Where:
-        return _Where(self.source, f"{self.path}.{_key(key)}" if self.path else _key(key))
-
-    def item(self, index: int) -> _Where:
-        return _Where(self.source, f"{self.path}[{index}]")
-
-    def error(self, message: str) -> SceneError:
-        return SceneError(f"{self.source}: {self.path}: {message}" if self.path
-                          else f"{self.source}: {message}")
-
-
-class _Table:
-    """A TOML table being read; rejects keys outside ``allowed`` at once so
-    that a misspelt key is reported as such, not as a missing one."""
-
-    def __init__(self, data: dict[str, Any], where: _Where, allowed: tuple[str, ...],
-                 unknown_hint: dict[str, str] | None = None) -> None:
-        self.data = data
-        self.where = where
-        for key in data:
-            if key not in allowed:
-                hint = (unknown_hint or {}).get(key) or _suggestion(key, allowed)
-                raise where.key(key).error(f"unknown key ({hint})")
-
-    def __contains__(self, key: str) -> bool:
-        return key in self.data
-
-    def at(self, key: str) -> _Where:
-        return self.where.key(key)
-
-    def default(self, key: str, default: Any, expected: str) -> Any:
-        if default is REQUIRED:
-            raise self.at(key).error(f"required key missing (expected {expected})")
-        return default
-
-
-def _suggestion(key: str, allowed: tuple[str, ...]) -> str:
-    close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
-    if close:
-        return f"did you mean {close[0]!r}?"
-    return "expected one of: " + ", ".join(allowed)
-
-
-def _table(value: Any, where: _Where, allowed: tuple[str, ...],
-           unknown_hint: dict[str, str] | None = None) -> _Table:
-    if not isinstance(value, dict):
-        raise where.error(f"must be a table, got {_show(value)}")
-    return _Table(value, where, allowed, unknown_hint)
-
-
-def _subtable(parent: _Table, key: str, allowed: tuple[str, ...], required: bool) -> _Table:
-    if key not in parent:
-        if required:
-            raise parent.at(key).error("required table missing")
-        return _Table({}, parent.at(key), allowed)
-    return _table(parent.data[key], parent.at(key), allowed)
-
-
-def _table_array(parent: _Table, key: str) -> list[tuple[Any, _Where]]:
-    """The entries of an array of tables (``[[key]]``), each with its path;
-    the entries are checked to be tables by whoever reads them."""
-    if key not in parent:
-        return []
-    value, where = parent.data[key], parent.at(key)
-    if not isinstance(value, list):
-        raise where.error(f"must be an array of tables ([[{where.path}]]), got {_show(value)}")
-    return [(entry, where.item(i)) for i, entry in enumerate(value)]
-
-
-# --------------------------------------------------------------------------
-# Scalars
-
-def _is_number(value: Any) -> bool:
-    # bool is a subclass of int: true/false must never pass as 1/0.
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-@dataclass(frozen=True)
-class _Range:
-    """An interval of admissible numbers (always finite)."""
-    lo: float | None = None
-    hi: float | None = None
-    lo_closed: bool = False
-    hi_closed: bool = False
-    unit: str = ""
-
-    def __contains__(self, x: float) -> bool:
-        if not math.isfinite(x):
-            return False
-        if self.lo is not None and not (x >= self.lo if self.lo_closed else x > self.lo):
-            return False
-        return self.hi is None or (x <= self.hi if self.hi_closed else x < self.hi)
-
-    def __str__(self) -> str:
-        unit = f" {self.unit}" if self.unit else ""
-        if self.hi is None:
-            assert self.lo is not None
-            return f"{'>=' if self.lo_closed else '>'} {_bound(self.lo)}{unit}"
-        if self.lo is None:
-            return f"{'<=' if self.hi_closed else '<'} {_bound(self.hi)}{unit}"
-        return (f"in {'[' if self.lo_closed else '('}{_bound(self.lo)}, "
-                f"{_bound(self.hi)}{']' if self.hi_closed else ')'}{unit}")
-
-
-POSITIVE: Final = _Range(lo=0.0)
-NON_NEGATIVE: Final = _Range(lo=0.0, lo_closed=True)
-
-
-def _as_number(value: Any, where: _Where, allowed: _Range) -> float:
-    if not _is_number(value):
-        raise where.error(f"must be a number {allowed}, got {_show(value)}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise where.error(f"must be a finite number {allowed}, got {_show(value)}")
-    if x not in allowed:
-        raise where.error(f"must be {allowed}, got {_show(value)}")
-    return x
-
-
-def _number(table: _Table, key: str, allowed: _Range, default: Any = REQUIRED) -> float:
-    if key not in table:
-        return table.default(key, default, f"a number {allowed}")
-    return _as_number(table.data[key], table.at(key), allowed)
-
-
-def _int_range(lo: int, hi: int | None) -> str:
-    return f"an integer >= {lo}" if hi is None else f"an integer in {lo}..{hi}"
-
-
-def _integer(table: _Table, key: str, lo: int, hi: int | None = None,
-             default: Any = REQUIRED) -> int:
-    expected = _int_range(lo, hi)
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if not _is_int(value) or value < lo or (hi is not None and value > hi):
-        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
-    return int(value)
-
-
-def _boolean(table: _Table, key: str, default: bool) -> bool:
-    if key not in table:
-        return default
-    value = table.data[key]
-    if not isinstance(value, bool):
-        raise table.at(key).error(f"must be true or false, got {_show(value)}")
-    return value
-
-
-def _string(table: _Table, key: str, default: Any = REQUIRED, *,
-            non_empty: bool = False) -> str:
-    expected = "a non-empty string" if non_empty else "a string"
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if not isinstance(value, str) or (non_empty and not value):
-        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
-    return value
-
-
-def _choice(table: _Table, key: str, choices: tuple[str, ...], default: Any = REQUIRED) -> str:
-    expected = " or ".join(json.dumps(c) for c in choices)
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if value not in choices or not isinstance(value, str):
-        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
-    return value
-
-
-# --------------------------------------------------------------------------
-# Vectors
-
-VEC3_EXPECTED: Final = "a list of 3 finite numbers"
-
-
-def _as_vec3(value: Any, where: _Where) -> Vec3:
-    if (not isinstance(value, list) or len(value) != 3
-            or not all(_is_number(v) and math.isfinite(v) for v in value)):
-        raise where.error(f"must be {VEC3_EXPECTED}, got {_show(value)}")
-    return (float(value[0]), float(value[1]), float(value[2]))
-
-
-def _vec3(table: _Table, key: str, default: Any = REQUIRED) -> Vec3:
-    if key not in table:
-        return table.default(key, default, VEC3_EXPECTED)
-    return _as_vec3(table.data[key], table.at(key))
-
-
-def _int3(table: _Table, key: str, lo: int, default: Any = REQUIRED) -> Int3:
-    expected = f"a list of 3 integers >= {lo}"
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if (not isinstance(value, list) or len(value) != 3
-            or not all(_is_int(v) and v >= lo for v in value)):
-        raise table.at(key).error(f"must be {expected}, got {_show(value)}")
-    return (int(value[0]), int(value[1]), int(value[2]))
-
-
-def _norm(v: Vec3) -> float:
-    return math.hypot(*v)
-
-
-def _unit(v: Vec3, where: _Where) -> Vec3:
-    """v / |v|; scaled by its largest component first so that neither huge
-    nor subnormal components overflow or underflow the norm."""
-    scale = max(abs(c) for c in v)
-    if scale == 0:
-        raise where.error(f"must be non-zero, got {_show(list(v))}")
-    scaled = (v[0] / scale, v[1] / scale, v[2] / scale)
-    n = _norm(scaled)
-    return (scaled[0] / n, scaled[1] / n, scaled[2] / n)
-
-
-def _sub(a: Vec3, b: Vec3) -> Vec3:
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _cross(a: Vec3, b: Vec3) -> Vec3:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _check_components(v: Vec3, where: _Where, allowed: _Range) -> None:
-    if not all(c in allowed for c in v):
-        raise where.error(f"must have every component {allowed}, got {_show(list(v))}")
-
-
-def _as_radiance(value: Any, where: _Where) -> Vec3:
-    radiance = _as_vec3(value, where)
-    _check_components(radiance, where, NON_NEGATIVE)
-    if not any(c > 0 for c in radiance):
-        raise where.error(f"must have at least one component > 0 (a light that emits), "
-                          f"got {_show(list(radiance))}")
-    return radiance
-
-
-def _radiance(table: _Table, key: str) -> Vec3:
-    if key not in table:
-        return table.default(key, REQUIRED, f"{VEC3_EXPECTED} >= 0, not all 0")
-    return _as_radiance(table.data[key], table.at(key))
-
-
-# --------------------------------------------------------------------------
 # Sections
 
 CAMERA_KEYS: Final = ("position", "target", "up", "fov", "width", "height", "exposure")
@@ -459,7 +152,6 @@ IRRADIANCE_KEYS: Final = ("position", "normal")
 LIGHT_KEYS: Final = ("center", "radius", "radiance")
 LIGHT_ARRAY_KEYS: Final = ("min", "max", "count", "radius", "radiance")
 LIGHT_SCATTER_KEYS: Final = ("around", "count", "radius", "distance", "seed", "radiance")
-MATERIAL_KEYS: Final = ("albedo", "specular", "exponent")
 TOP_KEYS: Final = ("name", "description", "camera", "sh", "grid", "outputs",
                    "lights", "light_arrays", "light_scatter", "receivers")
 # [[light_scatter]]: candidates drawn per light asked for before giving up, and how many of its
@@ -468,93 +160,93 @@ SCATTER_CANDIDATES_PER_LIGHT: Final = 50
 SCATTER_CLEARANCE_RADII: Final = 1.5
 
 
-def _read_camera(top: _Table) -> Camera:
-    t = _subtable(top, "camera", CAMERA_KEYS, required=True)
-    position = _vec3(t, "position")
-    target = _vec3(t, "target")
-    up = _vec3(t, "up", (0.0, 0.0, 1.0))
-    view = _sub(target, position)
+def _read_camera(top: tables.Table) -> Camera:
+    t = tables.subtable(top, "camera", CAMERA_KEYS, required=True)
+    position = tables.vec3(t, "position")
+    target = tables.vec3(t, "target")
+    up = tables.vec3(t, "up", (0.0, 0.0, 1.0))
+    view = tables.sub(target, position)
     if view == (0.0, 0.0, 0.0):
         raise t.at("target").error(
-            f"must differ from camera.position, got {_show(list(target))}")
-    up_unit = _unit(up, t.at("up"))
-    if _norm(_cross(up_unit, _unit(view, t.at("target")))) <= PARALLEL_SIN_TOLERANCE:
+            f"must differ from camera.position, got {tables.show(list(target))}")
+    up_unit = tables.unit(up, t.at("up"))
+    if tables.norm(tables.cross(up_unit, tables.unit(view, t.at("target")))) <= PARALLEL_SIN_TOLERANCE:
         raise t.at("up").error(
             f"must not be parallel to the view direction target - position = "
-            f"{_show(list(view))}, got {_show(list(up))}")
+            f"{tables.show(list(view))}, got {tables.show(list(up))}")
     return Camera(
         position=position, target=target, up=up,
-        fov=_number(t, "fov", _Range(0.0, 180.0, unit="degrees")),
-        width=_integer(t, "width", 1, MAX_IMAGE_SIZE),
-        height=_integer(t, "height", 1, MAX_IMAGE_SIZE),
-        exposure=_number(t, "exposure", POSITIVE, 1.0),
+        fov=tables.number(t, "fov", tables.Range(0.0, 180.0, unit="degrees")),
+        width=tables.integer(t, "width", 1, MAX_IMAGE_SIZE),
+        height=tables.integer(t, "height", 1, MAX_IMAGE_SIZE),
+        exposure=tables.number(t, "exposure", tables.POSITIVE, 1.0),
     )
 
 
-def _read_sh(top: _Table) -> SHSettings:
-    t = _subtable(top, "sh", SH_KEYS, required=False)
+def _read_sh(top: tables.Table) -> SHSettings:
+    t = tables.subtable(top, "sh", SH_KEYS, required=False)
     bands: int | None = None
     if "bands" in t and t.data["bands"] != "auto":
         value = t.data["bands"]
-        if not _is_int(value) or not 1 <= value <= MAX_BANDS:
+        if not tables.is_int(value) or not 1 <= value <= MAX_BANDS:
             raise t.at("bands").error(
-                f'must be "auto" or an integer in 1..{MAX_BANDS}, got {_show(value)}')
+                f'must be "auto" or an integer in 1..{MAX_BANDS}, got {tables.show(value)}')
         bands = int(value)
     return SHSettings(bands=bands,
-                      band_tolerance=_number(t, "band_tolerance", _Range(0.0, 1.0), 0.05))
+                      band_tolerance=tables.number(t, "band_tolerance", tables.Range(0.0, 1.0), 0.05))
 
 
-def _read_grid(top: _Table) -> GridSettings:
-    t = _subtable(top, "grid", GRID_KEYS, required=True)
-    lo, hi = _vec3(t, "min"), _vec3(t, "max")
+def _read_grid(top: tables.Table) -> GridSettings:
+    t = tables.subtable(top, "grid", GRID_KEYS, required=True)
+    lo, hi = tables.vec3(t, "min"), tables.vec3(t, "max")
     for axis, a, b in zip("xyz", lo, hi):
         if not a < b:
             raise t.at("max").error(
-                f"must exceed grid.min on every axis (axis {axis}: {_show(b)} <= {_show(a)}), "
-                f"got min {_show(list(lo))}, max {_show(list(hi))}")
-    uniform_depth = _integer(t, "uniform_depth", 0, MAX_DEPTH, 2)
-    interpolation = _choice(t, "interpolation", tuple(strategies.SCHEMES), strategies.DEFAULT_SCHEME)
-    max_depth = _integer(t, "max_depth", 0, MAX_DEPTH, 6)
+                f"must exceed grid.min on every axis (axis {axis}: {tables.show(b)} <= {tables.show(a)}), "
+                f"got min {tables.show(list(lo))}, max {tables.show(list(hi))}")
+    uniform_depth = tables.integer(t, "uniform_depth", 0, MAX_DEPTH, 2)
+    interpolation = tables.choice(t, "interpolation", tuple(strategies.SCHEMES), strategies.DEFAULT_SCHEME)
+    max_depth = tables.integer(t, "max_depth", 0, MAX_DEPTH, 6)
     if max_depth < uniform_depth:
         raise t.at("max_depth").error(
             f"must be >= grid.uniform_depth ({uniform_depth}), got {max_depth}")
     return GridSettings(
         min=lo, max=hi,
-        root=_int3(t, "root", 1, (4, 4, 4)),
-        mode=_choice(t, "mode", GRID_MODES, "adaptive"),
+        root=tables.int3(t, "root", 1, (4, 4, 4)),
+        mode=tables.choice(t, "mode", GRID_MODES, "adaptive"),
         uniform_depth=uniform_depth, max_depth=max_depth,
-        tolerance=_number(t, "tolerance", POSITIVE, 0.01),
-        max_vertices=_integer(t, "max_vertices", 8, None, 200000),
-        cull_tolerance=_number(t, "cull_tolerance", NON_NEGATIVE, 1e-3),
+        tolerance=tables.number(t, "tolerance", tables.POSITIVE, 0.01),
+        max_vertices=tables.integer(t, "max_vertices", 8, None, 200000),
+        cull_tolerance=tables.number(t, "cull_tolerance", tables.NON_NEGATIVE, 1e-3),
         interpolation=interpolation,
-        metric=_choice(t, "metric", METRICS, strategies.default_metric(interpolation)),
-        uniform_cells=_choice(t, "uniform_cells", UNIFORM_CELLS, "occupied"),
-        occupancy=_choice(t, "occupancy", OCCUPANCY, "pixels"),
+        metric=tables.choice(t, "metric", METRICS, strategies.default_metric(interpolation)),
+        uniform_cells=tables.choice(t, "uniform_cells", UNIFORM_CELLS, "occupied"),
+        occupancy=tables.choice(t, "occupancy", OCCUPANCY, "pixels"),
     )
 
 
-def _read_outputs(top: _Table) -> Outputs:
-    t = _subtable(top, "outputs", OUTPUT_KEYS, required=False)
+def _read_outputs(top: tables.Table) -> Outputs:
+    t = tables.subtable(top, "outputs", OUTPUT_KEYS, required=False)
     points = []
-    for entry, where in _table_array(t, "irradiance"):
-        p = _table(entry, where, IRRADIANCE_KEYS)
-        points.append(IrradiancePoint(position=_vec3(p, "position"),
-                                      normal=_unit(_vec3(p, "normal"), p.at("normal"))))
-    return Outputs(image=_boolean(t, "image", True),
-                   grid_stats=_boolean(t, "grid_stats", True),
+    for entry, where in tables.table_array(t, "irradiance"):
+        p = tables.read_table(entry, where, IRRADIANCE_KEYS)
+        points.append(IrradiancePoint(position=tables.vec3(p, "position"),
+                                      normal=tables.unit(tables.vec3(p, "normal"), p.at("normal"))))
+    return Outputs(image=tables.boolean(t, "image", True),
+                   grid_stats=tables.boolean(t, "grid_stats", True),
                    irradiance=tuple(points))
 
 
-def _read_light(entry: Any, where: _Where) -> Light:
-    t = _table(entry, where, LIGHT_KEYS)
-    return Light(center=_vec3(t, "center"), radius=_number(t, "radius", POSITIVE),
-                 radiance=_radiance(t, "radiance"))
+def _read_light(entry: Any, where: tables.Where) -> Light:
+    t = tables.read_table(entry, where, LIGHT_KEYS)
+    return Light(center=tables.vec3(t, "center"), radius=tables.number(t, "radius", tables.POSITIVE),
+                 radiance=tables.radiance(t, "radiance"))
 
 
 @dataclass(frozen=True)
 class _LightArray:
     """A validated [[light_arrays]] entry, expanded by :meth:`lights`."""
-    where: _Where
+    where: tables.Where
     lo: Vec3
     hi: Vec3
     count: Int3
@@ -584,50 +276,50 @@ class _LightArray:
         return out
 
 
-def _read_radiances(t: _Table, size: int, count: str) -> tuple[Vec3, ...]:
+def _read_radiances(t: tables.Table, size: int, count: str) -> tuple[Vec3, ...]:
     """One radiance for all ``size`` lights, or a list cycled over them (``count`` is how the
     section asked for them, for the message)."""
-    expected = f"{VEC3_EXPECTED} or a non-empty list of such lists"
+    expected = f"{tables.VEC3_EXPECTED} or a non-empty list of such lists"
     if "radiance" not in t:
-        t.default("radiance", REQUIRED, expected)
+        t.default("radiance", tables.REQUIRED, expected)
     value, where = t.data["radiance"], t.at("radiance")
     if value == []:
         raise where.error(f"must be {expected}, got []")
     if not (isinstance(value, list) and any(isinstance(v, list) for v in value)):
-        return (_as_radiance(value, where),)
+        return (tables.as_radiance(value, where),)
     if len(value) > size:
         # Cycling would leave the surplus unused: refuse rather than drop it.
         raise where.error(f"lists {len(value)} radiances for only {size} lights "
                           f"(count {count}); the surplus would be unused")
-    return tuple(_as_radiance(v, where.item(i)) for i, v in enumerate(value))
+    return tuple(tables.as_radiance(v, where.item(i)) for i, v in enumerate(value))
 
 
-def _read_light_array(entry: Any, where: _Where) -> _LightArray:
-    t = _table(entry, where, LIGHT_ARRAY_KEYS)
-    lo, hi = _vec3(t, "min"), _vec3(t, "max")
+def _read_light_array(entry: Any, where: tables.Where) -> _LightArray:
+    t = tables.read_table(entry, where, LIGHT_ARRAY_KEYS)
+    lo, hi = tables.vec3(t, "min"), tables.vec3(t, "max")
     for axis, a, b in zip("xyz", lo, hi):
         if not a <= b:
             raise t.at("max").error(
-                f"must be >= min on every axis (axis {axis}: {_show(b)} < {_show(a)}), "
-                f"got min {_show(list(lo))}, max {_show(list(hi))}")
-    count = _int3(t, "count", 1)
+                f"must be >= min on every axis (axis {axis}: {tables.show(b)} < {tables.show(a)}), "
+                f"got min {tables.show(list(lo))}, max {tables.show(list(hi))}")
+    count = tables.int3(t, "count", 1)
     for axis, a, b, n in zip("xyz", lo, hi, count):
         if a == b and n > 1:
             # Every light on that axis would sit at the same place.
             raise t.at("count").error(
-                f"axis {axis} has min == max, so its count must be 1, got {_show(list(count))}")
+                f"axis {axis} has min == max, so its count must be 1, got {tables.show(list(count))}")
     size = count[0] * count[1] * count[2]
     if size > MAX_LIGHTS:
         raise t.at("count").error(
-            f"the product of the counts must be <= {MAX_LIGHTS}, got {_show(list(count))} = {size}")
-    radius = _number(t, "radius", POSITIVE)
-    return _LightArray(where, lo, hi, count, radius, _read_radiances(t, size, _show(list(count))))
+            f"the product of the counts must be <= {MAX_LIGHTS}, got {tables.show(list(count))} = {size}")
+    radius = tables.number(t, "radius", tables.POSITIVE)
+    return _LightArray(where, lo, hi, count, radius, _read_radiances(t, size, tables.show(list(count))))
 
 
 @dataclass(frozen=True)
 class _LightScatter:
     """A validated [[light_scatter]] entry, placed by :meth:`lights` once the receivers are read."""
-    where: _Where
+    where: tables.Where
     around: str
     size: int
     radius: float
@@ -639,7 +331,7 @@ class _LightScatter:
         names = [r.name for r in receivers]
         if self.around not in names:
             raise self.where.key("around").error(
-                f"must name a receiver ({', '.join(_show(n) for n in names)}), got {_show(self.around)}")
+                f"must name a receiver ({', '.join(tables.show(n) for n in names)}), got {tables.show(self.around)}")
         return names.index(self.around), receivers[names.index(self.around)]
 
     def lights(self, receivers: tuple[Receiver, ...], grid: GridSettings) -> list[Light]:
@@ -681,50 +373,31 @@ class _LightScatter:
                       radiance=self.radiances[j % len(self.radiances)]) for j, c in enumerate(placed)]
 
 
-def _read_distance_band(t: _Table, radius: float) -> tuple[float, float]:
+def _read_distance_band(t: tables.Table, radius: float) -> tuple[float, float]:
     expected = "a list [min, max] of 2 finite numbers with 0 < min <= max"
     if "distance" not in t:
-        return t.default("distance", REQUIRED, expected)
+        return t.default("distance", tables.REQUIRED, expected)
     value, where = t.data["distance"], t.at("distance")
     if (not isinstance(value, list) or len(value) != 2
-            or not all(_is_number(v) and math.isfinite(v) for v in value)
+            or not all(tables.is_number(v) and math.isfinite(v) for v in value)
             or not 0 < value[0] <= value[1]):
-        raise where.error(f"must be {expected}, got {_show(value)}")
+        raise where.error(f"must be {expected}, got {tables.show(value)}")
     band = (float(value[0]), float(value[1]))
     if band[1] < SCATTER_CLEARANCE_RADII * radius:
         # every light must stay 1.5 radii clear of the surface: none could be placed
         raise where.error(f"max must be >= {SCATTER_CLEARANCE_RADII} * radius = "
-                          f"{SCATTER_CLEARANCE_RADII * radius:.6g}, got {_show(value)}")
+                          f"{SCATTER_CLEARANCE_RADII * radius:.6g}, got {tables.show(value)}")
     return band
 
 
-def _read_light_scatter(entry: Any, where: _Where) -> _LightScatter:
-    t = _table(entry, where, LIGHT_SCATTER_KEYS)
-    around = _string(t, "around", non_empty=True)
-    count = _integer(t, "count", 1, MAX_LIGHTS)
-    radius = _number(t, "radius", POSITIVE)
+def _read_light_scatter(entry: Any, where: tables.Where) -> _LightScatter:
+    t = tables.read_table(entry, where, LIGHT_SCATTER_KEYS)
+    around = tables.string(t, "around", non_empty=True)
+    count = tables.integer(t, "count", 1, MAX_LIGHTS)
+    radius = tables.number(t, "radius", tables.POSITIVE)
     distance = _read_distance_band(t, radius)
-    seed = _integer(t, "seed", 0, None, 0)
-    return _LightScatter(where, around, count, radius, distance, seed, _read_radiances(t, count, _show(count)))
-
-
-def _read_material(receiver: _Table) -> Material:
-    t = _subtable(receiver, "material", MATERIAL_KEYS, required=False)
-    unit_interval = _Range(0.0, 1.0, lo_closed=True, hi_closed=True)
-    albedo = _vec3(t, "albedo", (0.8, 0.8, 0.8))
-    _check_components(albedo, t.at("albedo"), unit_interval)
-    specular = _vec3(t, "specular", (0.0, 0.0, 0.0))
-    _check_components(specular, t.at("specular"), unit_interval)
-    total = tuple(a + s for a, s in zip(albedo, specular))
-    if any(x > 1 + ENERGY_TOLERANCE for x in total):
-        raise t.where.error(
-            f"albedo + specular must be <= 1 in every channel (energy conservation), got "
-            f"{_show(list(albedo))} + {_show(list(specular))} = {_show(list(total))}")
-    glossy = any(s > 0 for s in specular)
-    exponent = _number(t, "exponent", _Range(lo=1.0, lo_closed=True),
-                       REQUIRED if glossy else None)
-    # The exponent of a material without specular part is checked but unused.
-    return Material(albedo=albedo, specular=specular, exponent=exponent if glossy else None)
+    seed = tables.integer(t, "seed", 0, None, 0)
+    return _LightScatter(where, around, count, radius, distance, seed, _read_radiances(t, count, tables.show(count)))
 
 
 def _alternatives(choices) -> str:
@@ -751,27 +424,27 @@ def _other_kinds_hints(kind: str) -> dict[str, str]:
             for k, o in owners.items()}
 
 
-def _read_receiver(entry: Any, where: _Where, index: int, base_dir: Path) -> Receiver:
+def _read_receiver(entry: Any, where: tables.Where, index: int, base_dir: Path) -> Receiver:
     if not isinstance(entry, dict):
-        raise where.error(f"must be a table, got {_show(entry)}")
+        raise where.error(f"must be a table, got {tables.show(entry)}")
     if "type" not in entry:
         raise where.key("type").error(f"required key missing (expected {RECEIVER_TYPES_EXPECTED})")
     kind = entry["type"]
     if not isinstance(kind, str) or kind not in RECEIVER_TYPES:
-        raise where.key("type").error(f"must be {RECEIVER_TYPES_EXPECTED}, got {_show(kind)}")
-    t = _Table(entry, where, _receiver_keys(kind), _other_kinds_hints(kind))
-    name = _string(t, "name", f"{kind}{index}", non_empty=True)
+        raise where.key("type").error(f"must be {RECEIVER_TYPES_EXPECTED}, got {tables.show(kind)}")
+    t = tables.Table(entry, where, _receiver_keys(kind), _other_kinds_hints(kind))
+    name = tables.string(t, "name", f"{kind}{index}", non_empty=True)
     return RECEIVER_TYPES[kind].read(t, name, base_dir)
 
 
-def _read_receivers(top: _Table, base_dir: Path) -> tuple[Receiver, ...]:
+def _read_receivers(top: tables.Table, base_dir: Path) -> tuple[Receiver, ...]:
     receivers: list[Receiver] = []
     seen: dict[str, int] = {}
-    for i, (entry, where) in enumerate(_table_array(top, "receivers")):
+    for i, (entry, where) in enumerate(tables.table_array(top, "receivers")):
         receiver = _read_receiver(entry, where, i, base_dir)
         if receiver.name in seen:
             raise where.key("name").error(
-                f"duplicate receiver name {_show(receiver.name)} "
+                f"duplicate receiver name {tables.show(receiver.name)} "
                 f"(already used by receivers[{seen[receiver.name]}])")
         seen[receiver.name] = i
         receivers.append(receiver)
@@ -784,13 +457,13 @@ def _read_receivers(top: _Table, base_dir: Path) -> tuple[Receiver, ...]:
 # --------------------------------------------------------------------------
 # Lights as a whole and geometry
 
-def _read_all_lights(top: _Table) -> tuple[list[tuple[Light, _Where]], list[_LightScatter]]:
+def _read_all_lights(top: tables.Table) -> tuple[list[tuple[Light, tables.Where]], list[_LightScatter]]:
     """Explicit lights, then array lights, each with the label that names it in errors
     (``lights[3]`` or ``light_arrays[1] light 5``); and the [[light_scatter]] sections, whose
     lights follow once the receivers they are placed around are read."""
-    explicit = [(_read_light(e, w), w) for e, w in _table_array(top, "lights")]
-    arrays = [_read_light_array(e, w) for e, w in _table_array(top, "light_arrays")]
-    scatters = [_read_light_scatter(e, w) for e, w in _table_array(top, "light_scatter")]
+    explicit = [(_read_light(e, w), w) for e, w in tables.table_array(top, "lights")]
+    arrays = [_read_light_array(e, w) for e, w in tables.table_array(top, "light_arrays")]
+    scatters = [_read_light_scatter(e, w) for e, w in tables.table_array(top, "light_scatter")]
     from_arrays, scattered = sum(a.size for a in arrays), sum(s.size for s in scatters)
     total = len(explicit) + from_arrays + scattered
     if total == 0:
@@ -807,15 +480,15 @@ def _read_all_lights(top: _Table) -> tuple[list[tuple[Light, _Where]], list[_Lig
     return labelled, scatters
 
 
-def _labelled(section: _Where, lights: list[Light]) -> list[tuple[Light, _Where]]:
-    return [(light, _Where(section.source, f"{section.path} light {j}")) for j, light in enumerate(lights)]
+def _labelled(section: tables.Where, lights: list[Light]) -> list[tuple[Light, tables.Where]]:
+    return [(light, tables.Where(section.source, f"{section.path} light {j}")) for j, light in enumerate(lights)]
 
 
 def _describe_light(light: Light) -> str:
-    return f"the light (center {_show(list(light.center))}, radius {_show(light.radius)})"
+    return f"the light (center {tables.show(list(light.center))}, radius {tables.show(light.radius)})"
 
 
-def _check_lights_clear_of_receivers(lights: list[tuple[Light, _Where]],
+def _check_lights_clear_of_receivers(lights: list[tuple[Light, tables.Where]],
                                      receivers: tuple[Receiver, ...]) -> None:
     """Every light farther from every receiver's surface than its radius; the first light (then
     receiver) that is not is named.  Only surface within a light's radius is measured."""
@@ -850,9 +523,9 @@ def parse_scene(text: str, source: str = "<string>", base_dir: str | os.PathLike
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{source}: invalid TOML: {exc}") from None
-    top = _Table(data, _Where(source), TOP_KEYS)
-    name = _string(top, "name", _default_name(source), non_empty=True)
-    description = _string(top, "description", "")
+    top = tables.Table(data, tables.Where(source), TOP_KEYS)
+    name = tables.string(top, "name", _default_name(source), non_empty=True)
+    description = tables.string(top, "description", "")
     camera = _read_camera(top)
     sh = _read_sh(top)
     grid = _read_grid(top)
