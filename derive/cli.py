@@ -185,8 +185,8 @@ def depth_offsets(text: str) -> tuple[int, ...]:
 
 
 def cmd_scene(args) -> int:
-    from .scene import planner, report, simulate
-    from .scene.schema import SceneError, load_scene, packaged_scenes
+    from .scene.run import planner, report, simulate
+    from .scene.model.schema import SceneError, load_scene, packaged_scenes
 
     if args.list:
         for name in packaged_scenes():
@@ -235,7 +235,7 @@ def cmd_scene(args) -> int:
 
 
 def cmd_interpolation_order(args) -> int:
-    from .scene import order
+    from .scene.studies import order
     if args.out is not None:
         check_writable(args.out)
     rows = order.measure(bands=args.bands, cells=args.cells)
@@ -246,8 +246,8 @@ def cmd_interpolation_order(args) -> int:
 
 
 def cmd_stability(args) -> int:
-    from .scene import stability
-    from .scene.schema import SceneError, load_scene
+    from .scene.studies import stability
+    from .scene.model.schema import SceneError, load_scene
 
     try:
         scene = load_scene(args.scene)
@@ -267,7 +267,7 @@ def cmd_stability(args) -> int:
     return 0
 
 
-# the paper's scene class each packaged paper-class scene stands beside (derive.scene.paper_table.PAPER)
+# the paper's scene class each packaged paper-class scene stands beside (derive.scene.studies.paper_table.PAPER)
 PAPER_CLASSES = {"paper_object": "object", "paper_room": "room", "paper_regime_object": "object",
                  "paper_regime_room": "room"}
 
@@ -292,8 +292,8 @@ def levels_list(text: str) -> tuple:
 
 
 def cmd_paper_table(args) -> int:
-    from .scene import paper_table
-    from .scene.schema import SceneError, load_scene
+    from .scene.studies import paper_table
+    from .scene.model.schema import SceneError, load_scene
 
     try:
         scenes = [(load_scene(spec), kind) for spec, kind in args.scenes]
@@ -318,8 +318,8 @@ def cmd_paper_table(args) -> int:
 
 
 def cmd_estimators(args) -> int:
-    from .scene import estimators
-    from .scene.schema import SceneError, load_scene
+    from .scene.studies import estimators
+    from .scene.model.schema import SceneError, load_scene
 
     try:
         scenes = [load_scene(spec) for spec in args.scenes]
@@ -427,7 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     scene = sub.add_parser(
         "scene", help="simulate a spherical-light scene: SH lighting grid, adaptive refinement, images",
-        description="Render a scene (TOML; see derive/scene/scenes/schema.md) lit by spherical lights through an SH "
+        description="Render a scene (TOML; see derive/scene/model/scenes/schema.md) lit by spherical lights through an SH "
                     "lighting grid, computing only what the scene needs (see --explain). With --compare, build a "
                     "uniform and an adaptive grid at equal construction time and report their error against the "
                     "exact per-pixel reference.")
@@ -467,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Uniform grids of a scene at every depth up to --depths, one rule at a time (the 1.25 r guard "
                     "before, the guard shells, the slope limiter, both), against the exact reference: PSNR, "
                     "negative pixels where the reference is positive, brightest pixel; then the method on every "
-                    "packaged scene (derive/scene/stability.py).")
+                    "packaged scene (derive/scene/studies/stability.py).")
     stab.add_argument("scene", nargs="?", default="near_lights",
                       help="scene file or packaged scene name (default near_lights, lights 2-5 radii from a mesh)")
     stab.add_argument("--depths", type=non_negative_int("--depths"), default=4, help="deepest uniform grid (default 4)")
@@ -484,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Per scene: the adaptive grid and dense and occupancy uniform grids at finest levels --levels, "
                     "with points, build times, render time and PSNR, the equal-time gains against both baselines, "
                     "the paper's figures beside them, and the images and PSNR-against-Tg plot "
-                    "(derive/scene/paper_table.py).")
+                    "(derive/scene/studies/paper_table.py).")
     table.add_argument("scenes", nargs="*", type=_paper_scene, default=[("paper_object", "object"), ("paper_room", "room")],
                        metavar="SCENE[=CLASS]",
                        help="scene files or packaged names, each with the paper's scene class it stands beside "
@@ -506,7 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Per scene: every error metric (the oracle included) and hanging-vertex and twist-limiter rule, "
                     "the adaptive grid's PSNR at equal lit vertices and at equal time against uniform occupancy "
                     "grids at three levels, the oracle's headroom, and pictures of the cells "
-                    "(derive/scene/estimators.py).")
+                    "(derive/scene/studies/estimators.py).")
     est.add_argument("scenes", nargs="*", default=["paper_regime_object", "paper_regime_room", "paper_object",
                                                    "paper_room", "near_lights"],
                      metavar="SCENE", help="scene files or packaged names (default: the four paper-class scenes and "
@@ -529,7 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
         "interpolation-order", help="measure the order of accuracy of the grid interpolation schemes",
         description="Interpolate a smooth SH lighting field in cells of shrinking size h with every scheme "
                     "(taylor_blend, trilinear, hermite) and report the error against the exact lighting and "
-                    "the measured order (derive/scene/order.py).")
+                    "the measured order (derive/scene/studies/order.py).")
     order.add_argument("--bands", type=positive_int("--bands"), default=4, help="SH bands of the field (default 4)")
     order.add_argument("--cells", type=positive_int("--cells"), default=2000,
                        help="random cells (and points) per cell size (default 2000)")

@@ -2,8 +2,8 @@
 that has one of p(0), p(1), p'(0), p'(1) equal to 1 and the other three 0, solved from those end
 conditions with SymPy (:func:`hermite_bases`), and the factored form the lookups print
 (:func:`printed_form`).  ``derive.codegen.lookup`` prints them for C++, GLSL and HLSL;
-``derive.scene.lookup.operations`` counts the lookup's operations from the same expressions;
-``derive.scene.interpolation`` evaluates the same cubics in NumPy (tests/test_grid_lookup.py
+``derive.scene.grid.lookup.operations`` counts the lookup's operations from the same expressions;
+``derive.scene.grid.interpolation`` evaluates the same cubics in NumPy (tests/test_grid_lookup.py
 holds the three together).
 """
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Drivers of the emitted grid lookups (:mod:`derive.codegen.lookup`) on packed buffers
-(:mod:`derive.scene.packed`), for the tests; each returns :class:`Shaded` (rgb, coefficients and
+(:mod:`derive.scene.grid.packed`), for the tests; each returns :class:`Shaded` (rgb, coefficients and
 leaf per pixel):
 
 * :func:`cpp_shade`: ``shh::grid::shade<L, T>`` through a small compiled harness
@@ -15,7 +15,7 @@ The shaders compute in float: the grid's and the pixels' floats are rounded to f
 The lookup files are rendered from the templates (``derive.codegen.lookup.render``), so the
 drivers check what ``shh generate`` would write; the SH kernels they call are read from
 ``generated`` (the committed ``generated/`` by default).  The production path, the extension's
-lookup, is ``derive.scene.lookup.native_shade``.
+lookup, is ``derive.scene.grid.lookup.native_shade``.
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ import numpy as np
 
 from derive import compile_cache
 from derive.codegen import lookup as emitted
-from derive.scene.packed import PackedGrid, PackedPixels
+from derive.scene.grid.packed import PackedGrid, PackedPixels
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"

@@ -1,9 +1,10 @@
-"""derive/scene/calibration.py: a scene's dense uniform-grid PSNR curve, measured without any
+"""derive/scene/studies/calibration.py: a scene's dense uniform-grid PSNR curve, measured without any
 adaptive grid (what the paper-regime scenes' lights are calibrated by)."""
 import pytest
 
-from derive.scene import calibration, grid, native_grid
-from derive.scene.schema import load_scene
+from derive.scene.studies import calibration
+from derive.scene.grid.grid import grid, native_grid
+from derive.scene.model.schema import load_scene
 
 pytestmark = pytest.mark.skipif(not native_grid.available(), reason="needs the compiled extension shh_native")
 

@@ -1,4 +1,4 @@
-"""Issue 29: ``shh estimators`` (derive/scene/estimators.py) on a small paper-class scene: every metric
+"""Issue 29: ``shh estimators`` (derive/scene/studies/estimators.py) on a small paper-class scene: every metric
 asked for at equal lit vertices and equal time, the rule variants, the oracle's headroom, and the
 pictures; the committed study is paper_checks/estimators.md."""
 import json
@@ -6,7 +6,8 @@ import json
 import pytest
 
 from derive import cli
-from derive.scene import estimators, native_grid
+from derive.scene.studies import estimators
+from derive.scene.grid.grid import native_grid
 
 from test_paper_table import SMALL
 

@@ -1,5 +1,5 @@
 """The C++ lighting grid builder (generated/cpp/shh_grid.hpp, run by `shh scene` through
-derive.scene.native_grid) against its NumPy oracle (derive.scene.grid.GridBuilder, the same
+derive.scene.grid.native_grid) against its NumPy oracle (derive.scene.grid.grid.GridBuilder, the same
 algorithm step for step, lit by the NumPy lighting kernels): on small scenes, for every metric and
 both hanging-vertex rules, the same leaves (virtual ones included), the same vertices constrained or
 derived, the same vertices limited, values, gradients and twists within 1e-12; occupancy from
@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 import support as S
-from derive.scene import lighting, native_grid, occupancy, strategies
-from derive.scene.grid import GridBuilder, GridDomain
+from derive.scene.grid.grid import lighting, native_grid, strategies
+from derive.scene.geometry import occupancy
+from derive.scene.grid.grid import GridBuilder, GridDomain
 
 pytestmark = pytest.mark.skipif(not native_grid.available(), reason="the compiled extension is not built")
 
@@ -86,7 +87,7 @@ CASES = [("hermite", metric, "subdivide", "estimated") for metric in strategies.
 
 @pytest.mark.parametrize("scheme, metric, hanging, twists", CASES)
 def test_the_cpp_builder_gives_the_oracles_grid(scheme, metric, hanging, twists):
-    from derive.scene.grid import hanging_vertices
+    from derive.scene.grid.grid import hanging_vertices
     for seed, sphere in ((1, False), (2, True)):
         oracle, native = _builders(seed, sphere, scheme, metric, hanging=hanging, twists=twists)
         # the lighting keeps Hessian twists exactly where a hermite grid lights them

@@ -1,5 +1,5 @@
 """The emitted grid lookups (derive.codegen.lookup: C++, GLSL, HLSL) on the flat format
-(derive.scene.packed), against the reference semantics: Grid.locate, Grid.interpolate and
+(derive.scene.grid.packed), against the reference semantics: Grid.locate, Grid.interpolate and
 Shader.shade.
 
 Grids: a uniform and an adaptive grid of each scheme (the adaptive hermite grid stores its
@@ -32,9 +32,12 @@ import support as S
 from derive.codegen import lookup as emitted
 from derive.conventions import MAX_BANDS
 from derive.opcount import OpCount, count_cpp_expression, count_expr
-from derive.scene import interpolation as I
-from derive.scene import lighting, packed as P, render, schema, simulate, strategies
-from derive.scene.planner import make_plan
+from derive.scene.grid.grid import interpolation as I
+from derive.scene.grid.grid import lighting, packed as P, strategies
+from derive.scene.render.render import render
+from derive.scene.model import schema
+from derive.scene.run import simulate
+from derive.scene.run.planner import make_plan
 
 KINDS = ("uniform", "adaptive")
 CASES = [(scheme, kind) for scheme in P.SCHEMES for kind in KINDS]

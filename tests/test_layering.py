@@ -24,12 +24,24 @@ def test_the_runtime_is_forbidden_the_generator():
 
 
 def test_the_scene_and_codegen_packages_name_every_module():
-    """A newcomer reads the package docstring first: it names every module of the package."""
+    """A newcomer reads the package docstring first: it names every module of the package (the
+    scene's: every subpackage and every module in each)."""
     import derive.codegen
     import derive.scene
-    for package, pattern in ((derive.scene, ":mod:`.{}`"), (derive.codegen, "``{}``")):
-        folder = pathlib.Path(package.__file__).parent
-        names = sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")
-        names += sorted(p.name for p in folder.iterdir() if (p / "__init__.py").is_file())
-        missing = [n for n in names if pattern.format(n) not in package.__doc__]
-        assert not missing, f"{package.__name__}'s docstring does not name {missing}"
+
+    def children(folder):
+        modules = sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")
+        return modules, sorted(p.name for p in folder.iterdir() if (p / "__init__.py").is_file())
+
+    folder = pathlib.Path(derive.codegen.__file__).parent
+    modules, packages = children(folder)
+    missing = [n for n in modules + packages if f"``{n}``" not in derive.codegen.__doc__]
+    assert not missing, f"derive.codegen's docstring does not name {missing}"
+    folder = pathlib.Path(derive.scene.__file__).parent
+    modules, packages = children(folder)
+    assert not modules and len(packages) == 6, (modules, packages)
+    for sub in packages:
+        assert f":mod:`.{sub}`" in derive.scene.__doc__, sub
+        inner, _ = children(folder / sub)
+        missing = [n for n in inner if f":mod:`.{sub}.{n}`" not in derive.scene.__doc__]
+        assert not missing, f"derive.scene's docstring does not name {sub}.{missing}"

@@ -1,5 +1,5 @@
 """Issue 22: the dense uniform grid beside the occupancy grid, and ``shh paper-table`` (the paper's
-results table) on a small scene (derive/scene/paper_table.py; the committed table is
+results table) on a small scene (derive/scene/studies/paper_table.py; the committed table is
 paper_checks/paper_table.md)."""
 import json
 
@@ -7,9 +7,12 @@ import numpy as np
 import pytest
 
 from derive import cli
-from derive.scene import lighting, native_grid, paper_table, render, simulate
-from derive.scene.planner import make_plan
-from derive.scene.schema import SceneError, parse_scene
+from derive.scene.grid.grid import lighting, native_grid
+from derive.scene.studies import paper_table
+from derive.scene.render.render import render
+from derive.scene.run import simulate
+from derive.scene.run.planner import make_plan
+from derive.scene.model.schema import SceneError, parse_scene
 
 pytestmark = pytest.mark.skipif(not native_grid.available(), reason="needs the compiled extension shh_native")
 

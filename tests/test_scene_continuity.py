@@ -1,5 +1,5 @@
-"""Continuity across cells of different depth (derive.scene.grid.constrain_hanging_vertices)
-and the tricubic Hermite jet it reads (derive.scene.interpolation.hermite_jet).
+"""Continuity across cells of different depth (derive.scene.grid.grid.constrain_hanging_vertices)
+and the tricubic Hermite jet it reads (derive.scene.grid.interpolation.hermite_jet).
 
 The octrees here are written by hand, with random data at every vertex, so that nothing about
 a smooth field hides a jump: after the constraint, the interpolant must agree from both sides
@@ -11,10 +11,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from derive.scene import grid as G
-from derive.scene import interpolation as I
-from derive.scene import lighting, schema, simulate
-from derive.scene.planner import make_plan
+from derive.scene.grid.grid import grid as G
+from derive.scene.grid.grid import interpolation as I
+from derive.scene.grid.grid import lighting
+from derive.scene.model import schema
+from derive.scene.run import simulate
+from derive.scene.run.planner import make_plan
 from derive.conventions import Level
 
 RNG_SEED = 9151

@@ -1,4 +1,4 @@
-"""The exact unshadowed shading (derive.scene.exact) and the SH truncation error it measures:
+"""The exact unshadowed shading (derive.scene.render.exact) and the SH truncation error it measures:
 the analytic clamped-cosine integral over a cap against quadrature (cut by the horizon or not),
 the glossy quadrature against the closed form of a cap centred on the lobe, and the reference's
 error against it falling as the bands grow."""
@@ -9,7 +9,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from derive.scene import exact, simulate
+from derive.scene.render.render import exact
+from derive.scene.run import simulate
 from test_scene_planner import DIFFUSE, ONE_LIGHT, tiny
 
 GLOSSY = "{ albedo = [0.5, 0.5, 0.5], specular = [0.3, 0.3, 0.3], exponent = 8 }"

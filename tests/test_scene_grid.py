@@ -1,4 +1,4 @@
-"""derive.scene.grid: gradient-based trilinear interpolation, point location, uniform and
+"""derive.scene.grid.grid: gradient-based trilinear interpolation, point location, uniform and
 adaptive grids over a receiver (the NumPy builder, the C++ builder's oracle), the shaded sizes
 the estimates reduce Hessians by, the slope limiter and the lattice check.
 
@@ -15,10 +15,11 @@ import pytest
 
 from derive import shading
 from derive.conventions import Level, sh_index
-from derive.scene import lighting, render
-from derive.scene import strategies
-from derive.scene.grid import CORNERS, Grid, GridBuilder, GridDomain
-from derive.scene.schema import Material, Plane
+from derive.scene.grid.grid import lighting
+from derive.scene.render.render import render
+from derive.scene.grid.grid import strategies
+from derive.scene.grid.grid import CORNERS, Grid, GridBuilder, GridDomain
+from derive.scene.model.schema import Material, Plane
 
 RNG_SEED = 7311
 BANDS_HAND = 2                                   # B = 4 coefficients per channel in hand-built grids

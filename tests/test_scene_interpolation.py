@@ -1,20 +1,21 @@
-"""derive.scene.interpolation: what each scheme reproduces exactly, its measured order of
+"""derive.scene.grid.interpolation: what each scheme reproduces exactly, its measured order of
 accuracy (analytic field with analytic gradients, and the SH lighting field of
-derive.scene.order), continuity across a shared face, Hermite's corner data, and the grid's
+derive.scene.studies.order), continuity across a shared face, Hermite's corner data, and the grid's
 choice of scheme.
 
 Expectations come from the polynomial spaces each scheme is built to reproduce (trilinear:
 1, x, y, z, xy, yz, xz, xyz; Taylor blend: affine plus the bilinear cross terms, whose error
-terms cancel (derive.scene.grid); tricubic Hermite with face-estimated twists:
+terms cancel (derive.scene.grid.grid); tricubic Hermite with face-estimated twists:
 cubics in each axis plus the bilinear cross terms), from closed-form fields, and from the
 orders the analysis predicts (2, 2, 3; 4 for hermite with the Hessians' twists).
 """
 import numpy as np
 import pytest
 
-from derive.scene import interpolation as I
-from derive.scene import order, strategies
-from derive.scene.grid import CORNERS, Grid, GridDomain
+from derive.scene.grid.grid import interpolation as I
+from derive.scene.studies import order
+from derive.scene.grid.grid import strategies
+from derive.scene.grid.grid import CORNERS, Grid, GridDomain
 
 RNG_SEED = 4127
 

@@ -1,4 +1,4 @@
-"""derive.scene.lighting: the scene's one lighting source (shh_kernels.light_sum, the emitted
+"""derive.scene.grid.lighting: the scene's one lighting source (shh_kernels.light_sum, the emitted
 lighting program, compiled and NumPy), with its culling, its chunks and its kernel accounting.
 
 Every expectation is independent of the code under test: the mpmath evaluator of
@@ -15,7 +15,7 @@ import pytest
 from derive import shading
 from derive import spherical_light as SL
 from derive.conventions import Level
-from derive.scene import lighting
+from derive.scene.grid.grid import lighting
 
 RNG_SEED = 20240611
 

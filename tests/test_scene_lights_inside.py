@@ -1,4 +1,4 @@
-"""Guard shells (derive.scene.lighting, shells=True): a grid vertex closer to a light than
+"""Guard shells (derive.scene.grid.lighting, shells=True): a grid vertex closer to a light than
 R = min(clearance, max(1.25 r, support)) takes the light as seen from distance R in the actual
 direction, on both kernel paths; receivers (never closer than the clearance) are untouched; a
 scene with a light over a table renders with bounded grid lighting.
@@ -13,10 +13,12 @@ import pytest
 
 from derive import spherical_light as SL
 from derive.conventions import Level
-from derive.scene import lighting, native_grid, occupancy, simulate
-from derive.scene.lighting import GUARD_SHELL, KernelCalls, Lights
-from derive.scene.planner import make_plan
-from derive.scene.schema import load_scene, packaged_scenes, parse_scene
+from derive.scene.grid.grid import lighting, native_grid
+from derive.scene.geometry import occupancy
+from derive.scene.run import simulate
+from derive.scene.grid.lighting import GUARD_SHELL, KernelCalls, Lights
+from derive.scene.run.planner import make_plan
+from derive.scene.model.schema import load_scene, packaged_scenes, parse_scene
 
 # light 0 is 0.5 from a receiver (its clearance), light 1 far from everything
 LIGHTS = Lights(np.array([[0.0, 0.0, 0.5], [1.5, -0.5, 2.0]]), np.array([0.2, 0.3]),
@@ -91,7 +93,7 @@ def test_no_receiver_is_closer_to_a_light_than_its_clearance_so_shells_leave_rec
     the scene (a coarse image) the distance to each light is at least its clearance, so the
     shells (R <= clearance) never change what a receiver sees."""
     import dataclasses
-    from derive.scene import render
+    from derive.scene.render.render import render
     scene = load_scene(name)
     scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=48, height=36))
     lights = Lights.from_scene(scene.lights, scene.receivers)

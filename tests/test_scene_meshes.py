@@ -1,4 +1,4 @@
-"""Mesh receivers (derive.scene.meshes): files and procedural shapes in the schema, with their
+"""Mesh receivers (derive.scene.geometry.meshes): files and procedural shapes in the schema, with their
 errors; Embree's first hits against a brute-force double-precision ray-triangle reference; the
 cells a mesh meets (conservative: no cell holding a surface point is dropped, no cell far from
 the surface is kept); the light-to-mesh distance; and a mesh that is a plane renders the
@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from derive.scene import meshes, render, simulate
-from derive.scene.schema import Mesh, SceneError, parse_scene
+from derive.scene.geometry import meshes
+from derive.scene.render.render import render
+from derive.scene.run import simulate
+from derive.scene.model.schema import Mesh, SceneError, parse_scene
 from test_scene_schema import CAMERA, GRID, LIGHT, scene_text
 
 ICOSPHERE = """\
@@ -87,7 +89,7 @@ def test_a_mesh_file_is_found_next_to_the_scene_file(tmp_path: Path, suffix):
     source.export(sub / f"ball{suffix}")
     scene_file = tmp_path / "scene.toml"
     scene_file.write_text(_mesh_scene(f'[[receivers]]\ntype = "mesh"\nfile = "meshes/ball{suffix}"\nscale = 0.5\n'))
-    from derive.scene.schema import load_scene
+    from derive.scene.model.schema import load_scene
     mesh = load_scene(scene_file).receivers[0]
     assert mesh.name == "mesh0" and mesh.triangles == len(source.faces)
     assert mesh.source == str(tmp_path / "meshes" / f"ball{suffix}")

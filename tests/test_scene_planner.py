@@ -1,4 +1,4 @@
-"""The planner (derive/scene/planner.py), the simulation (simulate.py), its results and report, and `shh scene`.
+"""The planner (derive/scene/run/planner.py), the simulation (simulate.py), its results and report, and `shh scene`.
 
 Small scenes (tiny images, shallow grids) keep this file to a few seconds.  Kernel calls are
 counted by lighting.KernelCalls, the only way the scene code reaches the generated kernels.
@@ -15,8 +15,10 @@ import pytest
 
 from derive.cli import main
 from derive.conventions import MAX_BANDS, Level
-from derive.scene import lighting, planner, render, report, simulate
-from derive.scene.schema import load_scene, packaged_scenes, parse_scene
+from derive.scene.grid.grid import lighting
+from derive.scene.run import planner, report, simulate
+from derive.scene.render.render import render
+from derive.scene.model.schema import load_scene, packaged_scenes, parse_scene
 
 TINY = """
 name = "tiny"
@@ -249,7 +251,7 @@ def test_packaged_scenes_are_listed_and_cover_the_issue(capsys):
     scenes = [load_scene(name) for name in listed]
     assert 256 in [len(s.lights) for s in scenes]
     # one at the paper's scale: >= 2,000 lights, >= 100K triangles, 1024x768, L = 4
-    from derive.scene.schema import Mesh
+    from derive.scene.model.schema import Mesh
     paper = [s for s in scenes if len(s.lights) >= 2000 and (s.camera.width, s.camera.height) == (1024, 768)
              and s.sh.bands == 4 and sum(r.triangles for r in s.receivers if isinstance(r, Mesh)) >= 100_000]
     assert [s.name for s in paper] == ["paper_object", "paper_regime_object", "paper_regime_room", "paper_room",
@@ -369,7 +371,7 @@ def test_grid_statistics_only_when_asked_for():
 
 
 def test_json_has_the_readme_schema():
-    """The keys README.md and derive/scene/results.py document, from the dataclasses."""
+    """The keys README.md and derive/scene/run/results.py document, from the dataclasses."""
     result = simulate.run(tiny(mode="adaptive"), compare=True, sweep=(1, 3))
     data = json.loads(report.to_json(result))
     assert list(data)[:8] == ["scene", "source", "bands", "lights", "receivers", "image", "shaded_pixels",
@@ -399,14 +401,14 @@ def test_json_has_the_readme_schema():
 
 
 def _sweep_point(depth, psnr):
-    from derive.scene.results import Claim, GridResult, ImageError, SweepPoint
+    from derive.scene.run.results import Claim, GridResult, ImageError, SweepPoint
     error = ImageError(rmse=10 ** (-psnr / 20), psnr=psnr, rmse_linear=0.0, max_abs_error_linear=0.0)
     grid = GridResult(None, error)
     return SweepPoint(depth, grid, grid, Claim(False, -1.0 * depth, 1.0, 1.0))
 
 
 def test_the_visible_point_is_the_lowest_depth_in_30_to_45_db_or_else_the_nearest():
-    from derive.scene.results import Visible
+    from derive.scene.run.results import Visible
     picked = Visible.of([_sweep_point(d, p) for d, p in ((0, 25.0), (1, 33.0), (2, 44.0), (3, 60.0))])
     assert (picked.uniform_depth, picked.in_band, picked.psnr_gain_db) == (1, True, -1.0)
     picked = Visible.of([_sweep_point(d, p) for d, p in ((0, 48.0), (1, 60.0))])
@@ -417,7 +419,7 @@ def test_the_visible_point_is_the_lowest_depth_in_30_to_45_db_or_else_the_neares
 
 
 def test_metrics_compare_every_metric_at_the_uniform_vertex_count():
-    from derive.scene.strategies import METRICS
+    from derive.scene.grid.strategies import METRICS
     result = simulate.run(tiny(mode="adaptive"), compare=True, metrics=True)
     assert [m.metric for m in result.metrics] == list(METRICS)
     budget = result.uniform.statistics.evaluated_vertices

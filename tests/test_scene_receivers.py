@@ -1,4 +1,4 @@
-"""Receivers (derive/scene/receivers.py) and the cells they occupy (derive/scene/occupancy.py).
+"""Receivers (derive/scene/model/receivers.py) and the cells they occupy (derive/scene/geometry/occupancy.py).
 
 Every registered type implements the Receiver protocol; rays hit where the ray-plane and
 ray-sphere formulas of the renderer before the protocol said, and where Embree says for meshes;
@@ -17,11 +17,13 @@ import pytest
 import trimesh
 from scipy import stats
 
-from derive.scene import lighting, meshes, occupancy, render
-from derive.scene.grid import GridBuilder, GridDomain
-from derive.scene.occupancy import Occupancy, cells_meeting
-from derive.scene.receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere
-from derive.scene.schema import Material, load_scene, packaged_scenes, parse_scene
+from derive.scene.grid.grid import lighting
+from derive.scene.geometry import meshes, occupancy
+from derive.scene.render.render import render
+from derive.scene.grid.grid import GridBuilder, GridDomain
+from derive.scene.geometry.occupancy import Occupancy, cells_meeting
+from derive.scene.model.receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere
+from derive.scene.model.schema import Material, load_scene, packaged_scenes, parse_scene
 from test_scene_schema import scene_text
 
 MATTE = Material((0.8, 0.8, 0.8), (0.0, 0.0, 0.0), None)
@@ -157,7 +159,7 @@ def test_trace_shades_the_nearest_receiver_with_its_normal_facing_the_camera():
     scene = _parse(scene_text(receivers="".join(RECEIVER_TABLES.values())).replace(
         'name = "ico"', 'name = "ico"\ntranslate = [0.6, 0.3, 0.2]'))
     hits = render.trace(scene)
-    from derive.scene.render import camera_rays
+    from derive.scene.render.render import camera_rays
     eye, dirs = camera_rays(scene.camera)
     each = np.stack([rec.intersect(eye, dirs)[0] for rec in scene.receivers])       # (receivers, pixels)
     nearest = each.argmin(axis=0)
@@ -225,7 +227,7 @@ def _sphere_keep(sphere, lo, hi):
     return (nearest <= sphere.radius + slack) & (farthest >= sphere.radius - slack)
 
 
-# each receiver type's cell rule before occupancies (derive/scene/render.py, cells_meeting_receivers)
+# each receiver type's cell rule before occupancies (derive/scene/render/render.py, cells_meeting_receivers)
 RULES_BEFORE = {"plane": _slab_keep, "sphere": _sphere_keep,
                 "mesh": lambda mesh, lo, hi: meshes.cells_meeting(mesh.soup, lo, hi)}
 
@@ -449,7 +451,7 @@ def test_scattered_lights_depend_only_on_the_seed():
 
 def test_the_documented_scene_of_2500_lights_around_a_mesh_places_them_all():
     from pathlib import Path
-    from derive.scene import schema
+    from derive.scene.model import schema
     reference = (Path(schema.__file__).parent / "scenes" / "schema.md").read_text(encoding="utf-8")
     section = reference.split("## `[[light_scatter]]`", 1)[1]
     scene = _parse(section.split("```toml\n", 1)[1].split("```", 1)[0])

@@ -1,4 +1,4 @@
-"""Checks of derive.scene.schema: good scenes parse with the documented
+"""Checks of derive.scene.model.schema: good scenes parse with the documented
 defaults, light arrays expand in the documented order, and every kind of bad
 input raises a SceneError naming the source, the key path and the value."""
 from __future__ import annotations
@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from derive.conventions import MAX_BANDS
-from derive.scene import schema
-from derive.scene.schema import (
+from derive.scene.model import schema
+from derive.scene.model.schema import (
     Camera, GridSettings, Light, Material, Outputs, Plane, SceneError, SHSettings, Sphere,
     load_scene, packaged_scenes, parse_scene,
 )

@@ -1,5 +1,5 @@
 """Issue 21: a grid lit by small lights 2-5 radii from a mesh stays bounded, and its uniform PSNR
-rises with depth (derive/scene/stability.py; the full study is paper_checks/stability.md).
+rises with depth (derive/scene/studies/stability.py; the full study is paper_checks/stability.md).
 
 The scene is packaged ``near_lights`` made small: fewer lights, a coarser torus, a small image.
 The same measurements show the rule before (the 1.25 r guard, no slope limiter) going negative on
@@ -8,8 +8,9 @@ it, so the scene is in the regime the fix is for and the assertions can fail.
 import numpy as np
 import pytest
 
-from derive.scene import lighting, native_grid, stability
-from derive.scene.schema import SCENES_DIR, parse_scene
+from derive.scene.grid.grid import lighting, native_grid
+from derive.scene.studies import stability
+from derive.scene.model.schema import SCENES_DIR, parse_scene
 
 pytestmark = pytest.mark.skipif(not native_grid.available(), reason="needs the compiled extension shh_native")
 

@@ -74,7 +74,7 @@ def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
                  "shh_kernels/__init__.py", "shh_kernels/l16.py", "shh_kernels/scd/l16.py",
                  "shh_kernels/include/shh.hpp", "shh_kernels/include/shh_l16.hpp",
                  "shh_kernels/include/scd/shh_l16.hpp", "shh_kernels/include/shhConfig.cmake",
-                 "derive/scene/scenes/default.toml", "derive/scene/scenes/schema.md",
+                 "derive/scene/model/scenes/default.toml", "derive/scene/model/scenes/schema.md",
                  "shh_kernels/native.py", "shh_kernels/native_sources/kernels_l16.cpp",
                  "shh_kernels/native_sources/shh_native_abi.h", "shh_kernels/glsl/shh_l16.glsl",
                  "shh_kernels/glsl/shh_grid_l04.glsl", "shh_kernels/hlsl/shh_l16.hlsl",

@@ -378,7 +378,7 @@ def _python_section(result) -> list[str]:
     if result.get("lighting"):
         lines += ["", f"### The lighting kernel vs the NumPy lighting path (target: {run.LIGHTING_TARGET:g}x, pairs per second)", "",
                   "`shh_kernels.light_sum` (the emitted C++ `shh::light_sum`, one thread, double) and "
-                  "`derive.scene.lighting.evaluate` on its NumPy path, on one scene of 64 points and 64 spherical "
+                  "`derive.scene.grid.lighting.evaluate` on its NumPy path, on one scene of 64 points and 64 spherical "
                   "lights with RGB radiance; \"diagonal\" keeps only the Hessians' diagonals (what the grid's "
                   "error estimate reads).", "",
                   "A missed row compares one pair's cost with the C++ AoS batch's time per direction at the same "

@@ -281,10 +281,10 @@ LIGHTING_BANDS = (4, 8, 16)
 
 def lighting_throughput(bands_list, levels, n_points=64, n_lights=64, numpy_points=8, seed=12) -> list[dict]:
     """Light-vertex pairs per second of the compiled lighting kernel (shh_kernels.light_sum, one
-    thread, Hessians full and diagonal) and of the NumPy path of derive.scene.lighting.evaluate,
+    thread, Hessians full and diagonal) and of the NumPy path of derive.scene.grid.lighting.evaluate,
     on one random scene of spherical lights (the NumPy path on the first ``numpy_points`` points:
     its cost per pair does not depend on how many there are)."""
-    from ..scene import lighting
+    from ..scene.grid import lighting
     rng = np.random.default_rng(seed)
     points = rng.uniform(-1, 1, size=(n_points, 3))
     centers = rng.uniform(-3, 3, size=(n_lights, 3)) + np.array([0.0, 0.0, 8.0])

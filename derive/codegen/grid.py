@@ -1,17 +1,17 @@
 """The C++ lighting grid builder (``generated/cpp/shh_grid.hpp``, namespace ``shh::grid``).
 
-What varies is printed from the strategy registries (:mod:`derive.scene.strategies`): the metric
+What varies is printed from the strategy registries (:mod:`derive.scene.grid.strategies`): the metric
 ids and what each metric and scheme needs (factors per axis, relative sizes, Hessian entries,
 twists, constraints, the slope limiter's bound).  The algorithm is static C++, the plain header
 ``templates/cpp/grid_build_body.hpp``, copied after them: the step-for-step port of
-``derive.scene.grid.GridBuilder``, which tests/test_grid_builder.py holds it to.
+``derive.scene.grid.grid.GridBuilder``, which tests/test_grid_builder.py holds it to.
 
 ``FILES[backend]``: the FileRules of this product, composed by ``derive.codegen.emit``.
 """
 from __future__ import annotations
 
 from ..conventions import Level
-from ..scene import strategies
+from ..scene.grid import strategies
 from .files import FileRule
 from .templates import read_template
 

@@ -1,8 +1,8 @@
 """The grid lookup (root-to-leaf traversal, interpolation, shading) emitted for C++, GLSL and HLSL.
 
-One flat-buffer format (:mod:`derive.scene.packed`) read by three lookups, each the reference
-semantics of ``Grid.locate``, ``Grid.interpolate`` (:mod:`derive.scene.interpolation`) and
-``Shader.shade`` (:mod:`derive.scene.render`):
+One flat-buffer format (:mod:`derive.scene.grid.packed`) read by three lookups, each the reference
+semantics of ``Grid.locate``, ``Grid.interpolate`` (:mod:`derive.scene.grid.interpolation`) and
+``Shader.shade`` (:mod:`derive.scene.render.render`):
 
 * C++: ``cpp/shh_grid_lookup.hpp`` (namespace ``shh::grid``), header-only, T = float or double,
   multi-threaded ``shade<L, T>``.  Most of it is static C++ kept as a plain header,
@@ -12,9 +12,9 @@ semantics of ``Grid.locate``, ``Grid.interpolate`` (:mod:`derive.scene.interpola
   the languages' differences (buffer declarations, type names, literals) in their templates,
   :data:`SHADERS` and the printers.
 
-Printed here: the scheme ids (:data:`derive.scene.packed.SCHEMES`), the header fields, and the
+Printed here: the scheme ids (:data:`derive.scene.grid.packed.SCHEMES`), the header fields, and the
 cubic Hermite bases (:mod:`derive.hermite`, solved from their end conditions with SymPy) by each
-backend's printer; ``derive.scene.lookup.operations`` counts the lookup's operations from the
+backend's printer; ``derive.scene.grid.lookup.operations`` counts the lookup's operations from the
 same expressions.
 
 ``FILES[backend]``: the FileRules of this product per backend, composed by ``derive.codegen.emit``.
@@ -28,8 +28,8 @@ import sympy as sp
 
 from ..conventions import MAX_BANDS, Level, band_tag
 from ..hermite import BASES, S, T, hermite_bases, printed_form  # noqa: F401  (what the lookups print)
-from ..scene.lookup import operations, operations_lines  # noqa: F401  (counted from the printed bases)
-from ..scene.packed import HEADER, SCHEMES
+from ..scene.grid.lookup import operations, operations_lines  # noqa: F401  (counted from the printed bases)
+from ..scene.grid.packed import HEADER, SCHEMES
 from .backends import backend as backend_named
 from .files import FileRule
 from .methods import SSH
@@ -39,7 +39,7 @@ from .templates import environment, read_template
 
 BUFFERS = (("header", "int"), ("domain", "float"), ("nodes", "int"), ("leaf_corners", "int"), ("values", "float"),
            ("gradients", "float"), ("twists", "float"), ("materials", "float"))
-"""The lookup's storage buffers (name, element type) of the flat format (derive.scene.packed), at
+"""The lookup's storage buffers (name, element type) of the flat format (derive.scene.grid.packed), at
 bindings 0, 1, ... unless a shader defines SHH_GRID_BINDING_<NAME> before the lookup."""
 
 HARNESS_BUFFERS = (("pixel_geometry", "float"), ("pixel_material", "int"), ("results", "float"))

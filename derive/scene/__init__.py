@@ -1,47 +1,50 @@
 """Spherical-light scenes: the application the SH Hessian exists for.
 
-Every module, in the order the data flows (the package has no import cycle: a checked contract,
-``[tool.importlinter]`` in pyproject.toml; it imports neither ``derive.codegen`` nor ``derive.bench``):
+Six subpackages, from the bottom up: each imports only from those before it (a checked contract,
+``[tool.importlinter]`` in pyproject.toml; no import cycle at any depth), and the method, below
+the studies, imports neither ``derive.codegen`` nor ``derive.bench``.
 
-The scene model
-* :mod:`.tables`        the TOML table reader: key paths, unknown keys with a suggestion, strict
-  scalars, ranges and vectors, :class:`~.tables.SceneError`;
-* :mod:`.materials`     Phong materials and their table;
-* :mod:`.receivers`     planes, spheres and meshes, each reading its own table;
-* :mod:`.schema`        scene files validated into frozen dataclasses (reference:
-  ``scenes/schema.md``; packaged scenes in ``scenes/``);
-* :mod:`.planner`       what the scene needs computed, with a reason each (bands, levels, lights,
-  cells); ``shh scene --explain`` prints it.
+:mod:`.geometry`
+* :mod:`.geometry.meshes`     triangle-mesh receivers: trimesh files and shapes, Embree rays;
+* :mod:`.geometry.occupancy`  what a receiver occupies inside a box, as the cells a grid keeps.
 
-Geometry
-* :mod:`.meshes`        triangle-mesh receivers: trimesh files and shapes, Embree rays;
-* :mod:`.occupancy`     what a receiver occupies inside a box, as the cells a grid keeps.
-
-The lighting grid
-* :mod:`.lighting`      SH lighting of many spherical lights with gradients and Hessians, through
-  the generated kernels (compiled where built, else NumPy; counted);
-* :mod:`.strategies`    the grid's strategies, each named once: schemes, metrics, rules;
-* :mod:`.interpolation` how a grid cell interpolates its corners (Taylor blend, trilinear,
+:mod:`.grid`, the lighting grid
+* :mod:`.grid.lighting`       SH lighting of many spherical lights with gradients and Hessians,
+  through the generated kernels (compiled where built, else NumPy; counted);
+* :mod:`.grid.strategies`     the grid's strategies, each named once: schemes, metrics, rules;
+* :mod:`.grid.interpolation`  how a grid cell interpolates its corners (Taylor blend, trilinear,
   tricubic Hermite);
-* :mod:`.grid`          uniform and adaptive (octree) grids: the NumPy oracle;
-* :mod:`.native_grid`   the C++ builder (``shh::grid``) behind the same interface;
-* :mod:`.packed`        a grid and the shaded pixels as the flat buffers the lookups read;
-* :mod:`.lookup`        the C++ lookup in the extension, and its cost per pixel.
+* :mod:`.grid.grid`           uniform and adaptive (octree) grids: the NumPy oracle;
+* :mod:`.grid.native_grid`    the C++ builder (``shh::grid``) behind the same interface;
+* :mod:`.grid.packed`         a grid and the shaded pixels as the flat buffers the lookups read;
+* :mod:`.grid.lookup`         the C++ lookup in the extension, and its cost per pixel.
 
-Rendering
-* :mod:`.render`        camera rays, diffuse and glossy shading;
-* :mod:`.exact`         the exact unshadowed shading of spherical lights (no SH truncation);
-* :mod:`.figures`       the images, the comparison panel and the sweep plot.
+:mod:`.model`, the scene model (above the grid: it validates the grid settings against
+:mod:`.grid.strategies`)
+* :mod:`.model.tables`        the TOML table reader: key paths, unknown keys with a suggestion,
+  strict scalars, ranges and vectors, ``SceneError``;
+* :mod:`.model.materials`     Phong materials and their table;
+* :mod:`.model.receivers`     planes, spheres and meshes, each reading its own table;
+* :mod:`.model.schema`        scene files validated into frozen dataclasses (reference:
+  ``model/scenes/schema.md``; the packaged scenes in ``model/scenes/``).
 
-The run
-* :mod:`.simulate`      the grids, timings, the equal-time comparison and the sweep (``shh scene``);
-* :mod:`.results`       what a run measured, as dataclasses (``to_dict()``: the JSON);
-* :mod:`.report`        the Markdown and JSON reports.
+:mod:`.render`
+* :mod:`.render.render`       camera rays, diffuse and glossy shading;
+* :mod:`.render.exact`        the exact unshadowed shading of spherical lights (no SH truncation);
+* :mod:`.render.figures`      the images, the comparison panel and the sweep plot.
 
-The studies
-* :mod:`.order`         the interpolation schemes' order of accuracy (``shh interpolation-order``);
-* :mod:`.stability`     what keeps a grid bounded near small lights (``shh stability``);
-* :mod:`.calibration`   a scene's dense uniform-grid curve, what paper-class scenes are calibrated by;
-* :mod:`.paper_table`   the paper's results table, side by side (``shh paper-table``);
-* :mod:`.estimators`    which error estimate places the vertices best (``shh estimators``).
+:mod:`.run`, ``shh scene``
+* :mod:`.run.planner`         what the scene needs computed, with a reason each (bands, levels,
+  lights, cells); ``shh scene --explain`` prints it;
+* :mod:`.run.simulate`        the grids, timings, the equal-time comparison and the sweep;
+* :mod:`.run.results`         what a run measured, as dataclasses (``to_dict()``: the JSON);
+* :mod:`.run.report`          the Markdown and JSON reports.
+
+:mod:`.studies`
+* :mod:`.studies.order`       the interpolation schemes' order of accuracy (``shh interpolation-order``);
+* :mod:`.studies.stability`   what keeps a grid bounded near small lights (``shh stability``);
+* :mod:`.studies.calibration` a scene's dense uniform-grid curve, what paper-class scenes are
+  calibrated by;
+* :mod:`.studies.paper_table` the paper's results table, side by side (``shh paper-table``);
+* :mod:`.studies.estimators`  which error estimate places the vertices best (``shh estimators``).
 """

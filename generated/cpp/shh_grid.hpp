@@ -4,7 +4,7 @@
 // Regenerate with: shh generate --bands 1-16 --levels value,grad,hessian --backends cpp,glsl,hlsl,python --precision float,double --methods ssh,scd,closed_form
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
 // Header-only, C++17, T = float or double, L = 1 .. the lighting kernels' bands; part of the shh::shh
-// CMake target; link with -pthread. Python's derive.scene.grid.GridBuilder is the same algorithm (the
+// CMake target; link with -pthread. Python's derive.scene.grid.grid.GridBuilder is the same algorithm (the
 // test oracle); `shh scene` runs this one.
 //
 //   Grid<T> build_uniform<L, T>(const LightsView<T>&, const OccupancyView<T>&, const Settings<T>&, int depth);
@@ -17,7 +17,7 @@
 // gradients and twists, the hanging vertices set from coarser leaves, and the build's figures.
 // The same inputs give the same bytes with any thread count (a time budget excepted: it reads the clock).
 // Bad inputs throw shh::grid::BuildError naming them. shh_grid_lookup.hpp reads the grid once packed
-// (derive/scene/packed.py).
+// (derive/scene/grid/packed.py).
 #pragma once
 
 #include <algorithm>
@@ -40,7 +40,7 @@
 
 namespace shh::grid {
 
-// The error metrics of derive.scene.strategies.METRICS (ids in its order).
+// The error metrics of derive.scene.grid.strategies.METRICS (ids in its order).
 enum class Metric : int {
     diagonal = 0,  // 1/8 sum_a |H_aa| h_a^2: the leading error of the trilinear Taylor blend
     eigen_absolute = 1,  // the paper's |lambda|_max |dx|^2 / 2, the largest-magnitude Hessian eigenvalue
@@ -51,7 +51,7 @@ enum class Metric : int {
     oracle = 6,  // the true interpolation error at 27 points inside the cell (studies only: it lights them)
 };
 
-// What a metric needs (derive.scene.strategies.Metric): a factor per axis (else one per channel, or
+// What a metric needs (derive.scene.grid.strategies.Metric): a factor per axis (else one per channel, or
 // none), relative to the lighting's size, the Hessian entries a vertex accumulates (0: none, the
 // vertices are lit at the gradient level; 3: xx yy zz; 6: all), the Hermite-consistency estimate
 // (the Hessian diagonal per coefficient), the light-distance bound (0 none, 1 every light near the
@@ -97,7 +97,7 @@ enum class TwistSource : int {
     estimated = 1,
 };
 
-// The estimates' constants (derive.scene.strategies, where each is derived).
+// The estimates' constants (derive.scene.grid.strategies, where each is derived).
 constexpr double consistency_factor = 0.03125;   // h^2/32 times the mismatch
 constexpr double tensor_factor = 1.69;             // the distance bound's tensor-product factor
 constexpr double distance_reach = 4.0;           // unresolved lights lie within this many cell diagonals
@@ -105,7 +105,7 @@ constexpr double display_floor = 0.001;             // the display slope's darke
 constexpr double twist_weight = 0.14814814814814814;               // the separate limiter: a twist's reach against a slope's
 constexpr double oracle_t[3] = {0.25, 0.5, 0.75};   // the oracle's sample coordinates per axis
 
-// What a scheme (derive.scene.strategies.SCHEMES) needs of the vertices: gradients, twists (an
+// What a scheme (derive.scene.grid.strategies.SCHEMES) needs of the vertices: gradients, twists (an
 // adaptive grid keeps them from its Hessians), hanging-vertex constraints, and the slope limiter's
 // bound (0: no derivative data to limit).
 struct SchemePolicy {
@@ -128,10 +128,10 @@ constexpr double relative_floor = 0.001;
 }  // namespace shh::grid
 
 // The static part of shh_grid.hpp: templates/cpp/grid.hpp.jinja copies it verbatim after what it
-// prints from the strategy registries (derive/scene/strategies.py: the Metric ids and the schemes'
+// prints from the strategy registries (derive/scene/grid/strategies.py: the Metric ids and the schemes'
 // policies). Plain C++17: edit it here, not in generated/.
 //
-// The algorithm is derive/scene/grid.py's GridBuilder (the NumPy oracle), step for step, so that the
+// The algorithm is derive/scene/grid/grid.py's GridBuilder (the NumPy oracle), step for step, so that the
 // two give the same leaves and vertices (tests/test_grid_builder.py): the same cell order (root
 // cells i, j, k with k fastest; children in corner order, x fastest), vertices numbered as they are
 // created (each batch in the order of its lattice keys), the same culling, guard shells, reductions,
@@ -212,7 +212,7 @@ struct Stats {
     std::string stopped_by;
 };
 
-// A built grid: the arrays of derive.scene.grid.Grid, row-major. B = L*L.
+// A built grid: the arrays of derive.scene.grid.grid.Grid, row-major. B = L*L.
 template <typename T>
 struct Grid {
     int bands = 0;
@@ -284,7 +284,7 @@ void in_parallel(std::size_t n, int threads, std::size_t chunk, Body&& body) {
     if (failure) std::rethrow_exception(failure);
 }
 
-// --- occupancy: the NumPy tests of derive/scene/occupancy.py, operation for operation ----------
+// --- occupancy: the NumPy tests of derive/scene/geometry/occupancy.py, operation for operation ----------
 
 // The separating-axis test of a box (centre, half extents) against a triangle whose bounding box
 // it meets: the triangle's normal and the nine cross products of box axes and triangle edges
@@ -1918,7 +1918,7 @@ class Builder {
 
 }  // namespace detail
 
-// The grids of derive.scene.grid.GridBuilder: every kept cell split to `depth` (gradient-level
+// The grids of derive.scene.grid.grid.GridBuilder: every kept cell split to `depth` (gradient-level
 // vertices, no Hessian), or the adaptive octree by the settings' metric, tolerance and budgets.
 // Throws BuildError (a std::invalid_argument) naming a bad input.
 template <int L, typename T>

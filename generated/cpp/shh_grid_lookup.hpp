@@ -5,8 +5,8 @@
 // verbatim) -- DO NOT EDIT BY HAND.
 // Regenerate with: shh generate --bands 1-16 --levels value,grad,hessian --backends cpp,glsl,hlsl,python --precision float,double --methods ssh,scd,closed_form
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
-// Buffers: derive/scene/packed.py (nodes, leaf_corners, values (V, 3, B), gradients and twists (V, 3, B, 3),
-// B = bands^2; pixels (n, 9) and materials (M, 6 + 2 B)). Schemes: derive/scene/interpolation.py.
+// Buffers: derive/scene/grid/packed.py (nodes, leaf_corners, values (V, 3, B), gradients and twists (V, 3, B, 3),
+// B = bands^2; pixels (n, 9) and materials (M, 6 + 2 B)). Schemes: derive/scene/grid/interpolation.py.
 //
 // Entry points (L = bands of the shading, L <= the grid's bands):
 //   Cell<T> locate(const GridView<T>&, const T* p);                      the leaf, its level, ijk, t and h
@@ -32,7 +32,7 @@
 
 namespace shh::grid {
 
-// Scheme ids of the flat format (derive.scene.packed.SCHEMES).
+// Scheme ids of the flat format (derive.scene.grid.packed.SCHEMES).
 enum class Scheme : int {
     taylor_blend = 0,
     trilinear = 1,
@@ -66,14 +66,14 @@ inline void hermite_bases(double t, double* b) {
 // after what it derives (the scheme ids shh::grid::Scheme and the cubic Hermite bases
 // shh::grid::hermite_bases). Plain C++17: edit it here, not in generated/.
 //
-// The flat buffers are those of derive/scene/packed.py, which states the layout and the
-// traversal rule; derive/scene/interpolation.py states the schemes; derive/scene/render.py
+// The flat buffers are those of derive/scene/grid/packed.py, which states the layout and the
+// traversal rule; derive/scene/grid/interpolation.py states the schemes; derive/scene/render/render.py
 // (Shader.shade) the shading. Every pixel is computed by itself, so the results do not depend
 // on the thread count.
 
 namespace shh::grid {
 
-// A non-owning view of a packed grid (derive.scene.packed.PackedGrid). B = bands^2 coefficients
+// A non-owning view of a packed grid (derive.scene.grid.packed.PackedGrid). B = bands^2 coefficients
 // per channel at every vertex; indices are int32 as in the buffers.
 template <typename T>
 struct GridView {
@@ -91,7 +91,7 @@ struct GridView {
     const T* twists;                     // (V, 3, B, 3) [f_yz, f_xz, f_xy]; read only when stored_twists
 };
 
-// The shaded pixels (derive.scene.packed.PackedPixels): per pixel position, normal and reflected
+// The shaded pixels (derive.scene.grid.packed.PackedPixels): per pixel position, normal and reflected
 // direction (9 values, unit directions) and the row of its material.
 template <typename T>
 struct PixelsView {

@@ -6,7 +6,7 @@
 // Regenerate with: shh generate --bands 1-16 --levels value,grad,hessian --backends cpp,glsl,hlsl,python --precision float,double --methods ssh,scd,closed_form
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
 // #include it after hlsl/shh_l03.hlsl (shh_sh_3), in any HLSL shader (DXC; or glslang -D to SPIR-V).
-// Buffers: derive/scene/packed.py, StructuredBuffer<float> data and <int> indices, each at [[vk::binding(
+// Buffers: derive/scene/grid/packed.py, StructuredBuffer<float> data and <int> indices, each at [[vk::binding(
 // SHH_GRID_BINDING_<NAME>)]] (define it before this file to move it; defaults 0 ..): header, domain, nodes, leaf_corners, values, gradients, twists, materials.
 // Functions:
 //   bool shh_grid_locate(float3 p, out int leaf, out float t[3], out float h[3])
@@ -52,7 +52,7 @@
 #define SHH_GRID_BINDING_MATERIALS 7
 #endif
 [[vk::binding(SHH_GRID_BINDING_MATERIALS)]] StructuredBuffer<float> shh_grid_materials;
-// Scheme ids (derive.scene.packed.SCHEMES) and the header's entries (derive.scene.packed.HEADER).
+// Scheme ids (derive.scene.grid.packed.SCHEMES) and the header's entries (derive.scene.grid.packed.HEADER).
 #define SHH_GRID_SCHEME_TAYLOR_BLEND 0
 #define SHH_GRID_SCHEME_TRILINEAR 1
 #define SHH_GRID_SCHEME_HERMITE 2
@@ -76,7 +76,7 @@ void shh_grid_hermite_bases(float t, out float b[5]) {
 }
 
 // The leaf that holds p (false where none: outside the domain, or no kept cell there), with p's local
-// coordinates t in [0, 1]^3 in it and its size h: the traversal of derive/scene/packed.py, in float.
+// coordinates t in [0, 1]^3 in it and its size h: the traversal of derive/scene/grid/packed.py, in float.
 bool shh_grid_locate(float3 p, out int leaf, out float t[3], out float h[3]) {
     leaf = -1;
     for (int a = 0; a < 3; ++a) {

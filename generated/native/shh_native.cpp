@@ -546,7 +546,7 @@ struct GridCall {
     py::tuple arrays;
 };
 
-// The builder's inputs from the arrays of derive.scene.native_grid (checked).
+// The builder's inputs from the arrays of derive.scene.grid.native_grid (checked).
 shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii, py::array radiance,
                                    py::array clearance, py::array triangles, py::array spheres, py::array lo,
                                    py::array hi, py::array root, int max_depth, int metric, int scheme,
@@ -680,8 +680,8 @@ double grid_time(int bands, const GridCall& call, py::array points, int level) {
     return seconds;
 }
 
-// Shades pixels from a packed grid (derive.scene.packed; shh::grid::shade<L, double>, shh_grid_lookup.hpp),
-// the GIL released: (rgb (n, 3), leaves (n,) int32, seconds of the shading alone). derive.scene.lookup.native_shade checks
+// Shades pixels from a packed grid (derive.scene.grid.packed; shh::grid::shade<L, double>, shh_grid_lookup.hpp),
+// the GIL released: (rgb (n, 3), leaves (n,) int32, seconds of the shading alone). derive.scene.grid.lookup.native_shade checks
 // the buffers first; here their sizes.
 py::tuple grid_shade(py::array domain, py::array header, py::array nodes, py::array leaf_corners, py::array values,
                      py::array gradients, py::array twists, py::array geometry, py::array material,
@@ -885,7 +885,7 @@ PYBIND11_MODULE(shh_native, module) {
     module.def("light_sum", &light_sum, py::arg("points"), py::arg("bands"), py::arg("slot"), py::arg("centers"),
                py::arg("radii"), py::arg("radiance"), py::arg("active"), py::arg("threads"), py::arg("values"),
                py::arg("grads"), py::arg("hess"), py::arg("clearance"), py::arg("support"), py::arg("floor"));
-    py::class_<GridCall>(module, "GridCall", "A lighting grid builder's inputs (derive.scene.native_grid).");
+    py::class_<GridCall>(module, "GridCall", "A lighting grid builder's inputs (derive.scene.grid.native_grid).");
     module.def("grid_inputs", [](int bands, py::array centers, py::array radii, py::array radiance, py::array clearance,
                                  py::array triangles, py::array spheres, py::array lo, py::array hi, py::array root,
                                  int max_depth, int metric, int scheme, int uniform_depth, int threads,
@@ -911,11 +911,11 @@ PYBIND11_MODULE(shh_native, module) {
        py::arg("hanging") = 1, py::arg("twist_limit") = 0, py::arg("display_exposure") = 0.0,
        py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0, py::arg("twist_source") = 1);
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
-               "Builds a lighting grid (shh::grid); use derive.scene.native_grid.");
+               "Builds a lighting grid (shh::grid); use derive.scene.grid.native_grid.");
     module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),
                py::arg("values"), py::arg("gradients"), py::arg("twists"), py::arg("geometry"), py::arg("material"),
                py::arg("materials"), py::arg("threads"),
-               "Shades pixels from a packed grid (shh::grid::shade); use derive.scene.lookup.native_shade.");
+               "Shades pixels from a packed grid (shh::grid::shade); use derive.scene.grid.lookup.native_shade.");
     module.def("grid_time", &grid_time, py::arg("bands"), py::arg("call"), py::arg("points"), py::arg("level"),
                "Seconds to light points as a grid's vertices (shh::grid::time_vertices).");
     module.def("light_available", [](int bands, int slot) {

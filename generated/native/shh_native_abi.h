@@ -90,7 +90,7 @@ typedef double (*shh_native_grid_time)(const shh_native_grid_inputs* in, const d
                                        char* error, std::size_t error_size);
 
 // The grid lookup (shh::grid::shade<L, double>, shh_grid_lookup.hpp): a packed grid (the buffers
-// of derive.scene.packed) shading n pixels (geometry (n, 9), material (n,)) into rgb (n, 3) on
+// of derive.scene.grid.packed) shading n pixels (geometry (n, 9), material (n,)) into rgb (n, 3) on
 // `threads` threads, and each pixel's leaf (-1: outside every kept leaf, rgb 0) into leaves (n,);
 // *seconds is the wall time of the shading alone. Returns 0, or 1 with a message.
 struct shh_native_grid_view {

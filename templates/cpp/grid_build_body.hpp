@@ -1,8 +1,8 @@
 // The static part of shh_grid.hpp: templates/cpp/grid.hpp.jinja copies it verbatim after what it
-// prints from the strategy registries (derive/scene/strategies.py: the Metric ids and the schemes'
+// prints from the strategy registries (derive/scene/grid/strategies.py: the Metric ids and the schemes'
 // policies). Plain C++17: edit it here, not in generated/.
 //
-// The algorithm is derive/scene/grid.py's GridBuilder (the NumPy oracle), step for step, so that the
+// The algorithm is derive/scene/grid/grid.py's GridBuilder (the NumPy oracle), step for step, so that the
 // two give the same leaves and vertices (tests/test_grid_builder.py): the same cell order (root
 // cells i, j, k with k fastest; children in corner order, x fastest), vertices numbered as they are
 // created (each batch in the order of its lattice keys), the same culling, guard shells, reductions,
@@ -83,7 +83,7 @@ struct Stats {
     std::string stopped_by;
 };
 
-// A built grid: the arrays of derive.scene.grid.Grid, row-major. B = L*L.
+// A built grid: the arrays of derive.scene.grid.grid.Grid, row-major. B = L*L.
 template <typename T>
 struct Grid {
     int bands = 0;
@@ -155,7 +155,7 @@ void in_parallel(std::size_t n, int threads, std::size_t chunk, Body&& body) {
     if (failure) std::rethrow_exception(failure);
 }
 
-// --- occupancy: the NumPy tests of derive/scene/occupancy.py, operation for operation ----------
+// --- occupancy: the NumPy tests of derive/scene/geometry/occupancy.py, operation for operation ----------
 
 // The separating-axis test of a box (centre, half extents) against a triangle whose bounding box
 // it meets: the triangle's normal and the nine cross products of box axes and triangle edges
@@ -1789,7 +1789,7 @@ class Builder {
 
 }  // namespace detail
 
-// The grids of derive.scene.grid.GridBuilder: every kept cell split to `depth` (gradient-level
+// The grids of derive.scene.grid.grid.GridBuilder: every kept cell split to `depth` (gradient-level
 // vertices, no Hessian), or the adaptive octree by the settings' metric, tolerance and budgets.
 // Throws BuildError (a std::invalid_argument) naming a bad input.
 template <int L, typename T>

@@ -2,14 +2,14 @@
 // after what it derives (the scheme ids shh::grid::Scheme and the cubic Hermite bases
 // shh::grid::hermite_bases). Plain C++17: edit it here, not in generated/.
 //
-// The flat buffers are those of derive/scene/packed.py, which states the layout and the
-// traversal rule; derive/scene/interpolation.py states the schemes; derive/scene/render.py
+// The flat buffers are those of derive/scene/grid/packed.py, which states the layout and the
+// traversal rule; derive/scene/grid/interpolation.py states the schemes; derive/scene/render/render.py
 // (Shader.shade) the shading. Every pixel is computed by itself, so the results do not depend
 // on the thread count.
 
 namespace shh::grid {
 
-// A non-owning view of a packed grid (derive.scene.packed.PackedGrid). B = bands^2 coefficients
+// A non-owning view of a packed grid (derive.scene.grid.packed.PackedGrid). B = bands^2 coefficients
 // per channel at every vertex; indices are int32 as in the buffers.
 template <typename T>
 struct GridView {
@@ -27,7 +27,7 @@ struct GridView {
     const T* twists;                     // (V, 3, B, 3) [f_yz, f_xz, f_xy]; read only when stored_twists
 };
 
-// The shaded pixels (derive.scene.packed.PackedPixels): per pixel position, normal and reflected
+// The shaded pixels (derive.scene.grid.packed.PackedPixels): per pixel position, normal and reflected
 // direction (9 values, unit directions) and the row of its material.
 template <typename T>
 struct PixelsView {

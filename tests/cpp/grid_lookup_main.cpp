@@ -1,11 +1,11 @@
 // Shade the pixels of a packed grid through shh::grid::shade (shh_grid_lookup.hpp), for
-// derive/scene/lookup.py (cpp_shade) and tests/test_grid_lookup.py. Compiled per band count:
+// derive/scene/grid/lookup.py (cpp_shade) and tests/test_grid_lookup.py. Compiled per band count:
 //   -DSHH_GRID_BANDS=L (and -DSHH_MAX_BANDS=L, so that only the SH kernels up to L are parsed).
 //
 //   grid_lookup_main float|double THREADS HEADER DOMAIN NODES CORNERS VALUES GRADIENTS TWISTS MATERIALS
 //                    GEOMETRY MATERIAL OUT_RGB OUT_COEFFICIENTS OUT_LEAVES
 //
-// Every file holds one array's raw bytes (derive.scene.packed: int32 for HEADER, NODES, CORNERS and
+// Every file holds one array's raw bytes (derive.scene.grid.packed: int32 for HEADER, NODES, CORNERS and
 // MATERIAL, the precision's floats for the others); the outputs are rgb (n, 3), the coefficients
 // (n, 3, L*L) and the leaves (n,, int32). Exits 1 with a message on stderr when something is wrong.
 #include "shh_grid_lookup.hpp"

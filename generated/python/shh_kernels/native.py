@@ -306,7 +306,7 @@ def grid_builder(bands: int, **inputs):
     """The C++ lighting grid builder of ``bands`` (shh::grid, shh_grid.hpp; compiled with the
     lighting kernels, on first use beyond the bands built in): a GridCall of ``inputs`` (the
     keywords of the extension's grid_inputs) and the functions to build and time with it:
-    (build() -> dict, time(points, level) -> seconds).  derive.scene.native_grid drives it."""
+    (build() -> dict, time(points, level) -> seconds).  derive.scene.grid.native_grid drives it."""
     if not available():
         raise RuntimeError(f"the grid builder needs the compiled extension shh_native ({IMPORT_ERROR})")
     bands = check_bands(bands)
@@ -319,7 +319,7 @@ def grid_builder(bands: int, **inputs):
 def grid_shade(bands: int, threads: int, **buffers):
     """Shades pixels from a packed lighting grid through the C++ lookup (shh::grid::shade,
     shh_grid_lookup.hpp) of ``bands``: (rgb (n, 3), leaves (n,) int32, seconds of the shading).
-    ``buffers`` are the extension's grid_shade keywords; derive.scene.lookup.native_shade checks
+    ``buffers`` are the extension's grid_shade keywords; derive.scene.grid.lookup.native_shade checks
     them against the packed format and drives it."""
     if not available():
         raise RuntimeError(f"the grid lookup needs the compiled extension shh_native ({IMPORT_ERROR})")
