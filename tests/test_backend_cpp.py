@@ -1,5 +1,8 @@
 """C++ backend: compiled with -Wall -Wextra -Werror -pedantic, run through ctypes, checked
-against the high-precision reference for every L to 16, every level, float and double."""
+against the high-precision reference at every L to 8 and at 16, every level, float and double.
+L = 9-15 run through the compiled binding (tests/test_backend_python.py, both precisions, every
+level): the same headers, whose degree blocks are the same at every L, so a harness per L there
+bought minutes of compiling and no code that L = 16 does not run."""
 import subprocess
 
 import numpy as np
@@ -8,12 +11,18 @@ import pytest
 import support as S
 from derive.conventions import MAX_BANDS
 
-BANDS = range(1, MAX_BANDS + 1)
+BANDS = list(range(1, 9)) + [MAX_BANDS]
+# the band counts whose harness is built here at the default flags (-O2 inlined, as users compile
+# them); the others share the entry-point harnesses of tests/test_hard_cases.py (the same kernels
+# at -O1, the compile cache builds each once)
+PLAIN_BANDS = (6, 7, 8)
 
 
 @pytest.fixture(scope="module")
 def libs():
-    return {b: S.CppKernels(p) for b, p in S.build_all(BANDS).items()}
+    entries = [b for b in BANDS if b not in PLAIN_BANDS]
+    built = {**S.build_all(PLAIN_BANDS), **S.build_all(entries, entries=True)}
+    return {b: S.CppKernels(p) for b, p in sorted(built.items())}
 
 
 def directions(precision):
@@ -33,7 +42,7 @@ def test_cpp_matches_reference(libs, bands, precision):
             S.assert_close(kind, g, r, precision, bands, what=f"C++ {level}-level")
 
 
-@pytest.mark.parametrize("bands", [2, 5, 9, 16])
+@pytest.mark.parametrize("bands", [2, 5, 8, 16])
 def test_cpp_unit_sphere_invariants(libs, bands):
     xyz = S.all_directions()
     y, g, h = libs[bands](bands, "hessian", xyz, "double")

@@ -1,5 +1,7 @@
 """shh_kernels, both of its paths (the compiled kernels, backend="native", and the generated NumPy kernels,
-backend="numpy"): every L to 16, every level, float64 and float32, against the reference."""
+backend="numpy"): every level, float64 and float32, against the reference; the compiled kernels at
+every L to 16, the NumPy ones at every L to 8 and at 16 (a NumPy kernel prints its degree blocks one
+after the other, the same text at every L, so L = 16 runs every block of L = 9-15)."""
 import numpy as np
 import pytest
 import shh_kernels
@@ -11,8 +13,10 @@ BACKENDS = ("numpy", "native")
 FUNCS = {"value": shh_kernels.sh, "grad": shh_kernels.sh_grad, "hessian": shh_kernels.sh_hessian}
 
 
-@pytest.mark.parametrize("bands", range(1, MAX_BANDS + 1))
-@pytest.mark.parametrize("backend", BACKENDS)
+EVERY_L = [(b, "native") for b in range(1, MAX_BANDS + 1)] + [(b, "numpy") for b in list(range(1, 9)) + [MAX_BANDS]]
+
+
+@pytest.mark.parametrize("bands, backend", EVERY_L)
 def test_python_matches_reference(bands, backend):
     xyz = S.all_directions()
     ref = S.reference_for(xyz, bands)
@@ -24,15 +28,17 @@ def test_python_matches_reference(bands, backend):
             S.assert_close(kind, g, r, "double", bands, what=f"{backend} {level}-level")
 
 
-@pytest.mark.parametrize("bands", [1, 4, 8])
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("bands, backend", [(b, "numpy") for b in (1, 4, 8)] +
+                         [(b, "native") for b in range(1, MAX_BANDS + 1)])
 def test_python_float32_inputs_stay_float32(bands, backend):
     xyz32 = S.all_directions().astype(np.float32)
     ref = S.reference_for(S.unit(xyz32.astype(np.float64)), bands)
-    got = shh_kernels.sh_hessian(xyz32, bands, backend=backend)
-    assert all(g.dtype == np.float32 for g in got)
-    for kind, g, r in zip(S.LEVELS, got, ref):
-        S.assert_close(kind, g, r, "float", bands, what=f"{backend} float32")
+    for level, fn in FUNCS.items():
+        got = fn(xyz32, bands, backend=backend)
+        got = got if isinstance(got, tuple) else (got,)
+        assert all(g.dtype == np.float32 for g in got)
+        for kind, g, r in zip(S.LEVELS, got, ref):
+            S.assert_close(kind, g, r, "float", bands, what=f"{backend} float32 {level}-level")
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -3,7 +3,7 @@ adaptive grid (what the paper-regime scenes' lights are calibrated by)."""
 import pytest
 
 from derive.scene.studies import calibration
-from derive.scene.grid.grid import grid, native_grid
+from derive.scene.grid import grid, native_grid
 from derive.scene.model.schema import load_scene
 
 pytestmark = pytest.mark.skipif(not native_grid.available(), reason="needs the compiled extension shh_native")

@@ -7,7 +7,7 @@ import pytest
 
 from derive import cli
 from derive.scene.studies import estimators
-from derive.scene.grid.grid import native_grid
+from derive.scene.grid import native_grid
 
 from test_paper_table import SMALL
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import support as S
-from derive.scene.grid.grid import lighting, native_grid, strategies
+from derive.scene.grid import lighting, native_grid, strategies
 from derive.scene.geometry import occupancy
 from derive.scene.grid.grid import GridBuilder, GridDomain
 

@@ -32,9 +32,9 @@ import support as S
 from derive.codegen import lookup as emitted
 from derive.conventions import MAX_BANDS
 from derive.opcount import OpCount, count_cpp_expression, count_expr
-from derive.scene.grid.grid import interpolation as I
-from derive.scene.grid.grid import lighting, packed as P, strategies
-from derive.scene.render.render import render
+from derive.scene.grid import interpolation as I
+from derive.scene.grid import lighting, packed as P, strategies
+from derive.scene.render import render
 from derive.scene.model import schema
 from derive.scene.run import simulate
 from derive.scene.run.planner import make_plan

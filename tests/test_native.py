@@ -311,7 +311,7 @@ def light_scene(seed=4, n_points=37, n_lights=11):
 
 @pytest.mark.parametrize("bands", [1, 4])
 def test_light_sum_equals_the_numpy_lighting(bands):
-    from derive.scene.grid.grid import lighting
+    from derive.scene.grid import lighting
     points, centers, radii, radiance = light_scene()
     lights = lighting.Lights(centers, radii, radiance)
     active = np.random.default_rng(9).random((len(points), len(centers))) < 0.7

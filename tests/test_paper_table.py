@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from derive import cli
-from derive.scene.grid.grid import lighting, native_grid
+from derive.scene.grid import lighting, native_grid
 from derive.scene.studies import paper_table
-from derive.scene.render.render import render
+from derive.scene.render import render
 from derive.scene.run import simulate
 from derive.scene.run.planner import make_plan
 from derive.scene.model.schema import SceneError, parse_scene

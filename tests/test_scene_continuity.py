@@ -11,9 +11,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from derive.scene.grid.grid import grid as G
-from derive.scene.grid.grid import interpolation as I
-from derive.scene.grid.grid import lighting
+from derive.scene.grid import grid as G
+from derive.scene.grid import interpolation as I
+from derive.scene.grid import lighting
 from derive.scene.model import schema
 from derive.scene.run import simulate
 from derive.scene.run.planner import make_plan

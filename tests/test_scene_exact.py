@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from derive.scene.render.render import exact
+from derive.scene.render import exact
 from derive.scene.run import simulate
 from test_scene_planner import DIFFUSE, ONE_LIGHT, tiny
 

@@ -15,9 +15,9 @@ import pytest
 
 from derive import shading
 from derive.conventions import Level, sh_index
-from derive.scene.grid.grid import lighting
-from derive.scene.render.render import render
-from derive.scene.grid.grid import strategies
+from derive.scene.grid import lighting
+from derive.scene.render import render
+from derive.scene.grid import strategies
 from derive.scene.grid.grid import CORNERS, Grid, GridBuilder, GridDomain
 from derive.scene.model.schema import Material, Plane
 

@@ -12,9 +12,9 @@ orders the analysis predicts (2, 2, 3; 4 for hermite with the Hessians' twists).
 import numpy as np
 import pytest
 
-from derive.scene.grid.grid import interpolation as I
+from derive.scene.grid import interpolation as I
 from derive.scene.studies import order
-from derive.scene.grid.grid import strategies
+from derive.scene.grid import strategies
 from derive.scene.grid.grid import CORNERS, Grid, GridDomain
 
 RNG_SEED = 4127

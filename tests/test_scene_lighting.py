@@ -15,7 +15,7 @@ import pytest
 from derive import shading
 from derive import spherical_light as SL
 from derive.conventions import Level
-from derive.scene.grid.grid import lighting
+from derive.scene.grid import lighting
 
 RNG_SEED = 20240611
 

@@ -13,7 +13,7 @@ import pytest
 
 from derive import spherical_light as SL
 from derive.conventions import Level
-from derive.scene.grid.grid import lighting, native_grid
+from derive.scene.grid import lighting, native_grid
 from derive.scene.geometry import occupancy
 from derive.scene.run import simulate
 from derive.scene.grid.lighting import GUARD_SHELL, KernelCalls, Lights
@@ -93,7 +93,7 @@ def test_no_receiver_is_closer_to_a_light_than_its_clearance_so_shells_leave_rec
     the scene (a coarse image) the distance to each light is at least its clearance, so the
     shells (R <= clearance) never change what a receiver sees."""
     import dataclasses
-    from derive.scene.render.render import render
+    from derive.scene.render import render
     scene = load_scene(name)
     scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=48, height=36))
     lights = Lights.from_scene(scene.lights, scene.receivers)

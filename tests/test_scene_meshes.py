@@ -13,7 +13,7 @@ import pytest
 import trimesh
 
 from derive.scene.geometry import meshes
-from derive.scene.render.render import render
+from derive.scene.render import render
 from derive.scene.run import simulate
 from derive.scene.model.schema import Mesh, SceneError, parse_scene
 from test_scene_schema import CAMERA, GRID, LIGHT, scene_text

@@ -14,10 +14,10 @@ import pytest
 
 from derive import shading
 from derive.conventions import Level
-from derive.scene.grid.grid import grid as G
-from derive.scene.grid.grid import lighting, strategies
+from derive.scene.grid import grid as G
+from derive.scene.grid import lighting, strategies
 from derive.scene.run import planner
-from derive.scene.render.render import render
+from derive.scene.render import render
 from derive.scene.model import schema
 from derive.scene.model.schema import Material, Plane
 from test_scene_planner import DIFFUSE, ONE_LIGHT, TINY
@@ -189,7 +189,7 @@ def test_the_eigenvalue_bound_holds_the_true_taylor_error_of_an_analytic_field(h
 def test_the_eigen_metric_bounds_a_cells_interpolation_error_on_an_analytic_field():
     """The grid's eigen_absolute estimate of a cell (eigenvalue_reducer, |dx|^2 / 2 with |dx| the
     cell's diagonal) bounds the taylor_blend error inside it, up to the third-order term."""
-    from derive.scene.grid.grid import interpolation as I
+    from derive.scene.grid import interpolation as I
     f, grad, hess = _analytic_field()
     rng = np.random.default_rng(12)
     n, size = 3000, 0.05
@@ -212,7 +212,7 @@ def test_the_eigen_metric_bounds_a_cells_interpolation_error_on_an_analytic_fiel
 
 def _polynomial_corners(f, grad, diag, lo, h):
     """Corner data (n, 8, 3 channels, 1 coefficient[, 3]) of a scalar field on cells [lo, lo + h]."""
-    from derive.scene.grid.grid import interpolation as I
+    from derive.scene.grid import interpolation as I
     corners = lo[:, None, :] + I.CORNERS[None] * h[:, None, :]                    # (n, 8, 3)
     tile = lambda a: np.repeat(a[:, :, None, None], 3, axis=2) if a.ndim == 2 else np.repeat(a[:, :, None, None, :], 3, axis=2)
     return tile(f(corners)), tile(grad(corners)), tile(diag(corners))
@@ -241,7 +241,7 @@ def test_hermite_consistency_is_the_largest_error_of_a_quartic_along_an_axis():
     """For f = c x^4 (fourth derivative 24 c) the cubic Hermite segment errs by c t^2 (1 - t)^2 h^4,
     largest 24 c h^4 / 384; the estimate (h^2 / 32 times the mismatch of the second derivatives) is
     exactly that."""
-    from derive.scene.grid.grid import interpolation as I
+    from derive.scene.grid import interpolation as I
     rng = np.random.default_rng(22)
     n, cq = 40, 1.7
     lo, h = rng.uniform(-1, 1, (n, 3)), rng.uniform(0.05, 0.5, (n, 3))
@@ -267,7 +267,7 @@ def test_the_distance_bound_holds_the_measured_error_of_cells_near_a_light():
     clearance, where shading points lie), the bound is at least the tricubic's error from exact
     values, gradients and twists at the corners, measured at points inside; and it is not loose
     by orders of magnitude."""
-    from derive.scene.grid.grid import interpolation as I
+    from derive.scene.grid import interpolation as I
     rng = np.random.default_rng(23)
     bands = 4
     weights = np.abs(rng.uniform(0.2, 2.0, (3, bands)))

@@ -15,9 +15,9 @@ import pytest
 
 from derive.cli import main
 from derive.conventions import MAX_BANDS, Level
-from derive.scene.grid.grid import lighting
+from derive.scene.grid import lighting
 from derive.scene.run import planner, report, simulate
-from derive.scene.render.render import render
+from derive.scene.render import render
 from derive.scene.model.schema import load_scene, packaged_scenes, parse_scene
 
 TINY = """

@@ -17,9 +17,9 @@ import pytest
 import trimesh
 from scipy import stats
 
-from derive.scene.grid.grid import lighting
+from derive.scene.grid import lighting
 from derive.scene.geometry import meshes, occupancy
-from derive.scene.render.render import render
+from derive.scene.render import render
 from derive.scene.grid.grid import GridBuilder, GridDomain
 from derive.scene.geometry.occupancy import Occupancy, cells_meeting
 from derive.scene.model.receivers import RECEIVER_TYPES, Mesh, Plane, Receiver, Sphere

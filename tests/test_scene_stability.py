@@ -8,7 +8,7 @@ it, so the scene is in the regime the fix is for and the assertions can fail.
 import numpy as np
 import pytest
 
-from derive.scene.grid.grid import lighting, native_grid
+from derive.scene.grid import lighting, native_grid
 from derive.scene.studies import stability
 from derive.scene.model.schema import SCENES_DIR, parse_scene
 
