@@ -16,29 +16,28 @@ FUNCS = {"value": shh_kernels.sh, "grad": shh_kernels.sh_grad, "hessian": shh_ke
 EVERY_L = [(b, "native") for b in range(1, MAX_BANDS + 1)] + [(b, "numpy") for b in list(range(1, 9)) + [MAX_BANDS]]
 
 
-@pytest.mark.parametrize("bands, backend", EVERY_L)
-def test_python_matches_reference(bands, backend):
-    xyz = S.all_directions()
-    ref = S.reference_for(xyz, bands)
+def check_every_level(xyz, ref, bands, backend, precision):
+    """Every level's kernel on ``xyz`` keeps its dtype and matches ``ref`` within the bound."""
+    dtype = np.float64 if precision == "double" else np.float32
     for level, fn in FUNCS.items():
         got = fn(xyz, bands, backend=backend)
         got = got if isinstance(got, tuple) else (got,)
-        assert all(g.dtype == np.float64 for g in got)
+        assert all(g.dtype == dtype for g in got)
         for kind, g, r in zip(S.LEVELS, got, ref):
-            S.assert_close(kind, g, r, "double", bands, what=f"{backend} {level}-level")
+            S.assert_close(kind, g, r, precision, bands, what=f"{backend} {precision} {level}-level")
+
+
+@pytest.mark.parametrize("bands, backend", EVERY_L)
+def test_python_matches_reference(bands, backend):
+    xyz = S.all_directions()
+    check_every_level(xyz, S.reference_for(xyz, bands), bands, backend, "double")
 
 
 @pytest.mark.parametrize("bands, backend", [(b, "numpy") for b in (1, 4, 8)] +
                          [(b, "native") for b in range(1, MAX_BANDS + 1)])
 def test_python_float32_inputs_stay_float32(bands, backend):
     xyz32 = S.all_directions().astype(np.float32)
-    ref = S.reference_for(S.unit(xyz32.astype(np.float64)), bands)
-    for level, fn in FUNCS.items():
-        got = fn(xyz32, bands, backend=backend)
-        got = got if isinstance(got, tuple) else (got,)
-        assert all(g.dtype == np.float32 for g in got)
-        for kind, g, r in zip(S.LEVELS, got, ref):
-            S.assert_close(kind, g, r, "float", bands, what=f"{backend} float32 {level}-level")
+    check_every_level(xyz32, S.reference_for(S.unit(xyz32.astype(np.float64)), bands), bands, backend, "float")
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
