@@ -1,5 +1,5 @@
-"""The comparison paths of Fig. 2 run and are right: SCD (C++ and Python, L to 16, away from the
-poles, where it divides by sin theta) and the closed form (C++ and Python, L to 8)."""
+"""The comparison paths of Fig. 2 run and are right: SCD (C++ to L = 8, Python at every L to 8 and
+16, away from the poles, where it divides by sin theta) and the closed form (C++ and Python, L to 8)."""
 import numpy as np
 import pytest
 import shh_kernels
@@ -11,7 +11,7 @@ from derive.codegen.methods import METHODS
 
 LIMIT = {name: METHODS[name].max_bands for name in ("scd", "closed_form")}
 # C++ SCD kernels compile about twice as slowly as SSH ones (55 s for L = 16): the C++ test covers
-# L <= 8; the NumPy test, printed from the same specs, covers every L to 16, and `shh bench`
+# L <= 8; the NumPy test, printed from the same specs, covers L <= 8 and 16, and `shh bench`
 # scores the C++ SCD kernels at L = 16 against the 50-digit reference (paper_checks/bench.md).
 CPP_BANDS = {"scd": list(range(1, 9)), "closed_form": list(range(1, 9))}
 
@@ -34,7 +34,9 @@ def scd_tolerance_factor(method):
 def test_python_comparison_kernels(method):
     mod = {"scd": scd, "closed_form": closed_form}[method]
     xyz = directions(method)
-    for bands in range(1, LIMIT[method] + 1):
+    # every L to 8 and the largest: a NumPy kernel prints its degree blocks one after the other, the
+    # same text at every L, so the largest runs every block of those between
+    for bands in sorted({*range(1, min(8, LIMIT[method]) + 1), LIMIT[method]}):
         ref = S.reference_for(xyz, bands)
         got = mod.sh_hessian(xyz, bands)
         for kind, g, r, f in zip(S.LEVELS, got, ref, scd_tolerance_factor(method)):

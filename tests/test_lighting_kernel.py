@@ -42,6 +42,7 @@ from derive.codegen.printers import nearest_float32
 from derive.conventions import MAX_BANDS, Level, degrees_of_coefficients
 from derive.codegen.ir import X as WX, Y as WY, Z as WZ
 import shh_kernels.lighting as NL
+import shh_kernels.native
 
 HEADER = S.GENERATED / "cpp" / "shh_lighting.hpp"
 FORMS = ("full", "packed", "diagonal")
@@ -132,8 +133,9 @@ int main(int argc, char** argv) {
 }
 """
 
-# (bands, precision): the drivers built; beyond L = 8 only the full Hessian and -O1 (compile time)
-DRIVERS = ((1, "double"), (4, "double"), (8, "double"), (16, "double"), (4, "float"), (8, "float"))
+# (bands, precision): the drivers built (L = 16 runs the kernels the install compiled, through the
+# binding: test_sixteen_bands_match_mpmath_values_and_their_own_differences)
+DRIVERS = ((1, "double"), (4, "double"), (8, "double"), (4, "float"), (8, "float"))
 
 
 def _flags(bands, precision):
@@ -311,16 +313,25 @@ def _central_difference(f, h):
     return np.stack(parts, axis=-1)
 
 
-def test_sixteen_bands_match_mpmath_values_and_their_own_differences(drivers):
-    """L = 16: values against mpmath in every case (mpmath's gradient and Hessian at l = 15 take
-    a minute to build); gradients and Hessians against fourth-order central differences of the
-    values and gradients, h = 1e-3 (d - r) (truncation ~ (h l/(d - r))^4 < 1e-7, rounding
-    ~ eps (d - r)/h = 1e-13), except where d - r is too small for a difference step."""
+def _installed_light_sum(bands, level, points, centers, radii, radiance) -> Result:
+    """The lighting kernels the install compiled (shh_kernels.native.light_sum, -O3), as a Result."""
+    values, grads, hess = shh_kernels.native.light_sum(np.asarray(points, float), np.asarray(centers, float),
+                                                       np.asarray(radii, float), np.asarray(radiance, float),
+                                                       bands, Level.parse(level).value)
+    return Result(0, -1, values, grads, hess)
+
+
+def test_sixteen_bands_match_mpmath_values_and_their_own_differences():
+    """L = 16, the kernels the install compiled: values against mpmath in every case (mpmath's
+    gradient and Hessian at l = 15 take a minute to build); gradients and Hessians against
+    fourth-order central differences of the values and gradients, h = 1e-3 (d - r) (truncation
+    ~ (h l/(d - r))^4 < 1e-7, rounding ~ eps (d - r)/h = 1e-13), except where d - r is too small
+    for a difference step."""
     for name, (x, y, r) in CASES.items():
         d = math.dist(x, y)
         h = 1e-3 * (d - r)
         points = _stencil(x, h)
-        got = light_sum(drivers, 16, "double", "hessian", points, [y], [r], [(1.0, 1.0, 1.0)])
+        got = _installed_light_sum(16, "hessian", points, [y], [r], [(1.0, 1.0, 1.0)])
         assert got.bad == 0
         ref = _mp_reference(16, x, y, r, "value")
         assert_relative_to_scale(got.values[0, 0], ref[0], 16, TOL["double"], f"values {name}")
@@ -330,7 +341,7 @@ def test_sixteen_bands_match_mpmath_values_and_their_own_differences(drivers):
             assert_relative_to_scale(got.hess[0, 0], _central_difference(got.grads[:, 0], h), 16, 1e-6,
                                      f"hess {name}")
         for level in (Level.VALUE, Level.GRAD):  # the lower levels: the same numbers (to the kernels' rounding)
-            low = light_sum(drivers, 16, "double", level, points, [y], [r], [(1.0, 1.0, 1.0)])
+            low = _installed_light_sum(16, level, points, [y], [r], [(1.0, 1.0, 1.0)])
             assert_relative_to_scale(low.values[0, 0], got.values[0, 0], 16, 1e-14, f"values {name} {level}")
             if low.grads is not None:
                 assert_relative_to_scale(low.grads[0, 0], got.grads[0, 0], 16, 1e-14, f"grads {name}")

@@ -26,8 +26,8 @@ def points(n=7, seed=0, dtype=torch.float64, scale=True):
     return torch.tensor(xyz, dtype=dtype, requires_grad=True)
 
 
-@pytest.mark.parametrize("bands", [1, 2, 4, 16])
-@pytest.mark.parametrize("condon_shortley", [True, False])
+# L = 16 in one convention (the other flips signs of the same kernels' outputs): 20 s each
+@pytest.mark.parametrize("bands, condon_shortley", [(b, cs) for b in (1, 2, 4) for cs in (True, False)] + [(16, True)])
 def test_gradcheck_and_gradgradcheck_at_every_level(bands, condon_shortley):
     xyz = points(2 if bands == 16 else 4, seed=bands)   # gradgradcheck perturbs every grad output too: few points
     values = lambda x: torch.ops.shh.spherical_harmonics(x, bands, True, condon_shortley, 1)
