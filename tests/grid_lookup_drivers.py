@@ -28,17 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
+import support
 from derive import compile_cache
 from derive.codegen import lookup as emitted
 from derive.scene.grid.packed import PackedGrid, PackedPixels
+from support import BUILD, GENERATED, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-GENERATED = ROOT / "generated"
 CPP_HARNESS = ROOT / "tests" / "cpp" / "grid_lookup_main.cpp"
 VULKAN_RUNNER = ROOT / "tests" / "vulkan" / "compute.cpp"
-BUILD = ROOT / "build" / "tests"
-# the tests' flags (tests/support.py), so that the Vulkan runner is the tests' cached binary
-CXXFLAGS = ("-std=c++17", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")
+# the tests' flags, so that the Vulkan runner is the tests' cached binary
+CXXFLAGS = tuple(support.CXXFLAGS)
 GLSLANG_HLSL = ("-D", "-V", "-S", "comp")   # HLSL in, SPIR-V for Vulkan out, compute stage
 LOCAL_SIZE = 32                             # the harnesses' work-group size
 

@@ -74,10 +74,8 @@ std::size_t call(int level, int form, const T* p, std::size_t n, const T* c, con
                  const unsigned char* a, T* v, T* g, T* h, std::size_t* fb, const shh::Shells<T>* sh) {
     if (level == 0) return run<Level::value, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
     if (level == 1) return run<Level::grad, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
-#ifndef LS_FULL_ONLY
     if (form == 1) return run<Level::hessian, HessianForm::packed>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
     if (form == 2) return run<Level::hessian, HessianForm::diagonal>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
-#endif
     if (form != 0) std::exit(5);
     return run<Level::hessian, HessianForm::full>(p, n, c, r, rad, m, a, v, g, h, fb, sh);
 }
@@ -139,8 +137,7 @@ DRIVERS = ((1, "double"), (4, "double"), (8, "double"), (4, "float"), (8, "float
 
 
 def _flags(bands, precision):
-    flags = [f"-DLS_BANDS={bands}", f"-DLS_SCALAR={precision}", f"-DSHH_MAX_BANDS={bands}", "-pthread"]
-    return flags + (["-O1", "-DLS_FULL_ONLY"] if bands > 8 else [])
+    return [f"-DLS_BANDS={bands}", f"-DLS_SCALAR={precision}", f"-DSHH_MAX_BANDS={bands}", "-pthread"]
 
 
 @pytest.fixture(scope="module")
