@@ -213,6 +213,11 @@ def cmd_scene(args) -> int:
     for path in (args.out, args.json):
         if path is not None:
             check_writable(path)
+    if args.export_grid is not None:
+        try:
+            os.makedirs(args.export_grid, exist_ok=True)
+        except OSError as exc:
+            raise SystemExit(f"shh: error: --export-grid {args.export_grid}: {exc.strerror}") from None
     results = []
     for scene in scenes:
         progress = simulate.BuildProgress(enabled=False if args.quiet else None)   # None: on a terminal only
@@ -222,9 +227,13 @@ def cmd_scene(args) -> int:
         sweep = () if args.sweep is None else \
             tuple(depth + k for k in args.sweep if 0 <= depth + k <= scene.grid.max_depth)
         results.append(simulate.run(scene, compare=args.compare, images=images, progress=progress, sweep=sweep,
-                                    repeats=args.repeats, threads=args.threads, metrics=args.metrics))
+                                    repeats=args.repeats, threads=args.threads, metrics=args.metrics,
+                                    export_grid=None if args.export_grid is None else
+                                    os.path.join(args.export_grid, scene.name)))
         if results[-1].images is not None:
             print(f"shh scene: wrote images under {images}", file=sys.stderr)
+        for path in results[-1].grid_files.values():
+            print(f"shh scene: wrote the grid file {path}", file=sys.stderr)
     payload = results[0] if len(results) == 1 else results
     text = report.to_json(payload) if args.format == "json" else \
         report.to_markdown(results, image_root=args.image_link, compare=args.compare)
@@ -459,6 +468,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write each scene's PNG images to DIR/<scene name> (default shh-scenes; '' for none)")
     scene.add_argument("--image-link", metavar="PREFIX", default=None,
                        help="in the Markdown report, link each scene's compare.png as PREFIX/<scene>/compare.png")
+    scene.add_argument("--export-grid", metavar="DIR", default=None,
+                       help="write each built grid to DIR/SCENE/{adaptive,uniform}.shhgrid (the grid file format: "
+                            "derive/scene/grid/gridfile.py)")
     scene.add_argument("--quiet", action="store_true", help="no progress bar")
     scene.set_defaults(func=cmd_scene)
 

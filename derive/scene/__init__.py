@@ -17,6 +17,7 @@ the studies, imports neither ``derive.codegen`` nor ``derive.bench``.
 * :mod:`.grid.grid`           uniform and adaptive (octree) grids: the NumPy oracle;
 * :mod:`.grid.native_grid`    the C++ builder (``shh::grid``) behind the same interface;
 * :mod:`.grid.packed`         a grid and the shaded pixels as the flat buffers the lookups read;
+* :mod:`.grid.gridfile`       the grid file (.shhgrid): a packed grid another renderer loads;
 * :mod:`.grid.lookup`         the C++ lookup in the extension, and its cost per pixel.
 
 :mod:`.model`, the scene model (above the grid: it validates the grid settings against

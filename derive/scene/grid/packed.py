@@ -190,6 +190,14 @@ def pack_pixels(hits, scene, plan, dtype=np.float64) -> PackedPixels:
     """The shaded pixels of ``hits`` (:func:`derive.scene.render.render.trace`) and one materials row
     per receiver of ``scene``, with the factors of ``plan`` (:mod:`derive.scene.run.planner`) at the
     lighting's B = plan.bands^2 coefficients."""
+    geometry = np.concatenate([hits.position, hits.normal, hits.reflected], axis=1)
+    return PackedPixels(np.ascontiguousarray(geometry, dtype), np.ascontiguousarray(hits.receiver, np.int32),
+                        materials_table(scene, plan, dtype))
+
+
+def materials_table(scene, plan, dtype=np.float64) -> np.ndarray:
+    """One materials row per receiver of ``scene`` ((M, 6 + 2 B), the layout of the module
+    docstring), with the band factors of ``plan`` at B = plan.bands^2 coefficients."""
     b = plan.bands * plan.bands
     rows = []
     for rec in scene.receivers:
@@ -200,6 +208,4 @@ def pack_pixels(hits, scene, plan, dtype=np.float64) -> PackedPixels:
         row[6:6 + len(m.diffuse)] = m.diffuse
         row[6 + b:6 + b + len(m.glossy)] = m.glossy
         rows.append(row)
-    geometry = np.concatenate([hits.position, hits.normal, hits.reflected], axis=1)
-    return PackedPixels(np.ascontiguousarray(geometry, dtype), np.ascontiguousarray(hits.receiver, np.int32),
-                        np.ascontiguousarray(np.array(rows).reshape(len(rows), -1), dtype))
+    return np.ascontiguousarray(np.array(rows).reshape(len(rows), -1), dtype)

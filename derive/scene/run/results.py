@@ -313,6 +313,7 @@ class SceneResult:
     metrics: tuple = ()                           # MetricPoint per error metric, with --metrics
     render_time: Optional[RenderTime] = None      # Tr, with --compare and an image
     uniform_cells: str = "occupied"               # the uniform grid's cells: occupied, or all (dense)
+    grid_files: dict = field(default_factory=dict)   # kind -> path of the grid file, with --export-grid
 
     @property
     def visible(self) -> Optional[Visible]:
@@ -356,4 +357,6 @@ class SceneResult:
         out["plan"] = [{"topic": d.topic, "choice": d.choice, "reason": d.reason} for d in self.plan]
         if self.images is not None:
             out["images"] = self.images
+        if self.grid_files:
+            out["grid_files"] = dict(self.grid_files)
         return out

@@ -21,7 +21,7 @@ import numpy as np
 from ... import progress as progress_bars
 from ...conventions import Level
 from ..render import exact, figures, render
-from ..grid import lighting, lookup, native_grid, packed
+from ..grid import gridfile, lighting, lookup, native_grid, packed
 from ..geometry import occupancy
 from ..grid.grid import GridBuilder, GridDomain
 from ..grid.strategies import METRICS
@@ -168,7 +168,8 @@ class _Image:
 
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[BuildProgress] = None,
         kernels: Optional[lighting.KernelCalls] = None,
-        sweep: tuple = (), repeats: int = 1, threads: int = 1, metrics: bool = False) -> SceneResult:
+        sweep: tuple = (), repeats: int = 1, threads: int = 1, metrics: bool = False,
+        export_grid: Optional[Path] = None) -> SceneResult:
     """Simulate ``scene`` as planned; returns what it measured and writes images to ``images``
     when given.  ``progress``: a :class:`BuildProgress` (None: none).
     ``sweep`` (with ``compare``): further uniform depths, each compared with an adaptive grid
@@ -177,7 +178,8 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
     of that many builds with that budget; the runs' figures are kept, to show the noise.
     ``threads``: the lighting kernel's threads (grid vertices and the reference; 0: all cores).
     ``metrics`` (with ``compare``): every error metric's adaptive grid at the uniform grid's
-    vertex count (:func:`metric_comparison`)."""
+    vertex count (:func:`metric_comparison`). ``export_grid``: a folder to write each built grid
+    to, as ``<kind>.shhgrid`` (:mod:`derive.scene.grid.gridfile`, float32, with the materials)."""
     plan = make_plan(scene, compare=compare)
     kernels = lighting.KernelCalls() if kernels is None else kernels
     shader = render.Shader(scene, plan, kernels)
@@ -230,6 +232,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
                                                                 built["uniform"].stats.evaluated_vertices)
             bar.set_postfix_str(f"{built['adaptive_equal_vertices'].stats.build_seconds:.2f} s")
 
+    exported = export_grids(Path(export_grid), scene, plan, built) if export_grid is not None else {}
     detailed = compare or scene.outputs.grid_stats     # outputs.grid_stats = false: the essentials
     grids, leaves_of = {}, {}
     for name, grid in built.items():
@@ -269,7 +272,16 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
         adaptive_equal_vertices=grids.get("adaptive_equal_vertices"), claim=claim,
         sweep=tuple(sweep_points or ()), irradiance=irradiance, images=files, threads=threads,
         vertex_cost=cost, truncation=truncation, metrics=metric_points, render_time=tr,
-        uniform_cells=scene.grid.uniform_cells)
+        uniform_cells=scene.grid.uniform_cells, grid_files=exported)
+
+
+def export_grids(folder: Path, scene, plan: Plan, built: dict) -> dict:
+    """Write the adaptive and the uniform grid of ``built`` to ``folder`` as grid files; their
+    paths by kind."""
+    folder.mkdir(parents=True, exist_ok=True)
+    return {kind: str(gridfile.write_grid(folder / f"{kind}.shhgrid",
+                                          gridfile.from_grid(built[kind], kind, scene, plan)))
+            for kind in gridfile.KINDS if kind in built}
 
 
 def metric_comparison(scene, plan: Plan, kernels, image: _Image, vertices: int, bars: BuildProgress,
