@@ -8,6 +8,8 @@ leaf per pixel):
 * :class:`GlslLookup`: the GLSL lookup in a compute shader (``derive.codegen.lookup.compute_shader``)
   on an OpenGL 4.5 context (moderngl; headless EGL, Mesa llvmpipe on the test machine), compiled
   once per band count and run on any number of grids;
+* :class:`EsLookup`: the GLSL ES 3.00 (WebGL2) lookup, its buffers in textures, in a fragment
+  shader (one pixel per fragment) on an OpenGL 3.3 context (moderngl, headless EGL);
 * :func:`hlsl_shade`: the HLSL lookup in a compute shader, compiled to SPIR-V by glslang's HLSL
   front end and run by the Vulkan runner of the tests (``tests/vulkan/compute.cpp``; Mesa lavapipe).
 
@@ -142,6 +144,10 @@ class GlslLookup:
         self.program = self.ctx.compute_shader(emitted.compute_shader("glsl", bands, generated))
 
     def __call__(self, packed: PackedGrid, pixels: PackedPixels) -> Shaded:
+        with self.ctx:   # current on this thread: another driver's context may have been made since
+            return self._run(packed, pixels)
+
+    def _run(self, packed: PackedGrid, pixels: PackedPixels) -> Shaded:
         _check_bands(packed, self.bands)
         n = len(pixels)
         stride = emitted.RESULTS + 3 * self.bands * self.bands
@@ -217,3 +223,129 @@ def hlsl_shade(packed: PackedGrid, pixels: PackedPixels, bands: int | None = Non
             raise RuntimeError(f"the Vulkan runner failed: {r.stderr.strip()}\n{r.stdout}")
         results = np.frombuffer(out.read_bytes(), np.float32)
     return _unpack_results(results, n, bands)
+
+
+# --- GLSL ES 3.00 (WebGL2) -------------------------------------------------------------
+
+ES_VERTEX = """#version 330 core
+void main() {
+    vec2 corner = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);   // one triangle over the viewport
+    gl_Position = vec4(corner * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+
+ES_FRAGMENT = """#version 330 core
+precision highp float;
+precision highp int;
+#define SHH_GRID_TEXTURE_WIDTH {width}
+{kernel}
+{lookup}
+uniform highp sampler2D pixel_geometry_texture;
+uniform highp isampler2D pixel_material_texture;
+uniform int count;
+uniform int chunk;
+out vec4 result;
+
+float geometry(int i) {{
+    return texelFetch(pixel_geometry_texture, shh_grid_texel(i), 0)[i & 3];
+}}
+
+void main() {{
+    int pixel = int(gl_FragCoord.y) * {columns} + int(gl_FragCoord.x);
+    float r[{stride}];
+    for (int j = 0; j < {stride}; ++j) r[j] = 0.0;
+    if (pixel < count) {{
+        vec3 p = vec3(geometry(9 * pixel), geometry(9 * pixel + 1), geometry(9 * pixel + 2));
+        vec3 normal = vec3(geometry(9 * pixel + 3), geometry(9 * pixel + 4), geometry(9 * pixel + 5));
+        vec3 reflected = vec3(geometry(9 * pixel + 6), geometry(9 * pixel + 7), geometry(9 * pixel + 8));
+        int material = texelFetch(pixel_material_texture, shh_grid_texel(pixel), 0)[pixel & 3];
+        int leaf;
+        float c[{coefficients}];
+        vec3 rgb = vec3(0.0);
+        if (shh_grid_interpolate_{bands}(p, leaf, c)) rgb = shh_grid_shade_coefficients_{bands}(c, normal, reflected, material);
+        r[0] = rgb.x;
+        r[1] = rgb.y;
+        r[2] = rgb.z;
+        r[3] = float(leaf);
+        for (int j = 0; j < {coefficients}; ++j) r[{first} + j] = c[j];
+    }}
+    for (int k = 0; k < 4; ++k) result[k] = 4 * chunk + k < {stride} ? r[4 * chunk + k] : 0.0;
+}}
+"""
+
+
+class EsLookup:
+    """The GLSL ES 3.00 lookup of ``bands`` bands (``glsl/es``: the buffers in textures) in a
+    fragment shader that shades one pixel per fragment, 4 results per draw. It runs on an OpenGL
+    3.3 core context (moderngl, headless EGL): the ES source is GLSL 3.30 once its version line is
+    swapped (glslang validates it as ES 3.00 elsewhere; the browser runs it as such). ``width``:
+    SHH_GRID_TEXTURE_WIDTH, small by default so that the buffers wrap over many texture rows."""
+
+    COLUMNS = 64
+
+    def __init__(self, bands: int, width: int = 16, ctx=None, generated=GENERATED):
+        import moderngl
+        self.moderngl = moderngl
+        self.owns = ctx is None
+        self.ctx = ctx if ctx is not None else moderngl.create_standalone_context(backend="egl", require=330)
+        self.bands, self.width = bands, width
+        self.stride = emitted.RESULTS + 3 * bands * bands
+        kernel = (Path(generated) / emitted.es_kernel_file(bands)).read_text()
+        fragment = ES_FRAGMENT.format(width=width, kernel=kernel, lookup=emitted.render("glsl", bands, es=True),
+                                      columns=self.COLUMNS, stride=self.stride, coefficients=3 * bands * bands,
+                                      first=emitted.RESULTS, bands=bands)
+        self.program = self.ctx.program(vertex_shader=ES_VERTEX, fragment_shader=fragment)
+        self.triangle = self.ctx.vertex_array(self.program, [])
+
+    def _texture(self, array: np.ndarray):
+        """``array`` flattened into an RGBA texture of ``width`` texels per row (RGBA32F or RGBA32I)."""
+        flat = array.reshape(-1)
+        rows = max(1, -(-len(flat) // (4 * self.width)))
+        padded = np.zeros(rows * 4 * self.width, flat.dtype)
+        padded[:len(flat)] = flat
+        texture = self.ctx.texture((self.width, rows), 4, padded.tobytes(), dtype="i4" if flat.dtype.kind == "i" else "f4")
+        texture.filter = (self.moderngl.NEAREST, self.moderngl.NEAREST)
+        return texture
+
+    def __call__(self, packed: PackedGrid, pixels: PackedPixels) -> Shaded:
+        with self.ctx:   # current on this thread, as GlslLookup's
+            return self._run(packed, pixels)
+
+    def _run(self, packed: PackedGrid, pixels: PackedPixels) -> Shaded:
+        _check_bands(packed, self.bands)
+        n = len(pixels)
+        arrays = dict(zip([name for name, _ in emitted.BUFFERS + emitted.HARNESS_BUFFERS[:-1]],
+                          _buffers(packed, pixels)))
+        self.program["shh_grid_header"].value = [int(v) for v in arrays.pop("header")]
+        self.program["shh_grid_domain"].value = [float(v) for v in arrays.pop("domain")]
+        textures = []
+        for unit, (name, array) in enumerate(arrays.items()):
+            textures.append(self._texture(array))
+            textures[-1].use(location=unit)
+            uniform = f"shh_grid_{name}_texture" if not name.startswith("pixel_") else f"{name}_texture"
+            if uniform in self.program:
+                self.program[uniform].value = unit
+        rows = max(1, -(-n // self.COLUMNS))
+        target = self.ctx.texture((self.COLUMNS, rows), 4, dtype="f4")
+        frame = self.ctx.framebuffer(color_attachments=[target])
+        results = np.zeros((-(-self.stride // 4), rows * self.COLUMNS, 4), np.float32)
+        try:
+            frame.use()
+            self.program["count"].value = n
+            for chunk in range(results.shape[0]):
+                self.program["chunk"].value = chunk
+                self.triangle.render(self.moderngl.TRIANGLES, vertices=3)
+                results[chunk] = np.frombuffer(frame.read(components=4, dtype="f4"), np.float32).reshape(-1, 4)
+        finally:
+            frame.release()
+            target.release()
+            for texture in textures:
+                texture.release()
+        per_pixel = results.transpose(1, 0, 2).reshape(rows * self.COLUMNS, -1)[:n, :self.stride]
+        return _unpack_results(np.ascontiguousarray(per_pixel), n, self.bands)
+
+    def release(self) -> None:
+        self.triangle.release()
+        self.program.release()
+        if self.owns:
+            self.ctx.release()

@@ -199,12 +199,20 @@ def glsl():
     runner.release()
 
 
-@pytest.mark.parametrize("backend", ["cpp", "glsl", "hlsl"])
+@pytest.fixture(scope="module")
+def glsl_es():
+    pytest.importorskip("moderngl")
+    runner = drivers.EsLookup(4)
+    yield runner
+    runner.release()
+
+
+@pytest.mark.parametrize("backend", ["cpp", "glsl", "glsl_es", "hlsl"])
 def test_float_lookups_agree_with_the_double_reference(backend, case, request):
     if backend == "cpp":
         got = drivers.cpp_shade(case.packed, case.pixels, "float", threads=2, cache_dir=S.BUILD)
-    elif backend == "glsl":
-        got = request.getfixturevalue("glsl")(case.packed, case.pixels)
+    elif backend in ("glsl", "glsl_es"):
+        got = request.getfixturevalue(backend)(case.packed, case.pixels)
     else:
         got = drivers.hlsl_shade(case.packed, case.pixels, cache_dir=S.BUILD)
     _check_against_reference(got, case, FLOAT, f"{backend} float")
@@ -230,17 +238,48 @@ def test_glslang_validates_every_lookup_file(tmp_path):
             assert r.returncode == 0, f"{backend} L={bands}: {r.stdout}{r.stderr}"
 
 
+ES_MAIN = """in vec3 position;
+in vec3 normal;
+in vec3 reflected;
+out vec4 color;
+void main() {{
+    color = vec4(shh_grid_shade_{L}(position, normal, reflected, 0), 1.0);
+}}
+"""
+
+
+def test_glslang_validates_every_es_lookup_as_a_webgl2_fragment_shader(tmp_path):
+    """The GLSL ES 3.00 dialect compiles as ES (glslang's ES front end, fragment stage) at every
+    band count, after its own value kernels (pasted for a few band counts, a stub elsewhere)."""
+    for bands in range(1, MAX_BANDS + 1):
+        kernel = (S.GENERATED / emitted.es_kernel_file(bands)).read_text() if bands in WITH_KERNELS else \
+            STUB["glsl"].format(L=bands, K=bands * bands)
+        source = ("#version 300 es\nprecision highp float;\nprecision highp int;\n" + kernel
+                  + (S.GENERATED / emitted.es_path(bands)).read_text() + ES_MAIN.format(L=bands))
+        path = tmp_path / f"grid_{bands}.frag"
+        path.write_text(source)
+        r = subprocess.run(["glslangValidator", "-S", "frag", str(path)], capture_output=True, text=True)
+        assert r.returncode == 0, f"GLSL ES L={bands}: {r.stdout}{r.stderr}"
+    # and glslang does read it as ES: a desktop-only construct in the same place is refused
+    path.write_text(source.replace("void main() {", "void main() {\n    double d = 1.0;"))
+    r = subprocess.run(["glslangValidator", "-S", "frag", str(path)], capture_output=True, text=True)
+    assert r.returncode != 0 and "double" in r.stdout
+
+
 # --- the emitted files --------------------------------------------------------------
 
 def test_lookup_files_are_registered_per_band_count():
     from derive.codegen.options import GenerateOptions
     files = emitted.FILES
     assert [r.path for r in files["cpp"]] == ["cpp/shh_grid_lookup.hpp"]
+    es = {"glsl": [emitted.es_path(b) for b in range(1, MAX_BANDS + 1)], "hlsl": []}
     for backend in ("glsl", "hlsl"):
-        assert [r.path for r in files[backend]] == [emitted.shader_path(backend, b) for b in range(1, MAX_BANDS + 1)]
+        assert [r.path for r in files[backend]] == \
+            [emitted.shader_path(backend, b) for b in range(1, MAX_BANDS + 1)] + es[backend]
         some = GenerateOptions(bands=(3, 5))
         wanted = [r.path for r in files[backend] if r.when(some, None)]
-        assert wanted == [emitted.shader_path(backend, b) for b in (3, 5)]
+        assert wanted == [emitted.shader_path(backend, b) for b in (3, 5)] + \
+            ([emitted.es_path(b) for b in (3, 5)] if backend == "glsl" else [])
         assert not any(r.when(GenerateOptions(precisions=("double",)), None) for r in files[backend])
 
 
@@ -252,7 +291,10 @@ def test_render_is_what_shh_generate_writes():
     rendered = {"cpp/shh_grid_lookup.hpp": emitted.render("cpp", options=options)}
     for backend in ("glsl", "hlsl"):
         rendered.update({emitted.shader_path(backend, n): emitted.render(backend, n, options) for n in (1, 2)})
+    rendered.update({emitted.es_path(n): emitted.render("glsl", n, options, es=True) for n in (1, 2)})
     assert sorted(p for p in files if "grid" in p) == sorted(rendered)
+    assert sorted(p for p in files if p.startswith("glsl/es/")) == \
+        sorted([emitted.es_path(n) for n in (1, 2)] + [emitted.es_kernel_file(n) for n in (1, 2)])
     for path, text in rendered.items():
         assert files[path] == text, path
         head = "\n".join(text.splitlines()[:8])

@@ -49,11 +49,21 @@ CPP = Backend(
     band_files=(FileRule("cpp/{sub}shh_{tag}.hpp", "cpp/band.hpp.jinja"),),
     composes_degrees=True, extension=".hpp")
 
+ES_KERNEL_FILE = "glsl/es/shh_{tag}.glsl"
+"""The GLSL ES 3.00 (WebGL2) dialect's SSH value kernels of one band count: float only (ES has no
+double), what the ES grid lookup (derive.codegen.lookup) shades with."""
+
+
+def _es_wanted(options, method) -> bool:
+    return method is not None and method.name == "ssh" and "value" in options.levels
+
+
 GLSL = Backend(
-    "glsl", "GLSL 4.00+ (double: 4.00 or GL_ARB_gpu_shader_fp64)", GlslPrinter,
+    "glsl", "GLSL 4.00+ (double: 4.00 or GL_ARB_gpu_shader_fp64); GLSL ES 3.00 for WebGL2 (glsl/es)", GlslPrinter,
     {"float": {"scalar": "float", "vec3": "vec3", "mat3": "mat3", "suffix": "", "fn": ""},
      "double": {"scalar": "double", "vec3": "dvec3", "mat3": "dmat3", "suffix": "_double", "fn": "_d"}},
-    band_files=(FileRule("glsl/shh_{tag}{suffix}.glsl", "glsl/kernels.glsl.jinja"),),
+    band_files=(FileRule("glsl/shh_{tag}{suffix}.glsl", "glsl/kernels.glsl.jinja"),
+                FileRule(ES_KERNEL_FILE, "glsl/es/kernels.glsl.jinja", when=_es_wanted, precisions=("float",))),
     per_precision_files=True, extension=".glsl", harness="glsl/harness.comp.jinja")
 
 HLSL = Backend(

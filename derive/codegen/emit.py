@@ -263,7 +263,7 @@ def _render_method(env, common: dict, options: GenerateOptions, printed: dict, b
                 blocks = [block(level, bands - 1, p) for level in options.levels for p in precisions]
                 context.update(degree=bands - 1, blocks=blocks, state=_state_members(blocks))
             for rule in band_rules:
-                if rule.when(options, method):
+                if rule.when(options, method) and group[0].precision in rule.precisions:
                     path = rule.target(method, band_tag(bands), group[0].types["suffix"])
                     files[path] = _render(env, rule, **context)
     for rule in method_files:

@@ -26,6 +26,7 @@ class FileRule:
     when: Callable = always    # (GenerateOptions, Method or None) -> bool
     context: Callable = no_context  # (GenerateOptions) -> dict
     copy: bool = False         # a plain source file (no Jinja), copied as it is
+    precisions: tuple = ("float", "double")   # band files: the precisions it is rendered for
 
     def target(self, method=None, tag: str = "", suffix: str = "") -> str:
         sub = method.subfolder + "/" if method is not None and method.subfolder else ""

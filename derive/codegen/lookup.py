@@ -10,7 +10,10 @@ semantics of ``Grid.locate``, ``Grid.interpolate`` (:mod:`derive.scene.grid.inte
 * GLSL and HLSL: ``{glsl,hlsl}/shh_grid_lNN.*``, one file per band count, float, reading the
   flat buffers as storage buffers; one shared body (``templates/shader/_grid_lookup.jinja``),
   the languages' differences (buffer declarations, type names, literals) in their templates,
-  :data:`SHADERS` and the printers.
+  :data:`SHADERS` and the printers;
+* GLSL ES 3.00 (WebGL2): ``glsl/es/shh_grid_lNN.glsl``, the same body reading the buffers from
+  textures (``templates/glsl/es/grid_lookup.glsl.jinja`` documents the layout), after the ES value
+  kernels ``glsl/es/shh_lNN.glsl``.
 
 Printed here: the scheme ids (:data:`derive.scene.grid.packed.SCHEMES`), the header fields, and the
 cubic Hermite bases (:mod:`derive.hermite`, solved from their end conditions with SymPy) by each
@@ -30,7 +33,7 @@ from ..conventions import MAX_BANDS, Level, band_tag
 from ..hermite import BASES, S, T, hermite_bases, printed_form  # noqa: F401  (what the lookups print)
 from ..scene.grid.lookup import operations, operations_lines  # noqa: F401  (counted from the printed bases)
 from ..scene.grid.packed import HEADER, SCHEMES
-from .backends import backend as backend_named
+from .backends import ES_KERNEL_FILE, backend as backend_named
 from .files import FileRule
 from .methods import SSH
 from .options import GenerateOptions
@@ -62,9 +65,24 @@ CPP_TEMPLATE = "cpp/grid_lookup.hpp.jinja"
 CPP_BODY = "cpp/grid_lookup_body.hpp"
 
 
+ES_TEMPLATE = "glsl/es/grid_lookup.glsl.jinja"
+ES_TEXTURE_WIDTH = 2048
+"""The GLSL ES lookup's default texture width (texels per row): WebGL2's least MAX_TEXTURE_SIZE."""
+
+
 def shader_path(backend: str, bands: int) -> str:
     """The lookup file of ``bands`` bands, relative to the output folder: glsl/shh_grid_l03.glsl."""
     return f"{backend}/shh_grid_{band_tag(bands)}.{SHADERS[backend]['extension']}"
+
+
+def es_path(bands: int) -> str:
+    """The GLSL ES 3.00 (WebGL2) lookup of ``bands`` bands: glsl/es/shh_grid_l03.glsl."""
+    return f"glsl/es/shh_grid_{band_tag(bands)}.glsl"
+
+
+def es_kernel_file(bands: int) -> str:
+    """The GLSL ES value kernels the ES lookup is pasted after: glsl/es/shh_l03.glsl."""
+    return ES_KERNEL_FILE.format(tag=band_tag(bands))
 
 
 # --- the Hermite bases, printed -----------------------------------------------------------
@@ -101,13 +119,14 @@ def _kernel_file(backend: str, bands: int) -> str:
     return b.band_files[0].target(SSH, band_tag(bands), b.types["float"]["suffix"])
 
 
-def _shader_context(backend: str, bands: int):
+def _shader_context(backend: str, bands: int, es: bool = False):
     def context(options) -> dict:
         printer = _printer(backend, "float")
         s_code, codes = printed_bases(backend, "float")
         return dict(_common(options), bands=bands, size=bands * bands, s_code=s_code, bases=codes,
                     num=lambda v: printer.literal(sp.sympify(v)), types=backend_named(backend).types["float"],
-                    kernel_file=_kernel_file(backend, bands), operations=operations_lines(bands))
+                    kernel_file=es_kernel_file(bands) if es else _kernel_file(backend, bands),
+                    operations=operations_lines(bands), texture_width=ES_TEXTURE_WIDTH)
     return context
 
 
@@ -130,26 +149,29 @@ def _rules() -> dict:
         rules[backend] = tuple(FileRule(shader_path(backend, b), names["lookup_template"],
                                         when=_shader_wanted(backend, b), context=_shader_context(backend, b))
                                for b in range(1, MAX_BANDS + 1))
+    # the GLSL ES 3.00 dialect (WebGL2): the same body, the buffers read from textures
+    rules["glsl"] += tuple(FileRule(es_path(b), ES_TEMPLATE, when=_shader_wanted("glsl", b),
+                                    context=_shader_context("glsl", b, es=True)) for b in range(1, MAX_BANDS + 1))
     return rules
 
 
 FILES = _rules()
 
 
-def _rule(backend: str, bands: int | None):
-    path = CPP_HEADER if backend == "cpp" else shader_path(backend, bands)
+def _rule(backend: str, bands: int | None, es: bool = False):
+    path = CPP_HEADER if backend == "cpp" else es_path(bands) if es else shader_path(backend, bands)
     for rule in FILES[backend]:
         if rule.path == path:
             return rule
     raise ValueError(f"no lookup file {path!r} for backend {backend!r}")
 
 
-def render(backend: str, bands: int | None = None, options=None) -> str:
+def render(backend: str, bands: int | None = None, options=None, es: bool = False) -> str:
     """The text of one lookup file as ``shh generate`` writes it (``options``: its
     GenerateOptions, default every band; ``bands`` for the shading languages), without writing
     anything."""
     options = options or GenerateOptions()
-    rule = _rule(backend, bands)
+    rule = _rule(backend, bands, es)
     if not rule.when(options, None):
         raise ValueError(f"{rule.path} is not generated with {options.command()}")
     # what emit.render_all renders a shared file with (the lookups read no method list)

@@ -96,8 +96,9 @@ bool shh_grid_locate(float3 p, out int leaf, out float t[3], out float h[3]) {
         float finest = base[a] / float(1 << depth);
         q[a] = clamp(int(floor((x - lo) / finest)), 0, (root << depth) - 1);
     }
-    int e = shh_grid_nodes[(q[0] >> depth) + shh_grid_header[SHH_GRID_HEADER_ROOT_X] *
-                           ((q[1] >> depth) + shh_grid_header[SHH_GRID_HEADER_ROOT_Y] * (q[2] >> depth))];
+    int root_x = shh_grid_header[SHH_GRID_HEADER_ROOT_X];
+    int root_y = shh_grid_header[SHH_GRID_HEADER_ROOT_Y];
+    int e = shh_grid_nodes[(q[0] >> depth) + root_x * ((q[1] >> depth) + root_y * (q[2] >> depth))];
     int level = 0;
     while (e >= 0 && level < depth) {
         level += 1;
