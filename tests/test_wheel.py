@@ -77,7 +77,8 @@ def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
                  "derive/scene/model/scenes/default.toml", "derive/scene/model/scenes/schema.md",
                  "shh_kernels/native.py", "shh_kernels/native_sources/kernels_l16.cpp",
                  "shh_kernels/native_sources/shh_native_abi.h", "shh_kernels/glsl/shh_l16.glsl",
-                 "shh_kernels/glsl/shh_grid_l04.glsl", "shh_kernels/hlsl/shh_l16.hlsl",
+                 "shh_kernels/glsl/shh_grid_l04.glsl", "shh_kernels/glsl/es/shh_grid_l04.glsl",
+                 "shh_kernels/glsl/es/shh_l04.glsl", "derive/templates/glsl/es/grid_lookup.glsl.jinja", "shh_kernels/hlsl/shh_l16.hlsl",
                  "shh_kernels/hlsl/shh_grid_l04.hlsl"):
         assert path in names, path
     assert any(n.startswith("shh_native.") and n.endswith(".so") for n in names), "no compiled extension"
