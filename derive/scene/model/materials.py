@@ -1,18 +1,25 @@
-"""Phong materials of the receivers: the model (:class:`Material`) and its ``material`` table,
-read through :mod:`.tables` (albedo and specular in [0, 1] with their sum at most 1, the exponent
-required where there is a specular part)."""
+"""Phong materials of the receivers: the model (:class:`Material`) and its ``material`` table
+(:class:`MaterialTable`: albedo and specular in [0, 1]; the rules, :mod:`.rules`: their sum at
+most 1, the exponent required where there is a specular part)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Final
+from typing import Annotated, Final
 
-from . import tables
+from msgspec import UNSET, Meta, UnsetType
+
+from . import rules, tables
 from .tables import Vec3
 
-MATERIAL_KEYS: Final = ("albedo", "specular", "exponent")
-# albedo + specular <= 1 is checked with this slack so that values meant to
-# sum to exactly 1 (0.7 + 0.3 = 1 - 1 ulp, 0.35 + 0.65 = 1 + 1 ulp) pass.
-ENERGY_TOLERANCE: Final = 1e-12
+REFLECTANCE: Final = tables.vector(tables.number(ge=0.0, le=1.0))
+
+
+class MaterialTable(tables.Section):
+    albedo: REFLECTANCE = (0.8, 0.8, 0.8)
+    specular: REFLECTANCE = (0.0, 0.0, 0.0)
+    exponent: Annotated[tables.number(ge=1.0), Meta(
+        description="the Phong exponent; required if any `specular` component > 0, else optional, still checked, "
+                    "and stored as `None`", extra={"default": "required if glossy"})] | UnsetType = UNSET
 
 
 @dataclass(frozen=True)
@@ -27,21 +34,12 @@ class Material:
     def glossy(self) -> bool:
         return any(s > 0 for s in self.specular)
 
-
-def read_material(receiver: tables.Table) -> Material:
-    t = tables.subtable(receiver, "material", MATERIAL_KEYS, required=False)
-    unit_interval = tables.Range(0.0, 1.0, lo_closed=True, hi_closed=True)
-    albedo = tables.vec3(t, "albedo", (0.8, 0.8, 0.8))
-    tables.check_components(albedo, t.at("albedo"), unit_interval)
-    specular = tables.vec3(t, "specular", (0.0, 0.0, 0.0))
-    tables.check_components(specular, t.at("specular"), unit_interval)
-    total = tuple(a + s for a, s in zip(albedo, specular))
-    if any(x > 1 + ENERGY_TOLERANCE for x in total):
-        raise t.where.error(
-            f"albedo + specular must be <= 1 in every channel (energy conservation), got "
-            f"{tables.show(list(albedo))} + {tables.show(list(specular))} = {tables.show(list(total))}")
-    glossy = any(s > 0 for s in specular)
-    exponent = tables.number(t, "exponent", tables.Range(lo=1.0, lo_closed=True),
-                       tables.REQUIRED if glossy else None)
-    # The exponent of a material without specular part is checked but unused.
-    return Material(albedo=albedo, specular=specular, exponent=exponent if glossy else None)
+    @classmethod
+    def of(cls, table: MaterialTable, where: tables.Where) -> Material:
+        """The material of a validated ``material`` table at ``where``."""
+        rules.energy(table.albedo, table.specular, where)
+        material = cls(albedo=table.albedo, specular=table.specular, exponent=None)
+        if material.glossy and table.exponent is UNSET:
+            raise tables.missing(MaterialTable, "exponent", where)
+        # The exponent of a material without specular part is checked but unused.
+        return cls(table.albedo, table.specular, table.exponent if material.glossy else None)

@@ -3,10 +3,12 @@
 Every receiver is a frozen dataclass (``name``, its geometry, ``material``) that implements the
 :class:`Receiver` protocol, the way pbrt's shapes do: it intersects camera rays, says what of
 its surface lies in a box (:class:`~derive.scene.geometry.occupancy.Occupancy`, which the grid keeps its
-cells by), how far points are from it, samples its surface by area, and reads its own table
-of the scene file.  :data:`RECEIVER_TYPES` registers each class once under its ``kind``; the
-loader (:mod:`derive.scene.model.schema`), the renderer and the grid loop over receivers without
-asking which kind they are.
+cells by), how far points are from it, samples its surface by area, and declares and reads its own
+table of the scene file (``Table``, a :class:`ReceiverTable` tagged with its ``kind``, read through
+:mod:`.tables`; pbrt's shapes pull their parameters the same way).  :data:`RECEIVER_TYPES`
+registers each class once under its ``kind``; the loader (:mod:`derive.scene.model.schema`) reads
+``[[receivers]]`` as the union of their tables, and it, the renderer and the grid loop over
+receivers without asking which kind they are.
 
 * :class:`Plane`: infinite, two-sided; in a box, the polygon the box cuts from it.
 * :class:`Sphere`: an analytic sphere.
@@ -15,21 +17,21 @@ asking which kind they are.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Final, Protocol, runtime_checkable
+from typing import Annotated, Any, ClassVar, Final, Protocol, runtime_checkable
 
+import msgspec
 import numpy as np
+from msgspec import UNSET, Meta, UnsetType
 
 from ..geometry import meshes
-from . import tables
-from .materials import Material, read_material
 from ..geometry.occupancy import Occupancy
+from . import rules, tables
+from .materials import Material, MaterialTable
+from .tables import Vec3
 
-__all__ = ["Receiver", "Plane", "Sphere", "Mesh", "RECEIVER_TYPES", "ray_sphere_distance"]
-
-Vec3 = tuple[float, float, float]
+__all__ = ["Receiver", "ReceiverTable", "Plane", "Sphere", "Mesh", "RECEIVER_TYPES", "ray_sphere_distance"]
 
 # rays hit a surface only this far along them: a ray leaving a surface must not hit it again
 RAY_EPSILON: Final = 1e-9
@@ -43,7 +45,7 @@ class Receiver(Protocol):
     """What the renderer, the grid and the loader ask of a receiver."""
 
     kind: ClassVar[str]                      # the scene file's ``type``
-    table_keys: ClassVar[tuple[str, ...]]    # its table's keys besides type, name and material
+    Table: ClassVar[type[ReceiverTable]]     # its ``[[receivers]]`` table
     name: str
     material: Material
 
@@ -73,9 +75,18 @@ class Receiver(Protocol):
         ...
 
     @classmethod
-    def read(cls, table: tables.Table, name: str, base_dir: Path) -> Receiver:
-        """The receiver of a ``[[receivers]]`` table (its ``type`` and ``name`` already read)."""
+    def of(cls, table: Any, name: str, where: tables.Where, base_dir: Path) -> Receiver:
+        """The receiver of its validated table (a ``cls.Table``) at ``where``, named ``name``
+        (the table's, or the default); files are found relative to ``base_dir``."""
         ...
+
+
+class ReceiverTable(tables.Section, tag_field="type"):
+    """The keys every receiver's table has; each type's table adds its own."""
+    name: Annotated[tables.NON_EMPTY_STRING, Meta(
+        description="unique among receivers",
+        extra={"default": 'type + index in `[[receivers]]` (`"plane0"`, `"sphere1"`, `"mesh2"`)'})] | UnsetType = UNSET
+    material: MaterialTable = msgspec.field(default_factory=MaterialTable)
 
 
 # --------------------------------------------------------------------------
@@ -166,7 +177,10 @@ class Plane:
     material: Material
 
     kind: ClassVar[str] = "plane"
-    table_keys: ClassVar[tuple[str, ...]] = ("point", "normal")
+
+    class Table(ReceiverTable, tag="plane", kw_only=True):
+        point: tables.VEC3
+        normal: Annotated[tables.VEC3, Meta(description="non-zero; normalised")]
 
     def intersect(self, eye, dirs):
         n = np.asarray(self.normal, float)
@@ -208,10 +222,9 @@ class Plane:
                 f"{tables.show(list(self.normal))}")
 
     @classmethod
-    def read(cls, table, name, base_dir):
-        return cls(name=name, point=tables.vec3(table, "point"),
-                   normal=tables.unit(tables.vec3(table, "normal"), table.at("normal")),
-                   material=read_material(table))
+    def of(cls, table, name, where, base_dir):
+        return cls(name=name, point=table.point, normal=rules.unit(table.normal, where.key("normal")),
+                   material=Material.of(table.material, where.key("material")))
 
 
 @dataclass(frozen=True)
@@ -222,7 +235,10 @@ class Sphere:
     material: Material
 
     kind: ClassVar[str] = "sphere"
-    table_keys: ClassVar[tuple[str, ...]] = ("center", "radius")
+
+    class Table(ReceiverTable, tag="sphere", kw_only=True):
+        center: tables.VEC3
+        radius: tables.POSITIVE
 
     def intersect(self, eye, dirs):
         t = ray_sphere_distance(eye, dirs, self.center, self.radius)
@@ -248,13 +264,21 @@ class Sphere:
         return f"sphere {tables.show(self.name)}, center {tables.show(list(self.center))}, radius {tables.show(self.radius)}"
 
     @classmethod
-    def read(cls, table, name, base_dir):
-        return cls(name=name, center=tables.vec3(table, "center"), radius=tables.number(table, "radius", tables.POSITIVE),
-                   material=read_material(table))
+    def of(cls, table, name, where, base_dir):
+        return cls(name=name, center=table.center, radius=table.radius,
+                   material=Material.of(table.material, where.key("material")))
 
 
-# the keys each procedural shape takes
+# the keys each procedural shape takes, and their defaults
 SHAPE_PARAMETERS: Final = {"icosphere": ("subdivisions",), "torus": ("minor_radius", "sections")}
+SHAPE_DEFAULTS: Final = {"subdivisions": 3, "minor_radius": 0.25, "sections": 64}
+MESH_FILE_DOC: Final = (f"a mesh file: {', '.join(f'`{s}`' for s in meshes.SUFFIXES)}, relative to the scene file's "
+                        "folder (or absolute); a file holding several meshes is concatenated")
+
+
+def _shape_parameter(t: Any, key: str, doc: str) -> Any:
+    """A shape's parameter: unset unless written, so that a parameter of another shape is refused."""
+    return Annotated[t, Meta(description=doc, extra={"default": repr(SHAPE_DEFAULTS[key])})] | UnsetType
 
 
 @dataclass(frozen=True)
@@ -267,8 +291,22 @@ class Mesh:
     material: Material
 
     kind: ClassVar[str] = "mesh"
-    table_keys: ClassVar[tuple[str, ...]] = ("file", "shape", "subdivisions", "minor_radius", "sections",
-                                             "scale", "translate")
+
+    class Table(ReceiverTable, tag="mesh", kw_only=True):
+        file: Annotated[tables.NON_EMPTY_STRING, Meta(
+            description=MESH_FILE_DOC,
+            extra={"default": "—"})] | UnsetType = UNSET
+        shape: Annotated[tables.choice(meshes.SHAPES), Meta(
+            description="the unit icosphere (20·4^subdivisions triangles) or the torus of major radius 1 about z "
+                        "(2·sections·(sections/2) triangles)", extra={"default": "—"})] | UnsetType = UNSET
+        subdivisions: _shape_parameter(tables.integer(0, 7), "subdivisions", "icosphere only") = UNSET
+        minor_radius: _shape_parameter(tables.number(gt=0.0, lt=1.0), "minor_radius",
+                                       "the tube's radius; torus only") = UNSET
+        sections: _shape_parameter(tables.integer(3, 1024), "sections",
+                                   "around the ring (half as many around the tube); torus only") = UNSET
+        scale: Annotated[tables.POSITIVE, Meta(
+            description="the mesh is scaled about the origin, then translated")] = 1.0
+        translate: tables.VEC3 = (0.0, 0.0, 0.0)
 
     @property
     def triangles(self) -> int:
@@ -302,45 +340,29 @@ class Mesh:
         return f"mesh {tables.show(self.name)}, {self.source}"
 
     @classmethod
-    def read(cls, table, name, base_dir):
-        t = table
-        has_file, has_shape = "file" in t, "shape" in t
-        if has_file == has_shape:
-            raise t.where.error('a mesh needs exactly one of "file" (a mesh file) and "shape" '
-                                f'({" or ".join(json.dumps(s) for s in meshes.SHAPES)}), got '
-                                + ("both" if has_file else "neither"))
-        scale = tables.number(t, "scale", tables.POSITIVE, 1.0)
-        translate = tables.vec3(t, "translate", (0.0, 0.0, 0.0))
-        shape_keys = tuple(k for keys in SHAPE_PARAMETERS.values() for k in keys)
+    def of(cls, table, name, where, base_dir):
+        given = [key for keys in SHAPE_PARAMETERS.values() for key in keys if getattr(table, key) is not UNSET]
+        has_file, shape = table.file is not UNSET, None if table.shape is UNSET else table.shape
+        rules.mesh_source(has_file, shape, given, SHAPE_PARAMETERS, meshes.SHAPES, where)
+        scale, translate = table.scale, table.translate
         if has_file:
-            for key in shape_keys:
-                if key in t:
-                    raise t.at(key).error('a parameter of procedural shapes; a mesh from a "file" takes '
-                                          'only "scale" and "translate"')
-            relative = tables.string(t, "file", non_empty=True)
-            path = Path(relative) if Path(relative).is_absolute() else base_dir / relative
+            path = Path(table.file) if Path(table.file).is_absolute() else base_dir / table.file
             if path.suffix.lower() not in meshes.SUFFIXES:
-                raise t.at("file").error(f"must name a mesh file ({', '.join(meshes.SUFFIXES)}), got "
-                                         f"{tables.show(relative)}")
+                raise where.key("file").error(f"must name a mesh file ({', '.join(meshes.SUFFIXES)}), got "
+                                              f"{tables.show(table.file)}")
             try:
                 soup = meshes.load_file(path, scale, translate)
             except meshes.MeshLoadError as exc:
-                raise t.at("file").error(str(exc)) from None
+                raise where.key("file").error(str(exc)) from None
             source = str(path)
         else:
-            shape = tables.choice(t, "shape", meshes.SHAPES)
-            allowed = SHAPE_PARAMETERS[shape]
-            for key in shape_keys:
-                if key in t and key not in allowed:
-                    raise t.at(key).error(f"not a parameter of the {shape} (it takes {', '.join(allowed)})")
-            subdivisions = tables.integer(t, "subdivisions", 0, 7, 3)
-            minor = tables.number(t, "minor_radius", tables.Range(0.0, 1.0), 0.25)
-            sections = tables.integer(t, "sections", 3, 1024, 64)
+            subdivisions, minor, sections = (SHAPE_DEFAULTS[key] if getattr(table, key) is UNSET else getattr(table, key)
+                                             for key in ("subdivisions", "minor_radius", "sections"))
             soup = meshes.procedural(shape, subdivisions, minor, sections, scale, translate)
             params = f"subdivisions={subdivisions}" if shape == "icosphere" else \
                 f"minor_radius={minor!r}, sections={sections}"
             source = f"{shape}({params}), scale {scale!r}, translate {tables.show(list(translate))}"
-        return cls(name=name, source=source, soup=soup, material=read_material(t))
+        return cls(name=name, source=source, soup=soup, material=Material.of(table.material, where.key("material")))
 
 
 RECEIVER_TYPES: Final[dict[str, type[Receiver]]] = {cls.kind: cls for cls in (Plane, Sphere, Mesh)}

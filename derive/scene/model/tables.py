@@ -1,18 +1,33 @@
-"""The TOML table reader of the scene files: where a value sits (:class:`Where`, its dotted key
-path in every message), a table that refuses unknown keys with a spelling suggestion
-(:class:`Table`), and readers of strict scalars, ranges, choices and vectors.  Every problem
-raises :class:`SceneError`, ``"<source>: <key path>: <what is wrong>"``.
+"""The typed table reader of the scene files, on msgspec: the field types a table is declared
+with (finite numbers in ranges, integers, strings, vectors), :func:`read`, which converts a TOML
+table into a declared :class:`msgspec.Struct`, and the messages of what is wrong, each naming the
+dotted key path (:class:`Where`).  Every problem raises :class:`SceneError`,
+``"<source>: <key path>: <what is wrong>"``.
+
+Why msgspec (not pydantic or cattrs): a ``Struct`` with ``forbid_unknown_fields`` refuses
+unknown keys, ``strict`` conversion never takes a boolean for a number nor a string for either,
+``Meta`` carries ranges and the reference's docs, ``Literal`` the choices, a ``tag_field`` the
+receiver types, and every error comes with its path (``$.grid.metric``).  It is one small C
+extension without dependencies, and a scene has one error at a time, so pydantic's all errors
+at once would buy nothing.  What msgspec says is translated here into the wording of the scene
+reference (``scenes/schema.md``), from the declared type and the value written.
 
 The scene model (:mod:`.schema`), the materials (:mod:`.materials`) and each receiver
-(:mod:`.receivers`, which reads its own table) read through it.
+(:mod:`.receivers`, which declares and reads its own table) read through it.
 """
 from __future__ import annotations
 
 import difflib
 import json
-import math
+import re
+import sys
 from dataclasses import dataclass
-from typing import Any, Final
+from functools import lru_cache
+from typing import Annotated, Any, Final, Literal
+
+import msgspec
+from msgspec import Meta
+from msgspec import inspect as types
 
 Vec3 = tuple[float, float, float]
 Int3 = tuple[int, int, int]
@@ -23,10 +38,7 @@ class SceneError(ValueError):
 
 
 # --------------------------------------------------------------------------
-# Locations, messages and the table reader
-
-REQUIRED: Final = object()  # sentinel default: the key must be present
-
+# Locations and how values are shown
 
 def show(value: Any) -> str:
     """A value as it would be written in TOML, for error messages."""
@@ -71,31 +83,6 @@ class Where:
                           else f"{self.source}: {message}")
 
 
-class Table:
-    """A TOML table being read; rejects keys outside ``allowed`` at once so
-    that a misspelt key is reported as such, not as a missing one."""
-
-    def __init__(self, data: dict[str, Any], where: Where, allowed: tuple[str, ...],
-                 unknown_hint: dict[str, str] | None = None) -> None:
-        self.data = data
-        self.where = where
-        for key in data:
-            if key not in allowed:
-                hint = (unknown_hint or {}).get(key) or suggestion(key, allowed)
-                raise where.key(key).error(f"unknown key ({hint})")
-
-    def __contains__(self, key: str) -> bool:
-        return key in self.data
-
-    def at(self, key: str) -> Where:
-        return self.where.key(key)
-
-    def default(self, key: str, default: Any, expected: str) -> Any:
-        if default is REQUIRED:
-            raise self.at(key).error(f"required key missing (expected {expected})")
-        return default
-
-
 def suggestion(key: str, allowed: tuple[str, ...]) -> str:
     close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
     if close:
@@ -103,205 +90,302 @@ def suggestion(key: str, allowed: tuple[str, ...]) -> str:
     return "expected one of: " + ", ".join(allowed)
 
 
-def read_table(value: Any, where: Where, allowed: tuple[str, ...],
-           unknown_hint: dict[str, str] | None = None) -> Table:
-    if not isinstance(value, dict):
-        raise where.error(f"must be a table, got {show(value)}")
-    return Table(value, where, allowed, unknown_hint)
-
-
-def subtable(parent: Table, key: str, allowed: tuple[str, ...], required: bool) -> Table:
-    if key not in parent:
-        if required:
-            raise parent.at(key).error("required table missing")
-        return Table({}, parent.at(key), allowed)
-    return read_table(parent.data[key], parent.at(key), allowed)
-
-
-def table_array(parent: Table, key: str) -> list[tuple[Any, Where]]:
-    """The entries of an array of tables (``[[key]]``), each with its path;
-    the entries are checked to be tables by whoever reads them."""
-    if key not in parent:
-        return []
-    value, where = parent.data[key], parent.at(key)
-    if not isinstance(value, list):
-        raise where.error(f"must be an array of tables ([[{where.path}]]), got {show(value)}")
-    return [(entry, where.item(i)) for i, entry in enumerate(value)]
+def alternatives(choices) -> str:
+    """``"a", "b" or "c"``."""
+    quoted = [json.dumps(c) for c in choices]
+    return ", ".join(quoted[:-1]) + " or " + quoted[-1] if len(quoted) > 1 else quoted[0]
 
 
 # --------------------------------------------------------------------------
-# Scalars
+# The field types
 
-def is_number(value: Any) -> bool:
+# the largest float: an open end of a number's range, so that inf and nan (which fails every
+# comparison) are refused everywhere
+LARGEST: Final = sys.float_info.max
+
+
+def number(*, gt: float | None = None, ge: float | None = None, lt: float | None = None,
+           le: float | None = None, unit: str = "") -> Any:
+    """A finite number (a TOML integer or float, stored as float) in the given range."""
+    if gt is None and ge is None:
+        ge = -LARGEST
+    if lt is None and le is None:
+        le = LARGEST
+    return Annotated[float, Meta(gt=gt, ge=ge, lt=lt, le=le, extra={"unit": unit} if unit else None)]
+
+
+def integer(lo: int, hi: int | None = None) -> Any:
+    """A TOML integer (never a float, never a boolean) in lo..hi."""
+    return Annotated[int, Meta(ge=lo, le=hi)]
+
+
+def vector(component: Any = None) -> Any:
+    """A vec3: a list of exactly 3 finite numbers (each ``component``), stored as a tuple of floats."""
+    c = number() if component is None else component
+    return Annotated[tuple[c, c, c], Meta(extra={"doc_type": "vec3"})]
+
+
+def integers3(lo: int) -> Any:
+    """A list of 3 integers >= lo, stored as a tuple."""
+    c = integer(lo)
+    return Annotated[tuple[c, c, c], Meta(extra={"doc_type": "3 integers"})]
+
+
+def choice(values: tuple[str, ...]) -> Any:
+    """One of ``values``, which messages and the reference list in this order (msgspec sorts them)."""
+    return Annotated[Literal[values], Meta(extra={"choices": values})]
+
+
+FINITE: Final = number()
+POSITIVE: Final = number(gt=0.0)
+NON_NEGATIVE: Final = number(ge=0.0)
+VEC3: Final = vector()
+NON_EMPTY_STRING: Final = Annotated[str, Meta(min_length=1)]
+
+
+class Section(msgspec.Struct, forbid_unknown_fields=True, frozen=True):
+    """A table of the scene file: unknown keys refused, frozen.  (A table that declares a required key
+    after one with a default says ``kw_only=True``: msgspec applies it class by class.)"""
+
+
+# --------------------------------------------------------------------------
+# Reading a table, and what is wrong with it
+
+def read(value: Any, model: Any, where: Where) -> Any:
+    """``value`` (parsed TOML) converted into ``model`` (a :class:`Section`, or any type built of
+    the field types), strictly; a problem raises :class:`SceneError` at its key path."""
+    try:
+        return msgspec.convert(value, model, strict=True)
+    except msgspec.ValidationError as exc:
+        raise _translate(str(exc), value, model, where) from None
+
+
+def missing(model: Any, key: str, where: Where) -> SceneError:
+    """The error of a key of ``model`` that a rule requires and the table lacks (``where``: the table)."""
+    field = _fields(_info(model))[key]
+    return where.key(key).error(f"required key missing (expected {_expected(field.type, where.key(key))})")
+
+
+_AT: Final = re.compile(r"^(?P<problem>.*?)(?: - at `\$(?P<path>[^`]*)`)?$", re.S)
+_STEP: Final = re.compile(r"\.([A-Za-z_][A-Za-z_0-9]*)|\[(\d+)\]")
+_UNKNOWN: Final = re.compile(r"^Object contains unknown field `(?P<key>.*)`$", re.S)
+_MISSING: Final = re.compile(r"^Object missing required field `(?P<key>.*)`$", re.S)
+_ABSENT: Final = object()  # a key the table does not have
+
+
+@lru_cache(maxsize=None)
+def _info(model: Any) -> types.Type:
+    return types.type_info(model)
+
+
+def _plain(t: types.Type) -> tuple[types.Type, dict]:
+    """The type under its metadata, and the metadata's ``extra`` (the unit, the doc's texts)."""
+    extra: dict = {}
+    while isinstance(t, types.Metadata):
+        extra = {**(t.extra or {}), **extra}
+        t = t.type
+    return t, extra
+
+
+def _fields(struct: types.StructType) -> dict[str, types.Field]:
+    return {f.name: f for f in struct.fields}
+
+
+def _tagged(t: types.Type) -> bool:
+    """A tagged union of tables (the receivers by ``type``)."""
+    plain = _plain(t)[0]
+    return isinstance(plain, types.UnionType) and all(isinstance(m, types.StructType) for m in plain.types)
+
+
+def _member(union: types.UnionType, value: Any) -> types.StructType | None:
+    """The table type ``value`` names by its tag, if it names one."""
+    if not isinstance(value, dict):
+        return None
+    for m in union.types:
+        if value.get(m.tag_field, _ABSENT) == m.tag:
+            return m
+    return None
+
+
+def _translate(message: str, value: Any, model: Any, where: Where) -> SceneError:
+    """msgspec's message as the reference words it: walk the declared type along the error's path
+    down to the field that holds it (a vector is one field: an error in its components is the
+    vector's), then say what that field expects and what was written."""
+    at = _AT.match(message)
+    assert at is not None
+    problem, path = at["problem"], at["path"] or ""
+    t, parent = _info(model), None
+    for name, index in _STEP.findall(path):
+        plain = _plain(t)[0]
+        if _tagged(t):
+            member = _member(plain, value)
+            if member is None or name == member.tag_field:
+                break                                    # the tag itself is wrong
+            plain = member
+        if isinstance(plain, types.StructType) and name:
+            t = _fields(plain)[name].type
+            value = value.get(name, _ABSENT) if isinstance(value, dict) else _ABSENT
+            where = where.key(name)
+        elif isinstance(plain, (types.VarTupleType, types.ListType)) and index:
+            t = plain.item_type
+            value = value[int(index)] if isinstance(value, list) and int(index) < len(value) else _ABSENT
+            where = where.item(int(index))
+        else:
+            break                                        # inside a vector: the vector is the field
+    plain, extra = _plain(t)
+    if _tagged(t):
+        plain_union = plain
+        member = _member(plain_union, value)
+        tag_field = plain_union.types[0].tag_field
+        if member is None:
+            tags = alternatives(m.tag for m in plain_union.types)
+            if not isinstance(value, dict):
+                return where.error(f"must be a table, got {show(value)}")
+            if tag_field not in value:
+                return where.key(tag_field).error(f"required key missing (expected {tags})")
+            return where.key(tag_field).error(f"must be {tags}, got {show(value[tag_field])}")
+        parent, plain = t, member
+    unknown, absent = _UNKNOWN.match(problem), _MISSING.match(problem)
+    if unknown and isinstance(plain, types.StructType):
+        key = unknown["key"]
+        return where.key(key).error(f"unknown key ({_unknown_hint(plain, parent, key)})")
+    if absent and isinstance(plain, types.StructType):
+        field = _fields(plain)[absent["key"]]
+        inner = where.key(field.name)
+        if isinstance(_plain(field.type)[0], types.StructType):
+            return inner.error("required table missing")
+        return inner.error(f"required key missing (expected {_expected(field.type, inner)})")
+    return where.error(_wrong(t, value, where))
+
+
+def _unknown_hint(struct: types.StructType, union: types.Type | None, key: str) -> str:
+    """Which receiver types a key belongs to (when it belongs to another member of the union the
+    table is in), else the closest key."""
+    own = ((struct.tag_field,) if struct.tag_field else ()) + tuple(_fields(struct))
+    if union is not None:
+        members = _plain(union)[0].types
+        owners = [m.tag for m in members if m is not struct and key in _fields(m)]
+        noun = _plain(union)[1].get("noun", "table")
+        if owners:
+            return (f"not a key of a {struct.tag} {noun}; it belongs to "
+                    f"{' and '.join(owners)} {noun}s")
+    return suggestion(key, own)
+
+
+def _range(t: types.FloatType | types.IntType, extra: dict) -> str:
+    """``> 0``, ``>= 1``, ``in (0, 180) degrees``, ``in [0, 1]``: a float's open ends at the
+    largest float are no bound."""
+    lo = None if t.ge == -LARGEST else t.ge if t.ge is not None else t.gt
+    hi = None if t.le == LARGEST else t.le if t.le is not None else t.lt
+    unit = f" {extra['unit']}" if extra.get("unit") else ""
+    if lo is None and hi is None:
+        return ""
+    if hi is None:
+        return f"{'>=' if t.ge is not None else '>'} {bound(lo)}{unit}"
+    if lo is None:
+        return f"{'<=' if t.le is not None else '<'} {bound(hi)}{unit}"
+    return (f"in {'[' if t.ge is not None else '('}{bound(lo)}, {bound(hi)}"
+            f"{']' if t.le is not None else ')'}{unit}")
+
+
+def _int_range(t: types.IntType) -> str:
+    lo = t.ge if t.ge is not None else t.gt + 1 if t.gt is not None else None
+    hi = t.le if t.le is not None else t.lt - 1 if t.lt is not None else None
+    if lo is None:
+        return "" if hi is None else f"<= {hi}"
+    return f">= {lo}" if hi is None else f"in {lo}..{hi}"
+
+
+def _expected(t: types.Type, where: Where) -> str:
+    """What a field of type ``t`` must be, as the messages say it: ``a number > 0``."""
+    plain, extra = _plain(t)
+    if "expected" in extra:
+        return extra["expected"]
+    if isinstance(plain, types.FloatType):
+        return f"a number {_range(plain, extra)}".rstrip()
+    if isinstance(plain, types.IntType):
+        return f"an integer {_int_range(plain)}".rstrip()
+    if isinstance(plain, types.StrType):
+        return "a non-empty string" if plain.min_length else "a string"
+    if isinstance(plain, types.BoolType):
+        return "true or false"
+    if isinstance(plain, types.LiteralType):
+        return " or ".join(json.dumps(v) for v in extra.get("choices", plain.values))
+    if _tagged(t):
+        return alternatives(m.tag for m in plain.types)
+    if isinstance(plain, types.UnionType):
+        return " or ".join(_expected(m, where) for m in plain.types)
+    if isinstance(plain, types.TupleType):
+        items = [_plain(i)[0] for i in plain.item_types]
+        if all(isinstance(i, types.IntType) for i in items):
+            return f"a list of {len(items)} integers {_int_range(items[0])}".rstrip()
+        return f"a list of {len(items)} finite numbers"
+    if isinstance(plain, types.StructType):
+        return "a table"
+    if isinstance(plain, (types.VarTupleType, types.ListType)) and (
+            isinstance(_plain(plain.item_type)[0], types.StructType) or _tagged(plain.item_type)):
+        return f"an array of tables ([[{where.path}]])"
+    return str(plain)
+
+
+def _is_number(value: Any) -> bool:
     # bool is a subclass of int: true/false must never pass as 1/0.
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+def _finite(value: Any) -> bool:
+    return _is_number(value) and -LARGEST <= value <= LARGEST
 
 
-@dataclass(frozen=True)
-class Range:
-    """An interval of admissible numbers (always finite)."""
-    lo: float | None = None
-    hi: float | None = None
-    lo_closed: bool = False
-    hi_closed: bool = False
-    unit: str = ""
-
-    def __contains__(self, x: float) -> bool:
-        if not math.isfinite(x):
-            return False
-        if self.lo is not None and not (x >= self.lo if self.lo_closed else x > self.lo):
-            return False
-        return self.hi is None or (x <= self.hi if self.hi_closed else x < self.hi)
-
-    def __str__(self) -> str:
-        unit = f" {self.unit}" if self.unit else ""
-        if self.hi is None:
-            assert self.lo is not None
-            return f"{'>=' if self.lo_closed else '>'} {bound(self.lo)}{unit}"
-        if self.lo is None:
-            return f"{'<=' if self.hi_closed else '<'} {bound(self.hi)}{unit}"
-        return (f"in {'[' if self.lo_closed else '('}{bound(self.lo)}, "
-                f"{bound(self.hi)}{']' if self.hi_closed else ')'}{unit}")
-
-
-POSITIVE: Final = Range(lo=0.0)
-NON_NEGATIVE: Final = Range(lo=0.0, lo_closed=True)
-
-
-def as_number(value: Any, where: Where, allowed: Range) -> float:
-    if not is_number(value):
-        raise where.error(f"must be a number {allowed}, got {show(value)}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise where.error(f"must be a finite number {allowed}, got {show(value)}")
-    if x not in allowed:
-        raise where.error(f"must be {allowed}, got {show(value)}")
-    return x
-
-
-def number(table: Table, key: str, allowed: Range, default: Any = REQUIRED) -> float:
-    if key not in table:
-        return table.default(key, default, f"a number {allowed}")
-    return as_number(table.data[key], table.at(key), allowed)
-
-
-def int_range(lo: int, hi: int | None) -> str:
-    return f"an integer >= {lo}" if hi is None else f"an integer in {lo}..{hi}"
-
-
-def integer(table: Table, key: str, lo: int, hi: int | None = None,
-             default: Any = REQUIRED) -> int:
-    expected = int_range(lo, hi)
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if not is_int(value) or value < lo or (hi is not None and value > hi):
-        raise table.at(key).error(f"must be {expected}, got {show(value)}")
-    return int(value)
-
-
-def boolean(table: Table, key: str, default: bool) -> bool:
-    if key not in table:
-        return default
-    value = table.data[key]
-    if not isinstance(value, bool):
-        raise table.at(key).error(f"must be true or false, got {show(value)}")
-    return value
-
-
-def string(table: Table, key: str, default: Any = REQUIRED, *,
-            non_empty: bool = False) -> str:
-    expected = "a non-empty string" if non_empty else "a string"
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if not isinstance(value, str) or (non_empty and not value):
-        raise table.at(key).error(f"must be {expected}, got {show(value)}")
-    return value
-
-
-def choice(table: Table, key: str, choices: tuple[str, ...], default: Any = REQUIRED) -> str:
-    expected = " or ".join(json.dumps(c) for c in choices)
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if value not in choices or not isinstance(value, str):
-        raise table.at(key).error(f"must be {expected}, got {show(value)}")
-    return value
+def _wrong(t: types.Type, value: Any, where: Where) -> str:
+    """``must be <what t expects>, got <value>``, with the cause the value shows: a number out of
+    range is told its range, a vector of numbers out of range its components'."""
+    plain, extra = _plain(t)
+    got = f"got {show(value)}"
+    if "expected" not in extra and isinstance(plain, types.FloatType):
+        if _finite(value):
+            return f"must be {_range(plain, extra)}, {got}"
+        if _is_number(value):
+            return f"must be a finite {_expected(t, where)[2:]}, {got}"
+    if "expected" not in extra and isinstance(plain, types.TupleType):
+        component, component_extra = _plain(plain.item_types[0])
+        if (isinstance(component, types.FloatType) and isinstance(value, list)
+                and len(value) == len(plain.item_types) and all(_finite(v) for v in value)):
+            return (f"must have every component {_range(component, component_extra)}, "
+                    f"got {show([float(v) for v in value])}")
+    return f"must be {_expected(t, where)}, {got}"
 
 
 # --------------------------------------------------------------------------
-# Vectors
+# What the reference tables say about a field
 
-VEC3_EXPECTED: Final = "a list of 3 finite numbers"
-
-
-def as_vec3(value: Any, where: Where) -> Vec3:
-    if (not isinstance(value, list) or len(value) != 3
-            or not all(is_number(v) and math.isfinite(v) for v in value)):
-        raise where.error(f"must be {VEC3_EXPECTED}, got {show(value)}")
-    return (float(value[0]), float(value[1]), float(value[2]))
-
-
-def vec3(table: Table, key: str, default: Any = REQUIRED) -> Vec3:
-    if key not in table:
-        return table.default(key, default, VEC3_EXPECTED)
-    return as_vec3(table.data[key], table.at(key))
-
-
-def int3(table: Table, key: str, lo: int, default: Any = REQUIRED) -> Int3:
-    expected = f"a list of 3 integers >= {lo}"
-    if key not in table:
-        return table.default(key, default, expected)
-    value = table.data[key]
-    if (not isinstance(value, list) or len(value) != 3
-            or not all(is_int(v) and v >= lo for v in value)):
-        raise table.at(key).error(f"must be {expected}, got {show(value)}")
-    return (int(value[0]), int(value[1]), int(value[2]))
-
-
-def norm(v: Vec3) -> float:
-    return math.hypot(*v)
-
-
-def unit(v: Vec3, where: Where) -> Vec3:
-    """v / |v|; scaled by its largest component first so that neither huge
-    nor subnormal components overflow or underflow the norm."""
-    scale = max(abs(c) for c in v)
-    if scale == 0:
-        raise where.error(f"must be non-zero, got {show(list(v))}")
-    scaled = (v[0] / scale, v[1] / scale, v[2] / scale)
-    n = norm(scaled)
-    return (scaled[0] / n, scaled[1] / n, scaled[2] / n)
-
-
-def sub(a: Vec3, b: Vec3) -> Vec3:
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def cross(a: Vec3, b: Vec3) -> Vec3:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def check_components(v: Vec3, where: Where, allowed: Range) -> None:
-    if not all(c in allowed for c in v):
-        raise where.error(f"must have every component {allowed}, got {show(list(v))}")
-
-
-def as_radiance(value: Any, where: Where) -> Vec3:
-    radiance = as_vec3(value, where)
-    check_components(radiance, where, NON_NEGATIVE)
-    if not any(c > 0 for c in radiance):
-        raise where.error(f"must have at least one component > 0 (a light that emits), "
-                          f"got {show(list(radiance))}")
-    return radiance
-
-
-def radiance(table: Table, key: str) -> Vec3:
-    if key not in table:
-        return table.default(key, REQUIRED, f"{VEC3_EXPECTED} >= 0, not all 0")
-    return as_radiance(table.data[key], table.at(key))
+def describe(t: Any) -> tuple[str, str]:
+    """(type, constraint) of a field type as the reference's tables give them: ``("number",
+    "in (0, 180) degrees")``, ``("vec3", "every component >= 0")``."""
+    plain, extra = _plain(types.type_info(t) if not isinstance(t, types.Type) else t)
+    kind = extra.get("doc_type")
+    if isinstance(plain, types.FloatType):
+        return kind or "number", _range(plain, extra)
+    if isinstance(plain, types.IntType):
+        return kind or "integer", _int_range(plain).replace("in ", "")
+    if isinstance(plain, types.StrType):
+        return kind or "string", "non-empty" if plain.min_length else ""
+    if isinstance(plain, types.BoolType):
+        return kind or "boolean", ""
+    if isinstance(plain, types.LiteralType):
+        return kind or "string", alternatives(extra.get("choices", plain.values))
+    if isinstance(plain, types.TupleType):
+        component, component_extra = _plain(plain.item_types[0])
+        if isinstance(component, types.IntType):
+            rule = _int_range(component)
+            return kind or f"{len(plain.item_types)} integers", f"each {rule}" if rule else ""
+        rule = _range(component, component_extra)
+        return kind or f"list of {len(plain.item_types)} numbers", f"every component {rule}" if rule else ""
+    if isinstance(plain, types.UnionType) and not _tagged(plain):
+        parts = [describe(m) for m in plain.types]
+        return kind or " or ".join(p[0] for p in parts), "; ".join(p[1] for p in parts if p[1])
+    if isinstance(plain, types.StructType):
+        return kind or "table", ""
+    if isinstance(plain, (types.VarTupleType, types.ListType)):
+        return kind or "array of tables", ""
+    return kind or str(plain), ""
