@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate opcount audit interpolation-order stability scenes paper-table estimators bench clean
+.PHONY: reproduce test test-exhaustive generate scene-reference opcount audit interpolation-order stability scenes paper-table estimators bench clean
 
 # Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
@@ -40,11 +40,15 @@ $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard gene
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate opcount audit interpolation-order stability scenes paper-table estimators bench
+reproduce: generate scene-reference opcount audit interpolation-order stability scenes paper-table estimators bench
 
 # `shh generate` replaces generated/ as a whole, atomically (nothing stale survives)
 generate: $(STAMP)
 	$(BIN)/shh generate --methods ssh,scd,closed_form --out generated
+
+## the key tables of the scene file reference, rendered from the scene model
+scene-reference: $(STAMP)
+	$(BIN)/shh scene-reference
 
 opcount: $(STAMP)
 	$(BIN)/shh opcount --from generated --format md --out paper_checks/opcount_table.md --plot paper_checks/fig2_opcount

@@ -234,6 +234,24 @@ def cmd_scene(args) -> int:
     return 0
 
 
+def cmd_scene_reference(args) -> int:
+    from .scene.model import reference
+
+    path = reference.REFERENCE if args.path is None else args.path
+    try:
+        current = reference.update(path, check=args.check)
+    except OSError as exc:
+        raise SystemExit(f"shh: error: cannot read or write {str(path)!r}: {exc.strerror}") from None
+    if current:
+        print(f"shh scene-reference: {path} is current", file=sys.stderr)
+    elif args.check:
+        print(f"shh scene-reference: the tables of {path} are not current; run shh scene-reference", file=sys.stderr)
+        return 1
+    else:
+        print(f"shh scene-reference: rendered the tables of {path} afresh", file=sys.stderr)
+    return 0
+
+
 def cmd_interpolation_order(args) -> int:
     from .scene.studies import order
     if args.out is not None:
@@ -461,6 +479,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="in the Markdown report, link each scene's compare.png as PREFIX/<scene>/compare.png")
     scene.add_argument("--quiet", action="store_true", help="no progress bar")
     scene.set_defaults(func=cmd_scene)
+
+    ref = sub.add_parser(
+        "scene-reference", help="render the key tables of the scene file reference from the scene model",
+        description="Render the tables of keys, types, defaults and constraints in the scene file reference "
+                    "(derive/scene/model/scenes/schema.md, between its '<!-- generated: ... -->' markers) from the "
+                    "scene model's declared tables (derive/scene/model/reference.py); the prose stays as written.")
+    ref.add_argument("--check", action="store_true", help="only check that the file is current (exit 1 if not)")
+    ref.add_argument("--path", metavar="PATH", default=None,
+                     help="the reference to render (default derive/scene/model/scenes/schema.md)")
+    ref.set_defaults(func=cmd_scene_reference)
 
     stab = sub.add_parser(
         "stability", help="measure what keeps a lighting grid bounded near small lights",

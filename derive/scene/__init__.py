@@ -21,12 +21,16 @@ the studies, imports neither ``derive.codegen`` nor ``derive.bench``.
 
 :mod:`.model`, the scene model (above the grid: it validates the grid settings against
 :mod:`.grid.strategies`)
-* :mod:`.model.tables`        the TOML table reader: key paths, unknown keys with a suggestion,
-  strict scalars, ranges and vectors, ``SceneError``;
+* :mod:`.model.tables`        the typed table reader, on msgspec: the field types (finite numbers
+  in ranges, integers, choices, vectors), strict conversion, unknown keys with a suggestion, the
+  messages at their key paths, ``SceneError``;
+* :mod:`.model.rules`         the domain rules, in one place: what relates keys or the geometry;
 * :mod:`.model.materials`     Phong materials and their table;
-* :mod:`.model.receivers`     planes, spheres and meshes, each reading its own table;
+* :mod:`.model.receivers`     planes, spheres and meshes, each declaring and reading its own table;
 * :mod:`.model.schema`        scene files validated into frozen dataclasses (reference:
-  ``model/scenes/schema.md``; the packaged scenes in ``model/scenes/``).
+  ``model/scenes/schema.md``; the packaged scenes in ``model/scenes/``);
+* :mod:`.model.reference`     the reference's tables of keys, rendered from the declared tables
+  (``shh scene-reference``).
 
 :mod:`.render`
 * :mod:`.render.render`       camera rays, diffuse and glossy shading;

@@ -278,7 +278,7 @@ MESH_FILE_DOC: Final = (f"a mesh file: {', '.join(f'`{s}`' for s in meshes.SUFFI
 
 def _shape_parameter(t: Any, key: str, doc: str) -> Any:
     """A shape's parameter: unset unless written, so that a parameter of another shape is refused."""
-    return Annotated[t, Meta(description=doc, extra={"default": repr(SHAPE_DEFAULTS[key])})] | UnsetType
+    return Annotated[t, Meta(description=doc, extra={"default": f"`{SHAPE_DEFAULTS[key]!r}`"})] | UnsetType
 
 
 @dataclass(frozen=True)

@@ -90,9 +90,9 @@ def suggestion(key: str, allowed: tuple[str, ...]) -> str:
     return "expected one of: " + ", ".join(allowed)
 
 
-def alternatives(choices) -> str:
-    """``"a", "b" or "c"``."""
-    quoted = [json.dumps(c) for c in choices]
+def alternatives(choices, code: bool = False) -> str:
+    """``"a", "b" or "c"`` (each in backticks with ``code``, for Markdown)."""
+    quoted = [f"`{json.dumps(c)}`" if code else json.dumps(c) for c in choices]
     return ", ".join(quoted[:-1]) + " or " + quoted[-1] if len(quoted) > 1 else quoted[0]
 
 
@@ -178,11 +178,12 @@ def _info(model: Any) -> types.Type:
     return types.type_info(model)
 
 
-def _plain(t: types.Type) -> tuple[types.Type, dict]:
-    """The type under its metadata, and the metadata's ``extra`` (the unit, the doc's texts)."""
+def unwrap(t: types.Type) -> tuple[types.Type, dict]:
+    """The type under its metadata, and the metadata: its ``extra`` (the unit, the texts of
+    messages and of the reference) and its ``description``."""
     extra: dict = {}
     while isinstance(t, types.Metadata):
-        extra = {**(t.extra or {}), **extra}
+        extra = {**(t.extra_json_schema or {}), **(t.extra or {}), **extra}
         t = t.type
     return t, extra
 
@@ -191,9 +192,9 @@ def _fields(struct: types.StructType) -> dict[str, types.Field]:
     return {f.name: f for f in struct.fields}
 
 
-def _tagged(t: types.Type) -> bool:
+def is_tagged_union(t: types.Type) -> bool:
     """A tagged union of tables (the receivers by ``type``)."""
-    plain = _plain(t)[0]
+    plain = unwrap(t)[0]
     return isinstance(plain, types.UnionType) and all(isinstance(m, types.StructType) for m in plain.types)
 
 
@@ -216,8 +217,8 @@ def _translate(message: str, value: Any, model: Any, where: Where) -> SceneError
     problem, path = at["problem"], at["path"] or ""
     t, parent = _info(model), None
     for name, index in _STEP.findall(path):
-        plain = _plain(t)[0]
-        if _tagged(t):
+        plain = unwrap(t)[0]
+        if is_tagged_union(t):
             member = _member(plain, value)
             if member is None or name == member.tag_field:
                 break                                    # the tag itself is wrong
@@ -232,8 +233,8 @@ def _translate(message: str, value: Any, model: Any, where: Where) -> SceneError
             where = where.item(int(index))
         else:
             break                                        # inside a vector: the vector is the field
-    plain, extra = _plain(t)
-    if _tagged(t):
+    plain, extra = unwrap(t)
+    if is_tagged_union(t):
         plain_union = plain
         member = _member(plain_union, value)
         tag_field = plain_union.types[0].tag_field
@@ -252,7 +253,7 @@ def _translate(message: str, value: Any, model: Any, where: Where) -> SceneError
     if absent and isinstance(plain, types.StructType):
         field = _fields(plain)[absent["key"]]
         inner = where.key(field.name)
-        if isinstance(_plain(field.type)[0], types.StructType):
+        if isinstance(unwrap(field.type)[0], types.StructType):
             return inner.error("required table missing")
         return inner.error(f"required key missing (expected {_expected(field.type, inner)})")
     return where.error(_wrong(t, value, where))
@@ -263,9 +264,9 @@ def _unknown_hint(struct: types.StructType, union: types.Type | None, key: str) 
     table is in), else the closest key."""
     own = ((struct.tag_field,) if struct.tag_field else ()) + tuple(_fields(struct))
     if union is not None:
-        members = _plain(union)[0].types
+        members = unwrap(union)[0].types
         owners = [m.tag for m in members if m is not struct and key in _fields(m)]
-        noun = _plain(union)[1].get("noun", "table")
+        noun = unwrap(union)[1].get("noun", "table")
         if owners:
             return (f"not a key of a {struct.tag} {noun}; it belongs to "
                     f"{' and '.join(owners)} {noun}s")
@@ -298,7 +299,7 @@ def _int_range(t: types.IntType) -> str:
 
 def _expected(t: types.Type, where: Where) -> str:
     """What a field of type ``t`` must be, as the messages say it: ``a number > 0``."""
-    plain, extra = _plain(t)
+    plain, extra = unwrap(t)
     if "expected" in extra:
         return extra["expected"]
     if isinstance(plain, types.FloatType):
@@ -311,19 +312,19 @@ def _expected(t: types.Type, where: Where) -> str:
         return "true or false"
     if isinstance(plain, types.LiteralType):
         return " or ".join(json.dumps(v) for v in extra.get("choices", plain.values))
-    if _tagged(t):
+    if is_tagged_union(t):
         return alternatives(m.tag for m in plain.types)
     if isinstance(plain, types.UnionType):
         return " or ".join(_expected(m, where) for m in plain.types)
     if isinstance(plain, types.TupleType):
-        items = [_plain(i)[0] for i in plain.item_types]
+        items = [unwrap(i)[0] for i in plain.item_types]
         if all(isinstance(i, types.IntType) for i in items):
             return f"a list of {len(items)} integers {_int_range(items[0])}".rstrip()
         return f"a list of {len(items)} finite numbers"
     if isinstance(plain, types.StructType):
         return "a table"
     if isinstance(plain, (types.VarTupleType, types.ListType)) and (
-            isinstance(_plain(plain.item_type)[0], types.StructType) or _tagged(plain.item_type)):
+            isinstance(unwrap(plain.item_type)[0], types.StructType) or is_tagged_union(plain.item_type)):
         return f"an array of tables ([[{where.path}]])"
     return str(plain)
 
@@ -340,7 +341,7 @@ def _finite(value: Any) -> bool:
 def _wrong(t: types.Type, value: Any, where: Where) -> str:
     """``must be <what t expects>, got <value>``, with the cause the value shows: a number out of
     range is told its range, a vector of numbers out of range its components'."""
-    plain, extra = _plain(t)
+    plain, extra = unwrap(t)
     got = f"got {show(value)}"
     if "expected" not in extra and isinstance(plain, types.FloatType):
         if _finite(value):
@@ -348,7 +349,7 @@ def _wrong(t: types.Type, value: Any, where: Where) -> str:
         if _is_number(value):
             return f"must be a finite {_expected(t, where)[2:]}, {got}"
     if "expected" not in extra and isinstance(plain, types.TupleType):
-        component, component_extra = _plain(plain.item_types[0])
+        component, component_extra = unwrap(plain.item_types[0])
         if (isinstance(component, types.FloatType) and isinstance(value, list)
                 and len(value) == len(plain.item_types) and all(_finite(v) for v in value)):
             return (f"must have every component {_range(component, component_extra)}, "
@@ -362,28 +363,33 @@ def _wrong(t: types.Type, value: Any, where: Where) -> str:
 def describe(t: Any) -> tuple[str, str]:
     """(type, constraint) of a field type as the reference's tables give them: ``("number",
     "in (0, 180) degrees")``, ``("vec3", "every component >= 0")``."""
-    plain, extra = _plain(types.type_info(t) if not isinstance(t, types.Type) else t)
+    plain, extra = unwrap(t if isinstance(t, types.Type) else types.type_info(t))
     kind = extra.get("doc_type")
+    unit = f" {extra['unit']}" if extra.get("unit") else ""
     if isinstance(plain, types.FloatType):
         return kind or "number", _range(plain, extra)
     if isinstance(plain, types.IntType):
-        return kind or "integer", _int_range(plain).replace("in ", "")
+        rule = _int_range(plain).replace("in ", "")
+        return kind or "integer", rule + unit if rule else ""
     if isinstance(plain, types.StrType):
         return kind or "string", "non-empty" if plain.min_length else ""
     if isinstance(plain, types.BoolType):
         return kind or "boolean", ""
     if isinstance(plain, types.LiteralType):
-        return kind or "string", alternatives(extra.get("choices", plain.values))
+        return kind or "string", alternatives(extra.get("choices", plain.values), code=True)
     if isinstance(plain, types.TupleType):
-        component, component_extra = _plain(plain.item_types[0])
+        component, component_extra = unwrap(plain.item_types[0])
         if isinstance(component, types.IntType):
             rule = _int_range(component)
             return kind or f"{len(plain.item_types)} integers", f"each {rule}" if rule else ""
         rule = _range(component, component_extra)
         return kind or f"list of {len(plain.item_types)} numbers", f"every component {rule}" if rule else ""
-    if isinstance(plain, types.UnionType) and not _tagged(plain):
-        parts = [describe(m) for m in plain.types]
-        return kind or " or ".join(p[0] for p in parts), "; ".join(p[1] for p in parts if p[1])
+    if isinstance(plain, types.UnionType) and not is_tagged_union(plain):
+        # a choice of words or a value (sh.bands: "auto" or an integer): the words are the type
+        words = [v for m in plain.types if isinstance(unwrap(m)[0], types.LiteralType) for v in unwrap(m)[0].values]
+        values = [describe(m) for m in plain.types if not isinstance(unwrap(m)[0], types.LiteralType)]
+        return (kind or " or ".join([f"`{json.dumps(w)}`" for w in words] + [v[0] for v in values]),
+                "; ".join(v[1] for v in values if v[1]))
     if isinstance(plain, types.StructType):
         return kind or "table", ""
     if isinstance(plain, (types.VarTupleType, types.ListType)):
