@@ -281,6 +281,12 @@ def _shape_parameter(t: Any, key: str, doc: str) -> Any:
     return Annotated[t, Meta(description=doc, extra={"default": f"`{SHAPE_DEFAULTS[key]!r}`"})] | UnsetType
 
 
+SUBDIVISIONS: Final = _shape_parameter(tables.integer(0, 7), "subdivisions", "icosphere only")
+MINOR_RADIUS: Final = _shape_parameter(tables.number(gt=0.0, lt=1.0), "minor_radius", "the tube's radius; torus only")
+SECTIONS: Final = _shape_parameter(tables.integer(3, 1024), "sections",
+                                   "around the ring (half as many around the tube); torus only")
+
+
 @dataclass(frozen=True)
 class Mesh:
     """A triangle mesh (:mod:`derive.scene.geometry.meshes`): ``source`` says where it came from (the
@@ -299,11 +305,9 @@ class Mesh:
         shape: Annotated[tables.choice(meshes.SHAPES), Meta(
             description="the unit icosphere (20·4^subdivisions triangles) or the torus of major radius 1 about z "
                         "(2·sections·(sections/2) triangles)", extra={"default": "—"})] | UnsetType = UNSET
-        subdivisions: _shape_parameter(tables.integer(0, 7), "subdivisions", "icosphere only") = UNSET
-        minor_radius: _shape_parameter(tables.number(gt=0.0, lt=1.0), "minor_radius",
-                                       "the tube's radius; torus only") = UNSET
-        sections: _shape_parameter(tables.integer(3, 1024), "sections",
-                                   "around the ring (half as many around the tube); torus only") = UNSET
+        subdivisions: SUBDIVISIONS = UNSET
+        minor_radius: MINOR_RADIUS = UNSET
+        sections: SECTIONS = UNSET
         scale: Annotated[tables.POSITIVE, Meta(
             description="the mesh is scaled about the origin, then translated")] = 1.0
         translate: tables.VEC3 = (0.0, 0.0, 0.0)

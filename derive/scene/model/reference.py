@@ -9,6 +9,7 @@ only says whether it is current); tests/test_scene_reference.py fails when it is
 """
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import Any, Final
@@ -112,8 +113,9 @@ def sections_in(text: str) -> list[str]:
     return [block["section"] for block in _BLOCK.finditer(text)]
 
 
-def update(path: Path = REFERENCE, check: bool = False) -> bool:
+def update(path: str | os.PathLike[str] = REFERENCE, check: bool = False) -> bool:
     """Whether ``path`` was current; unless ``check``, it is made current."""
+    path = Path(path)
     text = path.read_text(encoding="utf-8")
     fresh = render(text)
     if fresh != text and not check:

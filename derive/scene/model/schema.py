@@ -149,7 +149,7 @@ class Scene:
 # The tables of a scene file (their docs are the reference's: scenes/schema.md is rendered from them)
 
 RADIANCE: Final = Annotated[tables.vector(tables.NON_NEGATIVE), Meta(description="at least one > 0 (RGB)")]
-RADIANCES_EXPECTED: Final = f"a list of 3 finite numbers or a non-empty list of such lists"
+RADIANCES_EXPECTED: Final = "a list of 3 finite numbers or a non-empty list of such lists"
 # one radiance or a list cycled over the lights: msgspec takes no union of two kinds of list, so the
 # list is read as it stands and its radiances one by one (_radiances)
 RADIANCES: Final = Annotated[list[Any], Meta(extra={"expected": RADIANCES_EXPECTED, "doc_type": "vec3 or list of vec3"})]
@@ -159,6 +159,7 @@ METRIC_DEFAULT: Final = ", ".join(
     f'`"{strategies.default_metric(s)}"` with `"{s}"`' for s in strategies.SCHEMES
     if strategies.default_metric(s) != strategies.default_metric(strategies.DEFAULT_SCHEME)
 ) + f', else `"{strategies.default_metric(strategies.DEFAULT_SCHEME)}"`'
+FOV: Final = Annotated[tables.number(gt=0.0, lt=180.0, unit="degrees"), Meta(description="the **vertical** field of view")]
 IMAGE_SIZE: Final = Annotated[tables.integer(1, MAX_IMAGE_SIZE), Meta(extra={"unit": "pixels"})]
 
 
@@ -168,7 +169,7 @@ class CameraTable(tables.Section, kw_only=True):
     up: Annotated[tables.VEC3, Meta(
         description=f"non-zero, not parallel to `target - position` (sine of the angle > "
                     f"{rules.PARALLEL_SIN_TOLERANCE:g}); kept as written, not normalised")] = (0.0, 0.0, 1.0)
-    fov: Annotated[tables.number(gt=0.0, lt=180.0, unit="degrees"), Meta(description="the **vertical** field of view")]
+    fov: FOV
     width: IMAGE_SIZE
     height: IMAGE_SIZE
     exposure: tables.POSITIVE = 1.0
