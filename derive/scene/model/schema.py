@@ -378,24 +378,26 @@ def _receivers(t: SceneTable, where: tables.Where, base_dir: Path) -> tuple[Rece
 
 
 def _scene(t: SceneTable, where: tables.Where, base_dir: Path) -> Scene:
-    """The scene of a validated scene table: each section through its rules, in the file's
-    order of sections; lights are explicit, then arrays, then scattered (placed once the
-    receivers are read), and none may touch a receiver."""
+    """The scene of a validated scene table, section by section through the rules; lights are
+    explicit, then arrays, then scattered (placed once the receivers are read), and none may touch
+    a receiver."""
     camera = _camera(t.camera, where.key("camera"))
     grid = _grid(t.grid, where.key("grid"))
     outputs = _outputs(t.outputs, where.key("outputs"))
-    lights = [(Light(center=light.center, radius=light.radius,
-                     radiance=rules.emits(light.radiance, where.key("lights").item(i).key("radiance"))),
-               where.key("lights").item(i)) for i, light in enumerate(t.lights)]
-    arrays = [where.key("light_arrays").item(k) for k in range(len(t.light_arrays))]
-    for array, section in zip(t.light_arrays, arrays):
-        lights.extend(_labelled(section, _lattice(array, section)))
-    scatters = [where.key("light_scatter").item(k) for k in range(len(t.light_scatter))]
-    scatter_radiances = [_scatter_radiances(s, section) for s, section in zip(t.light_scatter, scatters)]
-    rules.light_count(len(t.lights), len(lights) - len(t.lights),
-                      sum(s.count for s in t.light_scatter) if t.light_scatter else None, where.key("lights"))
+    explicit = [(Light(center=light.center, radius=light.radius,
+                       radiance=rules.emits(light.radiance, where.key("lights").item(i).key("radiance"))),
+                 where.key("lights").item(i)) for i, light in enumerate(t.lights)]
+    from_arrays: list[tuple[Light, tables.Where]] = []
+    for k, array in enumerate(t.light_arrays):
+        section = where.key("light_arrays").item(k)
+        from_arrays.extend(_labelled(section, _lattice(array, section)))
+    scatters = [(scatter, where.key("light_scatter").item(k)) for k, scatter in enumerate(t.light_scatter)]
+    scatter_radiances = [_scatter_radiances(scatter, section) for scatter, section in scatters]
+    rules.light_count(len(explicit), len(from_arrays),
+                      sum(scatter.count for scatter, _ in scatters) if scatters else None, where.key("lights"))
     receivers = _receivers(t, where.key("receivers"), base_dir)
-    for scatter, radiances, section in zip(t.light_scatter, scatter_radiances, scatters):
+    lights = explicit + from_arrays
+    for (scatter, section), radiances in zip(scatters, scatter_radiances):
         lights.extend(_labelled(section, _scattered(scatter, radiances, section, receivers, grid)))
     rules.lights_clear_of_receivers(lights, receivers)
     return Scene(name=_default_name(where.source) if t.name is UNSET else t.name, description=t.description,
