@@ -8,9 +8,13 @@ Why msgspec (not pydantic or cattrs): a ``Struct`` with ``forbid_unknown_fields`
 unknown keys, ``strict`` conversion never takes a boolean for a number nor a string for either,
 ``Meta`` carries ranges and the reference's docs, ``Literal`` the choices, a ``tag_field`` the
 receiver types, and every error comes with its path (``$.grid.metric``).  It is one small C
-extension without dependencies, and a scene has one error at a time, so pydantic's all errors
-at once would buy nothing.  What msgspec says is translated here into the wording of the scene
-reference (``scenes/schema.md``), from the declared type and the value written.
+extension without dependencies; a scene is refused at its first error, so pydantic's all errors
+at once would buy little, and cattrs has no ranges without validators written by hand.  What
+msgspec says is translated here into the wording of the scene reference (``scenes/schema.md``),
+from the declared type and the value written; msgspec gives its errors as text only, so the
+path is read from its ``... - at `$.path``` suffix (the bad-scene tests hold that format).
+The scene that comes out is frozen dataclasses (:mod:`.schema`), built from the tables by the
+rules of :mod:`.rules`.
 
 The scene model (:mod:`.schema`), the materials (:mod:`.materials`) and each receiver
 (:mod:`.receivers`, which declares and reads its own table) read through it.
