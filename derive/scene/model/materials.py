@@ -12,14 +12,16 @@ from . import rules, tables
 from .tables import Vec3
 
 REFLECTANCE: Final = tables.vector(tables.number(ge=0.0, le=1.0))
+# required where there is a specular part (a rule: the table cannot say it)
+EXPONENT: Final = Annotated[tables.number(ge=1.0), Meta(
+    description="the Phong exponent; required if any `specular` component > 0, else optional, still checked, "
+                "and stored as `None`", extra={"default": "required if glossy"})] | UnsetType
 
 
 class MaterialTable(tables.Section):
     albedo: REFLECTANCE = (0.8, 0.8, 0.8)
     specular: REFLECTANCE = (0.0, 0.0, 0.0)
-    exponent: Annotated[tables.number(ge=1.0), Meta(
-        description="the Phong exponent; required if any `specular` component > 0, else optional, still checked, "
-                    "and stored as `None`", extra={"default": "required if glossy"})] | UnsetType = UNSET
+    exponent: EXPONENT = UNSET
 
 
 @dataclass(frozen=True)
