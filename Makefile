@@ -11,7 +11,8 @@ LMAX ?= 8
 # Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
 # + the Vulkan loader (HLSL compute shaders run as SPIR-V), libglm-dev (the GLM drop-in overload).
-DEBIAN_PACKAGES := g++ cmake glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev mesa-vulkan-drivers libvulkan-dev
+DEBIAN_PACKAGES := g++ cmake glslang-tools libegl1 libegl-mesa0 libgl1-mesa-dri libglm-dev mesa-vulkan-drivers libvulkan-dev \
+	chromium chromium-driver
 # (first: the install compiles C++)
 DEBIAN_STAMP := build/.shh-debian
 

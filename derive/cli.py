@@ -344,6 +344,40 @@ def cmd_paper_table(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    import tempfile
+    from .scene.model.schema import SceneError, load_scene
+    from .scene.run import simulate
+    from .viewer import page, serve
+
+    try:
+        scene = load_scene(args.scene)
+    except SceneError as exc:
+        raise SystemExit(f"shh: error: {exc}") from None
+    if args.screenshot is not None:
+        check_writable(args.screenshot)
+    folder = args.out if args.out is not None else tempfile.mkdtemp(prefix=f"shh-view-{scene.name}-")
+    print(f"shh view: {scene.name} ({len(scene.lights)} lights), building the {args.grid} grid"
+          f"{'s' if args.grid == 'both' else ''}", file=sys.stderr, flush=True)
+    progress = simulate.BuildProgress(enabled=False if args.quiet else None)
+    try:
+        page.write_page(scene, folder, args.grid, args.threads, progress)
+    except page.ViewError as exc:
+        raise SystemExit(f"shh: error: {exc}") from None
+    print(f"shh view: wrote the page to {folder}", file=sys.stderr)
+    if args.screenshot is not None:
+        shown = None if args.grid == "both" else args.grid
+        try:
+            serve.screenshot(folder, args.screenshot, shown)
+        except serve.BrowserError as exc:
+            raise SystemExit(f"shh: error: {exc}") from None
+        print(f"shh view: wrote the screenshot {args.screenshot}", file=sys.stderr)
+        return 0
+    if args.out is None or args.serve:
+        serve.serve(folder, args.port)
+    return 0
+
+
 def cmd_estimators(args) -> int:
     from .scene.studies import estimators
     from .scene.model.schema import SceneError, load_scene
@@ -540,6 +574,28 @@ def build_parser() -> argparse.ArgumentParser:
                        help="write each scene's images to DIR/<scene name> ('' for none)")
     table.add_argument("--quiet", action="store_true", help="no progress lines")
     table.set_defaults(func=cmd_paper_table)
+
+    view = sub.add_parser(
+        "view", help="a WebGL2 page that shades a scene from its lighting grids; served on localhost",
+        description="Build the scene's grids with the C++ builder and write a static page (HTML, JavaScript, the "
+                    "emitted GLSL ES shaders, the grid files, the meshes, and the reference and error images of the "
+                    "scene file's camera), then serve it on 127.0.0.1 and print its URL. With --out the page is only "
+                    "written (any static file server can host the folder); with --screenshot, headless Chromium "
+                    "renders the scene file's camera to a PNG (derive/viewer).")
+    view.add_argument("scene", metavar="SCENE", help="a scene file or a packaged scene's name")
+    view.add_argument("--grid", choices=("both", "adaptive", "uniform"), default="both",
+                      help="the grids built: both (at equal construction time, as shh scene --compare), or one")
+    view.add_argument("--out", metavar="DIR", default=None,
+                      help="write the page to DIR and stop (default: a temporary folder, then serve it)")
+    view.add_argument("--serve", action="store_true", help="with --out: serve DIR afterwards")
+    view.add_argument("--port", type=non_negative_int("--port"), default=8000, metavar="N",
+                      help="the port on 127.0.0.1 (default 8000; 0: any free one)")
+    view.add_argument("--screenshot", metavar="PNG", default=None,
+                      help="render the scene file's camera in headless Chromium and write the canvas as PNG")
+    view.add_argument("--threads", type=non_negative_int("--threads"), default=0, metavar="N",
+                      help="threads of the builds and the reference (default 0: all cores)")
+    view.add_argument("--quiet", action="store_true", help="no progress bar")
+    view.set_defaults(func=cmd_view)
 
     est = sub.add_parser(
         "estimators", help="which error estimate places an adaptive grid's vertices best (every metric and rule)",
