@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.shh-installed
 LMAX ?= 8
 
-.PHONY: reproduce test test-exhaustive generate scene-reference opcount audit interpolation-order stability scenes paper-table estimators bench clean
+.PHONY: reproduce test test-exhaustive generate scene-reference opcount audit interpolation-order stability scenes paper-table estimators viewer bench clean
 
 # Debian packages the tests use: g++ and cmake (C++ backend, its CMake package), glslang-tools
 # (GLSL validation, HLSL to SPIR-V), EGL + Mesa llvmpipe (headless GLSL execution), Mesa lavapipe
@@ -41,7 +41,7 @@ $(STAMP): pyproject.toml setup.py $(wildcard generated/native/*) $(wildcard gene
 	touch $@
 
 ## regenerate everything committed under generated/ and paper_checks/
-reproduce: generate scene-reference opcount audit interpolation-order stability scenes paper-table estimators bench
+reproduce: generate scene-reference opcount audit interpolation-order stability scenes paper-table estimators viewer bench
 
 # `shh generate` replaces generated/ as a whole, atomically (nothing stale survives)
 generate: $(STAMP)
@@ -90,6 +90,15 @@ estimators: $(STAMP)
 	rm -rf paper_checks/estimators
 	$(BIN)/shh estimators --quiet --images paper_checks/estimators \
 		--out paper_checks/estimators.md --json paper_checks/estimators.json
+
+## the viewer's frame time on the two paper-class scenes in headless Chromium, and its screenshots
+VIEW_PAGES := build/view
+viewer: $(STAMP) $(DEBIAN_STAMP)
+	rm -rf $(VIEW_PAGES) paper_checks/viewer
+	$(BIN)/shh view paper_object --grid adaptive --quiet --out $(VIEW_PAGES)/paper_object
+	$(BIN)/shh view paper_room --grid adaptive --quiet --out $(VIEW_PAGES)/paper_room
+	$(BIN)/shh view-timing $(VIEW_PAGES)/paper_object $(VIEW_PAGES)/paper_room --images paper_checks/viewer \
+		--out paper_checks/viewer.md --json paper_checks/viewer.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 30 minutes, half of it compiling)
 bench: $(STAMP) $(DEBIAN_STAMP)

@@ -378,6 +378,31 @@ def cmd_view(args) -> int:
     return 0
 
 
+def cmd_view_timing(args) -> int:
+    from .viewer import serve, timing
+
+    for path in (args.out, args.json):
+        if path is not None:
+            check_writable(path)
+    if args.images is not None:
+        os.makedirs(args.images, exist_ok=True)
+    rows = []
+    for folder in args.folders:
+        if not os.path.isfile(os.path.join(folder, "scene.json")):
+            raise SystemExit(f"shh: error: {folder} is not a page folder (no scene.json): write one with shh view --out")
+        shot = None if args.images is None else os.path.join(args.images, os.path.basename(os.path.normpath(folder)) + ".png")
+        try:
+            rows += timing.measure(folder, args.frames, shot)
+        except serve.BrowserError as exc:
+            raise SystemExit(f"shh: error: {exc}") from None
+        print(f"shh view-timing: {folder}: " + ", ".join(f"{r.grid} {r.median_ms:.0f} ms" for r in rows
+                                                         if r.scene == rows[-1].scene), file=sys.stderr)
+    write_output(timing.report(rows), args.out)
+    if args.json is not None:
+        write_output(timing.to_json(rows), args.json)
+    return 0
+
+
 def cmd_estimators(args) -> int:
     from .scene.studies import estimators
     from .scene.model.schema import SceneError, load_scene
@@ -596,6 +621,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help="threads of the builds and the reference (default 0: all cores)")
     view.add_argument("--quiet", action="store_true", help="no progress bar")
     view.set_defaults(func=cmd_view)
+
+    vt = sub.add_parser(
+        "view-timing", help="the viewer's frame time per grid, in headless Chromium",
+        description="Open each page folder written by shh view --out in headless Chromium at the scene file's camera "
+                    "and report, per grid, the median frame time (derive/viewer/timing.py).")
+    vt.add_argument("folders", nargs="+", metavar="DIR", help="page folders (shh view SCENE --out DIR)")
+    vt.add_argument("--frames", type=positive_int("--frames"), default=5, help="frames per grid (default 5)")
+    vt.add_argument("--out", metavar="PATH", default=None, help="write the Markdown report to PATH")
+    vt.add_argument("--json", metavar="PATH", default=None, help="also write the JSON figures to PATH")
+    vt.add_argument("--images", metavar="DIR", default=None,
+                    help="write each page's canvas (its default grid) to DIR/<folder name>.png")
+    vt.set_defaults(func=cmd_view_timing)
 
     est = sub.add_parser(
         "estimators", help="which error estimate places an adaptive grid's vertices best (every metric and rule)",

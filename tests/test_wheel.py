@@ -78,7 +78,8 @@ def test_the_wheel_carries_templates_kernels_headers_and_scenes(fresh):
                  "shh_kernels/native.py", "shh_kernels/native_sources/kernels_l16.cpp",
                  "shh_kernels/native_sources/shh_native_abi.h", "shh_kernels/glsl/shh_l16.glsl",
                  "shh_kernels/glsl/shh_grid_l04.glsl", "shh_kernels/glsl/es/shh_grid_l04.glsl",
-                 "shh_kernels/glsl/es/shh_l04.glsl", "derive/templates/glsl/es/grid_lookup.glsl.jinja", "shh_kernels/hlsl/shh_l16.hlsl",
+                 "shh_kernels/glsl/es/shh_l04.glsl", "derive/templates/glsl/es/grid_lookup.glsl.jinja",
+                 "derive/viewer/static/viewer.js", "derive/viewer/static/shade.frag", "shh_kernels/hlsl/shh_l16.hlsl",
                  "shh_kernels/hlsl/shh_grid_l04.hlsl"):
         assert path in names, path
     assert any(n.startswith("shh_native.") and n.endswith(".so") for n in names), "no compiled extension"
@@ -118,6 +119,22 @@ def test_a_small_scene_from_the_wheel(fresh):
     assert result["scene"] == "tiny" and result["adaptive"]["vertices"] > 0
     r = run([str(bin_ / "shh"), "scene", "--list"], work, env)
     assert "close_light" in r.stdout.split()
+
+
+def test_the_viewer_page_from_the_wheel(fresh):
+    """shh view --out from the installed wheel: the page's static files, the GLSL ES shaders of the
+    runtime and the grid file, outside the checkout."""
+    bin_, work, env = fresh
+    (work / "tiny.toml").write_text(SCENE)
+    run([str(bin_ / "shh"), "view", "tiny.toml", "--grid", "adaptive", "--out", "page", "--quiet", "--threads", "1"],
+        work, env)
+    page = work / "page"
+    for name in ("index.html", "viewer.js", "scene.json", "scene.bin", "shaders/shade.frag", "grids/adaptive.shhgrid",
+                 "images/reference.png"):
+        assert (page / name).is_file(), name
+    scene = json.loads((page / "scene.json").read_text())
+    assert (page / scene["shaders"]["lookup"]).read_text().startswith("// shh_grid_l")
+    assert "GLSL ES 3.00" in (page / scene["shaders"]["kernel"]).read_text()
 
 
 def test_shh_kernels_from_the_wheel(fresh):

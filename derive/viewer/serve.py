@@ -20,6 +20,7 @@ from pathlib import Path
 BROWSERS = ("chromium", "chromium-browser", "google-chrome")
 DRIVERS = ("chromedriver",)
 READY_SECONDS = 300.0
+COMMAND_SECONDS = 1800
 
 
 class BrowserError(RuntimeError):
@@ -88,12 +89,19 @@ class Browser:
         options = webdriver.ChromeOptions()
         options.binary_location = binary
         for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", f"--window-size={width},{height}",
-                     "--force-device-scale-factor=1", "--enable-unsafe-swiftshader"):
+                     "--force-device-scale-factor=1", "--enable-unsafe-swiftshader",
+                     # software rendering of a large frame outlasts the GPU watchdog, which would end the GPU process
+                     "--disable-gpu-watchdog"):
             options.add_argument(flag)
         if not webgl:
             options.add_argument("--disable-webgl")
             options.add_argument("--disable-3d-apis")
         self.driver = webdriver.Chrome(options=options, service=Service(executable_path=driver))
+        # a command waits for the page's script, which is busy while a frame is drawn: software
+        # rendering of a large frame takes longer than Selenium's default of 120 s
+        self.driver.command_executor.client_config.timeout = COMMAND_SECONDS
+        self.driver.set_script_timeout(COMMAND_SECONDS)
+        self.driver.set_page_load_timeout(COMMAND_SECONDS)
 
     def open(self, url: str, seconds: float = READY_SECONDS) -> dict:
         """Load ``url`` and wait until the page is ready or reports an error; window.shh's state."""
@@ -114,6 +122,19 @@ class Browser:
         return self.driver.execute_script(
             "return window.shh ? {ready: window.shh.ready, error: window.shh.error, frames: window.shh.frames,"
             " grid: window.shh.grid, cells: window.shh.cells, frameMs: window.shh.frameMs} : {};") or {}
+
+    def poll(self, expression: str, seconds: float = READY_SECONDS):
+        """The value of the page's ``expression`` once it is neither null nor undefined (or the page failed)."""
+        deadline = time.monotonic() + seconds
+        while True:
+            value, error = self.driver.execute_script(f"return [{expression}, window.shh && window.shh.error];")
+            if error:
+                raise BrowserError(f"the page failed: {error}")
+            if value is not None:
+                return value
+            if time.monotonic() > deadline:
+                raise BrowserError(f"{expression} was not set after {seconds:.0f} s")
+            time.sleep(0.2)
 
     def run(self, script: str, *args):
         return self.driver.execute_script(script, *args)

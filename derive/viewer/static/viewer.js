@@ -14,7 +14,7 @@
 // window.shh reports the page's state to a test driver (derive/viewer/serve.py).
 "use strict";
 
-const shh = { ready: false, frames: 0, error: null, grid: null, cells: false, frameMs: null };
+const shh = { ready: false, frames: 0, error: null, grid: null, cells: false, frameMs: null, renderer: null };
 window.shh = shh;
 
 const TEXTURE_WIDTH = 2048;   // texels per row of the grid's data textures (WebGL2's least MAX_TEXTURE_SIZE)
@@ -162,6 +162,8 @@ async function main() {
          "browser; it may be turned off (chrome://gpu says why), or the page is shown by a tool without it.");
     return;
   }
+  const debug = gl.getExtension("WEBGL_debug_renderer_info");
+  shh.renderer = debug ? gl.getParameter(debug.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
   const [bin, kernel, lookup, shade, vertex, linesVertex, linesFragment] = await Promise.all([
     fetchOk("scene.bin"), fetchOk(scene.shaders.kernel, "text"), fetchOk(scene.shaders.lookup, "text"),
     fetchOk("shaders/shade.frag", "text"), fetchOk("shaders/shade.vert", "text"),
@@ -302,11 +304,19 @@ async function main() {
       try { frame(); } catch (e) { fail(e.message); }
     });
   }
-  shh.measure = (n) => {   // the median of n frames' times, in ms
+  // The median of n frames' times (ms) into shh.measured, one frame per task, so that a driver's
+  // polls run between frames however long a frame takes.
+  shh.measure = (n) => {
+    shh.measured = null;
     const times = [];
-    for (let k = 0; k < n; ++k) { frame(); times.push(shh.frameMs); }
-    times.sort((a, b) => a - b);
-    return times[Math.floor(n / 2)];
+    const next = () => {
+      try { frame(); } catch (e) { fail(e.message); return; }
+      times.push(shh.frameMs);
+      if (times.length < n) { setTimeout(next, 0); return; }
+      times.sort((a, b) => a - b);
+      shh.measured = times[Math.floor(n / 2)];
+    };
+    setTimeout(next, 0);
   };
   shh.setGrid = (name) => { shh.grid = name; select.value = name; showImages(); frame(); };
   shh.setCells = (on) => { shh.cells = on; document.getElementById("cells").checked = on; frame(); };
