@@ -97,7 +97,7 @@ viewer: $(STAMP) $(DEBIAN_STAMP)
 	rm -rf $(VIEW_PAGES) paper_checks/viewer
 	$(BIN)/shh view paper_object --grid adaptive --quiet --out $(VIEW_PAGES)/paper_object
 	$(BIN)/shh view paper_room --grid adaptive --quiet --out $(VIEW_PAGES)/paper_room
-	$(BIN)/shh view-timing $(VIEW_PAGES)/paper_object $(VIEW_PAGES)/paper_room --images paper_checks/viewer \
+	$(BIN)/shh view-timing $(VIEW_PAGES)/paper_object $(VIEW_PAGES)/paper_room --frames 3 --images paper_checks/viewer \
 		--out paper_checks/viewer.md --json paper_checks/viewer.json
 
 ## accuracy vs time of every method and peer, one run (one thread; about 30 minutes, half of it compiling)
