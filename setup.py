@@ -122,9 +122,9 @@ if JAX_INCLUDE is None:
 setup(
     ext_modules=[Pybind11Extension(
         "shh_native", [str(NATIVE / "shh_native.cpp")],
-        include_dirs=[str(NATIVE)] + ([JAX_INCLUDE] if JAX_INCLUDE else []), cxx_std=17, optional=True,
+        include_dirs=[str(NATIVE), "generated/cpp"] + ([JAX_INCLUDE] if JAX_INCLUDE else []), cxx_std=17, optional=True,
         define_macros=[("SHH_NATIVE_JAX", "1")] if JAX_INCLUDE else [],
-        depends=[str(NATIVE / "shh_native_abi.h")],
+        depends=[str(NATIVE / "shh_native_abi.h"), "generated/cpp/shh_threads.hpp"],
         extra_compile_args=native_build.kernel_flags())],   # (as build_extension compiles it)
     cmdclass={"build_ext": build_with_kernels},
 )

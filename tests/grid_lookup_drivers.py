@@ -82,11 +82,13 @@ def _unpack_results(results: np.ndarray, n: int, bands: int) -> Shaded:
 # --- C++ harness (development) ---------------------------------------------------------
 
 def cpp_header_folder(cache_dir=BUILD) -> Path:
-    """A folder holding shh_grid_lookup.hpp as rendered now (cached by its content)."""
-    text = emitted.render("cpp")
-    key = hashlib.sha256(text.encode()).hexdigest()[:16]
-    header = compile_cache.stored(f"grid-lookup-{key}/shh_grid_lookup.hpp", lambda tmp: tmp.write_text(text),
-                                  cache_dir)
+    """A folder holding the C++ lookup's files as rendered now (shh_grid_lookup.hpp and its Hermite
+    bases; cached by their content); the rest it includes comes from ``generated``."""
+    files = {Path(path).name: text for path, text in emitted.cpp_files().items()}
+    key = hashlib.sha256("".join(f"{name}\n{text}" for name, text in sorted(files.items())).encode()).hexdigest()[:16]
+    for name, text in files.items():
+        header = compile_cache.stored(f"grid-lookup-{key}/{name}", lambda tmp, text=text: tmp.write_text(text),
+                                      cache_dir)
     return header.parent
 
 

@@ -249,10 +249,13 @@ def test_render_is_what_shh_generate_writes():
     from derive.codegen.options import GenerateOptions
     options = GenerateOptions(bands=(1, 2), levels=("value",), backends=("cpp", "glsl", "hlsl"))
     files = render_all(options, workers=1)
-    rendered = {"cpp/shh_grid_lookup.hpp": emitted.render("cpp", options=options)}
+    rendered = emitted.cpp_files(options)
+    # the grid's policy header and settings (derive.codegen.grid) come wherever the lookup does
+    policy = {"cpp/shh_grid_enums.hpp", "cpp/shh_grid_settings.hpp"}
+    assert policy <= set(files)
     for backend in ("glsl", "hlsl"):
         rendered.update({emitted.shader_path(backend, n): emitted.render(backend, n, options) for n in (1, 2)})
-    assert sorted(p for p in files if "grid" in p) == sorted(rendered)
+    assert sorted(p for p in files if "grid" in p and p not in policy) == sorted(rendered)
     for path, text in rendered.items():
         assert files[path] == text, path
         head = "\n".join(text.splitlines()[:8])
@@ -262,13 +265,24 @@ def test_render_is_what_shh_generate_writes():
     assert not any("grid" in p for p in render_all(GenerateOptions(bands=(2,), levels=("grad",)), workers=1))
 
 
-def test_the_cpp_header_is_the_derived_part_and_the_static_body():
-    from derive.codegen.templates import templates_folder
+def test_the_cpp_header_is_the_runtime_header_and_includes_the_derived_parts():
+    from derive.codegen import grid
+    from derive.codegen.options import GenerateOptions
+    from derive.codegen.templates import environment, templates_folder
     text = emitted.render("cpp")
     assert text == emitted.render("cpp")
-    assert (templates_folder() / emitted.CPP_BODY).read_text() in text
+    runtime = (templates_folder() / emitted.CPP_RUNTIME).read_text()
+    first, _, rest = runtime.partition("\n")
+    assert text.startswith(first + "\n") and text.endswith(rest)    # copied as it is, after the banner
+    for header in ("shh.hpp", "shh_grid_enums.hpp", "shh_grid_hermite.hpp", "shh_threads.hpp"):
+        assert f'#include "{header}"' in runtime, header
+    bases = emitted.render("cpp", path=emitted.CPP_BASES)
+    assert "inline void hermite_bases(double t, double* b)" in bases and "inline void hermite_bases(float t, float* b)" in bases
+    options = GenerateOptions()
+    enums = environment().get_template(grid.ENUMS_TEMPLATE).render(**options.common_context(),
+                                                                   **grid.enums_context(options))
     for scheme, i in zip(P.SCHEMES, range(3)):
-        assert f"    {scheme} = {i}," in text
+        assert f"    {scheme} = {i}," in enums
     shader = emitted.render("glsl", 4)
     assert "#define SHH_GRID_SCHEME_HERMITE 2" in shader and "shh_sh_4(normal, yn)" in shader
 

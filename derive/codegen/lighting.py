@@ -415,7 +415,7 @@ FILES = {
     "cpp": ((FileRule("cpp/{sub}shh_{tag}.hpp", "cpp/band.hpp.jinja"),),
             (FileRule("cpp/{sub}shh_entries.hpp", "cpp/light_entries.hpp.jinja"),
              FileRule("cpp/{method.cpp_header}", "cpp/umbrella.hpp.jinja"),
-             FileRule("cpp/shh_lighting.hpp", "cpp/shh_lighting.hpp", copy=True))),
+             FileRule("cpp/shh_lighting.hpp", "cpp/runtime/shh_lighting.hpp", copy=True))),
     "glsl": ((FileRule("glsl/shh_light_{tag}{suffix}.glsl", "glsl/light.glsl.jinja"),), ()),
     "hlsl": ((FileRule("hlsl/shh_light_{tag}{suffix}.hlsl", "hlsl/light.hlsl.jinja"),), ()),
     "python": ((FileRule("python/shh_kernels/{sub}{tag}.py", "python/light.py.jinja"),),

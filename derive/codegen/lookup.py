@@ -5,15 +5,16 @@ semantics of ``Grid.locate``, ``Grid.interpolate`` (:mod:`derive.scene.grid.inte
 ``Shader.shade`` (:mod:`derive.scene.render.render`):
 
 * C++: ``cpp/shh_grid_lookup.hpp`` (namespace ``shh::grid``), header-only, T = float or double,
-  multi-threaded ``shade<L, T>``.  Most of it is static C++ kept as a plain header,
-  ``templates/cpp/grid_lookup_body.hpp``, that the template copies after what is derived here;
+  multi-threaded ``shade<L, T>``: plain C++ (``templates/cpp/runtime/shh_grid_lookup.hpp``) copied as
+  it is, which includes what is derived here, the Hermite bases (``cpp/shh_grid_hermite.hpp``), and
+  the scheme ids of the grid's policy header (``cpp/shh_grid_enums.hpp``, derive.codegen.grid);
 * GLSL and HLSL: ``{glsl,hlsl}/shh_grid_lNN.*``, one file per band count, float, reading the
   flat buffers as storage buffers; one shared body (``templates/shader/_grid_lookup.jinja``),
   the languages' differences (buffer declarations, type names, literals) in their templates,
   :data:`SHADERS` and the printers.
 
-Printed here: the scheme ids (:data:`derive.scene.grid.packed.SCHEMES`), the header fields, and the
-cubic Hermite bases (:mod:`derive.hermite`, solved from their end conditions with SymPy) by each
+Printed here: the scheme ids (:data:`derive.scene.grid.packed.SCHEMES`) and the header fields of the
+shaders, and the cubic Hermite bases (:mod:`derive.hermite`, solved from their end conditions with SymPy) by each
 backend's printer; ``derive.scene.grid.lookup.operations`` counts the lookup's operations from the
 same expressions.
 
@@ -35,7 +36,7 @@ from .files import FileRule
 from .methods import SSH
 from .options import GenerateOptions
 from .printers import CppPrinter, GlslPrinter, HlslPrinter
-from .templates import environment, read_template
+from .templates import copied, environment
 
 BUFFERS = (("header", "int"), ("domain", "float"), ("nodes", "int"), ("leaf_corners", "int"), ("values", "float"),
            ("gradients", "float"), ("twists", "float"), ("materials", "float"))
@@ -58,8 +59,9 @@ SHADERS = {
 derive.codegen.backends)."""
 
 CPP_HEADER = "cpp/shh_grid_lookup.hpp"
-CPP_TEMPLATE = "cpp/grid_lookup.hpp.jinja"
-CPP_BODY = "cpp/grid_lookup_body.hpp"
+CPP_RUNTIME = "cpp/runtime/shh_grid_lookup.hpp"
+CPP_BASES = "cpp/shh_grid_hermite.hpp"
+CPP_BASES_TEMPLATE = "cpp/grid_hermite.hpp.jinja"
 
 
 def shader_path(backend: str, bands: int) -> str:
@@ -86,13 +88,12 @@ def _common(options) -> dict:
     return dict(schemes=SCHEMES, header_fields=HEADER, buffers=BUFFERS)
 
 
-def _cpp_context(options) -> dict:
+def _hermite_context(options) -> dict:
     bases = []
     for precision in ("float", "double"):
         s_code, codes = printed_bases("cpp", precision)
         bases.append((precision, s_code, codes))
-    return dict(_common(options), bases=bases, sh_header=SSH.cpp_header,
-                body=read_template(CPP_BODY), body_path=f"templates/{CPP_BODY}")
+    return dict(bases=bases)
 
 
 def _kernel_file(backend: str, bands: int) -> str:
@@ -125,7 +126,10 @@ def _shader_wanted(backend: str, bands: int):
 
 
 def _rules() -> dict:
-    rules = {"cpp": (FileRule(CPP_HEADER, CPP_TEMPLATE, when=_cpp_wanted, context=_cpp_context),)}
+    # the runtime header includes shh.hpp by that name: the SSH umbrella (SSH.cpp_header)
+    assert SSH.cpp_header == "shh.hpp", SSH.cpp_header
+    rules = {"cpp": (FileRule(CPP_BASES, CPP_BASES_TEMPLATE, when=_cpp_wanted, context=_hermite_context),
+                     FileRule(CPP_HEADER, CPP_RUNTIME, when=_cpp_wanted, copy=True))}
     for backend, names in SHADERS.items():
         rules[backend] = tuple(FileRule(shader_path(backend, b), names["lookup_template"],
                                         when=_shader_wanted(backend, b), context=_shader_context(backend, b))
@@ -136,25 +140,34 @@ def _rules() -> dict:
 FILES = _rules()
 
 
-def _rule(backend: str, bands: int | None):
-    path = CPP_HEADER if backend == "cpp" else shader_path(backend, bands)
+def _rule(backend: str, bands: int | None, path: str | None = None):
+    path = path or (CPP_HEADER if backend == "cpp" else shader_path(backend, bands))
     for rule in FILES[backend]:
         if rule.path == path:
             return rule
     raise ValueError(f"no lookup file {path!r} for backend {backend!r}")
 
 
-def render(backend: str, bands: int | None = None, options=None) -> str:
+def render(backend: str, bands: int | None = None, options=None, path: str | None = None) -> str:
     """The text of one lookup file as ``shh generate`` writes it (``options``: its
-    GenerateOptions, default every band; ``bands`` for the shading languages), without writing
-    anything."""
+    GenerateOptions, default every band; ``bands`` for the shading languages; ``path`` one of the
+    C++ files, default :data:`CPP_HEADER`), without writing anything."""
     options = options or GenerateOptions()
-    rule = _rule(backend, bands)
+    rule = _rule(backend, bands, path)
     if not rule.when(options, None):
         raise ValueError(f"{rule.path} is not generated with {options.command()}")
+    common = options.common_context()
+    if rule.copy:
+        return copied(rule.template, backend_named(backend).comment, common["command"], common["convention"])
     # what emit.render_all renders a shared file with (the lookups read no method list)
-    return environment().get_template(rule.template).render(backend=backend_named(backend),
-                                                            **options.common_context(), **rule.context(options))
+    return environment().get_template(rule.template).render(backend=backend_named(backend), **common,
+                                                            **rule.context(options))
+
+
+def cpp_files(options=None) -> dict[str, str]:
+    """The C++ lookup's files as ``shh generate`` writes them: {path: text} (the lookup and its
+    Hermite bases; the scheme ids and shh_threads.hpp come with the other products)."""
+    return {rule.path: render("cpp", options=options, path=rule.path) for rule in FILES["cpp"]}
 
 
 def compute_shader(backend: str, bands: int, generated, lookup: str | None = None, kernel: str | None = None) -> str:

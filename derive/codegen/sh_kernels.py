@@ -41,7 +41,9 @@ SHARED_FILES = {
     "cpp": (FileRule("cpp/shh_runtime.hpp", "cpp/shh_runtime.hpp.jinja"),
             FileRule("cpp/shh_glm.hpp", "cpp/glm.hpp.jinja", when=_glm_wanted),
             FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
-            FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja")),
+            FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja"),
+            # the one thread helper of the binding, the grid builder and the lookup
+            FileRule("cpp/shh_threads.hpp", "cpp/runtime/shh_threads.hpp", when=native_wanted, copy=True)),
     "python": (FileRule("native/shh_native_abi.h", "native/abi.h.jinja", when=native_wanted),
                FileRule("native/shh_native.cpp", "native/module.cpp.jinja", when=native_wanted,
                         context=_native_context),

@@ -21,10 +21,10 @@
 #include <cstring>
 #include <limits>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "shh_native_abi.h"
+#include "shh_threads.hpp"
 
 namespace py = pybind11;
 
@@ -141,22 +141,11 @@ void raise_bad_rows(const BadRows<T>& bad, const T* xyz) {
                               "; pass normalize=True");
 }
 
-// Calls body(begin, end) on ranges of [0, n) from `threads` threads (0: every core), the ranges
-// cut at multiples of 64 points (whole kernel blocks for float and double).
+// Calls body(begin, end) on one range of [0, n) per thread (0: every core, shh::parallel_for), the
+// ranges cut at multiples of 64 points (whole kernel blocks for float and double).
 template <class Body>
-void in_parallel(std::size_t n, int threads, Body body) {
-    std::size_t workers = threads > 0 ? std::size_t(threads) : std::max(1u, std::thread::hardware_concurrency());
-    constexpr std::size_t grain = 64;
-    workers = std::max<std::size_t>(1, std::min(workers, (n + grain - 1) / grain));
-    if (workers == 1) {
-        body(std::size_t(0), n);
-        return;
-    }
-    const std::size_t per = ((n + workers - 1) / workers + grain - 1) / grain * grain;
-    std::vector<std::thread> pool;
-    for (std::size_t begin = per; begin < n; begin += per) pool.emplace_back(body, begin, std::min(n, begin + per));
-    body(std::size_t(0), std::min(n, per));
-    for (auto& t : pool) t.join();
+void in_parallel(std::size_t n, int threads, Body&& body) {
+    shh::parallel_for(n, threads, shh::balanced_chunk(n, shh::worker_count(threads), 64), body);
 }
 
 // Whether m is odd for the flat index i = l*(l+1) + m (the outputs that the other Condon-Shortley

@@ -93,7 +93,7 @@ def operations(bands: int, scheme: str, stored_twists: bool = False, sh_value=No
     """Floating-point operations per located, shaded pixel of the emitted lookup, by part, and
     their ``total`` (``derive.opcount.OpCount``: mul, add, div; FMAs not fused).
 
-    Counted from the structure of the emitted code (templates/cpp/grid_lookup_body.hpp; the
+    Counted from the structure of the emitted code (templates/cpp/runtime/shh_grid_lookup.hpp; the
     shaders' body has the same operations), by derive.opcount's rules, for K = bands^2 coefficients:
 
     * ``locate``: per axis (hi - lo), / root, / 2^D, (p - lo), / h_D, then for the leaf h_k =

@@ -1,11 +1,40 @@
-// The static part of shh_grid_lookup.hpp: templates/cpp/grid_lookup.hpp.jinja copies it verbatim
-// after what it derives (the scheme ids shh::grid::Scheme and the cubic Hermite bases
-// shh::grid::hermite_bases). Plain C++17: edit it here, not in generated/.
+// shh_grid_lookup.hpp: a lighting grid's lookup (root-to-leaf traversal, interpolation, shading) over its
+// flat buffers (namespace shh::grid). Header-only, C++17, T = float or double.
 //
+// Copied as it is into generated/cpp by derive.codegen (the rule in derive/codegen/lookup.py); it includes
+// what derive.codegen generates beside it: shh_grid_enums.hpp (the scheme ids, derive.codegen.grid) and
+// shh_grid_hermite.hpp (the cubic Hermite bases, derive.codegen.lookup), and the SSH kernels (shh.hpp).
+// In place: add generated/cpp to the include path. Plain C++17: edit it here, not in generated/.
+//
+// Buffers: derive/scene/grid/packed.py (nodes, leaf_corners, values (V, 3, B), gradients and twists (V, 3, B, 3),
+// B = bands^2; pixels (n, 9) and materials (M, 6 + 2 B)). Schemes: derive/scene/grid/interpolation.py.
 // The flat buffers are those of derive/scene/grid/packed.py, which states the layout and the
 // traversal rule; derive/scene/grid/interpolation.py states the schemes; derive/scene/render/render.py
-// (Shader.shade) the shading. Every pixel is computed by itself, so the results do not depend
-// on the thread count.
+// (Shader.shade) the shading.
+//
+// Entry points (L = bands of the shading, L <= the grid's bands):
+//   Cell<T> locate(const GridView<T>&, const T* p);                      the leaf, its level, ijk, t and h
+//   Cell<T> interpolate<L, T>(const GridView<T>&, const T* p, T* out);   out (3, L*L): Grid.interpolate's row
+//   bool shade<L, T>(const GridView<T>&, const PixelsView<T>&, std::size_t n, const MaterialsView<T>&,
+//                    T* rgb, unsigned threads = 1, T* coefficients = nullptr, std::int32_t* leaves = nullptr);
+//   bool shade_bands<Lmax, T>(int L, ...same as shade...);               L chosen at run time
+// shade splits the pixels over `threads` threads (shh_threads.hpp; link with -pthread); each pixel is
+// computed alone, so the bytes do not depend on the thread count. Per coefficient and channel the
+// interpolation costs 8 corners x 1 (trilinear), 4 (taylor_blend, hermite) or 7 (hermite with stored
+// twists) multiply-adds; derive.codegen.lookup.operations counts a whole pixel.
+// Include shh.hpp's folder; -DSHH_MAX_BANDS=N keeps the SH kernels above N bands out.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "shh.hpp"
+#include "shh_grid_enums.hpp"
+#include "shh_grid_hermite.hpp"
+#include "shh_threads.hpp"
 
 namespace shh::grid {
 
@@ -324,7 +353,7 @@ inline void shade_coefficients(const T* coefficients, const T* normal, const T* 
 
 // Shade n pixels: rgb (n, 3), and where given their coefficients (n, 3, L^2) and leaves (n,; -1:
 // not located, rgb and coefficients 0). The pixels are cut into `threads` contiguous ranges, one
-// std::thread each (the calling thread takes the first). Returns false, and writes nothing,
+// thread each (shh::parallel_for, the calling thread among them). Returns false, and writes nothing,
 // when L > g.bands or a pixel's material is not a row of `materials`.
 template <int L, typename T>
 inline bool shade(const GridView<T>& g, const PixelsView<T>& pixels, std::size_t n, const MaterialsView<T>& materials,
@@ -351,19 +380,9 @@ inline bool shade(const GridView<T>& g, const PixelsView<T>& pixels, std::size_t
             shade_coefficients<L, T>(c, geometry + 3, geometry + 6, material, B, rgb + 3 * p);
         }
     };
+    // one contiguous range per thread (threads 0 counts as 1)
     const std::size_t parts = std::max<std::size_t>(1, std::min<std::size_t>(threads, n));
-    if (parts == 1) {
-        range(0, n);
-        return true;
-    }
-    const std::size_t chunk = (n + parts - 1) / parts;
-    std::vector<std::thread> pool;
-    for (std::size_t part = 1; part < parts; ++part) {
-        const std::size_t begin = std::min(n, part * chunk);
-        pool.emplace_back(range, begin, std::min(n, begin + chunk));
-    }
-    range(0, std::min(n, chunk));
-    for (std::thread& thread : pool) thread.join();
+    shh::parallel_for(n, int(parts), shh::balanced_chunk(n, parts, 1), range);
     return true;
 }
 
