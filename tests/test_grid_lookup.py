@@ -235,7 +235,8 @@ def test_glslang_validates_every_lookup_file(tmp_path):
 def test_lookup_files_are_registered_per_band_count():
     from derive.codegen.options import GenerateOptions
     files = emitted.FILES
-    assert [r.path for r in files["cpp"]] == ["cpp/shh_grid_lookup.hpp"]
+    assert [r.path for r in files["cpp"]] == ["cpp/shh_grid_hermite.hpp", "cpp/shh_grid_lookup.hpp"]
+    assert [r.copy for r in files["cpp"]] == [False, True]     # the bases printed, the lookup copied
     for backend in ("glsl", "hlsl"):
         assert [r.path for r in files[backend]] == [emitted.shader_path(backend, b) for b in range(1, MAX_BANDS + 1)]
         some = GenerateOptions(bands=(3, 5))
