@@ -199,3 +199,22 @@ def test_bad_inputs_to_the_binding_are_value_errors_that_name_them():
         oracle.adaptive(1e-3, 0)
     with pytest.raises(ValueError, match="a zero time budget"):
         oracle.adaptive(1e-3, 100, time_budget=0.0)
+
+
+def test_the_option_ids_are_the_extensions_and_it_refuses_others(monkeypatch):
+    """Python numbers no grid option: the ids come from the extension (shh_native.grid_enums(), the
+    generated shh_grid_enums.hpp), in the order of the strategy registries; an id outside them is a
+    ValueError that names the option, before anything is built."""
+    ids = native_grid.option_ids()
+    registries = {"Metric": strategies.METRICS, "Scheme": strategies.SCHEMES, "Hanging": strategies.HANGING_RULES,
+                  "TwistLimit": strategies.TWIST_LIMITS, "TwistSource": strategies.TWIST_SOURCES}
+    assert ids == {enum: {name: k for k, name in enumerate(names)} for enum, names in registries.items()}
+    domain, lights, occ, weights, cull = _scene(5, False)
+    builder = native_grid.NativeGridBuilder(domain, lighting.KernelCalls(), lights, BANDS, weights, occ, cull,
+                                            scheme="hermite")
+    for option, enum in (("metric", "Metric"), ("hanging", "Hanging"), ("twist_source", "TwistSource")):
+        shifted = {e: dict(names) for e, names in ids.items()}
+        shifted[enum] = {name: len(ids[enum]) for name in ids[enum]}      # one past the last id
+        monkeypatch.setattr(native_grid, "option_ids", lambda shifted=shifted: shifted)
+        with pytest.raises(ValueError, match=f"{option} must be an id of shh_native.grid_enums"):
+            builder.uniform(1)

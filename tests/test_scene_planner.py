@@ -451,3 +451,32 @@ def test_threads_give_the_same_grid_bit_for_bit():
     for g in grids[1:]:
         np.testing.assert_array_equal(g.values, grids[0].values)
         np.testing.assert_array_equal(g.gradients, grids[0].gradients)
+
+
+def _cells_decision(scene, compare=False):
+    plan = planner.make_plan(scene, compare=compare)
+    (cells,) = [d for d in plan.decisions if d.topic == "cells"]
+    return cells, planner.explain(plan)
+
+
+def test_the_cells_decision_reads_the_builders_grid_settings():
+    """A dense uniform grid (grid.uniform_cells = "all") is explained as dense, from the same
+    GridOptions the builders take; an occupancy grid by the cells it keeps (grid.occupancy)."""
+    def scene(mode="uniform", extra=""):
+        text = TINY.format(mode=mode, cull=0.001, lights=ONE_LIGHT, material=DIFFUSE)
+        return parse_scene(text.replace("[outputs]\n", extra + "[outputs]\n"), "tiny.toml")
+    dense, text = _cells_decision(scene(extra='uniform_cells = "all"\n'))
+    assert dense.choice == "every cell of the box (a dense uniform grid)" and dense.choice in text
+    assert 'grid.uniform_cells = "all"' in dense.reason
+    both, _ = _cells_decision(scene(extra='uniform_cells = "all"\noccupancy = "surfaces"\n'), compare=True)
+    assert both.choice == ("uniform grid: every cell of the box (a dense grid); adaptive grid: only cells that "
+                           "meet a receiver surface")
+    pixels, _ = _cells_decision(scene())
+    assert pixels.choice == "only cells that hold a camera pixel's first hit or an irradiance point"
+    assert "dense" not in pixels.choice
+    surfaces, _ = _cells_decision(scene(mode="adaptive", extra='uniform_cells = "all"\noccupancy = "surfaces"\n'))
+    assert surfaces.choice == "only cells that meet a receiver surface"     # dense applies to uniform grids only
+    # the builders read the same settings
+    options = simulate.GridOptions.of(scene(extra='uniform_cells = "all"\n'))
+    assert options.dense and options.keywords(None)["dense"] is True
+    assert "dense" not in simulate.GridOptions.of(scene()).keywords(None)

@@ -20,6 +20,14 @@ def native_wanted(options, method) -> bool:
     return "cpp" in options.backends and "ssh" in options.methods and (method is None or method.name == "ssh")
 
 
+def _threads_wanted(options, method) -> bool:
+    """shh_threads.hpp: wherever one of its users is: the binding (the Python backend's native sources),
+    or the grid lookup and builder (C++ SSH with the value kernel they shade with)."""
+    if not native_wanted(options, method):
+        return False
+    return "python" in options.backends or (Level.VALUE in options.levels and bool(options.bands_for("ssh", "cpp")))
+
+
 def _native_context(options) -> dict:
     built = options.bands_for("ssh", "cpp") if "ssh" in options.methods else ()
     # pip install compiles every band count generated (setup.py, shh_kernels._native_build)
@@ -43,7 +51,7 @@ SHARED_FILES = {
             FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
             FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja"),
             # the one thread helper of the binding, the grid builder and the lookup
-            FileRule("cpp/shh_threads.hpp", "cpp/runtime/shh_threads.hpp", when=native_wanted, copy=True)),
+            FileRule("cpp/shh_threads.hpp", "cpp/runtime/shh_threads.hpp", when=_threads_wanted, copy=True)),
     "python": (FileRule("native/shh_native_abi.h", "native/abi.h.jinja", when=native_wanted),
                FileRule("native/shh_native.cpp", "native/module.cpp.jinja", when=native_wanted,
                         context=_native_context),

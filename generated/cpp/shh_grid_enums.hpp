@@ -76,6 +76,14 @@ enum class TwistSource : int {
     estimated = 1,
 };
 
+// The names of each enum's values in id order: what the extension hands to Python (shh_native.grid_enums()),
+// so that Python numbers no option itself.
+constexpr const char* scheme_names[] = {"taylor_blend", "trilinear", "hermite"};
+constexpr const char* metric_names[] = {"diagonal", "eigen_absolute", "eigen_relative", "hermite_consistency", "light_distance", "hermite_combined", "oracle"};
+constexpr const char* hanging_names[] = {"constrain", "subdivide"};
+constexpr const char* twist_limit_names[] = {"joint", "separate"};
+constexpr const char* twist_source_names[] = {"lit", "estimated"};
+
 // The estimates' constants (derive.scene.grid.strategies, where each is derived).
 constexpr double consistency_factor = 0.03125;   // h^2/32 times the mismatch
 constexpr double tensor_factor = 1.69;             // the distance bound's tensor-product factor

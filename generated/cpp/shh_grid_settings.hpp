@@ -14,6 +14,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "shh_grid_enums.hpp"
@@ -46,6 +47,9 @@ struct OccupancyView {
     std::size_t n_spheres = 0;
 };
 
+// One build's settings: the builder reads them, and the extension's C table (shh_native_abi.h) passes
+// them as they are (derive.scene.grid.native_grid fills them, through shh_native.grid_inputs, from the
+// scene's [grid] settings); the enums' ids are those of shh_grid_enums.hpp. Pointers are borrowed.
 template <typename T>
 struct Settings {
     T lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};   // the box
@@ -77,6 +81,9 @@ struct Settings {
     T display_exposure = T(0);                // display-referred metrics: the tone map's exposure (0: radiance)
     T display_gamma = T(2.2);                 // and its gamma
 };
+
+// standard layout: the ABI between the extension and the kernel libraries holds a Settings<double>
+static_assert(std::is_standard_layout_v<Settings<double>>, "Settings crosses the extension's C table");
 
 struct Stats {
     std::size_t evaluated_vertices = 0, evaluated_pairs = 0, skipped_pairs = 0, limited_vertices = 0;

@@ -70,35 +70,10 @@ std::size_t light(const double* points, std::size_t n_points, const double* cent
     return shh::light_sum<16, double, level, form>(points, n_points, centers, radii, radiance, n_lights, active,
                                                           values, grads, hess, first_bad, clearance ? &shells : nullptr);
 }
-shh::grid::Settings<double> grid_settings(const shh_native_grid_inputs* in) {
-    shh::grid::Settings<double> s;
-    for (int a = 0; a < 3; ++a) s.lo[a] = in->lo[a], s.hi[a] = in->hi[a], s.root[a] = in->root[a];
-    s.max_depth = in->max_depth;
-    s.metric = static_cast<shh::grid::Metric>(in->metric);
-    s.scheme = static_cast<shh::grid::Scheme>(in->scheme);
-    s.band_weights = in->band_weights;
-    s.tolerance = in->tolerance, s.max_vertices = in->max_vertices, s.time_budget = in->time_budget;
-    s.finish_seconds_per_vertex = in->finish_seconds_per_vertex;
-    s.cull_peaks = in->cull_peaks, s.cull_tolerance = in->cull_tolerance, s.shell_floor = in->shell_floor;
-    s.threads = in->threads;
-    s.slope_limiter = in->slope_limiter != 0;
-    s.shell_support = in->shell_support != 0;
-    s.dense = in->dense != 0;
-    s.points = in->points, s.n_points = in->n_points;
-    s.hanging = static_cast<shh::grid::Hanging>(in->hanging);
-    s.twist_limit = static_cast<shh::grid::TwistLimit>(in->twist_limit);
-    s.display_exposure = in->display_exposure, s.display_gamma = in->display_gamma;
-    s.hessian_reach = in->hessian_reach;
-    s.twist_source = static_cast<shh::grid::TwistSource>(in->twist_source);
-    return s;
-}
-
 double grid_time(const shh_native_grid_inputs* in, const double* points, std::size_t n, int level, char* error,
                  std::size_t error_size) {
     try {
-        shh::grid::LightsView<double> lights{in->centers, in->radii, in->radiance, in->clearance, in->n_lights};
-        shh::grid::OccupancyView<double> occupancy{in->triangles, in->n_triangles, in->spheres, in->n_spheres};
-        return shh::grid::time_vertices<16, double>(lights, occupancy, grid_settings(in), points, n,
+        return shh::grid::time_vertices<16, double>(in->lights, in->occupancy, in->settings, points, n,
                                                             static_cast<shh::Level>(level));
     } catch (const std::exception& e) {
         std::snprintf(error, error_size, "%s", e.what());
@@ -109,12 +84,10 @@ double grid_time(const shh_native_grid_inputs* in, const double* points, std::si
 // The grid builder of L = 16: a Grid<double> owned by the output until released.
 int grid(const shh_native_grid_inputs* in, shh_native_grid_output* out, char* error, std::size_t error_size) {
     try {
-        shh::grid::LightsView<double> lights{in->centers, in->radii, in->radiance, in->clearance, in->n_lights};
-        shh::grid::OccupancyView<double> occupancy{in->triangles, in->n_triangles, in->spheres, in->n_spheres};
-        const shh::grid::Settings<double> s = grid_settings(in);
         auto* g = new shh::grid::Grid<double>(
-            in->uniform_depth >= 0 ? shh::grid::build_uniform<16, double>(lights, occupancy, s, in->uniform_depth)
-                                   : shh::grid::build_adaptive<16, double>(lights, occupancy, s));
+            in->uniform_depth >= 0
+                ? shh::grid::build_uniform<16, double>(in->lights, in->occupancy, in->settings, in->uniform_depth)
+                : shh::grid::build_adaptive<16, double>(in->lights, in->occupancy, in->settings));
         const auto data = [](const auto& v) { return v.empty() ? nullptr : v.data(); };
         *out = shh_native_grid_output{};
         out->n_vertices = g->positions.size() / 3, out->n_leaves = g->leaf_level.size();

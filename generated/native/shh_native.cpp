@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <iterator>
 #include <limits>
 #include <string>
 #include <vector>
@@ -535,7 +536,18 @@ struct GridCall {
     py::tuple arrays;
 };
 
-// The builder's inputs from the arrays of derive.scene.grid.native_grid (checked).
+// An option's id (derive.scene.grid.native_grid reads them from grid_enums()), checked against the
+// generated enum's names (shh_grid_enums.hpp).
+template <class Enum, std::size_t N>
+Enum option_id(int id, const char* const (&)[N], const char* what) {   // the names give N
+    if (id < 0 || std::size_t(id) >= N)
+        throw py::value_error(std::string("shh_native: ") + what + " must be an id of shh_native.grid_enums() (0 .. " +
+                              std::to_string(N - 1) + "), got " + std::to_string(id));
+    return Enum(id);
+}
+
+// The builder's inputs from the arrays of derive.scene.grid.native_grid (checked), into the builder's
+// own views and Settings (shh_grid_settings.hpp).
 shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii, py::array radiance,
                                    py::array clearance, py::array triangles, py::array spheres, py::array lo,
                                    py::array hi, py::array root, int max_depth, int metric, int scheme,
@@ -552,42 +564,46 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
         throw py::value_error("shh_native: triangles must be (T, 3, 3)");
     if (spheres.ndim() != 2 || spheres.shape(1) != 4) throw py::value_error("shh_native: spheres must be (S, 4)");
     shh_native_grid_inputs in{};
-    in.centers = m ? input<double>(centers, 3 * m, "centers") : nullptr;
-    in.radii = m ? input<double>(radii, m, "radii") : nullptr;
-    in.radiance = m ? input<double>(radiance, 3 * m, "radiance") : nullptr;
-    in.clearance = m ? input<double>(clearance, m, "clearance") : nullptr;
-    in.n_lights = m;
-    in.n_triangles = std::size_t(triangles.shape(0));
-    in.triangles = in.n_triangles ? input<double>(triangles, 9 * in.n_triangles, "triangles") : nullptr;
-    in.n_spheres = std::size_t(spheres.shape(0));
-    in.spheres = in.n_spheres ? input<double>(spheres, 4 * in.n_spheres, "spheres") : nullptr;
+    auto& lights = in.lights;
+    lights.centers = m ? input<double>(centers, 3 * m, "centers") : nullptr;
+    lights.radii = m ? input<double>(radii, m, "radii") : nullptr;
+    lights.radiance = m ? input<double>(radiance, 3 * m, "radiance") : nullptr;
+    lights.clearance = m ? input<double>(clearance, m, "clearance") : nullptr;
+    lights.count = m;
+    auto& occupancy = in.occupancy;
+    occupancy.n_triangles = std::size_t(triangles.shape(0));
+    occupancy.triangles = occupancy.n_triangles ? input<double>(triangles, 9 * occupancy.n_triangles, "triangles") : nullptr;
+    occupancy.n_spheres = std::size_t(spheres.shape(0));
+    occupancy.spheres = occupancy.n_spheres ? input<double>(spheres, 4 * occupancy.n_spheres, "spheres") : nullptr;
+    auto& s = in.settings;
     const double* lo_ = input<double>(lo, 3, "lo");
     const double* hi_ = input<double>(hi, 3, "hi");
     if (!py::isinstance<py::array_t<std::int32_t>>(root) || root.size() != 3)
         throw py::value_error("shh_native: root must be 3 int32");
     const auto* root_ = static_cast<const std::int32_t*>(root.data());
-    for (int a = 0; a < 3; ++a) in.lo[a] = lo_[a], in.hi[a] = hi_[a], in.root[a] = root_[a];
-    in.max_depth = max_depth, in.metric = metric, in.scheme = scheme, in.uniform_depth = uniform_depth;
-    in.threads = threads;
-    in.band_weights = input<double>(band_weights, 3 * std::size_t(bands), "band_weights");
-    in.tolerance = tolerance, in.max_vertices = max_vertices, in.time_budget = time_budget;
-    in.finish_seconds_per_vertex = finish_seconds_per_vertex;
-    in.cull_peaks = m ? optional_input<double>(cull_peaks, m, "cull_peaks") : nullptr;
-    in.cull_tolerance = cull_tolerance, in.shell_floor = shell_floor;
-    in.slope_limiter = slope_limiter ? 1 : 0;
-    in.shell_support = shell_support ? 1 : 0;
-    in.dense = dense ? 1 : 0;
+    for (int a = 0; a < 3; ++a) s.lo[a] = lo_[a], s.hi[a] = hi_[a], s.root[a] = root_[a];
+    s.max_depth = max_depth, in.uniform_depth = uniform_depth;
+    s.metric = option_id<shh::grid::Metric>(metric, shh::grid::metric_names, "metric");
+    s.scheme = option_id<shh::grid::Scheme>(scheme, shh::grid::scheme_names, "scheme");
+    s.threads = threads;
+    s.band_weights = input<double>(band_weights, 3 * std::size_t(bands), "band_weights");
+    s.tolerance = tolerance, s.max_vertices = max_vertices, s.time_budget = time_budget;
+    s.finish_seconds_per_vertex = finish_seconds_per_vertex;
+    s.cull_peaks = m ? optional_input<double>(cull_peaks, m, "cull_peaks") : nullptr;
+    s.cull_tolerance = cull_tolerance, s.shell_floor = shell_floor;
+    s.slope_limiter = slope_limiter, s.shell_support = shell_support, s.dense = dense;
     if (!points.is_none()) {
         const py::array p = py::cast<py::array>(points);
         if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("shh_native: points must be (P, 3)");
-        in.n_points = std::size_t(p.shape(0));
-        in.points = in.n_points ? input<double>(p, 3 * in.n_points, "points") : nullptr;
-        if (!in.points) throw py::value_error("shh_native: points: no shading points, so no cell would be kept");
+        s.n_points = std::size_t(p.shape(0));
+        s.points = s.n_points ? input<double>(p, 3 * s.n_points, "points") : nullptr;
+        if (!s.points) throw py::value_error("shh_native: points: no shading points, so no cell would be kept");
     }
-    in.hanging = hanging, in.twist_limit = twist_limit;
-    in.display_exposure = display_exposure, in.display_gamma = display_gamma;
-    in.hessian_reach = hessian_reach;
-    in.twist_source = twist_source;
+    s.hanging = option_id<shh::grid::Hanging>(hanging, shh::grid::hanging_names, "hanging");
+    s.twist_limit = option_id<shh::grid::TwistLimit>(twist_limit, shh::grid::twist_limit_names, "twist_limit");
+    s.display_exposure = display_exposure, s.display_gamma = display_gamma;
+    s.hessian_reach = hessian_reach;
+    s.twist_source = option_id<shh::grid::TwistSource>(twist_source, shh::grid::twist_source_names, "twist_source");
     return in;
 }
 
@@ -897,8 +913,22 @@ PYBIND11_MODULE(shh_native, module) {
        py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
        py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"),
        py::arg("shell_support") = true, py::arg("dense") = false, py::arg("points") = py::none(),
-       py::arg("hanging") = 1, py::arg("twist_limit") = 0, py::arg("display_exposure") = 0.0,
-       py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0, py::arg("twist_source") = 1);
+       py::arg("hanging") = int(shh::grid::Hanging::subdivide), py::arg("twist_limit") = int(shh::grid::TwistLimit::joint),
+       py::arg("display_exposure") = 0.0, py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0,
+       py::arg("twist_source") = int(shh::grid::TwistSource::estimated));
+    module.def("grid_enums", [] {
+        const auto names = [](const auto& list) {
+            py::dict out;
+            for (std::size_t id = 0; id < std::size(list); ++id) out[py::str(list[id])] = py::int_(id);
+            return out;
+        };
+        py::dict out;
+        out["Metric"] = names(shh::grid::metric_names), out["Scheme"] = names(shh::grid::scheme_names);
+        out["Hanging"] = names(shh::grid::hanging_names), out["TwistLimit"] = names(shh::grid::twist_limit_names);
+        out["TwistSource"] = names(shh::grid::twist_source_names);
+        return out;
+    }, "The ids of the lighting grid's options (shh_grid_enums.hpp): {enum: {name: id}}, the one numbering "
+       "(derive.scene.grid.native_grid passes them to grid_inputs).");
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
                "Builds a lighting grid (shh::grid); use derive.scene.grid.native_grid.");
     module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),

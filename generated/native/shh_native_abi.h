@@ -13,6 +13,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "shh_grid_settings.hpp"
+
 extern "C" {
 
 // AoS kernels (shh::sh*_normalized_batch): xyz = x0 y0 z0 x1 ..., outputs in rows of L*L,
@@ -38,34 +40,13 @@ typedef std::size_t (*shh_native_light)(const double* points, std::size_t n_poin
 enum { SHH_NATIVE_LIGHT_SLOTS = 5 };
 
 // The lighting grid builder (shh::grid, shh_grid.hpp), double: the inputs of build_uniform
-// (uniform_depth >= 0) or build_adaptive (uniform_depth < 0); metric and scheme are the ids of
-// shh::grid::Metric and shh::grid::Scheme. Null pointers: no culling (cull_peaks), no spheres.
+// (uniform_depth >= 0) or build_adaptive (uniform_depth < 0): the builder's own views and Settings
+// (shh_grid_settings.hpp), passed as they are. Null pointers: no culling (cull_peaks), no spheres.
 struct shh_native_grid_inputs {
-    const double* centers;
-    const double* radii;
-    const double* radiance;
-    const double* clearance;
-    std::size_t n_lights;
-    const double* triangles;
-    std::size_t n_triangles;
-    const double* spheres;
-    std::size_t n_spheres;
-    double lo[3], hi[3];
-    int root[3];
-    int max_depth, metric, scheme, uniform_depth, threads;
-    const double* band_weights;
-    double tolerance;
-    std::size_t max_vertices;
-    double time_budget, finish_seconds_per_vertex;
-    const double* cull_peaks;
-    double cull_tolerance, shell_floor;
-    int slope_limiter, shell_support, dense;
-    const double* points;          // shading points (n, 3): occupancy from them; null: from the receivers
-    std::size_t n_points;
-    int hanging, twist_limit;      // shh::grid::Hanging, shh::grid::TwistLimit
-    double display_exposure, display_gamma;
-    double hessian_reach;          // lights beyond this many vertex supports lit without their Hessians (0: none)
-    int twist_source;              // shh::grid::TwistSource: hermite adaptive twists lit or estimated per cell
+    shh::grid::LightsView<double> lights;
+    shh::grid::OccupancyView<double> occupancy;
+    shh::grid::Settings<double> settings;
+    int uniform_depth;
 };
 
 // A built grid: views of the builder's arrays (null where absent), kept by `owner` until released.

@@ -4,11 +4,14 @@
 form, the test oracle) and returns the same :class:`~derive.scene.grid.grid.Grid`: one call of the
 compiled builder per grid, with no Python inside the refinement loop.  Receivers reach it as
 occupancy primitives (triangles and spheres, :mod:`derive.scene.geometry.occupancy`), lights with their
-clearances (the guard shells), the shading's band weights, culling, the strategies' ids
-(:mod:`derive.scene.grid.strategies`) and the budgets.
+clearances (the guard shells), the shading's band weights, culling, the strategies
+(:mod:`derive.scene.grid.strategies`) by the ids the extension gives them (:func:`option_ids`: the
+generated shh_grid_enums.hpp) and the budgets; the extension fills the builder's own
+``shh::grid::Settings`` with them (shh_grid_settings.hpp), which its C table passes as it is.
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Optional
 
@@ -20,11 +23,14 @@ from ...conventions import Level
 from . import lighting, strategies
 from .grid import Grid, GridDomain, GridStats
 
-METRIC_IDS = {name: k for k, name in enumerate(strategies.METRICS)}   # shh::grid::Metric
-SCHEME_IDS = {name: k for k, name in enumerate(strategies.SCHEMES)}   # shh::grid::Scheme (packed.SCHEMES)
-HANGING_IDS = {name: k for k, name in enumerate(strategies.HANGING_RULES)}   # shh::grid::Hanging
-TWIST_LIMIT_IDS = {name: k for k, name in enumerate(strategies.TWIST_LIMITS)}   # shh::grid::TwistLimit
-TWIST_SOURCE_IDS = {name: k for k, name in enumerate(strategies.TWIST_SOURCES)}   # shh::grid::TwistSource
+
+
+@functools.lru_cache(maxsize=None)
+def option_ids() -> dict:
+    """{enum: {name: id}} of the builder's options (Metric, Scheme, Hanging, TwistLimit, TwistSource), as
+    the extension numbers them (shh_grid_enums.hpp, generated from the strategy registries): Python
+    numbers none itself."""
+    return shh_kernels.native.grid_enums()
 
 
 def available() -> bool:
@@ -74,22 +80,23 @@ class NativeGridBuilder:
     def _call(self, uniform_depth: int, tolerance: float = 0.0, max_vertices: int = 0,
               time_budget: Optional[float] = None, dense: bool = False):
         c = lambda a, dtype=np.float64: np.ascontiguousarray(a, dtype)
+        ids = option_ids()
         peaks, cull_tolerance = (None, 0.0) if self.cull is None else (c(self.cull[0]), float(self.cull[1]))
         return shh_kernels.native.grid_builder(
             self.bands, centers=c(self.lights.centers).reshape(-1, 3), radii=c(self.lights.radii),
             radiance=c(self.lights.radiance).reshape(-1, 3), clearance=c(self.lights.clearance),
             triangles=c(self.occupancy.triangles).reshape(-1, 3, 3), spheres=c(self.occupancy.spheres).reshape(-1, 4),
             lo=c(self.domain.lo), hi=c(self.domain.hi), root=np.array(self.domain.root, np.int32),
-            max_depth=int(self.domain.max_depth), metric=METRIC_IDS[self.metric.name],
-            scheme=SCHEME_IDS[self.scheme.name], uniform_depth=uniform_depth, threads=int(self.threads),
+            max_depth=int(self.domain.max_depth), metric=ids["Metric"][self.metric.name],
+            scheme=ids["Scheme"][self.scheme.name], uniform_depth=uniform_depth, threads=int(self.threads),
             band_weights=self.band_weights, tolerance=float(tolerance), max_vertices=int(max_vertices),
             time_budget=-1.0 if time_budget is None else float(time_budget),
             finish_seconds_per_vertex=float(self.finish_seconds_per_vertex), cull_peaks=peaks,
             cull_tolerance=cull_tolerance, shell_floor=lighting.GUARD_SHELL, slope_limiter=bool(self.slope_limiter),
             shell_support=bool(self.shell_support), dense=bool(dense), points=self.points,
-            hanging=HANGING_IDS[self.hanging], twist_limit=TWIST_LIMIT_IDS[self.twist_limit],
+            hanging=ids["Hanging"][self.hanging], twist_limit=ids["TwistLimit"][self.twist_limit],
             display_exposure=self.display[0], display_gamma=self.display[1], hessian_reach=self.hessian_reach,
-            twist_source=TWIST_SOURCE_IDS[self.twist_source])
+            twist_source=ids["TwistSource"][self.twist_source])
 
     def _grid(self, out: dict) -> Grid:
         level = out["leaf_level"].astype(np.int64)

@@ -12,7 +12,9 @@
   on their shaded contribution (:mod:`derive.scene.grid.lighting`) over the region where the
   vertex's value is used, as many as keep the skipped bounds' sum at most t.  The reference
   is never culled: it is the full computation the culling is checked against.
-* **Cells.**  Only cells that meet a receiver surface are built.
+* **Cells.**  Only cells that are ever shaded are built: those holding a shading point (grid.occupancy
+  = "pixels") or meeting a receiver surface ("surfaces"); a dense uniform grid (grid.uniform_cells =
+  "all") keeps every cell of the box.  The sentence reads the builders' own GridOptions.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ import numpy as np
 from ... import shading
 from ...conventions import MAX_BANDS, Level
 from ..grid import lighting
+from .grid_options import GridOptions
 
 
 @dataclass(frozen=True)
@@ -171,8 +174,7 @@ def make_plan(scene, compare: bool = False) -> Plan:
             f"while their sum stays <= {tol:g}; at the domain's corners {int(skips[:8].min())}..{int(skips[:8].max())} "
             f"and at its centre {int(skips[8])} of {n} lights would be skipped"))
     if grids:
-        decisions.append(Decision("cells", "only cells that meet a receiver surface",
-                                  "no other cell is ever shaded"))
+        decisions.append(Decision("cells", *GridOptions.of(scene).cells(tuple(grids))))
     return Plan(scene, bands, materials, weights, bound, grids, levels, cull, decisions)
 
 

@@ -25,6 +25,7 @@ from ..grid import lighting, lookup, native_grid, packed
 from ..geometry import occupancy
 from ..grid.grid import GridBuilder, GridDomain
 from ..grid.strategies import METRICS
+from .grid_options import GridOptions
 from .planner import Plan, make_plan
 from .results import (Claim, GridResult, GridStatistics, ImageError, IrradianceResult, MetricPoint, Runs,
                       RenderTime, SceneResult, SweepPoint, TruncationError, VertexCost)
@@ -94,16 +95,13 @@ def _builder(scene, plan: Plan, kernels, progress: Optional[BuildProgress], thre
     (for occupancy from its shading points; traced when needed and not given); ``options``: the
     builders' study switches (hanging, twist_limit, slope_limiter, shell_support)."""
     domain, lights, occupied = grid_inputs(scene, plan)
-    dense = scene.grid.uniform_cells == "all"
-    if oracle and dense:
+    settings = GridOptions.of(scene)
+    if oracle and settings.dense:
         raise ValueError("the NumPy oracle builds occupancy grids only (grid.uniform_cells = \"occupied\")")
     kind = GridBuilder if oracle else native_grid.NativeGridBuilder
-    points = shading_points(scene, hits)
     return kind(domain, kernels, lights, plan.bands, plan.band_weights, occupied, plan.cull,
-                progress=None if progress is None else progress.advance,
-                scheme=scene.grid.interpolation, metric=scene.grid.metric, threads=threads,
-                points=points, display=(scene.camera.exposure, render.GAMMA),
-                **({"dense": True} if dense else {}), **options)
+                progress=None if progress is None else progress.advance, threads=threads,
+                **settings.keywords(shading_points(scene, hits)), **options)
 
 
 def reference_radiance(scene, plan: Plan, hits, kernels, shader, threads: int = 1,

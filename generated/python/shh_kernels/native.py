@@ -316,6 +316,14 @@ def grid_builder(bands: int, **inputs):
             lambda points, level: _extension.grid_time(bands, call, np.ascontiguousarray(points, np.float64), level))
 
 
+def grid_enums() -> dict:
+    """The ids of the lighting grid's options, {enum: {name: id}} (Metric, Scheme, Hanging, TwistLimit,
+    TwistSource): the one numbering, generated into shh_grid_enums.hpp and read from the extension."""
+    if not available():
+        raise RuntimeError(f"the grid builder needs the compiled extension shh_native ({IMPORT_ERROR})")
+    return _extension.grid_enums()
+
+
 def grid_shade(bands: int, threads: int, **buffers):
     """Shades pixels from a packed lighting grid through the C++ lookup (shh::grid::shade,
     shh_grid_lookup.hpp) of ``bands``: (rgb (n, 3), leaves (n,) int32, seconds of the shading).
