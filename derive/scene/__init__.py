@@ -36,6 +36,8 @@ the studies, imports neither ``derive.codegen`` nor ``derive.bench``.
 :mod:`.run`, ``shh scene``
 * :mod:`.run.planner`         what the scene needs computed, with a reason each (bands, levels,
   lights, cells); ``shh scene --explain`` prints it;
+* :mod:`.run.grid_options`    the scene's ``[grid]`` settings as the builders take them, read once (the
+  planner's explanation reads the same);
 * :mod:`.run.simulate`        the grids, timings, the equal-time comparison and the sweep;
 * :mod:`.run.results`         what a run measured, as dataclasses (``to_dict()``: the JSON);
 * :mod:`.run.report`          the Markdown and JSON reports.
