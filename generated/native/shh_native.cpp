@@ -547,16 +547,41 @@ Enum option_id(int id, const char* const (&)[N], const char* what) {   // the na
 }
 
 // The builder's inputs from the arrays of derive.scene.grid.native_grid (checked), into the builder's
-// own views and Settings (shh_grid_settings.hpp).
-shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii, py::array radiance,
-                                   py::array clearance, py::array triangles, py::array spheres, py::array lo,
-                                   py::array hi, py::array root, int max_depth, int metric, int scheme,
-                                   int uniform_depth, int threads, py::array band_weights, double tolerance,
-                                   std::size_t max_vertices, double time_budget, double finish_seconds_per_vertex,
-                                   py::object cull_peaks, double cull_tolerance, double shell_floor,
-                                   bool slope_limiter, bool shell_support, bool dense, py::object points,
-                                   int hanging, int twist_limit, double display_exposure, double display_gamma,
-                                   double hessian_reach, int twist_source) {
+// own views and Settings (shh_grid_settings.hpp), with the arrays they point into. The parameters are
+// grid_parameters (module.cpp.jinja), as the binding names them.
+GridCall grid_inputs(int bands,
+                     py::array centers,
+                     py::array radii,
+                     py::array radiance,
+                     py::array clearance,
+                     py::array triangles,
+                     py::array spheres,
+                     py::array lo,
+                     py::array hi,
+                     py::array root,
+                     int max_depth,
+                     int metric,
+                     int scheme,
+                     int uniform_depth,
+                     int threads,
+                     py::array band_weights,
+                     double tolerance,
+                     std::size_t max_vertices,
+                     double time_budget,
+                     double finish_seconds_per_vertex,
+                     py::object cull_peaks,
+                     double cull_tolerance,
+                     double shell_floor,
+                     bool slope_limiter,
+                     bool shell_support,
+                     bool dense,
+                     py::object points,
+                     int hanging,
+                     int twist_limit,
+                     double display_exposure,
+                     double display_gamma,
+                     double hessian_reach,
+                     int twist_source) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
     const std::size_t m = std::size_t(centers.shape(0));
@@ -604,7 +629,8 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
     s.display_exposure = display_exposure, s.display_gamma = display_gamma;
     s.hessian_reach = hessian_reach;
     s.twist_source = option_id<shh::grid::TwistSource>(twist_source, shh::grid::twist_source_names, "twist_source");
-    return in;
+    return GridCall{in, py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks,
+                                       points)};
 }
 
 template <class F>
@@ -891,31 +917,39 @@ PYBIND11_MODULE(shh_native, module) {
                py::arg("radii"), py::arg("radiance"), py::arg("active"), py::arg("threads"), py::arg("values"),
                py::arg("grads"), py::arg("hess"), py::arg("clearance"), py::arg("support"), py::arg("floor"));
     py::class_<GridCall>(module, "GridCall", "A lighting grid builder's inputs (derive.scene.grid.native_grid).");
-    module.def("grid_inputs", [](int bands, py::array centers, py::array radii, py::array radiance, py::array clearance,
-                                 py::array triangles, py::array spheres, py::array lo, py::array hi, py::array root,
-                                 int max_depth, int metric, int scheme, int uniform_depth, int threads,
-                                 py::array band_weights, double tolerance, std::size_t max_vertices, double time_budget,
-                                 double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
-                                 double shell_floor, bool slope_limiter, bool shell_support, bool dense,
-                                 py::object points, int hanging, int twist_limit, double display_exposure,
-                                 double display_gamma, double hessian_reach, int twist_source) {
-        GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
-                                  metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
-                                  time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor,
-                                  slope_limiter, shell_support, dense, points, hanging, twist_limit, display_exposure,
-                                  display_gamma, hessian_reach, twist_source),
-                      py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks,
-                                     points)};
-        return call;
-    }, py::arg("bands"), py::arg("centers"), py::arg("radii"), py::arg("radiance"), py::arg("clearance"),
-       py::arg("triangles"), py::arg("spheres"), py::arg("lo"), py::arg("hi"), py::arg("root"), py::arg("max_depth"),
-       py::arg("metric"), py::arg("scheme"), py::arg("uniform_depth"), py::arg("threads"), py::arg("band_weights"),
-       py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
-       py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"),
-       py::arg("shell_support") = true, py::arg("dense") = false, py::arg("points") = py::none(),
-       py::arg("hanging") = int(shh::grid::Hanging::subdivide), py::arg("twist_limit") = int(shh::grid::TwistLimit::joint),
-       py::arg("display_exposure") = 0.0, py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0,
-       py::arg("twist_source") = int(shh::grid::TwistSource::estimated));
+    module.def("grid_inputs", &grid_inputs, py::arg("bands"),
+               py::arg("centers"),
+               py::arg("radii"),
+               py::arg("radiance"),
+               py::arg("clearance"),
+               py::arg("triangles"),
+               py::arg("spheres"),
+               py::arg("lo"),
+               py::arg("hi"),
+               py::arg("root"),
+               py::arg("max_depth"),
+               py::arg("metric"),
+               py::arg("scheme"),
+               py::arg("uniform_depth"),
+               py::arg("threads"),
+               py::arg("band_weights"),
+               py::arg("tolerance"),
+               py::arg("max_vertices"),
+               py::arg("time_budget"),
+               py::arg("finish_seconds_per_vertex"),
+               py::arg("cull_peaks"),
+               py::arg("cull_tolerance"),
+               py::arg("shell_floor"),
+               py::arg("slope_limiter"),
+               py::arg("shell_support") = true,
+               py::arg("dense") = false,
+               py::arg("points") = py::none(),
+               py::arg("hanging") = int(shh::grid::Hanging::subdivide),
+               py::arg("twist_limit") = int(shh::grid::TwistLimit::joint),
+               py::arg("display_exposure") = 0.0,
+               py::arg("display_gamma") = 2.2,
+               py::arg("hessian_reach") = 0.0,
+               py::arg("twist_source") = int(shh::grid::TwistSource::estimated));
     module.def("grid_enums", [] {
         const auto names = [](const auto& list) {
             py::dict out;
