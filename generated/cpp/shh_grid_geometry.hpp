@@ -5,8 +5,8 @@
 // Convention: orthonormal real SH, Condon-Shortley phase included (Y_1^1 = -0.4886 x); index i = l*(l+1) + m.
 //
 // Copied as it is into generated/cpp by derive.codegen (the rule in derive/codegen/grid.py); it includes
-// shh_grid_enums.hpp, generated there by derive.codegen.grid from derive/scene/grid/strategies.py (in place:
-// add generated/cpp to the include path). Plain C++17: edit it here, not in generated/.
+// nothing generated (it is plain geometry: the other steps' headers include shh_grid_enums.hpp). Plain
+// C++17: edit it here, not in generated/.
 #pragma once
 
 #include <algorithm>

@@ -1,8 +1,8 @@
 // shh_grid_geometry.hpp: the lattice keys, the occupancy tests, shaded sizes and eigenvalues of the grid builder (shh::grid::detail).
 //
 // Copied as it is into generated/cpp by derive.codegen (the rule in derive/codegen/grid.py); it includes
-// shh_grid_enums.hpp, generated there by derive.codegen.grid from derive/scene/grid/strategies.py (in place:
-// add generated/cpp to the include path). Plain C++17: edit it here, not in generated/.
+// nothing generated (it is plain geometry: the other steps' headers include shh_grid_enums.hpp). Plain
+// C++17: edit it here, not in generated/.
 #pragma once
 
 #include <algorithm>
