@@ -19,12 +19,13 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <iterator>
 #include <limits>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "shh_native_abi.h"
+#include "shh_threads.hpp"
 
 namespace py = pybind11;
 
@@ -141,22 +142,11 @@ void raise_bad_rows(const BadRows<T>& bad, const T* xyz) {
                               "; pass normalize=True");
 }
 
-// Calls body(begin, end) on ranges of [0, n) from `threads` threads (0: every core), the ranges
-// cut at multiples of 64 points (whole kernel blocks for float and double).
+// Calls body(begin, end) on one range of [0, n) per thread (0: every core, shh::parallel_for), the
+// ranges cut at multiples of 64 points (whole kernel blocks for float and double).
 template <class Body>
-void in_parallel(std::size_t n, int threads, Body body) {
-    std::size_t workers = threads > 0 ? std::size_t(threads) : std::max(1u, std::thread::hardware_concurrency());
-    constexpr std::size_t grain = 64;
-    workers = std::max<std::size_t>(1, std::min(workers, (n + grain - 1) / grain));
-    if (workers == 1) {
-        body(std::size_t(0), n);
-        return;
-    }
-    const std::size_t per = ((n + workers - 1) / workers + grain - 1) / grain * grain;
-    std::vector<std::thread> pool;
-    for (std::size_t begin = per; begin < n; begin += per) pool.emplace_back(body, begin, std::min(n, begin + per));
-    body(std::size_t(0), std::min(n, per));
-    for (auto& t : pool) t.join();
+void in_parallel(std::size_t n, int threads, Body&& body) {
+    shh::parallel_for(n, threads, shh::balanced_chunk(n, shh::worker_count(threads), 64), body);
 }
 
 // Whether m is odd for the flat index i = l*(l+1) + m (the outputs that the other Condon-Shortley
@@ -546,16 +536,52 @@ struct GridCall {
     py::tuple arrays;
 };
 
-// The builder's inputs from the arrays of derive.scene.grid.native_grid (checked).
-shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii, py::array radiance,
-                                   py::array clearance, py::array triangles, py::array spheres, py::array lo,
-                                   py::array hi, py::array root, int max_depth, int metric, int scheme,
-                                   int uniform_depth, int threads, py::array band_weights, double tolerance,
-                                   std::size_t max_vertices, double time_budget, double finish_seconds_per_vertex,
-                                   py::object cull_peaks, double cull_tolerance, double shell_floor,
-                                   bool slope_limiter, bool shell_support, bool dense, py::object points,
-                                   int hanging, int twist_limit, double display_exposure, double display_gamma,
-                                   double hessian_reach, int twist_source) {
+// An option's id (derive.scene.grid.native_grid reads them from grid_enums()), checked against the
+// generated enum's names (shh_grid_enums.hpp).
+template <class Enum, std::size_t N>
+Enum option_id(int id, const char* const (&)[N], const char* what) {   // the names give N
+    if (id < 0 || std::size_t(id) >= N)
+        throw py::value_error(std::string("shh_native: ") + what + " must be an id of shh_native.grid_enums() (0 .. " +
+                              std::to_string(N - 1) + "), got " + std::to_string(id));
+    return Enum(id);
+}
+
+// The builder's inputs from the arrays of derive.scene.grid.native_grid (checked), into the builder's
+// own views and Settings (shh_grid_settings.hpp), with the arrays they point into. The parameters are
+// grid_parameters (module.cpp.jinja), as the binding names them.
+GridCall grid_inputs(int bands,
+                     py::array centers,
+                     py::array radii,
+                     py::array radiance,
+                     py::array clearance,
+                     py::array triangles,
+                     py::array spheres,
+                     py::array lo,
+                     py::array hi,
+                     py::array root,
+                     int max_depth,
+                     int metric,
+                     int scheme,
+                     int uniform_depth,
+                     int threads,
+                     py::array band_weights,
+                     double tolerance,
+                     std::size_t max_vertices,
+                     double time_budget,
+                     double finish_seconds_per_vertex,
+                     py::object cull_peaks,
+                     double cull_tolerance,
+                     double shell_floor,
+                     bool slope_limiter,
+                     bool shell_support,
+                     bool dense,
+                     py::object points,
+                     int hanging,
+                     int twist_limit,
+                     double display_exposure,
+                     double display_gamma,
+                     double hessian_reach,
+                     int twist_source) {
     if (bands < 1 || bands > max_bands) throw py::value_error("bands must be 1 .. " + std::to_string(max_bands));
     if (centers.ndim() != 2 || centers.shape(1) != 3) throw py::value_error("shh_native: centers must be (M, 3)");
     const std::size_t m = std::size_t(centers.shape(0));
@@ -563,43 +589,48 @@ shh_native_grid_inputs grid_inputs(int bands, py::array centers, py::array radii
         throw py::value_error("shh_native: triangles must be (T, 3, 3)");
     if (spheres.ndim() != 2 || spheres.shape(1) != 4) throw py::value_error("shh_native: spheres must be (S, 4)");
     shh_native_grid_inputs in{};
-    in.centers = m ? input<double>(centers, 3 * m, "centers") : nullptr;
-    in.radii = m ? input<double>(radii, m, "radii") : nullptr;
-    in.radiance = m ? input<double>(radiance, 3 * m, "radiance") : nullptr;
-    in.clearance = m ? input<double>(clearance, m, "clearance") : nullptr;
-    in.n_lights = m;
-    in.n_triangles = std::size_t(triangles.shape(0));
-    in.triangles = in.n_triangles ? input<double>(triangles, 9 * in.n_triangles, "triangles") : nullptr;
-    in.n_spheres = std::size_t(spheres.shape(0));
-    in.spheres = in.n_spheres ? input<double>(spheres, 4 * in.n_spheres, "spheres") : nullptr;
+    auto& lights = in.lights;
+    lights.centers = m ? input<double>(centers, 3 * m, "centers") : nullptr;
+    lights.radii = m ? input<double>(radii, m, "radii") : nullptr;
+    lights.radiance = m ? input<double>(radiance, 3 * m, "radiance") : nullptr;
+    lights.clearance = m ? input<double>(clearance, m, "clearance") : nullptr;
+    lights.count = m;
+    auto& occupancy = in.occupancy;
+    occupancy.n_triangles = std::size_t(triangles.shape(0));
+    occupancy.triangles = occupancy.n_triangles ? input<double>(triangles, 9 * occupancy.n_triangles, "triangles") : nullptr;
+    occupancy.n_spheres = std::size_t(spheres.shape(0));
+    occupancy.spheres = occupancy.n_spheres ? input<double>(spheres, 4 * occupancy.n_spheres, "spheres") : nullptr;
+    auto& s = in.settings;
     const double* lo_ = input<double>(lo, 3, "lo");
     const double* hi_ = input<double>(hi, 3, "hi");
     if (!py::isinstance<py::array_t<std::int32_t>>(root) || root.size() != 3)
         throw py::value_error("shh_native: root must be 3 int32");
     const auto* root_ = static_cast<const std::int32_t*>(root.data());
-    for (int a = 0; a < 3; ++a) in.lo[a] = lo_[a], in.hi[a] = hi_[a], in.root[a] = root_[a];
-    in.max_depth = max_depth, in.metric = metric, in.scheme = scheme, in.uniform_depth = uniform_depth;
-    in.threads = threads;
-    in.band_weights = input<double>(band_weights, 3 * std::size_t(bands), "band_weights");
-    in.tolerance = tolerance, in.max_vertices = max_vertices, in.time_budget = time_budget;
-    in.finish_seconds_per_vertex = finish_seconds_per_vertex;
-    in.cull_peaks = m ? optional_input<double>(cull_peaks, m, "cull_peaks") : nullptr;
-    in.cull_tolerance = cull_tolerance, in.shell_floor = shell_floor;
-    in.slope_limiter = slope_limiter ? 1 : 0;
-    in.shell_support = shell_support ? 1 : 0;
-    in.dense = dense ? 1 : 0;
+    for (int a = 0; a < 3; ++a) s.lo[a] = lo_[a], s.hi[a] = hi_[a], s.root[a] = root_[a];
+    s.max_depth = max_depth, in.uniform_depth = uniform_depth;
+    s.metric = option_id<shh::grid::Metric>(metric, shh::grid::metric_names, "metric");
+    s.scheme = option_id<shh::grid::Scheme>(scheme, shh::grid::scheme_names, "scheme");
+    s.threads = threads;
+    s.band_weights = input<double>(band_weights, 3 * std::size_t(bands), "band_weights");
+    s.tolerance = tolerance, s.max_vertices = max_vertices, s.time_budget = time_budget;
+    s.finish_seconds_per_vertex = finish_seconds_per_vertex;
+    s.cull_peaks = m ? optional_input<double>(cull_peaks, m, "cull_peaks") : nullptr;
+    s.cull_tolerance = cull_tolerance, s.shell_floor = shell_floor;
+    s.slope_limiter = slope_limiter, s.shell_support = shell_support, s.dense = dense;
     if (!points.is_none()) {
         const py::array p = py::cast<py::array>(points);
         if (p.ndim() != 2 || p.shape(1) != 3) throw py::value_error("shh_native: points must be (P, 3)");
-        in.n_points = std::size_t(p.shape(0));
-        in.points = in.n_points ? input<double>(p, 3 * in.n_points, "points") : nullptr;
-        if (!in.points) throw py::value_error("shh_native: points: no shading points, so no cell would be kept");
+        s.n_points = std::size_t(p.shape(0));
+        s.points = s.n_points ? input<double>(p, 3 * s.n_points, "points") : nullptr;
+        if (!s.points) throw py::value_error("shh_native: points: no shading points, so no cell would be kept");
     }
-    in.hanging = hanging, in.twist_limit = twist_limit;
-    in.display_exposure = display_exposure, in.display_gamma = display_gamma;
-    in.hessian_reach = hessian_reach;
-    in.twist_source = twist_source;
-    return in;
+    s.hanging = option_id<shh::grid::Hanging>(hanging, shh::grid::hanging_names, "hanging");
+    s.twist_limit = option_id<shh::grid::TwistLimit>(twist_limit, shh::grid::twist_limit_names, "twist_limit");
+    s.display_exposure = display_exposure, s.display_gamma = display_gamma;
+    s.hessian_reach = hessian_reach;
+    s.twist_source = option_id<shh::grid::TwistSource>(twist_source, shh::grid::twist_source_names, "twist_source");
+    return GridCall{in, py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks,
+                                       points)};
 }
 
 template <class F>
@@ -886,30 +917,52 @@ PYBIND11_MODULE(shh_native, module) {
                py::arg("radii"), py::arg("radiance"), py::arg("active"), py::arg("threads"), py::arg("values"),
                py::arg("grads"), py::arg("hess"), py::arg("clearance"), py::arg("support"), py::arg("floor"));
     py::class_<GridCall>(module, "GridCall", "A lighting grid builder's inputs (derive.scene.grid.native_grid).");
-    module.def("grid_inputs", [](int bands, py::array centers, py::array radii, py::array radiance, py::array clearance,
-                                 py::array triangles, py::array spheres, py::array lo, py::array hi, py::array root,
-                                 int max_depth, int metric, int scheme, int uniform_depth, int threads,
-                                 py::array band_weights, double tolerance, std::size_t max_vertices, double time_budget,
-                                 double finish_seconds_per_vertex, py::object cull_peaks, double cull_tolerance,
-                                 double shell_floor, bool slope_limiter, bool shell_support, bool dense,
-                                 py::object points, int hanging, int twist_limit, double display_exposure,
-                                 double display_gamma, double hessian_reach, int twist_source) {
-        GridCall call{grid_inputs(bands, centers, radii, radiance, clearance, triangles, spheres, lo, hi, root, max_depth,
-                                  metric, scheme, uniform_depth, threads, band_weights, tolerance, max_vertices,
-                                  time_budget, finish_seconds_per_vertex, cull_peaks, cull_tolerance, shell_floor,
-                                  slope_limiter, shell_support, dense, points, hanging, twist_limit, display_exposure,
-                                  display_gamma, hessian_reach, twist_source),
-                      py::make_tuple(centers, radii, radiance, clearance, triangles, spheres, band_weights, cull_peaks,
-                                     points)};
-        return call;
-    }, py::arg("bands"), py::arg("centers"), py::arg("radii"), py::arg("radiance"), py::arg("clearance"),
-       py::arg("triangles"), py::arg("spheres"), py::arg("lo"), py::arg("hi"), py::arg("root"), py::arg("max_depth"),
-       py::arg("metric"), py::arg("scheme"), py::arg("uniform_depth"), py::arg("threads"), py::arg("band_weights"),
-       py::arg("tolerance"), py::arg("max_vertices"), py::arg("time_budget"), py::arg("finish_seconds_per_vertex"),
-       py::arg("cull_peaks"), py::arg("cull_tolerance"), py::arg("shell_floor"), py::arg("slope_limiter"),
-       py::arg("shell_support") = true, py::arg("dense") = false, py::arg("points") = py::none(),
-       py::arg("hanging") = 1, py::arg("twist_limit") = 0, py::arg("display_exposure") = 0.0,
-       py::arg("display_gamma") = 2.2, py::arg("hessian_reach") = 0.0, py::arg("twist_source") = 1);
+    module.def("grid_inputs", &grid_inputs, py::arg("bands"),
+               py::arg("centers"),
+               py::arg("radii"),
+               py::arg("radiance"),
+               py::arg("clearance"),
+               py::arg("triangles"),
+               py::arg("spheres"),
+               py::arg("lo"),
+               py::arg("hi"),
+               py::arg("root"),
+               py::arg("max_depth"),
+               py::arg("metric"),
+               py::arg("scheme"),
+               py::arg("uniform_depth"),
+               py::arg("threads"),
+               py::arg("band_weights"),
+               py::arg("tolerance"),
+               py::arg("max_vertices"),
+               py::arg("time_budget"),
+               py::arg("finish_seconds_per_vertex"),
+               py::arg("cull_peaks"),
+               py::arg("cull_tolerance"),
+               py::arg("shell_floor"),
+               py::arg("slope_limiter"),
+               py::arg("shell_support") = true,
+               py::arg("dense") = false,
+               py::arg("points") = py::none(),
+               py::arg("hanging") = int(shh::grid::Hanging::subdivide),
+               py::arg("twist_limit") = int(shh::grid::TwistLimit::joint),
+               py::arg("display_exposure") = 0.0,
+               py::arg("display_gamma") = 2.2,
+               py::arg("hessian_reach") = 0.0,
+               py::arg("twist_source") = int(shh::grid::TwistSource::estimated));
+    module.def("grid_enums", [] {
+        const auto names = [](const auto& list) {
+            py::dict out;
+            for (std::size_t id = 0; id < std::size(list); ++id) out[py::str(list[id])] = py::int_(id);
+            return out;
+        };
+        py::dict out;
+        out["Metric"] = names(shh::grid::metric_names), out["Scheme"] = names(shh::grid::scheme_names);
+        out["Hanging"] = names(shh::grid::hanging_names), out["TwistLimit"] = names(shh::grid::twist_limit_names);
+        out["TwistSource"] = names(shh::grid::twist_source_names);
+        return out;
+    }, "The ids of the lighting grid's options (shh_grid_enums.hpp): {enum: {name: id}}, the one numbering "
+       "(derive.scene.grid.native_grid passes them to grid_inputs).");
     module.def("grid_build", &grid_build, py::arg("bands"), py::arg("call"),
                "Builds a lighting grid (shh::grid); use derive.scene.grid.native_grid.");
     module.def("grid_shade", &grid_shade, py::arg("domain"), py::arg("header"), py::arg("nodes"), py::arg("leaf_corners"),
