@@ -46,7 +46,7 @@ METHOD_FILES = {
 }
 
 SHARED_FILES = {
-    "cpp": (FileRule("cpp/shh_runtime.hpp", "cpp/shh_runtime.hpp.jinja"),
+    "cpp": (FileRule("cpp/shh_runtime.hpp", "cpp/runtime/shh_runtime.hpp", copy=True),
             FileRule("cpp/shh_glm.hpp", "cpp/glm.hpp.jinja", when=_glm_wanted),
             FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
             FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja"),

@@ -10,6 +10,9 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Optional
+
+import numpy as np
 
 from . import serve
 
@@ -29,6 +32,7 @@ class FrameTime:
     median_ms: float
     first_ms: float      # the page's first frame: the grid's textures' first use included
     renderer: str        # WebGL's RENDERER (unmasked where the browser says it)
+    psnr_vs_cpp: Optional[float] = None   # dB, the canvas against images/<grid>.png (the C++ lookup), both 8-bit
 
 
 def measure(folder, frames: int = 5, screenshot=None, seconds: float = 3600.0) -> list[FrameTime]:
@@ -43,26 +47,40 @@ def measure(folder, frames: int = 5, screenshot=None, seconds: float = 3600.0) -
             if state.get("error"):
                 raise serve.BrowserError(f"{folder}: {state['error']}")
             first = float(state["frameMs"])
+            canvas = browser.canvas_png()
             if screenshot is not None and grid == scene["default_grid"]:
-                Path(screenshot).write_bytes(browser.canvas_png())
+                Path(screenshot).write_bytes(canvas)
+            cpp = Path(folder) / scene["images"].get(grid, "missing")
+            psnr = _psnr(canvas, cpp.read_bytes()) if cpp.is_file() else None
             browser.run(f"window.shh.measure({int(frames)});")
             median = float(browser.poll("window.shh.measured", seconds))
             rows.append(FrameTime(scene["name"], grid, cam["width"], cam["height"], scene["bands"],
-                                  len(scene["lights"]), frames, median, first, browser.run("return window.shh.renderer;")))
+                                  len(scene["lights"]), frames, median, first, browser.run("return window.shh.renderer;"),
+                                  psnr))
     return rows
+
+
+def _psnr(a: bytes, b: bytes) -> float:
+    import io
+
+    import matplotlib.image
+    x, y = (matplotlib.image.imread(io.BytesIO(data), format="png")[..., :3].astype(np.float64) for data in (a, b))
+    return float(10 * np.log10(1 / np.mean((x - y) ** 2)))
 
 
 def report(rows: list[FrameTime]) -> str:
     lines = ["# The viewer's frame time (`shh view`, headless Chromium)", "",
              "Each page written by `shh view SCENE --out DIR`, opened in headless Chromium at the scene file's "
              "camera; per grid, the median of the frames measured (draw calls until a one-pixel read returns) "
-             "and the first frame. Software rendering here: Chromium's WebGL2 on SwiftShader, on the machine's "
+             "and the first frame, and the canvas against the C++ lookup's image of the same grid (`images/<grid>.png`, "
+             "both 8-bit). Software rendering here: Chromium's WebGL2 on SwiftShader, on the machine's "
              f"CPU cores. The paper renders {PAPER_FRAME_MS} per frame on a 10-core CPU.", "",
-             "| scene | grid | pixels | bands | lights | frame (median) | first frame | frames | renderer |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| scene | grid | pixels | bands | lights | frame (median) | first frame | frames | canvas vs C++ | renderer |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r.scene} | {r.grid} | {r.width}×{r.height} | {r.bands} | {r.lights:,} | "
-                     f"{r.median_ms:.0f} ms | {r.first_ms:.0f} ms | {r.frames} | {r.renderer} |")
+                     f"{r.median_ms:.0f} ms | {r.first_ms:.0f} ms | {r.frames} | "
+                     f"{'-' if r.psnr_vs_cpp is None else f'{r.psnr_vs_cpp:.1f} dB'} | {r.renderer} |")
     return "\n".join(lines) + "\n"
 
 

@@ -1,5 +1,6 @@
-// shh_grid_lookup.hpp: a lighting grid's lookup (root-to-leaf traversal, interpolation, shading) over its
-// flat buffers (namespace shh::grid). Header-only, C++17, T = float or double.
+// shh_grid_lookup.hpp: a lighting grid's lookup over its flat buffers (namespace shh::grid).
+//
+// Root-to-leaf traversal, interpolation and shading. Header-only, C++17, T = float or double.
 //
 // Copied as it is into generated/cpp by derive.codegen (the rule in derive/codegen/lookup.py); it includes
 // what derive.codegen generates beside it: shh_grid_enums.hpp (the scheme ids, derive.codegen.grid) and

@@ -1,5 +1,4 @@
-// shh_threads.hpp: shh::parallel_for, the one thread helper of the grid builder, the grid lookup and the
-// Python extension (shh_native).
+// shh_threads.hpp: shh::parallel_for, the one thread helper of the grid builder, lookup and extension.
 //
 // Copied as it is into generated/cpp by derive.codegen (the rule in derive/codegen/grid.py). Plain C++17:
 // edit it here, not in generated/.

@@ -1,10 +1,13 @@
-{% import "cpp/_macros.jinja" as m %}
-{{ m.banner(command, convention, "shh_runtime.hpp: what every method's entry points share (SIMD lanes, block layout, sinks, normaliser, drivers).") }}
+// shh_runtime.hpp: what every method's entry points share (SIMD lanes, block layout, sinks, normaliser, drivers).
 //
-// Everything below is the same for every method and band count (it is copied verbatim from
-// templates/cpp/shh_runtime.hpp.jinja); the methods' headers (shh_entries.hpp) define the
-// degree blocks and name their entry points.  Included by every band file; not meant to be
-// included on its own.
+// Layout per point: ylm[i], grad[3*i + a], hess[9*i + 3*a + b] (full symmetric 3x3; *_packed: hess[6*i + k],
+// k = 0..5 for xx xy xz yy yz zz), a, b in {x, y, z};
+// derivatives are those of Y(v/|v|). Plain kernels need unit vectors; *_normalized kernels take any.
+//
+// The same for every method and band count: copied as it is from templates/cpp/runtime/shh_runtime.hpp
+// by derive.codegen (the rule in derive/codegen/sh_kernels.py); edit it there. The methods' headers
+// (shh_entries.hpp) define the degree blocks and name their entry points. Included by every band
+// file; it compiles alone, but declares no kernel.
 #pragma once
 
 #include <cmath>
