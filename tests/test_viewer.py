@@ -111,6 +111,25 @@ def test_the_cell_overlay_and_the_grid_switch(folder, browser):
     assert "uniform" in browser.text("side") and float(browser.text("frame").split()[1]) > 0
 
 
+def test_the_camera_orbits_zooms_and_returns_to_the_scene_camera(browser):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
+    from selenium.webdriver.common.by import By
+    browser.open(browser.url)
+    start = png(browser.canvas_png())
+    canvas = browser.driver.find_element(By.ID, "view")
+    ActionChains(browser.driver).click_and_hold(canvas).move_by_offset(30, 10).release().perform()
+    browser.poll("window.shh.frames > 1 ? window.shh.frames : null")
+    orbited = png(browser.canvas_png())
+    assert np.abs(orbited - start).max(axis=2).mean() > 0.01    # the view moved
+    frames = browser.state()["frames"]
+    ActionChains(browser.driver).scroll_from_origin(ScrollOrigin.from_element(canvas), 0, 200).perform()
+    browser.poll(f"window.shh.frames > {frames} ? window.shh.frames : null")   # the wheel zoomed
+    assert np.abs(png(browser.canvas_png()) - orbited).max(axis=2).mean() > 0.01
+    browser.driver.find_element(By.ID, "home").click()
+    assert np.array_equal(png(browser.canvas_png()), start)     # the scene file's camera, exactly
+
+
 def test_without_webgl2_the_page_says_so(folder):
     with serve.serving(folder) as url, serve.Browser(webgl=False) as b:
         state = b.open(url)
