@@ -13,6 +13,7 @@ from derive.scene.model import schema
 from derive.scene.render import render
 from derive.scene.run import simulate
 from derive.scene.run.planner import make_plan
+from test_scene_planner import DIFFUSE, ONE_LIGHT, TINY
 
 KERNELS = lighting.KernelCalls("numpy")
 
@@ -120,37 +121,12 @@ def test_not_a_grid_file_or_a_newer_one_is_refused(built, tmp_path):
         F.from_grid(grids["uniform"], "dense")
 
 
-TINY_SCENE = """
-name = "tiny"
-[camera]
-position = [0.0, -2.5, 1.6]
-target = [0.0, 0.0, 0.0]
-fov = 50
-width = 24
-height = 18
-[grid]
-min = [-1.0, -1.0, -0.05]
-max = [1.0, 1.0, 0.05]
-root = [2, 2, 1]
-uniform_depth = 2
-max_depth = 4
-[[lights]]
-center = [0.2, 0.1, 0.4]
-radius = 0.1
-radiance = [4.0, 3.0, 2.0]
-[[receivers]]
-type = "plane"
-name = "floor"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = { albedo = [0.8, 0.8, 0.8] }
-"""
 
 
 def test_shh_scene_exports_both_grids_of_a_comparison(tmp_path, capsys):
     from derive.cli import main
     path = tmp_path / "tiny.toml"
-    path.write_text(TINY_SCENE)
+    path.write_text(TINY.format(mode="adaptive", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE))
     out = tmp_path / "grids"
     assert main(["scene", str(path), "--compare", "--repeats", "1", "--images", "", "--quiet", "--format", "json",
                  "--export-grid", str(out)]) == 0

@@ -16,6 +16,7 @@ from derive.scene.model import schema
 from derive.scene.render import render
 from derive.scene.run.planner import make_plan
 from derive.viewer import page, serve
+from test_scene_planner import DIFFUSE, ONE_LIGHT, TINY
 
 pytestmark = pytest.mark.skipif(serve._which(serve.BROWSERS) is None, reason="no Chromium: `make test` installs it")
 
@@ -151,31 +152,7 @@ def test_a_shader_that_fails_shows_the_drivers_log(folder, tmp_path):
 def test_shh_view_writes_the_page_and_a_screenshot(tmp_path):
     """The command as a user runs it: a scene file, one grid, a screenshot at the camera's size."""
     scene = tmp_path / "tiny.toml"
-    scene.write_text('''name = "tiny"
-[camera]
-position = [0.0, -2.5, 1.6]
-target = [0.0, 0.0, 0.0]
-fov = 50
-width = 40
-height = 30
-[grid]
-min = [-1.0, -1.0, -0.05]
-max = [1.0, 1.0, 0.05]
-root = [2, 2, 1]
-mode = "uniform"
-uniform_depth = 2
-max_depth = 4
-[[lights]]
-center = [0.2, 0.1, 0.4]
-radius = 0.1
-radiance = [4.0, 3.0, 2.0]
-[[receivers]]
-type = "plane"
-name = "floor"
-point = [0.0, 0.0, 0.0]
-normal = [0.0, 0.0, 1.0]
-material = { albedo = [0.8, 0.8, 0.8] }
-''')
+    scene.write_text(TINY.format(mode="uniform", cull=0.001, lights=ONE_LIGHT, material=DIFFUSE))
     shot = tmp_path / "shot.png"
     r = subprocess.run([sys.executable, "-m", "derive.cli", "view", str(scene), "--grid", "uniform", "--out",
                         str(tmp_path / "page"), "--screenshot", str(shot), "--quiet", "--threads", "1"],
@@ -183,4 +160,4 @@ material = { albedo = [0.8, 0.8, 0.8] }
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "page" / "index.html").is_file() and (tmp_path / "page" / "grids" / "uniform.shhgrid").is_file()
     image = png(shot.read_bytes())
-    assert image.shape == (30, 40, 3) and image.max() > 0.2
+    assert image.shape == (18, 24, 3) and image.max() > 0.2

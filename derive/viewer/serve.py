@@ -109,26 +109,22 @@ class Browser:
         return self.wait(seconds)
 
     def wait(self, seconds: float = READY_SECONDS) -> dict:
-        deadline = time.monotonic() + seconds
-        while True:
-            state = self.state()
-            if state.get("ready") or state.get("error"):
-                return state
-            if time.monotonic() > deadline:
-                raise BrowserError(f"the page was not ready after {seconds:.0f} s: {state}")
-            time.sleep(0.1)
+        """window.shh's state once the page is ready or has failed."""
+        self.poll("window.shh && (window.shh.ready || window.shh.error) ? true : null", seconds, fail=False)
+        return self.state()
 
     def state(self) -> dict:
         return self.driver.execute_script(
             "return window.shh ? {ready: window.shh.ready, error: window.shh.error, frames: window.shh.frames,"
             " grid: window.shh.grid, cells: window.shh.cells, frameMs: window.shh.frameMs} : {};") or {}
 
-    def poll(self, expression: str, seconds: float = READY_SECONDS):
-        """The value of the page's ``expression`` once it is neither null nor undefined (or the page failed)."""
+    def poll(self, expression: str, seconds: float = READY_SECONDS, fail: bool = True):
+        """The value of the page's ``expression`` once it is neither null nor undefined; with ``fail``,
+        a page that reports an error raises BrowserError instead."""
         deadline = time.monotonic() + seconds
         while True:
             value, error = self.driver.execute_script(f"return [{expression}, window.shh && window.shh.error];")
-            if error:
+            if error and fail:
                 raise BrowserError(f"the page failed: {error}")
             if value is not None:
                 return value
