@@ -25,18 +25,21 @@ PSNR_TARGET = 45.0   # dB, between the page's canvas (8 bits) and the C++ lookup
 
 def small_scene():
     """The default scene at 96 x 72 with a glossy ball of exponent 2 (4 bands: a quick shader), and a
-    coarse uniform grid (depth 1), so that the two grids' images differ by more than an 8-bit canvas."""
+    coarse uniform grid (the root cells alone), so that the two grids' images differ by more than an 8-bit canvas.
+    The page's adaptive grid is built to the scene's tolerance and vertex limit, not to the uniform
+    grid's time: at equal time its grid, and so the test, would depend on the machine's speed."""
     scene = schema.load_scene("default")
     receivers = tuple(dataclasses.replace(r, material=dataclasses.replace(r.material, exponent=2.0))
                       if r.name == "ball" else r for r in scene.receivers)
     return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=96, height=72),
-                               receivers=receivers, grid=dataclasses.replace(scene.grid, uniform_depth=1))
+                               receivers=receivers,
+                               grid=dataclasses.replace(scene.grid, uniform_depth=0, max_vertices=3000))
 
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
     out = tmp_path_factory.mktemp("view")
-    page.write_page(small_scene(), out, "both", threads=2)
+    page.write_page(small_scene(), out, "both", threads=2, equal_time=False)
     return out
 
 

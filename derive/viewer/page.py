@@ -84,9 +84,10 @@ def _surfaces(scene) -> tuple[list, list, bytes]:
     return surfaces, spheres, b"".join(chunks)
 
 
-def write_page(scene, out, grid: str = "both", threads: int = 0, progress=None) -> dict:
+def write_page(scene, out, grid: str = "both", threads: int = 0, progress=None, equal_time: bool = True) -> dict:
     """Build ``scene``'s grids (``grid``: both, adaptive or uniform) and write the page to the
-    folder ``out``; returns what ``scene.json`` says."""
+    folder ``out``; returns what ``scene.json`` says.  With both grids the adaptive one gets the
+    uniform one's build time (``equal_time``), or its own tolerance and vertex limit."""
     if grid not in GRID_CHOICES:
         raise ViewError(f"--grid must be one of {', '.join(GRID_CHOICES)}, got {grid!r}")
     out = Path(out)
@@ -96,7 +97,7 @@ def write_page(scene, out, grid: str = "both", threads: int = 0, progress=None) 
     settings = scene.grid if grid == "both" else dataclasses.replace(scene.grid, mode=grid)
     scene = dataclasses.replace(scene, outputs=outputs, grid=settings)
     result = simulate.run(scene, compare=grid == "both", images=out / "images", export_grid=out / "grids",
-                          progress=progress, repeats=1, threads=threads)
+                          progress=progress, repeats=1, threads=threads, equal_time=equal_time)
     shaders = out / "shaders"
     shaders.mkdir(exist_ok=True)
     es = glsl_es_dir()

@@ -167,7 +167,7 @@ class _Image:
 def run(scene, compare: bool = False, images: Optional[Path] = None, progress: Optional[BuildProgress] = None,
         kernels: Optional[lighting.KernelCalls] = None,
         sweep: tuple = (), repeats: int = 1, threads: int = 1, metrics: bool = False,
-        export_grid: Optional[Path] = None) -> SceneResult:
+        export_grid: Optional[Path] = None, equal_time: bool = True) -> SceneResult:
     """Simulate ``scene`` as planned; returns what it measured and writes images to ``images``
     when given.  ``progress``: a :class:`BuildProgress` (None: none).
     ``sweep`` (with ``compare``): further uniform depths, each compared with an adaptive grid
@@ -177,7 +177,9 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
     ``threads``: the lighting kernel's threads (grid vertices and the reference; 0: all cores).
     ``metrics`` (with ``compare``): every error metric's adaptive grid at the uniform grid's
     vertex count (:func:`metric_comparison`). ``export_grid``: a folder to write each built grid
-    to, as ``<kind>.shhgrid`` (:mod:`derive.scene.grid.gridfile`, float32, with the materials)."""
+    to, as ``<kind>.shhgrid`` (:mod:`derive.scene.grid.gridfile`, float32, with the materials).
+    ``equal_time`` (with ``compare``): False builds the adaptive grid to its own tolerance and
+    vertex limit instead of the uniform grid's time, so that it does not depend on the machine."""
     plan = make_plan(scene, compare=compare)
     kernels = lighting.KernelCalls() if kernels is None else kernels
     shader = render.Shader(scene, plan, kernels)
@@ -210,7 +212,7 @@ def run(scene, compare: bool = False, images: Optional[Path] = None, progress: O
             bar.set_postfix_str(f"{built['uniform'].stats.build_seconds:.2f} s")
     if "adaptive" in plan.grids:
         # equal construction time with the uniform grid when both are built; otherwise no limit
-        budget = built["uniform"].stats.build_seconds if "uniform" in built else None
+        budget = built["uniform"].stats.build_seconds if "uniform" in built and equal_time else None
         # with a time budget, against the uniform grid's vertex count
         total = (lambda: built["uniform"].stats.vertices * builds) if "uniform" in built else \
             (lambda: scene.grid.max_vertices)
