@@ -140,6 +140,33 @@ def test_a_tolerance_stop_and_the_limiter_are_the_oracles_too():
     assert b.stats.limited_vertices > 0
 
 
+@pytest.mark.parametrize("twist_limit", strategies.TWIST_LIMITS)
+@pytest.mark.parametrize("twists", strategies.TWIST_SOURCES)
+def test_each_limiter_rule_is_the_oracles_too(twist_limit, twists):
+    oracle, native = _builders(4, True, "hermite", "hermite_combined", twist_limit=twist_limit, twists=twists)
+    a, b = oracle.adaptive(1e-3, 900), native.adaptive(1e-3, 900)
+    _assert_same(a, b)
+    assert b.stats.limited_vertices > 0 and len(np.unique(b.leaf_level)) >= 2    # the limiter at work
+
+
+def test_the_limiter_treats_an_adaptive_grid_as_a_uniform_one_on_the_same_lattice():
+    # an adaptive grid held to the root cells' corners is the uniform grid of depth 0: the default
+    # limiter scales the same vertices by the same factors (the joint rule, which counts the estimated
+    # twists' reach, scales more of them, and further: 37% apart here), and the twists follow from the
+    # limited gradients
+    for twist_limit in (strategies.DEFAULT_TWIST_LIMIT, "joint"):
+        _, native = _builders(5, True, "hermite", "hermite_combined", twist_limit=twist_limit)
+        uniform = native.uniform(0)
+        adaptive = native.adaptive(1e-3, uniform.stats.evaluated_vertices)
+        assert adaptive.stats.leaves == uniform.stats.leaves and np.array_equal(adaptive.positions, uniform.positions)
+        assert uniform.stats.limited_vertices > 0
+        # the adaptive grid's vertices are lit at the Hessian level: the same sums to a rounding
+        apart = np.abs(adaptive.gradients - uniform.gradients).max() / np.abs(uniform.gradients).max()
+        same = adaptive.stats.limited_vertices == uniform.stats.limited_vertices and apart <= 1e-12
+        assert same == (twist_limit == "gradients"), (twist_limit, adaptive.stats.limited_vertices,
+                                                      uniform.stats.limited_vertices)
+
+
 def test_the_bytes_do_not_depend_on_the_thread_count():
     grids = []
     for threads in (1, 3):

@@ -68,6 +68,7 @@ enum class Hanging : int {
 enum class TwistLimit : int {
     joint = 0,
     separate = 1,
+    gradients = 2,
 };
 
 // Where an adaptive hermite grid's twists come from (strategies.TWIST_SOURCES).
@@ -81,7 +82,7 @@ enum class TwistSource : int {
 constexpr const char* scheme_names[] = {"taylor_blend", "trilinear", "hermite"};
 constexpr const char* metric_names[] = {"diagonal", "eigen_absolute", "eigen_relative", "hermite_consistency", "light_distance", "hermite_combined", "oracle"};
 constexpr const char* hanging_names[] = {"constrain", "subdivide"};
-constexpr const char* twist_limit_names[] = {"joint", "separate"};
+constexpr const char* twist_limit_names[] = {"joint", "separate", "gradients"};
 constexpr const char* twist_source_names[] = {"lit", "estimated"};
 
 // The estimates' constants (derive.scene.grid.strategies, where each is derived).

@@ -101,21 +101,26 @@ class Finishing : public Constraints<L, T> {
         const std::vector<std::int32_t> real_ijk = estimated ? g.leaf_ijk : std::vector<std::int32_t>();
         const std::vector<std::int32_t> real_corners = estimated ? g.leaf_corners : std::vector<std::int32_t>();
         const bool limit = scheme_.slope_bound > 0 && s_.slope_limiter;
-        if (scheme_.continuous && s_.hanging == Hanging::subdivide) {
+        const bool subdivide = scheme_.continuous && s_.hanging == Hanging::subdivide;
+        std::vector<int> coarsest;
+        std::vector<VirtualLeaf> split;
+        if (subdivide) {
             // the limiter's h: the coarsest leaf whose interpolant reads the vertex, real (its jet gives
             // the derived vertices) or virtual
-            std::vector<int> coarsest = coarsest_level(g, V);
-            std::vector<VirtualLeaf> split = subdivision(g, lattice, leaves);
+            coarsest = coarsest_level(g, V);
+            split = subdivision(g, lattice, leaves);
             const std::vector<int> virtual_coarsest = coarsest_level(g, V);
             for (std::size_t v = 0; v < V; ++v) coarsest[v] = std::min(coarsest[v], virtual_coarsest[v]);
-            if (estimated) vertex_twists(g, V, real_level, real_ijk, real_corners);
-            if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest);
-            derive_vertices(g, split, lattice);
         } else {
-            if (estimated) vertex_twists(g, V, real_level, real_ijk, real_corners);
-            if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest_level(g, V));
-            constrain_hanging_vertices(g);
+            coarsest = coarsest_level(g, V);
         }
+        // the gradients limiter limits the gradients first, then estimates the twists from them
+        const bool after = s_.twist_limit == TwistLimit::gradients;
+        if (estimated && !after) vertex_twists(g, V, real_level, real_ijk, real_corners);
+        if (limit) g.stats.limited_vertices = limit_slopes(g, coarsest);
+        if (estimated && after) vertex_twists(g, V, real_level, real_ijk, real_corners);
+        if (subdivide) derive_vertices(g, split, lattice);
+        else constrain_hanging_vertices(g);
         g.stats.evaluated_vertices = n_vertices();
         g.stats.used_vertices = V;
         g.stats.evaluated_pairs = stats_.evaluated_pairs, g.stats.skipped_pairs = stats_.skipped_pairs;

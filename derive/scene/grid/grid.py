@@ -291,9 +291,10 @@ def limit_slopes(grid: Grid, band_weights: np.ndarray, coarsest: Optional[np.nda
     coarsest leaf using v (``coarsest``: its level per vertex; default: over the grid's leaves).
     Where the vertex stores twists [f_yz, f_xz, f_xy] (an adaptive hermite grid), their reach
     h_b h_c T_bc either adds to the same denominator (``twist_limit`` "joint", the rule before) or
-    adds strategies.TWIST_WEIGHT of it there and gets a theta of its own, min(1, bound S /
-    sum h_b h_c T_bc), that scales the twists alone ("separate": twists steep beside a light flatten
-    the gradients only as far as they could move the interpolant).  A resolved field has
+    adds strategies.TWIST_WEIGHT of it there ("separate") or nothing ("gradients") and gets a theta
+    of its own, min(1, bound S / sum h_b h_c T_bc), that scales the twists alone (twists steep beside
+    a light flatten the gradients only as far as they could move the interpolant). Under "gradients"
+    a grid with estimated twists has none yet here: they come after, from the limited gradients.  A resolved field has
     h G <~ S and is untouched, so the scheme's order is kept; the blotches of an unresolved light
     go (their measured cause, paper_checks/stability.md).  Returns the vertices limited."""
     scheme = strategies.scheme(grid.scheme)
@@ -309,7 +310,8 @@ def limit_slopes(grid: Grid, band_weights: np.ndarray, coarsest: Optional[np.nda
     if grid.twists is not None:
         pairs = np.stack([h[:, 1] * h[:, 2], h[:, 0] * h[:, 2], h[:, 0] * h[:, 1]], axis=1)
         twist_reach = np.einsum("va,vca->vc", pairs, strategies.shaded_size(band_weights, grid.twists[rows]))
-        reach = reach + (twist_reach if twist_limit == "joint" else strategies.TWIST_WEIGHT * twist_reach)
+        if twist_limit != "gradients":
+            reach = reach + (twist_reach if twist_limit == "joint" else strategies.TWIST_WEIGHT * twist_reach)
     bound = scheme.slope_bound * size
     with np.errstate(divide="ignore", invalid="ignore"):
         theta = np.where(reach > 0, np.minimum(1.0, bound / reach), 1.0)
@@ -765,14 +767,18 @@ class GridBuilder:
             coarsest = coarsest_levels(grid, lit)
             leaves, derived = subdivision(grid, lambda level, ijk: self._kept_mask(level, ijk))
             coarsest = np.minimum(coarsest, coarsest_levels(grid, lit))
-            if estimated:
-                grid.twists = vertex_twists(grid, *real)
-            limited = limit_slopes(grid, self.band_weights, coarsest, self.twist_limit) if limiting else 0
+        else:
+            coarsest = None                                     # limit_slopes: over the grid's leaves
+        # the "gradients" limiter limits the gradients first, then estimates the twists from them
+        after = self.twist_limit == "gradients"
+        if estimated and not after:
+            grid.twists = vertex_twists(grid, *real)
+        limited = limit_slopes(grid, self.band_weights, coarsest, self.twist_limit) if limiting else 0
+        if estimated and after:
+            grid.twists = vertex_twists(grid, *real)
+        if self.scheme.continuous and self.hanging == "subdivide":
             constrained = derive_vertices(grid, leaves, derived)
         else:
-            if estimated:
-                grid.twists = vertex_twists(grid, *real)
-            limited = limit_slopes(grid, self.band_weights, twist_limit=self.twist_limit) if limiting else 0
             constrained = constrain_hanging_vertices(grid)      # part of the build: timed with it
         level = grid.leaf_level
         seconds = time.perf_counter() - start

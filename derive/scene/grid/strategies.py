@@ -314,14 +314,19 @@ HANGING_RULES = ("constrain", "subdivide")
 subdivide: the coarser leaf is split for lookup only, its new corners derived from its interpolant,
 every lit vertex keeping its own data (derive.scene.grid.grid.subdivide_hanging)."""
 DEFAULT_HANGING = "subdivide"
-TWIST_LIMITS = ("joint", "separate")
+TWIST_LIMITS = ("joint", "separate", "gradients")
 """joint: the stored twists' reach adds to the gradients' in one theta (the rule before); separate: the
-gradients and the twists each get their own theta (grid.limit_slopes)."""
-DEFAULT_TWIST_LIMIT = "joint"
-"""With estimated twists (the default) the twists are differences of the gradients, and counting their
-reach fully is what keeps the grids positive: the separate rule left 3 negative pixels on the stability
-test's coarse adaptive grid with them, the joint rule none. With lit twists the separate rule was the
-better one (estimators.md shows both)."""
+gradients and the twists each get their own theta (grid.limit_slopes); gradients: a uniform grid's
+rule for every grid, the gradients' theta from their own reach alone, and estimated twists then taken
+from the limited gradients (as a uniform grid's are, per cell), lit twists with a theta of their own."""
+DEFAULT_TWIST_LIMIT = "gradients"
+"""Every grid limited by a uniform grid's rule. With estimated twists (the default) the twists are
+differences of the gradients; the joint rule counted their reach in the gradients' theta, computed
+from the unlimited gradients, and so scaled 10% of an adaptive grid's vertices against 1.6% of a
+uniform one's at the same lattice (1,927 of 18,909 against 297 of 18,914 on near_lights at depth 4;
+50 of 50 against 19 on its root lattice, where the two grids are the same). The gradients rule
+scales 189 there, and 19 on the root lattice as the uniform grid does, with 0 negative pixels on
+every packaged scene (paper_checks/stability.md; the README compares the two rules)."""
 TWIST_WEIGHT = 4.0 / 27.0
 """The separate limiter: what a twist's reach h_b h_c T_bc counts against a slope's h_a G_a in the
 gradients' theta. Along an edge a corner's slope enters through a cubic Hermite slope basis, at most

@@ -95,7 +95,8 @@ class Constraints : public Estimates<L, T> {
     // grid.limit_slopes: per vertex and channel theta = min(1, bound S / sum_a h_a G_a), h the size of the
     // coarsest leaf using the vertex, S and G_a the shaded sizes of its value and a-derivative; stored
     // twists [f_yz, f_xz, f_xy] either add their reach h_b h_c T_bc to the same denominator (joint) or add
-    // twist_weight of it and get a theta of their own, min(1, bound S / sum h_b h_c T_bc) (separate).
+    // twist_weight of it (separate) or nothing (gradients) and get a theta of their own, min(1, bound S /
+    // sum h_b h_c T_bc). Under gradients, estimated twists come after this, from the limited gradients.
     std::size_t limit_slopes(Grid<T>& g, const std::vector<int>& coarsest) const {
         std::size_t limited = 0;
         const bool joint = s_.twist_limit == TwistLimit::joint;
@@ -130,7 +131,7 @@ class Constraints : public Estimates<L, T> {
                 for (int a = 0; a < 3; ++a) reach += h[a] * axis_size[a];
                 if (twist) twist_reach = h[1] * h[2] * twist_size[0] + h[0] * h[2] * twist_size[1] + h[0] * h[1] * twist_size[2];
                 if (joint) reach += twist_reach;
-                else reach += T(twist_weight) * twist_reach;
+                else if (s_.twist_limit == TwistLimit::separate) reach += T(twist_weight) * twist_reach;
                 const T bound = T(scheme_.slope_bound) * size;
                 const T theta = reach > 0 ? std::min(T(1), bound / reach) : T(1);
                 const T theta_twist = joint ? theta : (twist_reach > 0 ? std::min(T(1), bound / twist_reach) : T(1));
