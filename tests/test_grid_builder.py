@@ -149,12 +149,12 @@ def test_each_limiter_rule_is_the_oracles_too(twist_limit, twists):
     assert b.stats.limited_vertices > 0 and len(np.unique(b.leaf_level)) >= 2    # the limiter at work
 
 
-def test_the_limiter_treats_an_adaptive_grid_as_a_uniform_one_on_the_same_lattice():
-    # an adaptive grid held to the root cells' corners is the uniform grid of depth 0: the default
-    # limiter scales the same vertices by the same factors (the joint rule, which counts the estimated
-    # twists' reach, scales more of them, and further: 37% apart here), and the twists follow from the
-    # limited gradients
-    for twist_limit in (strategies.DEFAULT_TWIST_LIMIT, "joint"):
+def test_the_gradients_limiter_treats_an_adaptive_grid_as_a_uniform_one_on_the_same_lattice():
+    # an adaptive grid held to the root cells' corners is the uniform grid of depth 0: the gradients
+    # rule scales the same vertices by the same factors, and the twists follow from the limited
+    # gradients; the joint rule (the default), which counts the estimated twists' reach, scales more
+    # of them, and further (37% apart here)
+    for twist_limit in ("gradients", "joint"):
         _, native = _builders(5, True, "hermite", "hermite_combined", twist_limit=twist_limit)
         uniform = native.uniform(0)
         adaptive = native.adaptive(1e-3, uniform.stats.evaluated_vertices)

@@ -319,14 +319,18 @@ TWIST_LIMITS = ("joint", "separate", "gradients")
 gradients and the twists each get their own theta (grid.limit_slopes); gradients: a uniform grid's
 rule for every grid, the gradients' theta from their own reach alone, and estimated twists then taken
 from the limited gradients (as a uniform grid's are, per cell), lit twists with a theta of their own."""
-DEFAULT_TWIST_LIMIT = "gradients"
-"""Every grid limited by a uniform grid's rule. With estimated twists (the default) the twists are
-differences of the gradients; the joint rule counted their reach in the gradients' theta, computed
-from the unlimited gradients, and so scaled 10% of an adaptive grid's vertices against 1.6% of a
-uniform one's at the same lattice (1,927 of 18,909 against 297 of 18,914 on near_lights at depth 4;
-50 of 50 against 19 on its root lattice, where the two grids are the same). The gradients rule
-scales 189 there, and 19 on the root lattice as the uniform grid does, with 0 negative pixels on
-every packaged scene (paper_checks/stability.md; the README compares the two rules)."""
+DEFAULT_TWIST_LIMIT = "joint"
+"""With estimated twists (the default) the twists are differences of the gradients, and counting their
+reach fully is what keeps the grids positive. The gradients rule limits an adaptive grid as a
+uniform one (on near_lights at depth 4 it scales 189 of 18,909 adaptive vertices, the uniform grid
+297 of 18,914, the joint rule 1,927) and, tried as the default, its adaptive PSNR was higher on 27
+of 45 rows of paper_checks/stability.md and lower on 2 (by 0.56 dB at most), but it left 4 and 2 negative pixels
+on the stability test's small near_lights at depths 1 and 2, the joint rule none. They lie in virtual
+leaves of a coarse leaf with 4 or 7 derived corners. Not the cause (each measured, each still left
+1-4 negative pixels): the per-vertex twists (per-cell twists from the gradients, as a uniform grid
+has, left 3 and 2), their size (a theta of their own, or of the gradients' slack), a hanging vertex's
+h (from the leaf it hangs on), the hanging rule (constrain left 4, 2 and 1). The separate rule left
+3 there too (with lit twists it was the better one; estimators.md shows both)."""
 TWIST_WEIGHT = 4.0 / 27.0
 """The separate limiter: what a twist's reach h_b h_c T_bc counts against a slope's h_a G_a in the
 gradients' theta. Along an edge a corner's slope enters through a cubic Hermite slope basis, at most

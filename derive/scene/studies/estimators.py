@@ -44,10 +44,10 @@ from ..run.results import finite_json
 SCENES = ("paper_regime_object", "paper_regime_room", "paper_object", "paper_room", "near_lights")
 METRICS = ("eigen_absolute", "diagonal", "hermite_consistency", "light_distance", "hermite_combined", "oracle")
 DEFAULT_RULES = (strategies.DEFAULT_HANGING, strategies.DEFAULT_TWIST_LIMIT, strategies.DEFAULT_TWIST_SOURCE)
-# (hanging, twist limiter, twists): the default, then lit twists under each hanging rule and limiter (the
-# limiter's twist rule has nothing to act on where the twists are estimated; constrain needs lit ones)
+# (hanging, twist limiter, twists): the default, then lit twists under each hanging rule and the separate
+# and joint limiters (constrain needs lit twists; the gradients limiter is measured in stability.md)
 RULES = (DEFAULT_RULES,) + tuple((h, t, "lit") for h in strategies.HANGING_RULES[::-1]
-                                 for t in strategies.TWIST_LIMITS[::-1])
+                                 for t in ("separate", "joint"))
 TIMED_VARIANT = (strategies.DEFAULT_HANGING, "separate", "lit")
 """The variant also measured at equal time (the method before twists were estimated)."""
 WIDTH = 512

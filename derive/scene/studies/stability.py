@@ -10,7 +10,9 @@ rule at a time, on uniform grids of a scene at a range of depths (the grid's own
 * ``shells``: the guard shells of derive.scene.grid.lighting, R = min(clearance, max(1.25 r, support)),
   the support the diagonal of the coarsest cell using the vertex; no slope limiter;
 * ``limiter``: the 1.25 r guard and the slope limiter (derive.scene.grid.grid.limit_slopes);
-* ``both``: the shells and the limiter, the grids' method.
+* ``both``: the shells and the limiter, the grids' method;
+* ``gradients``: the shells and the limiter's gradients rule (strategies.TWIST_LIMITS), which limits an
+  adaptive grid as a uniform one; it is not the default (strategies.DEFAULT_TWIST_LIMIT says why).
 
 Each depth has a uniform grid and an adaptive one at the uniform grid's vertex count (tolerance 0,
 largest estimate first), so that both kinds of grid are measured.
@@ -32,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..grid import lighting, native_grid
+from ..grid import lighting, native_grid, strategies
 from ..render import render
 from ..run import simulate
 from ..run.planner import make_plan
@@ -43,6 +45,8 @@ VARIANTS = {
     "shells": dict(shell_support=True, limiter=False, title="guard shells, no limiter"),
     "limiter": dict(shell_support=False, limiter=True, title="guard 1.25 r and the slope limiter"),
     "both": dict(shell_support=True, limiter=True, title="guard shells and the slope limiter (the method)"),
+    "gradients": dict(shell_support=True, limiter=True, twist_limit="gradients",
+                      title="guard shells and the limiter's gradients rule (a uniform grid's, for every grid)"),
 }
 METHOD = "both"
 
@@ -90,7 +94,8 @@ class _Setup:
         return native_grid.NativeGridBuilder(self.domain, self.kernels, self.lights, self.plan.bands, self.plan.band_weights,
                                              self.occupied, self.plan.cull if cull else None, scheme=self.scene.grid.interpolation,
                                              metric=self.scene.grid.metric, threads=self.threads,
-                                             slope_limiter=rule["limiter"], shell_support=rule["shell_support"])
+                                             slope_limiter=rule["limiter"], shell_support=rule["shell_support"],
+                                             twist_limit=rule.get("twist_limit", strategies.DEFAULT_TWIST_LIMIT))
 
     def _image(self, grid):
         radiance, _ = simulate.grid_radiance(grid, self.hits, self.shader)
