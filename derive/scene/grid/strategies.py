@@ -325,8 +325,9 @@ reach fully is what keeps the grids positive. The gradients rule limits an adapt
 uniform one (on near_lights at depth 4 it scales 189 of 18,909 adaptive vertices, the uniform grid
 297 of 18,914, the joint rule 1,927) and, tried as the default, its adaptive PSNR was higher on 27
 of 45 rows of paper_checks/stability.md and lower on 2 (by 0.56 dB at most), but it left 4 and 2 negative pixels
-on the stability test's small near_lights at depths 1 and 2, the joint rule none. They lie in virtual
-leaves of a coarse leaf with 4 or 7 derived corners. Not the cause (each measured, each still left
+on the stability test's small near_lights at depths 1 and 2, the joint rule none: near-black pixels
+(reference 2-5e-4, brightest 0.27, the most negative -2.1e-4) in virtual leaves of a coarse leaf with
+4 or 7 derived corners. Not the cause (each measured, each still left
 1-4 negative pixels): the per-vertex twists (per-cell twists from the gradients, as a uniform grid
 has, left 3 and 2), their size (a theta of their own, or of the gradients' slack), a hanging vertex's
 h (from the leaf it hangs on), the hanging rule (constrain left 4, 2 and 1). The separate rule left
