@@ -13,6 +13,8 @@ import os
 import pathlib
 import subprocess
 
+from shh_kernels import _native_build
+
 from .. import compile_cache
 from .peers import sphericart_cpp_paths
 
@@ -22,11 +24,19 @@ SOURCE = pathlib.Path(__file__).resolve().parent / "cpp" / "bench.cpp"
 FLAGS = ("-std=c++17", "-O3", "-march=native", "-fno-math-errno", "-fopenmp")
 
 
+def shipped_flags(bands: int) -> list[str]:
+    """What the installed kernel libraries add to FLAGS at ``bands`` (shh_kernels/_native_build.py):
+    beyond INLINED_BANDS the Hessian degree blocks are outlined (-DSHH_OUTLINE_FROM_LEVEL=2), so the
+    bench times the kernels users get. Inlined, the L = 16 driver took about 20 minutes to compile."""
+    return list(_native_build.OUTLINE_FLAGS) if bands > _native_build.INLINED_BANDS else []
+
+
 def build(bands: int, build_dir, include) -> pathlib.Path:
     """The driver for ``bands`` against the generated C++ headers in ``include``, compiled if its
     inputs changed.  SHH_MAX_BANDS keeps the larger band counts out of the translation unit."""
     paths = sphericart_cpp_paths()
-    flags = [*FLAGS, f"-DBENCH_L={bands}", f"-DSHH_MAX_BANDS={bands}", f"-I{include}", f"-I{paths['include']}"]
+    flags = [*FLAGS, *shipped_flags(bands), f"-DBENCH_L={bands}", f"-DSHH_MAX_BANDS={bands}", f"-I{include}",
+             f"-I{paths['include']}"]
     ldflags = [f"-L{paths['lib']}", f"-l{paths['libname']}", f"-Wl,-rpath,{paths['lib']}"]
     return compile_cache.build([SOURCE], flags, ldflags=ldflags, cache_dir=build_dir, name=f"bench_l{bands:02d}")
 

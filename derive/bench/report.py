@@ -239,7 +239,9 @@ def to_markdown(result) -> str:
              f"{m['write_bytes_per_ns']['cache']['one_thread']:.1f} B/ns into a 256 KiB buffer, "
              f"{m['write_bytes_per_ns']['stream']['one_thread']:.1f} B/ns streaming (one thread); "
              f"load average {m.get('loadavg_before')} before the probe.",
-             f"- C++ built with `g++ {result['flags']}`; shh's SSH kernels run on explicit SIMD vectors "
+             f"- C++ built with `g++ {result['flags']}`"
+             + "".join(f", at L = {b} with `{f}` too" for b, f in result.get("shipped_flags", {}).items())
+             + " (as the installed kernel libraries are built); shh's SSH kernels run on explicit SIMD vectors "
              "(SHH_SIMD_BYTES from the target); SCD and closed form rely on the auto-vectoriser.",
              f"- Accuracy: {result['accuracy_points']['random']} random directions and the "
              f"{result['accuracy_points']['hard']} hard directions (poles, 1e-15..1e-3 from them, equator, axes, "

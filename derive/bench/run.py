@@ -232,7 +232,8 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
             "threads": threads,
             "points": points,
             "accuracy_points": {"random": len(random_acc), "hard": len(hard)}, "stream_bytes": STREAM_BYTES,
-            "flags": " ".join(native.FLAGS)}
+            "flags": " ".join(native.FLAGS),
+            "shipped_flags": {str(b): " ".join(native.shipped_flags(b)) for b in bands if native.shipped_flags(b)}}
 
 
 def _native_rows(b, levels, acc, timing, large, ref, n_random, samples, write_bw, threads, mach, say) -> list:
