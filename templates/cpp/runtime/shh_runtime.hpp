@@ -36,8 +36,11 @@
 // as a function of its own (1: gradient kernels too, 0: every kernel). GCC's -O2/-O3 time grows
 // much faster than linearly with the length of a function: the L = 16 Hessian kernels (double,
 // full and packed) compile in about 40 s at -O3 when outlined and ran over 12 minutes inlined.
-// Outlining changes no result (each block computes the same expressions); it costs a call and the
-// recurrence state's trip through memory per degree.
+// Outlined blocks compute the same expressions, but where the target has FMA the compiler may fuse
+// multiply-adds differently across a call, so results can move in the last bits (paper_checks/bench:
+// the L = 16 Hessians' RMS error against mpmath moved by under 0.1%). It costs a call and the
+// recurrence state's trip through memory per degree; the L = 16 Hessians still ran faster outlined
+// (2,186 ns a point against 3,181 inlined, in consecutive bench runs).
 #ifndef SHH_OUTLINE_FROM_LEVEL
 #define SHH_OUTLINE_FROM_LEVEL 3
 #endif
