@@ -68,6 +68,12 @@ def test_report_and_json(result, tmp_path):
         {(3, "value", "full"), (3, "hessian", "full"), (3, "hessian", "diagonal")}
     assert all(r["native_pairs_per_s"] > 0 and r["numpy_pairs_per_s"] > 0 for r in payload["lighting"])
     assert "### The lighting kernel vs the NumPy lighting path" in text
+    # the Jacobian products (shh_products.hpp): every band count and precision, each over the value kernel
+    assert {(r["bands"], r["precision"]) for r in payload["products"]} == {(b, p) for b in (2, 3) for p in ("double", "float")}
+    for r in payload["products"]:
+        assert r["value_ns"] > 0 and math.isclose(r["hvp_vjp_x"], r["hvp_vjp_ns"] / r["value_ns"])
+        assert r["met"] is None                      # the targets start at L = 4
+    assert "### Jacobian products vs the value kernel" in text
     written = report.plot_pareto(result, str(tmp_path / "pareto"))
     assert all((tmp_path / f"pareto.{ext}").stat().st_size > 1000 for ext in ("png", "svg")) and len(written) == 2
 

@@ -391,6 +391,24 @@ def _python_section(result) -> list[str]:
             lines.append(f"| {r['bands']} | {r['level']} | {r['form'] if r['level'] == 'hessian' else '—'} | "
                          f"{r['native_pairs_per_s']:.3g} | {r['numpy_pairs_per_s']:.3g} | {r['speedup']:.0f}x | "
                          f"{_yes(r['met'])} | {_lighting_why(r, result['rows'])} |")
+    if result.get("products"):
+        targets = run.PRODUCT_TARGETS
+        lines += ["", f"### Jacobian products vs the value kernel (target from L = {run.PRODUCT_TARGET_FROM_BANDS}: "
+                  f"vjp at most {targets['vjp']:g}x, hvp with its vjp at most {targets['hvp_vjp']:g}x)", "",
+                  "`shh_products.hpp` (C++, AoS, one thread, in cache): `sh_vjp` gives sum_i c_i grad Y_i per point, "
+                  "`sh_jvp` sum_a t_a dY_i/dx_a, `sh_hvp` sum_i c_i H_i t, each folding the kernel's derivatives "
+                  "into its sums without writing a row. Times in ns per point and over the value kernel "
+                  "(`sh_normalized_batch`, the same points); beside them the whole-Jacobian rows that a "
+                  "framework contracts afterwards (`sh_grad_normalized_batch`, `sh_hessian_normalized_batch`). "
+                  "Correctness is tests/test_products.py's (1e-12 against the full kernels contracted).", "",
+                  "| L | precision | value | vjp | vjp + value | jvp | hvp | hvp + vjp | gradient rows | Hessian rows | met |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        cell = lambda r, name: f"{_g(r[name + '_ns'])} ({r[name + '_x']:.2f}x)"
+        for r in sorted(result["products"], key=lambda r: (r["precision"], r["bands"])):
+            met = "—" if r["met"] is None else ", ".join(f"{k}: {_yes(v)}" for k, v in r["met"].items())
+            lines.append(f"| {r['bands']} | {r['precision']} | {_g(r['value_ns'])} | " +
+                         " | ".join(cell(r, k) for k in ("vjp", "vjp_value", "jvp", "hvp", "hvp_vjp", "grad_rows",
+                                                         "hessian_rows")) + f" | {met} |")
     lines += ["", "### Packed-Hessian AoS batch vs sphericart's C++ library (double, in cache)", "",
               "sphericart always writes nine Hessian entries; the full layout is shown beside the packed one, "
               "with both layouts' fraction of their bound (the larger of the op-count and write-bandwidth bounds).", "",

@@ -193,7 +193,7 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
 
     say(f"building the C++ drivers for L = {', '.join(map(str, bands))}")
     exes = native.build_all(bands, build_dir, CPP_HEADERS)
-    rows, hard_rows = [], []
+    rows, hard_rows, product_rows = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         pts_file = pathlib.Path(tmp) / "points.bin"
         np.concatenate([acc, timing]).astype(np.float64).tofile(pts_file)
@@ -203,7 +203,8 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
             timed = native.run(exes[b], pts_file, len(acc), tmp, points, STREAM_BYTES if stream else 0, samples,
                                threads, mask)
             scores = {}
-            for row in timed:
+            product_rows += [row for row in timed if row.get("products")]
+            for row in (row for row in timed if not row.get("products")):
                 key = (row["method"], row["precision"], row["level"])
                 if key not in scores:
                     got = _read_cpp_outputs(pathlib.Path(tmp) / f"{key[0]}-{key[1]}-{key[2]}.bin", len(acc), b,
@@ -228,12 +229,33 @@ def bench(bands=(2, 4, 8, 16), levels=LEVELS, points=1000, threads=1, samples=7,
     say("the lighting kernel: light-vertex pairs per second")
     lighting_rows = lighting_throughput([b for b in bands if b in LIGHTING_BANDS] or [max(bands)], levels)
     ml_rows = ml.run(bands, sizes=ml_sizes, repeats=ml_repeats, seconds=ml_seconds, say=say) if shh_kernels.native.available() and threads == 1 else None
-    return {"rows": rows, "hard_cases": hard_rows, "lighting": lighting_rows, "ml": ml_rows, "machine": mach,
+    return {"rows": rows, "hard_cases": hard_rows, "lighting": lighting_rows, "products": _products(product_rows),
+            "ml": ml_rows, "machine": mach,
             "threads": threads,
             "points": points,
             "accuracy_points": {"random": len(random_acc), "hard": len(hard)}, "stream_bytes": STREAM_BYTES,
             "flags": " ".join(native.FLAGS),
             "shipped_flags": {str(b): " ".join(native.shipped_flags(b)) for b in bands if native.shipped_flags(b)}}
+
+
+# shh_products.hpp against the value kernel (issue 32): a vector-Jacobian product at most 1.3x, a
+# Hessian-vector product (with its vjp) at most 2.5x the value kernel's time, from L = 4
+PRODUCT_TARGETS = {"vjp": 1.3, "hvp_vjp": 2.5}
+PRODUCT_TARGET_FROM_BANDS = 4
+
+
+def _products(rows: list) -> list:
+    """The products' rows with their ratios to the value kernel and whether each target is met."""
+    out = []
+    for r in rows:
+        r = dict(r)
+        r.pop("products", None)
+        for name in ("grad_rows", "hessian_rows", "vjp", "vjp_value", "jvp", "hvp", "hvp_vjp"):
+            r[f"{name}_x"] = r[f"{name}_ns"] / r["value_ns"]
+        r["met"] = {name: r[f"{name}_x"] <= target for name, target in PRODUCT_TARGETS.items()} \
+            if r["bands"] >= PRODUCT_TARGET_FROM_BANDS else None
+        out.append(r)
+    return out
 
 
 def _native_rows(b, levels, acc, timing, large, ref, n_random, samples, write_bw, threads, mach, say) -> list:

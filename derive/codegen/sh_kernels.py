@@ -1,7 +1,8 @@
 """The SH kernels' files besides their band files (``derive.codegen.backends``): per method, the C++
 entry points and umbrella header and the NumPy subpackage; once per generation, the C++ runtime,
-the GLM overloads and the CMake package, and the compiled extension's sources (native/) with the
-runtime's Python modules (native loader, compile cache, torch and JAX operators).
+the SSH kernels' products (``shh_products.hpp``: vjp, jvp, hvp), the GLM overloads and the CMake
+package, and the compiled extension's sources (native/) with the runtime's Python modules (native
+loader, compile cache, torch and JAX operators).
 
 Rules per backend: ``BAND_FILES`` (rendered beside the backend's own band file), ``METHOD_FILES``
 and ``SHARED_FILES``.  ``emit`` composes them with the other products' rules."""
@@ -28,6 +29,12 @@ def _threads_wanted(options, method) -> bool:
     return "python" in options.backends or (Level.VALUE in options.levels and bool(options.bands_for("ssh", "cpp")))
 
 
+def _products_wanted(options, method) -> bool:
+    """shh_products.hpp (vector-Jacobian, Jacobian-vector and Hessian-vector products): it runs the SSH
+    kernels, so wherever their C++ headers are emitted."""
+    return "cpp" in options.backends and "ssh" in options.methods and bool(options.bands_for("ssh", "cpp"))
+
+
 def _native_context(options) -> dict:
     built = options.bands_for("ssh", "cpp") if "ssh" in options.methods else ()
     # pip install compiles every band count generated (setup.py, shh_kernels._native_build)
@@ -51,7 +58,8 @@ SHARED_FILES = {
             FileRule("cpp/CMakeLists.txt", "cpp/CMakeLists.txt.jinja"),
             FileRule("cpp/shhConfig.cmake", "cpp/shhConfig.cmake.jinja"),
             # the one thread helper of the binding, the grid builder and the lookup
-            FileRule("cpp/shh_threads.hpp", "cpp/runtime/shh_threads.hpp", when=_threads_wanted, copy=True)),
+            FileRule("cpp/shh_threads.hpp", "cpp/runtime/shh_threads.hpp", when=_threads_wanted, copy=True),
+            FileRule("cpp/shh_products.hpp", "cpp/runtime/shh_products.hpp", when=_products_wanted, copy=True)),
     "python": (FileRule("native/shh_native_abi.h", "native/abi.h.jinja", when=native_wanted),
                FileRule("native/shh_native.cpp", "native/module.cpp.jinja", when=native_wanted,
                         context=_native_context),

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "shh.hpp"
+#include "shh_products.hpp"
 #include "shh_scd.hpp"
 #if BENCH_L <= 8
 #include "shh_closed_form.hpp"
@@ -405,6 +406,49 @@ void run_all(const char* precision, std::vector<Method<T>>& methods, const std::
     }
 }
 
+// The Jacobian products of shh_products.hpp against the value kernel and the whole-Jacobian rows,
+// on the same n_cache directions, one thread: ns per point, median of `samples`, each sample at least
+// 20 ms. Cotangents and tangents are fixed and seedless. One JSON line per precision.
+template <typename T>
+void time_products(const char* precision, const std::vector<double>& aos, std::size_t n_acc, std::size_t n_cache,
+                   int samples) {
+    const Points<T> P(aos, n_cache, n_acc);
+    const std::size_t n = P.n;
+    Buffer<T> cot(n * N), tangent(3 * n), ylm(n * N), grad(n * N * 3), hess(n * N * 9), v(n), g(3 * n), h(3 * n),
+        jvp(n * N);
+    for (std::size_t q = 0; q < cot.size(); ++q) cot[q] = T(std::sin(0.5 + double(q)));
+    for (std::size_t q = 0; q < tangent.size(); ++q) tangent[q] = T(std::cos(0.25 + double(q)));
+    const T* xyz = P.xyz.data();
+    const auto per_point = [&](auto&& body) {
+        body();   // warm-up
+        double t0 = now_ns();
+        body();
+        const int reps = std::max(1, int(2e7 / std::max(now_ns() - t0, 1.0)));
+        std::vector<double> out;
+        for (int s = 0; s < samples; ++s) {
+            t0 = now_ns();
+            for (int r = 0; r < reps; ++r) body();
+            out.push_back((now_ns() - t0) / (double(reps) * double(n)));
+        }
+        std::sort(out.begin(), out.end());
+        return out[out.size() / 2];
+    };
+    const double value = per_point([&] { shh::sh_normalized_batch<L, T>(xyz, n, ylm.data()); });
+    const double grad_rows = per_point([&] { shh::sh_grad_normalized_batch<L, T>(xyz, n, ylm.data(), grad.data()); });
+    const double hess_rows = per_point(
+        [&] { shh::sh_hessian_normalized_batch<L, T>(xyz, n, ylm.data(), grad.data(), hess.data()); });
+    const double vjp = per_point([&] { shh::sh_vjp<L, T>(xyz, n, cot.data(), g.data()); });
+    const double vjp_value = per_point([&] { shh::sh_vjp<L, T>(xyz, n, cot.data(), g.data(), v.data()); });
+    const double jv = per_point([&] { shh::sh_jvp<L, T>(xyz, n, tangent.data(), jvp.data()); });
+    const double hvp = per_point([&] { shh::sh_hvp<L, T>(xyz, n, cot.data(), tangent.data(), h.data()); });
+    const double hvp_vjp = per_point([&] { shh::sh_hvp<L, T>(xyz, n, cot.data(), tangent.data(), h.data(), g.data()); });
+    std::printf("{\"products\": true, \"precision\": \"%s\", \"bands\": %d, \"points\": %zu, "
+                "\"value_ns\": %.6g, \"grad_rows_ns\": %.6g, \"hessian_rows_ns\": %.6g, \"vjp_ns\": %.6g, "
+                "\"vjp_value_ns\": %.6g, \"jvp_ns\": %.6g, \"hvp_ns\": %.6g, \"hvp_vjp_ns\": %.6g}\n",
+                precision, L, n, value, grad_rows, hess_rows, vjp, vjp_value, jv, hvp, hvp_vjp);
+    std::fflush(stdout);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -451,5 +495,9 @@ int main(int argc, char** argv) {
                                          shh_contract<float>(coeffs_f), sphericart_cpp<float>(calc_f)};
     run_all<double>("double", doubles, aos, n_acc, out_dir, n_cache, stream_bytes, samples, threads, level_mask);
     run_all<float>("float", floats, aos, n_acc, out_dir, n_cache, stream_bytes, samples, threads, level_mask);
+    if (threads == 1 && (level_mask & 4)) {   // with the Hessian level (hvp runs the Hessian kernels)
+        time_products<double>("double", aos, n_acc, n_cache, samples);
+        time_products<float>("float", aos, n_acc, n_cache, samples);
+    }
     return 0;
 }
