@@ -1,7 +1,8 @@
 """shh_products.hpp (templates/cpp/runtime): sh_vjp, sh_jvp and sh_hvp are the full kernels'
-gradients and Hessians contracted, to 1e-12 relative in double, at L = 1-8 and 16, on random points
+gradients and Hessians contracted, to 1e-12 relative in double, at L = 1-4, 8 and 16, on random points
 of any length and on the hard directions (poles, near them, axes), for any point count (the padded
-last register); a zero, Inf or NaN point gives a NaN row and is counted, and a NaN in a vector stays
+last register) (L = 5-7 are left out: the degree blocks are the same text at every L, so L = 8 runs
+every block of L = 7); a zero, Inf or NaN point gives a NaN row and is counted, and a NaN in a vector stays
 in its own row.
 
 The reference is shh_kernels' NumPy backend: sh_hessian(normalize=True) contracted with einsum."""
@@ -16,7 +17,8 @@ import support as S
 import shh_kernels
 from derive import compile_cache
 
-BANDS = (1, 2, 3, 4, 5, 6, 7, 8, 16)
+BANDS = (1, 2, 3, 4, 8, 16)
+LIBRARIES = ((1, 4), (8, 8), (16, 16))   # (lmin, lmax) of each harness
 VJP, JVP, HVP = 0, 1, 2
 
 
@@ -34,11 +36,11 @@ def _build(lmin: int, lmax: int):
 
 @pytest.fixture(scope="module")
 def libraries():
-    return {"low": _build(1, 8), "high": _build(16, 16)}
+    return {span: _build(*span) for span in LIBRARIES}
 
 
 def _call(libraries, bands, which, xyz, cot=None, tangent=None, precision="double", second=True):
-    lib = libraries["low" if bands <= 8 else "high"]
+    lib = next(lib for (lo, hi), lib in libraries.items() if lo <= bands <= hi)
     dtype, ctype = (np.float64, ctypes.c_double) if precision == "double" else (np.float32, ctypes.c_float)
     fn = getattr(lib, f"shh_products_{precision}")
     fn.restype = ctypes.c_long

@@ -31,8 +31,10 @@ def _threads_wanted(options, method) -> bool:
 
 def _products_wanted(options, method) -> bool:
     """shh_products.hpp (vector-Jacobian, Jacobian-vector and Hessian-vector products): it runs the SSH
-    kernels, so wherever their C++ headers are emitted."""
-    return "cpp" in options.backends and "ssh" in options.methods and bool(options.bands_for("ssh", "cpp"))
+    kernels at every level (sh_hvp the Hessians, sh_jvp's values the value kernel), so wherever their
+    C++ headers are emitted with all three levels."""
+    return "cpp" in options.backends and "ssh" in options.methods and bool(options.bands_for("ssh", "cpp")) \
+        and all(level in options.levels for level in (Level.VALUE, Level.GRAD, Level.HESSIAN))
 
 
 def _native_context(options) -> dict:
