@@ -12,7 +12,10 @@ same points for both libraries.
   (``shh_native.time_kernel``), at N = 1 and 1,000; the call with new arrays is reported beside it.
 * torch (the drop-ins, ``condon_shortley=False`` so both compute the same functions):
   forward ``Y = sh(xyz)``; forward + backward of ``sum(c Y)``; forward + double backward, the
-  gradient of ``sum(F^2)`` for the force ``F = -d sum(c Y) / d xyz`` (create_graph).
+  gradient of ``sum(F^2)`` for the force ``F = -d sum(c Y) / d xyz`` (create_graph).  Beside them,
+  torch's own cost of each call: the same loss and modes on an empty custom operator (an
+  autograd.Function whose forward, backward and double backward allocate their outputs and compute
+  nothing, shaped as shh's), so a library can be at most peer / empty times faster than the peer.
 * JAX: ``jit(f)``, ``jit(grad(f))`` of ``f(xyz) = sum(c Y(xyz))`` and ``jit(vmap(hessian(f1)))`` of the
   one-point loss ``f1`` (the per-point Hessians: the Hessian of f over all points is a
   (3N, 3N) block-diagonal matrix, which neither library is for).
@@ -91,6 +94,39 @@ def overhead_rows(bands_list, sizes=(1, 1000), repeats=7) -> list[dict]:
     return rows
 
 
+def _empty_operator(torch, bands: int):
+    """Y(xyz) as a custom operator that computes nothing: uninitialised (N, L*L) values, whose
+    backward is an equally empty vjp (N, 3), whose backward is empty too (what shh_kernels.torch's
+    products cost with the kernels taken out)."""
+    size = bands * bands
+
+    class EmptyVjp(torch.autograd.Function):
+        @staticmethod
+        def forward(ctx, xyz, cot):
+            ctx.save_for_backward(xyz, cot)
+            return xyz.new_empty((xyz.shape[0], 3))
+
+        @staticmethod
+        def backward(ctx, grad):
+            xyz, cot = ctx.saved_tensors
+            return (xyz.new_empty(xyz.shape) if ctx.needs_input_grad[0] else None,
+                    cot.new_empty(cot.shape) if ctx.needs_input_grad[1] else None)
+
+    class EmptyValues(torch.autograd.Function):
+        @staticmethod
+        def forward(ctx, xyz):
+            ctx.save_for_backward(xyz)
+            return xyz.new_empty((xyz.shape[0], size))
+
+        @staticmethod
+        def backward(ctx, grad):
+            xyz, = ctx.saved_tensors
+            return EmptyVjp.apply(xyz, grad)
+
+    return lambda xyz: EmptyValues.apply(xyz) if xyz.requires_grad and torch.is_grad_enabled() else \
+        xyz.new_empty((xyz.shape[0], size))
+
+
 def torch_rows(bands_list, sizes, dtypes, repeats, seconds=0.5) -> list[dict]:
     import torch
     torch.set_num_threads(1)
@@ -105,7 +141,8 @@ def torch_rows(bands_list, sizes, dtypes, repeats, seconds=0.5) -> list[dict]:
                 xyz = torch.tensor(_directions(n, 2, np.float64), dtype=dtype)
                 timing = {}
                 for lib, module in (("shh", ours.SphericalHarmonics(b - 1, condon_shortley=False, threads=1)),
-                                    ("sphericart", peer.SphericalHarmonics(b - 1))):
+                                    ("sphericart", peer.SphericalHarmonics(b - 1)),
+                                    ("empty", _empty_operator(torch, b))):
                     def forward():
                         with torch.no_grad():
                             module(xyz)
@@ -124,7 +161,8 @@ def torch_rows(bands_list, sizes, dtypes, repeats, seconds=0.5) -> list[dict]:
                 for mode in TORCH_MODES:
                     rows.append(dict(framework="torch", mode=mode, bands=b, n=n, dtype=dtype_name,
                                      shh_ns=timing[("shh", mode)] / n * 1e9,
-                                     peer_ns=timing[("sphericart", mode)] / n * 1e9))
+                                     peer_ns=timing[("sphericart", mode)] / n * 1e9,
+                                     empty_ns=timing[("empty", mode)] / n * 1e9))
     return rows
 
 

@@ -548,11 +548,18 @@ def _ml_section(result) -> list[str]:
             continue
         lines += ["", f"### {framework} vs {peer} (target: {FRAMEWORK_TARGET:g}x from forward + backward up at "
                   f"L = {', '.join(map(str, FRAMEWORK_TARGET_BANDS))}, {FORWARD_TARGET:g}x forward)", "", modes + ".", "",
-                  f"| mode | L | N | dtype | shh ns/pt | {peer} ns/pt | speed-up | target | met |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  f"| mode | L | N | dtype | shh ns/pt | {peer} ns/pt | speed-up | target | met |"
+                  + (" empty operator ns/pt | most a library can gain |" if any("empty_ns" in r for r in mine) else ""),
+                  "|---|---|---|---|---|---|---|---|---|" + ("---|---|" if any("empty_ns" in r for r in mine) else "")]
+        if any("empty_ns" in r for r in mine):
+            lines[-2:-2] = [f"The empty operator is {framework}'s own cost of the call: the same loss and modes on a "
+                            "custom operator that computes nothing (derive/bench/ml.py). No library can be more than "
+                            f"{peer} / empty times faster than {peer}; where that is under the target, the target "
+                            "cannot be met at that size.", ""]
         for r in sorted(mine, key=lambda r: (r["dtype"], r["n"], r["bands"], r["mode"])):
             target = "—" if r["target"] is None else f"{r['target']:g}x"
             met = "—" if r["met"] is None else _yes(r["met"])
+            empty = (f" {_g(r['empty_ns'])} | {r['peer_ns'] / r['empty_ns']:.2f}x |" if "empty_ns" in r else "")
             lines.append(f"| {r['mode']} | {r['bands']} | {r['n']:,} | {r['dtype']} | {_g(r['shh_ns'])} | "
-                         f"{_g(r['peer_ns'])} | {r['ratio']:.2f}x | {target} | {met} |")
+                         f"{_g(r['peer_ns'])} | {r['ratio']:.2f}x | {target} | {met} |" + empty)
     return lines

@@ -6,8 +6,8 @@
 //
 // Compiled by pip install into shared libraries (shh_kernels/kernels, shh_kernels._native_build):
 // without -DSHH_NATIVE_LEVEL, everything of L = 16 in one library; -DSHH_NATIVE_LEVEL=0, 1 or
-// 2 builds only that level's slots (values; gradients; Hessians full and packed), in both
-// precisions; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level
+// 2 builds only that level's slots (values; gradients and the vjp and jvp products; Hessians full and
+// packed and the hvp product), in both precisions; -DSHH_NATIVE_LEVEL=3 only the lighting kernel (shh::light_sum, double, every level
 // and Hessian form) with the grid builder and lookup.
 #define SHH_MAX_BANDS 16
 #include <chrono>
@@ -18,6 +18,7 @@
 #include "shh_grid_lookup.hpp"
 #include "shh_lighting.hpp"
 #include "shh_native_abi.h"
+#include "shh_products.hpp"
 
 namespace {
 
@@ -36,6 +37,19 @@ std::size_t hessian(const T* xyz, std::size_t n, T* ylm, T* grad, T* hess) {
 template <typename T>
 std::size_t hessian_packed(const T* xyz, std::size_t n, T* ylm, T* grad, T* hess) {
     return shh::sh_hessian_packed_normalized_batch<16, T>(xyz, n, ylm, grad, hess);
+}
+
+template <typename T>
+std::size_t vjp(const T* xyz, std::size_t n, const T* cot, const T*, T* out, T*) {
+    return shh::sh_vjp<16, T>(xyz, n, cot, out);
+}
+template <typename T>
+std::size_t jvp(const T* xyz, std::size_t n, const T*, const T* tangent, T* out, T*) {
+    return shh::sh_jvp<16, T>(xyz, n, tangent, out);
+}
+template <typename T>
+std::size_t hvp(const T* xyz, std::size_t n, const T* cot, const T* tangent, T* out, T* extra) {
+    return shh::sh_hvp<16, T>(xyz, n, cot, tangent, out, extra);
 }
 
 #if !defined(SHH_NATIVE_LEVEL)
@@ -58,6 +72,17 @@ std::size_t hessian_packed(const T* xyz, std::size_t n, T* ylm, T* grad, T* hess
 #define SHH_NATIVE_HESSIAN_OF(T) &hessian<T>, &hessian_packed<T>
 #else
 #define SHH_NATIVE_HESSIAN_OF(T) nullptr, nullptr
+#endif
+
+#if SHH_NATIVE_WANTS(1)
+#define SHH_NATIVE_FIRST_PRODUCTS_OF(T) &vjp<T>, &jvp<T>
+#else
+#define SHH_NATIVE_FIRST_PRODUCTS_OF(T) nullptr, nullptr
+#endif
+#if SHH_NATIVE_WANTS(2)
+#define SHH_NATIVE_PRODUCTS_OF(T) {SHH_NATIVE_FIRST_PRODUCTS_OF(T), &hvp<T>}
+#else
+#define SHH_NATIVE_PRODUCTS_OF(T) {SHH_NATIVE_FIRST_PRODUCTS_OF(T), nullptr}
 #endif
 
 #if SHH_NATIVE_WANTS(3)
@@ -158,7 +183,8 @@ int grid_shade(const shh_native_grid_view* v, const double* geometry, const std:
 #define SHH_NATIVE_F64 SHH_NATIVE_SLOTS_OF(double)
 #define SHH_NATIVE_F32 SHH_NATIVE_SLOTS_OF(float)
 
-const shh_native_kernels table = {16, SHH_NATIVE_F64, SHH_NATIVE_F32, SHH_NATIVE_LIGHTS, SHH_NATIVE_GRID};
+const shh_native_kernels table = {16, SHH_NATIVE_F64, SHH_NATIVE_F32, SHH_NATIVE_LIGHTS, SHH_NATIVE_GRID,
+                                 SHH_NATIVE_PRODUCTS_OF(double), SHH_NATIVE_PRODUCTS_OF(float)};
 
 }  // namespace
 

@@ -37,6 +37,9 @@ constexpr int max_bands = 16;
 std::atomic<shh_native_f64> kernels_f64[max_bands + 1][SHH_NATIVE_SLOTS];
 std::atomic<shh_native_f32> kernels_f32[max_bands + 1][SHH_NATIVE_SLOTS];
 
+std::atomic<shh_native_product_f64> products_f64[max_bands + 1][SHH_NATIVE_PRODUCT_SLOTS];
+std::atomic<shh_native_product_f32> products_f32[max_bands + 1][SHH_NATIVE_PRODUCT_SLOTS];
+
 std::atomic<shh_native_light> lights[max_bands + 1][SHH_NATIVE_LIGHT_SLOTS];
 std::atomic<shh_native_grid_build> grid_builders[max_bands + 1];
 std::atomic<shh_native_grid_release> grid_releases[max_bands + 1];
@@ -49,6 +52,10 @@ void add_table(const shh_native_kernels* table) {
     for (int s = 0; s < SHH_NATIVE_SLOTS; ++s) {
         if (table->f64[s]) kernels_f64[table->bands][s].store(table->f64[s]);
         if (table->f32[s]) kernels_f32[table->bands][s].store(table->f32[s]);
+    }
+    for (int s = 0; s < SHH_NATIVE_PRODUCT_SLOTS; ++s) {
+        if (table->product_f64[s]) products_f64[table->bands][s].store(table->product_f64[s]);
+        if (table->product_f32[s]) products_f32[table->bands][s].store(table->product_f32[s]);
     }
     for (int s = 0; s < SHH_NATIVE_LIGHT_SLOTS; ++s)
         if (table->light[s]) lights[table->bands][s].store(table->light[s]);
@@ -462,6 +469,69 @@ py::tuple contract_typed(const py::array& xyz_array, int slot, bool normalize, b
                 }
         }
         return flagged;
+    });
+    return arrays;
+}
+
+// The Jacobian products (shh_products.hpp) of Y(v/|v|) at the rows of xyz: `kind` 0 vjp (cot (n, L*L)
+// -> (n, 3)), 1 jvp (tangent (n, 3) -> (n, L*L)), 2 hvp (cot, tangent -> (hvp (n, 3), vjp (n, 3))).
+// cot and tangent are C-contiguous arrays of the dtype of xyz (shh_kernels.native.product_arrays
+// converts anything else); flip_odd_m: they and the outputs are in the other Condon-Shortley
+// convention (cot's odd orders negated going in, jvp's coming out).
+template <typename T>
+py::tuple product_typed(const py::array& xyz_array, int bands, int kind, py::handle cot_object,
+                        py::handle tangent_object, bool normalize, bool flip_odd_m, int threads) {
+    const std::size_t n = std::size_t(xyz_array.shape(0)), size = std::size_t(bands) * bands;
+    const bool wants_cot = kind != SHH_NATIVE_JVP, wants_tangent = kind != SHH_NATIVE_VJP;
+    const py::array cot_array = wants_cot ? py::cast<py::array>(cot_object) : py::array();
+    const py::array tangent_array = wants_tangent ? py::cast<py::array>(tangent_object) : py::array();
+    const T* cot = wants_cot ? input<T>(cot_array, n * size, "cot") : nullptr;
+    const T* tangent = wants_tangent ? input<T>(tangent_array, n * 3, "tangent") : nullptr;
+    if ((wants_cot && (cot_array.ndim() != 2 || std::size_t(cot_array.shape(1)) != size)) ||
+        (wants_tangent && (tangent_array.ndim() != 2 || tangent_array.shape(1) != 3)))
+        throw py::value_error("shh_native: cot must have shape (N, L*L) and tangent (N, 3)");
+    auto fn = sizeof(T) == 8 ? (void*)products_f64[bands][kind].load() : (void*)products_f32[bands][kind].load();
+    if (!fn) {
+        runtime("ensure")(bands, int(kind == SHH_NATIVE_HVP ? SHH_NATIVE_HESSIAN : SHH_NATIVE_GRAD), xyz_array.dtype());
+        fn = sizeof(T) == 8 ? (void*)products_f64[bands][kind].load() : (void*)products_f32[bands][kind].load();
+        if (!fn) throw std::runtime_error("shh_native: no Jacobian products for " + std::to_string(bands) +
+                                          " bands (generated without shh_products.hpp)");
+    }
+    using Product = std::size_t (*)(const T*, std::size_t, const T*, const T*, T*, T*);
+    const auto product = reinterpret_cast<Product>(fn);
+    const py::ssize_t N = py::ssize_t(n);
+    py::tuple arrays;
+    if (kind == SHH_NATIVE_HVP)
+        arrays = py::make_tuple(py::array_t<T>(Shape{N, 3}), py::array_t<T>(Shape{N, 3}));
+    else
+        arrays = py::make_tuple(py::array_t<T>(kind == SHH_NATIVE_JVP ? Shape{N, py::ssize_t(size)} : Shape{N, 3}));
+    T *out = data_of<T>(arrays, 0), *extra = kind == SHH_NATIVE_HVP ? data_of<T>(arrays, 1) : nullptr;
+    const T* xyz = static_cast<const T*>(xyz_array.data());
+    std::vector<T> sign;
+    if (flip_odd_m)
+        for (int l = 0; l < bands; ++l)
+            for (int m = -l; m <= l; ++m) sign.push_back((m & 1) ? T(-1) : T(1));
+    run_checked(xyz, n, normalize, false, threads, [&](std::size_t begin, std::size_t end) {
+        if (!flip_odd_m || !wants_cot) {
+            const std::size_t count = product(xyz + 3 * begin, end - begin, cot ? cot + begin * size : nullptr,
+                                              tangent ? tangent + 3 * begin : nullptr,
+                                              out + begin * (kind == SHH_NATIVE_JVP ? size : 3),
+                                              extra ? extra + 3 * begin : nullptr);
+            if (flip_odd_m) flip_rows(out, begin, end, bands, 1);
+            return count;
+        }
+        // the cotangents in the generated convention, a block of points at a time
+        constexpr std::size_t chunk = 256;
+        std::vector<T> flipped(chunk * size);
+        std::size_t count = 0;
+        for (std::size_t p0 = begin; p0 < end; p0 += chunk) {
+            const std::size_t m = std::min(chunk, end - p0);
+            for (std::size_t j = 0; j < m; ++j)
+                for (std::size_t i = 0; i < size; ++i) flipped[j * size + i] = cot[(p0 + j) * size + i] * sign[i];
+            count += product(xyz + 3 * p0, m, flipped.data(), tangent ? tangent + 3 * p0 : nullptr, out + 3 * p0,
+                             extra ? extra + 3 * p0 : nullptr);
+        }
+        return count;
     });
     return arrays;
 }
@@ -991,6 +1061,18 @@ PYBIND11_MODULE(shh_native, module) {
         return evaluate_typed<float>(points, b, slot, normalize, flip_odd_m, t, out);
     }, py::arg("xyz"), py::arg("bands"), py::arg("slot"), py::arg("normalize"), py::arg("flip_odd_m"),
        py::arg("threads"), py::arg("out"));
+    // shh_kernels.sh_vjp / sh_jvp / sh_hvp: the Jacobian products, (vjp,), (jvp,) or (hvp, vjp)
+    module.def("product", [](py::handle xyz, py::handle bands, int kind, py::handle cot, py::handle tangent,
+                             bool normalize, bool flip_odd_m, py::handle threads) {
+        const int b = int_argument(bands, 1, max_bands, "check_bands");
+        const int t = int_argument(threads, 0, std::numeric_limits<int>::max(), "check_threads");
+        if (kind < 0 || kind >= SHH_NATIVE_PRODUCT_SLOTS) throw py::value_error("shh_native: no product " + std::to_string(kind));
+        const py::array points = points_argument(xyz);
+        if (py::isinstance<py::array_t<double>>(points))
+            return product_typed<double>(points, b, kind, cot, tangent, normalize, flip_odd_m, t);
+        return product_typed<float>(points, b, kind, cot, tangent, normalize, flip_odd_m, t);
+    }, py::arg("xyz"), py::arg("bands"), py::arg("kind"), py::arg("cot"), py::arg("tangent"), py::arg("normalize"),
+       py::arg("flip_odd_m"), py::arg("threads"));
     // shh_kernels.sh_contract / sh_grad_contract / sh_hessian_contract: (f[, grad[, hess]])
     module.def("contract", [](py::handle xyz, py::handle coeffs, int slot, bool normalize, bool flip_odd_m,
                               py::handle threads, py::handle out) {

@@ -25,6 +25,17 @@ typedef std::size_t (*shh_native_f32)(const float* xyz, std::size_t n, float* yl
 // Slots of the tables: value, grad, hessian (full), hessian (packed).
 enum { SHH_NATIVE_VALUE = 0, SHH_NATIVE_GRAD = 1, SHH_NATIVE_HESSIAN = 2, SHH_NATIVE_HESSIAN_PACKED = 3, SHH_NATIVE_SLOTS = 4 };
 
+// The Jacobian products (shh_products.hpp), AoS, any non-zero rows (of Y(v/|v|)); L*L = N:
+//   vjp: cot (n, N)               -> out (n, 3) = sum_i cot_i dY_i,   extra: null
+//   jvp: tangent (n, 3)           -> out (n, N) = sum_a tangent_a d_a Y_i, extra: null
+//   hvp: cot (n, N), tangent (n, 3) -> out (n, 3) = sum_i cot_i H_i tangent, extra (n, 3) = the vjp
+// Return the rows whose point was zero, NaN or Inf (NaN in their outputs).
+typedef std::size_t (*shh_native_product_f64)(const double* xyz, std::size_t n, const double* cot,
+                                              const double* tangent, double* out, double* extra);
+typedef std::size_t (*shh_native_product_f32)(const float* xyz, std::size_t n, const float* cot, const float* tangent,
+                                              float* out, float* extra);
+enum { SHH_NATIVE_VJP = 0, SHH_NATIVE_JVP = 1, SHH_NATIVE_HVP = 2, SHH_NATIVE_PRODUCT_SLOTS = 3 };
+
 // The lighting kernel (shh::light_sum, shh_lighting.hpp), double: sums over lights of their SH
 // coefficients (and gradients, Hessians in the receiver) at points; returns the included pairs
 // with the point inside or on the light (left out; *first_bad = p * n_lights + j of the first).
@@ -96,6 +107,8 @@ struct shh_native_kernels {
     shh_native_grid_release grid_release;
     shh_native_grid_time grid_time;
     shh_native_grid_shade grid_shade;
+    shh_native_product_f64 product_f64[SHH_NATIVE_PRODUCT_SLOTS];  // null where a build left them out
+    shh_native_product_f32 product_f32[SHH_NATIVE_PRODUCT_SLOTS];
 };
 
 typedef const shh_native_kernels* (*shh_native_table_function)(void);

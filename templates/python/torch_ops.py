@@ -14,9 +14,15 @@ The operators (``torch.library``, namespace ``shh``; ``torch.compile`` and ``tor
 * ``torch.ops.shh.spherical_harmonics_with_gradients(...)`` -> (Y, dY (N, L*L, 3))
 * ``torch.ops.shh.spherical_harmonics_with_hessians(...)`` -> (Y, dY, d2Y (N, L*L, 3, 3))
 
-with ``bands`` = L = l_max + 1.  Autograd: the backward of Y runs the gradient kernel, the backward of
-dY (so the double backward of Y) runs the Hessian kernel; third derivatives are not implemented (an
-error says so).  CPU, float32 and float64; ``threads`` 0 means ``torch.get_num_threads()``.
+* ``torch.ops.shh.spherical_harmonics_vjp(xyz, cot, bands, ...)`` -> sum_i cot_i dY_i (N, 3)
+* ``torch.ops.shh.spherical_harmonics_jvp(xyz, tangent, bands, ...)`` -> sum_a tangent_a d_a Y (N, L*L)
+* ``torch.ops.shh.spherical_harmonics_hvp(xyz, cot, tangent, bands, ...)`` -> (sum_i cot_i H_i tangent, vjp)
+
+with ``bands`` = L = l_max + 1.  Autograd: the backward of Y is the vjp, whose backward is the hvp (in
+xyz) and the jvp (in the cotangent): the compiled Jacobian products (shh_products.hpp), which write no
+row of the (N, L*L, 3) gradients or (N, L*L, 3, 3) Hessians.  The backward of dY (an output of
+``spherical_harmonics_with_gradients``) runs the Hessian kernel.  Third derivatives are not
+implemented (an error says so).  CPU, float32 and float64; ``threads`` 0 means ``torch.get_num_threads()``.
 
 ``SphericalHarmonics`` and ``SolidHarmonics`` are drop-ins for sphericart.torch's: the same
 constructor (``l_max``), ``forward``/``compute``, ``compute_with_gradients`` and
@@ -36,9 +42,7 @@ MAX_BANDS = native.MAX_BANDS
 _SLOT = {"value": 0, "grad": 1, "hessian": 2}
 
 
-def _run(level: str, xyz: torch.Tensor, bands: int, normalized: bool, condon_shortley: bool, threads: int):
-    """The compiled kernels of ``level`` on xyz (checked by the extension; the error of a bad
-    argument names it), into new tensors."""
+def _run_checks(xyz: torch.Tensor) -> None:
     if xyz.device.type != "cpu":
         raise ValueError(f"shh_kernels.torch runs on the CPU; xyz is on {xyz.device}")
     if xyz.dtype not in (torch.float32, torch.float64):
@@ -47,6 +51,12 @@ def _run(level: str, xyz: torch.Tensor, bands: int, normalized: bool, condon_sho
         raise ValueError(f"xyz must have shape (N, 3), got {tuple(xyz.shape)}")
     if native._extension is None:
         raise RuntimeError(f"shh_kernels.torch needs the compiled extension shh_native ({native.IMPORT_ERROR})")
+
+
+def _run(level: str, xyz: torch.Tensor, bands: int, normalized: bool, condon_shortley: bool, threads: int):
+    """The compiled kernels of ``level`` on xyz (checked by the extension; the error of a bad
+    argument names it), into new tensors."""
+    _run_checks(xyz)
     arrays = native._extension.evaluate(xyz.detach().numpy(), bands, _SLOT[level], normalized,
                                         condon_shortley != GENERATED_CONDON_SHORTLEY,
                                         threads or torch.get_num_threads(), None)
@@ -58,10 +68,14 @@ def _run(level: str, xyz: torch.Tensor, bands: int, normalized: bool, condon_sho
 # with it triton) on their first call: in a process where Mesa's llvmpipe has loaded its LLVM, that
 # import crashes (two LLVMs), and a plain kernel needs none of it.
 _library = torch.library.Library("shh", "DEF")
-_ARGUMENTS = "Tensor xyz, int bands, bool normalized=True, bool condon_shortley=True, int threads=0"
+_OPTIONS = "int bands, bool normalized=True, bool condon_shortley=True, int threads=0"
+_ARGUMENTS = "Tensor xyz, " + _OPTIONS
 _library.define(f"spherical_harmonics({_ARGUMENTS}) -> Tensor")
 _library.define(f"spherical_harmonics_with_gradients({_ARGUMENTS}) -> (Tensor, Tensor)")
 _library.define(f"spherical_harmonics_with_hessians({_ARGUMENTS}) -> (Tensor, Tensor, Tensor)")
+_library.define(f"spherical_harmonics_vjp(Tensor xyz, Tensor cot, {_OPTIONS}) -> Tensor")
+_library.define(f"spherical_harmonics_jvp(Tensor xyz, Tensor tangent, {_OPTIONS}) -> Tensor")
+_library.define(f"spherical_harmonics_hvp(Tensor xyz, Tensor cot, Tensor tangent, {_OPTIONS}) -> (Tensor, Tensor)")
 
 
 def spherical_harmonics(xyz: torch.Tensor, bands: int, normalized: bool = True, condon_shortley: bool = True,
@@ -83,7 +97,42 @@ def spherical_harmonics_with_hessians(xyz: torch.Tensor, bands: int, normalized:
     return _run("hessian", xyz, bands, normalized, condon_shortley, threads)
 
 
-for _kernel in (spherical_harmonics, spherical_harmonics_with_gradients, spherical_harmonics_with_hessians):
+_PRODUCTS = {"vjp": 0, "jvp": 1, "hvp": 2}
+
+
+def _product(kind: str, xyz: torch.Tensor, cot, tangent, bands: int, normalized: bool, condon_shortley: bool,
+             threads: int):
+    """The compiled Jacobian product ``kind`` (vjp, jvp, hvp) at xyz, into new tensors."""
+    _run_checks(xyz)
+    array = lambda t: None if t is None else t.detach().to(xyz.dtype).contiguous().numpy()
+    arrays = native._extension.product(xyz.detach().numpy(), bands, _PRODUCTS[kind], array(cot), array(tangent),
+                                       normalized, condon_shortley != GENERATED_CONDON_SHORTLEY,
+                                       threads or torch.get_num_threads())
+    return tuple(map(torch.from_numpy, arrays))
+
+
+def spherical_harmonics_vjp(xyz: torch.Tensor, cot: torch.Tensor, bands: int, normalized: bool = True,
+                            condon_shortley: bool = True, threads: int = 0) -> torch.Tensor:
+    """sum_i cot[n, i] dY_i/dx (N, 3): the backward of Y, without the gradients' rows."""
+    return _product("vjp", xyz, cot, None, bands, normalized, condon_shortley, threads)[0]
+
+
+def spherical_harmonics_jvp(xyz: torch.Tensor, tangent: torch.Tensor, bands: int, normalized: bool = True,
+                            condon_shortley: bool = True, threads: int = 0) -> torch.Tensor:
+    """sum_a tangent[n, a] dY_i/dx_a (N, L*L)."""
+    return _product("jvp", xyz, None, tangent, bands, normalized, condon_shortley, threads)[0]
+
+
+def spherical_harmonics_hvp(xyz: torch.Tensor, cot: torch.Tensor, tangent: torch.Tensor, bands: int,
+                            normalized: bool = True, condon_shortley: bool = True,
+                            threads: int = 0) -> Tuple[torch.Tensor, torch.Tensor]:
+    """(sum_i cot[n, i] d2Y_i/dx dx . tangent[n] (N, 3), the vjp (N, 3)), without the Hessians' rows."""
+    hvp, vjp = _product("hvp", xyz, cot, tangent, bands, normalized, condon_shortley, threads)
+    return hvp, vjp
+
+
+for _kernel in (spherical_harmonics, spherical_harmonics_with_gradients, spherical_harmonics_with_hessians,
+                spherical_harmonics_vjp, spherical_harmonics_jvp, spherical_harmonics_hvp):
     _library.impl(_kernel.__name__, _kernel, "CPU")
 
 
@@ -106,6 +155,21 @@ def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
 @torch.library.register_fake("shh::spherical_harmonics_with_hessians", lib=_library)
 def _(xyz, bands, normalized=True, condon_shortley=True, threads=0):
     return _fake(xyz, bands, ()), _fake(xyz, bands, (3,)), _fake(xyz, bands, (3, 3))
+
+
+@torch.library.register_fake("shh::spherical_harmonics_vjp", lib=_library)
+def _(xyz, cot, bands, normalized=True, condon_shortley=True, threads=0):
+    return xyz.new_empty((xyz.shape[0], 3))
+
+
+@torch.library.register_fake("shh::spherical_harmonics_jvp", lib=_library)
+def _(xyz, tangent, bands, normalized=True, condon_shortley=True, threads=0):
+    return _fake(xyz, bands, ())
+
+
+@torch.library.register_fake("shh::spherical_harmonics_hvp", lib=_library)
+def _(xyz, cot, tangent, bands, normalized=True, condon_shortley=True, threads=0):
+    return xyz.new_empty((xyz.shape[0], 3)), xyz.new_empty((xyz.shape[0], 3))
 
 
 # --- autograd: each level's backward runs the next level's kernel, through an operator that is
@@ -152,8 +216,45 @@ def _third_order(grad_d2y) -> None:
 
 def _backward_values(ctx, grad_y):
     xyz, _ = ctx.saved_tensors
-    dy = torch.ops.shh.spherical_harmonics_with_gradients(xyz, *ctx.options)[1] if grad_y is not None else None
-    return _xyz_gradient(grad_y, dy, None, None), None, None, None, None
+    grad = torch.ops.shh.spherical_harmonics_vjp(xyz, grad_y, *ctx.options) if grad_y is not None else None
+    return grad, None, None, None, None
+
+
+def _save_product(ctx, inputs, output):
+    ctx.options = tuple(inputs[-4:])
+    ctx.set_materialize_grads(False)
+    ctx.save_for_backward(*inputs[:-4])
+
+
+def _backward_vjp(ctx, grad_vjp):
+    """vjp = sum_i cot_i dY_i: its gradient in xyz is sum_i cot_i H_i grad_vjp (the hvp), in cot
+    sum_a grad_vjp_a d_a Y (the jvp)."""
+    xyz, cot = ctx.saved_tensors
+    if grad_vjp is None:
+        return None, None, None, None, None, None
+    grad_xyz = torch.ops.shh.spherical_harmonics_hvp(xyz, cot, grad_vjp, *ctx.options)[0] \
+        if ctx.needs_input_grad[0] else None
+    grad_cot = torch.ops.shh.spherical_harmonics_jvp(xyz, grad_vjp, *ctx.options) if ctx.needs_input_grad[1] else None
+    return grad_xyz, grad_cot, None, None, None, None
+
+
+def _backward_jvp(ctx, grad_jvp):
+    """jvp_i = sum_a tangent_a d_a Y_i: its gradient in xyz is sum_i grad_jvp_i H_i tangent, in the
+    tangent sum_i grad_jvp_i dY_i (the vjp)."""
+    xyz, tangent = ctx.saved_tensors
+    if grad_jvp is None:
+        return None, None, None, None, None, None
+    grad_xyz = torch.ops.shh.spherical_harmonics_hvp(xyz, grad_jvp, tangent, *ctx.options)[0] \
+        if ctx.needs_input_grad[0] else None
+    grad_tangent = torch.ops.shh.spherical_harmonics_vjp(xyz, grad_jvp, *ctx.options) if ctx.needs_input_grad[1] else None
+    return grad_xyz, grad_tangent, None, None, None, None
+
+
+def _backward_hvp(ctx, grad_hvp, grad_vjp):
+    if grad_hvp is not None or grad_vjp is not None:
+        raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
+                                  "of their Hessian-vector product) are not implemented")
+    return None, None, None, None, None, None, None
 
 
 def _backward_gradients(ctx, grad_y, grad_dy):
@@ -173,11 +274,77 @@ torch.library.register_autograd("shh::spherical_harmonics_with_gradients", _back
                                 lib=_library)
 torch.library.register_autograd("shh::spherical_harmonics_with_hessians", _backward_hessians, setup_context=_save,
                                 lib=_library)
+for _name, _backward in (("vjp", _backward_vjp), ("jvp", _backward_jvp), ("hvp", _backward_hvp)):
+    torch.library.register_autograd(f"shh::spherical_harmonics_{_name}", _backward, setup_context=_save_product,
+                                    lib=_library)
 
 
 # --- the eager path of the drop-ins: the same kernels and derivatives through torch.autograd.Function,
 # without the dispatcher's Python-kernel round trip (about 17 µs a call here); torch.compile and
 # torch.jit.script take the operators above
+
+class _Values(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, xyz, bands: int, condon_shortley: bool, threads: int):
+        ctx.options = (bands, condon_shortley, threads)
+        ctx.save_for_backward(xyz)
+        return _run("value", xyz, bands, True, condon_shortley, threads)[0]
+
+    @staticmethod
+    def backward(ctx, grad_y):
+        xyz, = ctx.saved_tensors
+        if not torch.is_grad_enabled():   # no graph to build (no create_graph): the product alone
+            return _product("vjp", xyz, grad_y, None, ctx.options[0], True, *ctx.options[1:])[0], None, None, None
+        return _Vjp.apply(xyz, grad_y, *ctx.options), None, None, None
+
+
+class _Vjp(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, xyz, cot, bands: int, condon_shortley: bool, threads: int):
+        ctx.options = (bands, condon_shortley, threads)
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(xyz, cot)
+        return _product("vjp", xyz, cot, None, bands, True, condon_shortley, threads)[0]
+
+    @staticmethod
+    def backward(ctx, grad_vjp):
+        xyz, cot = ctx.saved_tensors
+        if grad_vjp is None:
+            return None, None, None, None, None
+        grad_xyz = _Hvp.apply(xyz, cot, grad_vjp, *ctx.options) if ctx.needs_input_grad[0] else None
+        grad_cot = _Jvp.apply(xyz, grad_vjp, *ctx.options) if ctx.needs_input_grad[1] else None
+        return grad_xyz, grad_cot, None, None, None
+
+
+class _Jvp(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, xyz, tangent, bands: int, condon_shortley: bool, threads: int):
+        ctx.options = (bands, condon_shortley, threads)
+        ctx.set_materialize_grads(False)
+        ctx.save_for_backward(xyz, tangent)
+        return _product("jvp", xyz, None, tangent, bands, True, condon_shortley, threads)[0]
+
+    @staticmethod
+    def backward(ctx, grad_jvp):
+        xyz, tangent = ctx.saved_tensors
+        if grad_jvp is None:
+            return None, None, None, None, None
+        grad_xyz = _Hvp.apply(xyz, grad_jvp, tangent, *ctx.options) if ctx.needs_input_grad[0] else None
+        grad_tangent = _Vjp.apply(xyz, grad_jvp, *ctx.options) if ctx.needs_input_grad[1] else None
+        return grad_xyz, grad_tangent, None, None, None
+
+
+class _Hvp(torch.autograd.Function):
+    """sum_i cot_i H_i tangent alone (the vjp it comes with is dropped); no backward: third order."""
+    @staticmethod
+    def forward(ctx, xyz, cot, tangent, bands: int, condon_shortley: bool, threads: int):
+        return _product("hvp", xyz, cot, tangent, bands, True, condon_shortley, threads)[0]
+
+    @staticmethod
+    def backward(ctx, grad_hvp):
+        raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
+                                  "of their Hessian-vector product) are not implemented")
+
 
 class _Gradients(torch.autograd.Function):
     @staticmethod
@@ -244,10 +411,7 @@ class SphericalHarmonics(torch.nn.Module):
 
     def _values(self, xyz: torch.Tensor) -> torch.Tensor:
         if torch.jit.is_scripting() or _compiling():
-            if xyz.requires_grad and torch.is_grad_enabled():
-                # values and gradients in one kernel: the backward then only contracts
-                return torch.ops.shh.spherical_harmonics_with_gradients(xyz, self._bands, self._normalized,
-                                                                        self._condon_shortley, self._threads)[0]
+            # the backward is the operator's vjp (no gradient rows are written, in the forward or after)
             return torch.ops.shh.spherical_harmonics(xyz, self._bands, self._normalized, self._condon_shortley,
                                                      self._threads)
         return self._eager(xyz, 0)[0]
@@ -257,8 +421,10 @@ class SphericalHarmonics(torch.nn.Module):
         """The eager path: the kernels of ``level`` (0, 1, 2), differentiable as the operators are."""
         if level == 2:
             return list(_Hessians.apply(xyz, self._bands, self._condon_shortley, self._threads))
-        if level == 1 or (xyz.requires_grad and torch.is_grad_enabled()):
+        if level == 1:
             return list(_Gradients.apply(xyz, self._bands, self._condon_shortley, self._threads))
+        if xyz.requires_grad and torch.is_grad_enabled():   # the backward is the vjp, its backward the hvp
+            return [_Values.apply(xyz, self._bands, self._condon_shortley, self._threads)]
         return list(_run("value", xyz, self._bands, True, self._condon_shortley, self._threads))
 
     def compute(self, xyz: torch.Tensor) -> torch.Tensor:

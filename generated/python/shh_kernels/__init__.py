@@ -345,6 +345,66 @@ def sh_hessian_contract(xyz, coeffs, normalize=False, packed=False, *, out=None,
     return _contracted("sh_hessian", xyz, coeffs, normalize, packed, out, threads, backend, condon_shortley)
 
 
+def _product_arrays(xyz, cot, tangent, normalize):
+    """(xyz, bands, cot, tangent) checked for a Jacobian product: cot (N, L*L) and tangent (N, 3) as
+    C-contiguous arrays of xyz's dtype (None where the product takes none)."""
+    xyz = native.points(xyz)
+    n = xyz.shape[0]
+    bands = None
+    if cot is not None:
+        cot = np.asarray(cot)
+        if cot.dtype.kind not in "fiub":
+            raise TypeError(f"cot must be real numbers, got dtype {cot.dtype}")
+        width = cot.shape[-1] if cot.ndim == 2 else 0
+        if cot.ndim != 2 or cot.shape[0] != n or math.isqrt(width) ** 2 != width or width == 0:
+            raise ValueError(f"cot must have shape (N, L*L) with N = {n} (the rows of xyz), got {cot.shape}")
+        bands = native.check_bands(math.isqrt(width))
+        cot = np.ascontiguousarray(cot, dtype=xyz.dtype)
+    if tangent is not None:
+        tangent = np.asarray(tangent)
+        if tangent.dtype.kind not in "fiub":
+            raise TypeError(f"tangent must be real numbers, got dtype {tangent.dtype}")
+        if tangent.shape != (n, 3):
+            raise ValueError(f"tangent must have shape (N, 3) with N = {n} (the rows of xyz), got {tangent.shape}")
+        tangent = np.ascontiguousarray(tangent, dtype=xyz.dtype)
+    return xyz, bands, cot, tangent
+
+
+def _product(kind, xyz, bands, cot, tangent, normalize, threads, backend, condon_shortley):
+    """The Jacobian product ``kind`` (0 vjp, 1 jvp, 2 hvp): compiled (shh_products.hpp, no row of
+    the gradients or Hessians written), or the NumPy kernels' full rows contracted."""
+    flip = condon_shortley != GENERATED_CONDON_SHORTLEY
+    if _native(backend):
+        return native._extension.product(xyz, bands, kind, cot, tangent, bool(normalize), flip, threads)
+    level = sh_hessian if kind == 2 else sh_grad
+    arrays = level(xyz, bands, normalize, threads=threads, backend="numpy", condon_shortley=condon_shortley)
+    if kind == 0:
+        return (np.einsum("ni,nia->na", cot, arrays[1]),)
+    if kind == 1:
+        return (np.einsum("nia,na->ni", arrays[1], tangent),)
+    return np.einsum("ni,niab,nb->na", cot, arrays[2], tangent), np.einsum("ni,nia->na", cot, arrays[1])
+
+
+def sh_vjp(xyz, cot, normalize=False, *, threads=1, backend=None, condon_shortley=True):
+    """The vector-Jacobian product sum_i cot[n, i] dY_i/dx at the rows of xyz: (N, 3), for cot
+    (N, L*L) (L from its width); what a backward pass needs, without the (N, L*L, 3) gradients."""
+    xyz, bands, cot, _ = _product_arrays(xyz, cot, None, normalize)
+    return _product(0, xyz, bands, cot, None, normalize, threads, backend, condon_shortley)[0]
+
+
+def sh_jvp(xyz, tangent, bands, normalize=False, *, threads=1, backend=None, condon_shortley=True):
+    """The Jacobian-vector product sum_a tangent[n, a] dY_i/dx_a: (N, L*L), for tangent (N, 3)."""
+    xyz, _, _, tangent = _product_arrays(xyz, None, tangent, normalize)
+    return _product(1, xyz, native.check_bands(bands), None, tangent, normalize, threads, backend, condon_shortley)[0]
+
+
+def sh_hvp(xyz, cot, tangent, normalize=False, *, threads=1, backend=None, condon_shortley=True):
+    """The Hessian-vector product sum_i cot[n, i] d2Y_i/dx dx . tangent[n] with its vjp: ((N, 3),
+    (N, 3)), for cot (N, L*L) and tangent (N, 3); what a double backward needs, without the Hessians."""
+    xyz, bands, cot, tangent = _product_arrays(xyz, cot, tangent, normalize)
+    return _product(2, xyz, bands, cot, tangent, normalize, threads, backend, condon_shortley)
+
+
 def light_sum(points, centers, radii, radiance, bands, level="value", form="full", active=None, *, threads=1,
               clearance=None, support=None, floor=1.25, backend=None):
     """The SH lighting of spherical lights at ``points`` (n, 3), summed over the lights (centres
