@@ -144,11 +144,15 @@ def test_the_ml_rows_reach_the_report(result):
     for r in ml["overhead"]:
         assert r["kernel_us"] > 0 and r["call_out_us"] > 0 and r["call_new_us"] > 0
     modes = {(r["framework"], r["mode"], r["dtype"], r["bands"]) for r in ml["frameworks"]}
-    assert len(modes) == 2 * 3 * 2 * 2 and not ml.get("missing")
+    # torch's three modes and JAX's four, both dtypes, both band counts
+    assert len(modes) == (3 + 4) * 2 * 2 and not ml.get("missing")
     assert all(r["shh_ns"] > 0 and r["peer_ns"] > 0 for r in ml["frameworks"])
+    # torch's own cost of each call (the empty operator) beside every torch row
+    assert all(r["empty_ns"] > 0 for r in ml["frameworks"] if r["framework"] == "torch")
     text = report.to_markdown(result)
     for heading in ("### Call overhead above the C++ batch (target: at most 2 µs)", "### torch vs sphericart-torch",
-                    "### jax vs sphericart-jax", "### NumPy API vs sphericart's Python API"):
+                    "### jax vs sphericart-jax", "### NumPy API vs sphericart's Python API",
+                    "| empty operator ns/pt | most a library can gain |"):
         assert heading in text, heading
 
 

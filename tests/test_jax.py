@@ -93,3 +93,43 @@ def test_third_derivatives_and_bad_input_are_refused_by_name():
         shh_jax.spherical_harmonics(jnp.ones((2, 4)), 2)
     with pytest.raises(TypeError, match="float32 or float64"):
         shh_jax.spherical_harmonics(jnp.ones((2, 3), dtype=jnp.int32), 2)
+
+
+def test_the_transforms_run_the_jacobian_products_not_the_rows():
+    """jax.grad runs the vjp, the Hessian-vector product (forward over reverse) and jax.hessian the hvp,
+    and none of them the gradient or Hessian kernel (whose custom calls are shh_gradients, shh_hessians)."""
+    xyz = points(7, seed=4)
+    c = jnp.asarray(np.random.default_rng(5).normal(size=25))
+    f = lambda x: jnp.sin(shh_jax.spherical_harmonics(x, 4) @ c).sum()      # not linear in Y
+    v = jnp.asarray(np.random.default_rng(6).normal(size=(7, 3)))
+    hvp = lambda x: jax.jvp(jax.grad(f), (x,), (v,))[1]
+    one = lambda p: jnp.sin(shh_jax.spherical_harmonics(p, 4) @ c)
+    for transform, wanted in ((jax.grad(f), "shh_vjp"), (hvp, "shh_hvp"), (jax.vmap(jax.hessian(one)), "shh_hvp")):
+        text = str(jax.make_jaxpr(transform)(xyz))
+        assert wanted in text
+        assert "shh_gradients" not in text and "shh_hessians" not in text and "shh_jhv" not in text
+    # and they are the rows' figures: the Hessian of f from the written-out rows
+    y, dy, d2y = (np.asarray(a) for a in shh_jax.spherical_harmonics_with_hessians(xyz, 4))
+    s, cs = np.sin(y @ np.asarray(c)), np.cos(y @ np.asarray(c))
+    g = np.einsum("i,nia->na", np.asarray(c), dy)
+    np.testing.assert_allclose(np.asarray(jax.jit(jax.grad(f))(xyz)), cs[:, None] * g, rtol=1e-12, atol=1e-12)
+    hessian = -s[:, None, None] * g[:, :, None] * g[:, None, :] + cs[:, None, None] * np.einsum(
+        "i,niab->nab", np.asarray(c), d2y)
+    np.testing.assert_allclose(np.asarray(jax.jit(hvp)(xyz)), np.einsum("nab,nb->na", hessian, np.asarray(v)),
+                               rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(np.asarray(jax.jit(jax.vmap(jax.hessian(one)))(xyz)), hessian, rtol=1e-11, atol=1e-11)
+    # reverse over reverse: the gradient of a loss on the gradient (a force loss)
+    force_loss = lambda x: jnp.square(jax.grad(f)(x)).sum()
+    text = str(jax.make_jaxpr(jax.grad(force_loss))(xyz))
+    assert "shh_hvp" in text and "shh_hessians" not in text
+    np.testing.assert_allclose(np.asarray(jax.grad(force_loss)(xyz)),
+                               2 * np.einsum("nab,nb->na", hessian, cs[:, None] * g), rtol=1e-11, atol=1e-11)
+
+
+@pytest.mark.parametrize("condon_shortley", (True, False))
+def test_the_product_primitives_pass_check_grads(condon_shortley):
+    xyz = points(3, seed=7)
+    f = lambda x: shh_jax.spherical_harmonics(x, 3, condon_shortley=condon_shortley)
+    check_grads(f, (xyz,), order=2, modes=("fwd", "rev"), atol=1e-6, rtol=1e-6, eps=1e-5)
+    w = jnp.asarray(np.random.default_rng(8).normal(size=16))
+    check_grads(lambda x: jnp.sin(f(x) @ w), (xyz,), order=2, modes=("fwd", "rev"), atol=1e-6, rtol=1e-6, eps=1e-5)

@@ -16,7 +16,8 @@ same points for both libraries.
   torch's own cost of each call: the same loss and modes on an empty custom operator (an
   autograd.Function whose forward, backward and double backward allocate their outputs and compute
   nothing, shaped as shh's), so a library can be at most peer / empty times faster than the peer.
-* JAX: ``jit(f)``, ``jit(grad(f))`` of ``f(xyz) = sum(c Y(xyz))`` and ``jit(vmap(hessian(f1)))`` of the
+* JAX: ``jit(f)``, ``jit(grad(f))`` of ``f(xyz) = sum(c Y(xyz))``, the Hessian-vector product
+  ``jit(jvp(grad(f)))`` (forward over reverse, what force training runs) and ``jit(vmap(hessian(f1)))`` of the
   one-point loss ``f1`` (the per-point Hessians: the Hessian of f over all points is a
   (3N, 3N) block-diagonal matrix, which neither library is for).
 """
@@ -31,7 +32,7 @@ import time
 import numpy as np
 
 TORCH_MODES = ("forward", "forward+backward", "forward+double backward")
-JAX_MODES = ("jit(f)", "jit(grad(f))", "jit(vmap(hessian(f)))")
+JAX_MODES = ("jit(f)", "jit(grad(f))", "jit(jvp(grad(f)))", "jit(vmap(hessian(f)))")
 LEVEL_SLOTS = {"value": 0, "grad": 1, "hessian": 2}
 
 
@@ -182,7 +183,9 @@ def jax_rows(bands_list, sizes, dtypes, repeats, seconds=0.5) -> list[dict]:
                 for lib, sh in (("shh", lambda x: ours.spherical_harmonics(x, b - 1, condon_shortley=False)),
                                 ("sphericart", lambda x: peer.spherical_harmonics(x, b - 1))):
                     f = lambda x, sh=sh: (sh(x) * c).sum()
-                    fns = (jax.jit(sh), jax.jit(jax.grad(f)), jax.jit(jax.vmap(jax.hessian(f))))
+                    tangent = jnp.ones_like(xyz)
+                    hvp = lambda x, f=f: jax.jvp(jax.grad(f), (x,), (tangent,))[1]   # forward over reverse
+                    fns = (jax.jit(sh), jax.jit(jax.grad(f)), jax.jit(hvp), jax.jit(jax.vmap(jax.hessian(f))))
                     for mode, fn in zip(JAX_MODES, fns):
                         timing[(lib, mode)] = _best(lambda fn=fn: jax.block_until_ready(fn(xyz)), repeats, seconds)
                 for mode in JAX_MODES:

@@ -542,6 +542,7 @@ def _ml_section(result) -> list[str]:
                                     "`sum(c Y)` backward; forward+double backward: the force `F = -d sum(c Y)/dx` with "
                                     "create_graph, then `sum(F^2)` backward (the drop-ins, `condon_shortley=False`)"),
                                    ("jax", "sphericart-jax", "`jit(f)` of `Y(xyz)`; `jit(grad(f))` of `f = sum(c Y)`; "
+                                    "`jit(jvp(grad(f)))` its Hessian-vector product (forward over reverse); "
                                     "`jit(vmap(hessian(f1)))` of the one-point loss (the per-point 3x3 Hessians)")):
         mine = [r for r in rows if r["framework"] == framework]
         if not mine:

@@ -859,7 +859,7 @@ py::array row_contract_typed(const py::array& rows, const py::array& columns) {
 
 // --- XLA FFI handlers for shh_kernels.jax (compiled where jaxlib's FFI headers were found at build
 // time: setup.py adds jax.ffi.include_dir()). Each runs one level's kernels on a buffer of points
-// (any leading dimensions, last 3) into Y, dY, d2Y; shh_kernels.jax loads the kernel library before
+// (any leading dimensions, last 3) into Y, dY, d2Y, or the Jacobian products; shh_kernels.jax loads the kernel library before
 // it traces a call, so a handler never compiles or loads anything. Rows that are zero, NaN or Inf
 // are an InvalidArgument error that names them.
 #if defined(SHH_NATIVE_JAX)
@@ -870,24 +870,67 @@ namespace ffi = xla::ffi;
 namespace {
 
 template <typename T>
+ffi::Error jax_bad_rows(const T* xyz, std::size_t n) {
+    const BadRows<T> bad = bad_rows(xyz, n, true);
+    std::string rows;
+    for (std::size_t k = 0; k < bad.invalid.size(); ++k) rows += (k ? ", " : "") + std::to_string(bad.invalid[k]);
+    return ffi::Error::InvalidArgument("shh_kernels.jax: xyz rows [" + rows + (bad.invalid_count > bad.invalid.size() ? ", ..." : "") +
+                                       "] (of the points flattened to (N, 3)) are zero, NaN or Inf; they have no direction");
+}
+
+template <typename T>
 ffi::Error jax_run(int slot, const T* xyz, std::size_t n, std::int64_t bands, bool flip_odd_m, T* ylm, T* grad, T* hess) {
     if (bands < 1 || bands > max_bands) return ffi::Error::InvalidArgument("shh_kernels.jax: bands must be 1 .. 16");
     const auto fn = kernel<T>(int(bands), slot);
     if (!fn) return ffi::Error::Internal("shh_kernels.jax: the kernel library of these bands was not loaded");
     const int gw = grad_width(slot), hw = hess_width(slot);
-    if (fn(xyz, n, ylm, grad, hess)) {
-        const BadRows<T> bad = bad_rows(xyz, n, true);
-        std::string rows;
-        for (std::size_t k = 0; k < bad.invalid.size(); ++k) rows += (k ? ", " : "") + std::to_string(bad.invalid[k]);
-        return ffi::Error::InvalidArgument("shh_kernels.jax: xyz rows [" + rows + (bad.invalid_count > bad.invalid.size() ? ", ..." : "") +
-                                           "] (of the points flattened to (N, 3)) are zero, NaN or Inf; they have no direction");
-    }
+    if (fn(xyz, n, ylm, grad, hess)) return jax_bad_rows(xyz, n);
     if (flip_odd_m) flip_odd_orders(0, n, int(bands), ylm, grad, gw, hess, hw);
+    return ffi::Error::Success();
+}
+
+// The Jacobian products (shh_products.hpp, the table's product slots): kind SHH_NATIVE_VJP (cot ->
+// out (n, 3)), SHH_NATIVE_JVP (tangent -> out (n, L*L)), SHH_NATIVE_HVP (cot, tangent -> out (n, 3),
+// extra (n, 3) the vjp, or null). flip: cot's odd orders are negated going in, the jvp's coming out.
+template <typename T>
+ffi::Error jax_product(int kind, const T* xyz, std::size_t n, std::int64_t bands, bool flip_odd_m, const T* cot,
+                       const T* tangent, T* out, T* extra) {
+    if (bands < 1 || bands > max_bands) return ffi::Error::InvalidArgument("shh_kernels.jax: bands must be 1 .. 16");
+    using Product = std::size_t (*)(const T*, std::size_t, const T*, const T*, T*, T*);
+    const auto fn = reinterpret_cast<Product>(sizeof(T) == 8 ? (void*)products_f64[bands][kind].load()
+                                                             : (void*)products_f32[bands][kind].load());
+    if (!fn) return ffi::Error::Internal("shh_kernels.jax: the Jacobian products of these bands were not loaded");
+    const std::size_t size = std::size_t(bands) * std::size_t(bands);
+    std::vector<T> flipped;
+    if (flip_odd_m && cot) {
+        flipped.assign(cot, cot + n * size);
+        flip_rows(flipped.data(), 0, n, int(bands), 1);
+        cot = flipped.data();
+    }
+    if (fn(xyz, n, cot, tangent, out, extra)) return jax_bad_rows(xyz, n);
+    if (flip_odd_m && kind == SHH_NATIVE_JVP) flip_rows(out, 0, n, int(bands), 1);
     return ffi::Error::Success();
 }
 
 template <ffi::DataType D>
 std::size_t jax_points(const ffi::Buffer<D>& xyz) { return xyz.element_count() / 3; }
+
+template <ffi::DataType D>
+ffi::Error jax_vjp(ffi::Buffer<D> xyz, ffi::Buffer<D> cot, ffi::ResultBuffer<D> out, std::int64_t bands, bool flip) {
+    return jax_product<ffi::NativeType<D>>(SHH_NATIVE_VJP, xyz.typed_data(), jax_points(xyz), bands, flip, cot.typed_data(),
+                                           nullptr, out->typed_data(), nullptr);
+}
+template <ffi::DataType D>
+ffi::Error jax_jvp(ffi::Buffer<D> xyz, ffi::Buffer<D> tangent, ffi::ResultBuffer<D> out, std::int64_t bands, bool flip) {
+    return jax_product<ffi::NativeType<D>>(SHH_NATIVE_JVP, xyz.typed_data(), jax_points(xyz), bands, flip, nullptr,
+                                           tangent.typed_data(), out->typed_data(), nullptr);
+}
+template <ffi::DataType D>
+ffi::Error jax_hvp(ffi::Buffer<D> xyz, ffi::Buffer<D> cot, ffi::Buffer<D> tangent, ffi::ResultBuffer<D> out,
+                   std::int64_t bands, bool flip) {
+    return jax_product<ffi::NativeType<D>>(SHH_NATIVE_HVP, xyz.typed_data(), jax_points(xyz), bands, flip, cot.typed_data(),
+                                           tangent.typed_data(), out->typed_data(), nullptr);
+}
 
 template <ffi::DataType D>
 ffi::Error jax_values(ffi::Buffer<D> xyz, ffi::ResultBuffer<D> y, std::int64_t bands, bool flip) {
@@ -912,6 +955,15 @@ ffi::Error jax_hessians(ffi::Buffer<D> xyz, ffi::ResultBuffer<D> y, ffi::ResultB
                                .Attr<std::int64_t>("bands").Attr<bool>("flip"));                                      \
     XLA_FFI_DEFINE_HANDLER(shh_jax_hessians_##suffix, jax_hessians<D>,                                               \
                            ffi::Ffi::Bind().Arg<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>()         \
+                               .Ret<ffi::Buffer<D>>().Attr<std::int64_t>("bands").Attr<bool>("flip"));          \
+    XLA_FFI_DEFINE_HANDLER(shh_jax_vjp_##suffix, jax_vjp<D>,                                                         \
+                           ffi::Ffi::Bind().Arg<ffi::Buffer<D>>().Arg<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>()         \
+                               .Attr<std::int64_t>("bands").Attr<bool>("flip"));                                      \
+    XLA_FFI_DEFINE_HANDLER(shh_jax_jvp_##suffix, jax_jvp<D>,                                                         \
+                           ffi::Ffi::Bind().Arg<ffi::Buffer<D>>().Arg<ffi::Buffer<D>>().Ret<ffi::Buffer<D>>()         \
+                               .Attr<std::int64_t>("bands").Attr<bool>("flip"));                                      \
+    XLA_FFI_DEFINE_HANDLER(shh_jax_hvp_##suffix, jax_hvp<D>,                                                         \
+                           ffi::Ffi::Bind().Arg<ffi::Buffer<D>>().Arg<ffi::Buffer<D>>().Arg<ffi::Buffer<D>>()         \
                                .Ret<ffi::Buffer<D>>().Attr<std::int64_t>("bands").Attr<bool>("flip"));
 SHH_JAX_HANDLERS(ffi::F64, f64)
 SHH_JAX_HANDLERS(ffi::F32, f32)
@@ -927,6 +979,12 @@ py::dict jax_targets() {
     add("shh_values_f32", shh_jax_values_f32);
     add("shh_gradients_f32", shh_jax_gradients_f32);
     add("shh_hessians_f32", shh_jax_hessians_f32);
+    add("shh_vjp_f64", shh_jax_vjp_f64);
+    add("shh_jvp_f64", shh_jax_jvp_f64);
+    add("shh_hvp_f64", shh_jax_hvp_f64);
+    add("shh_vjp_f32", shh_jax_vjp_f32);
+    add("shh_jvp_f32", shh_jax_jvp_f32);
+    add("shh_hvp_f32", shh_jax_hvp_f32);
     return targets;
 }
 
