@@ -12,6 +12,7 @@
 #define SHH_MAX_BANDS 2
 #include <chrono>
 #include <cstdio>
+#include <vector>
 
 #include "shh.hpp"
 #include "shh_grid.hpp"
@@ -39,17 +40,28 @@ std::size_t hessian_packed(const T* xyz, std::size_t n, T* ylm, T* grad, T* hess
     return shh::sh_hessian_packed_normalized_batch<2, T>(xyz, n, ylm, grad, hess);
 }
 
+// Each product one instantiation of the kernels with its sink (shh::sh_vjp and sh_hvp pick theirs at
+// run time from their optional outputs, which would compile the kernels twice): the vjp alone, the
+// jvp alone, the hvp with its vjp (into a scratch where the caller wants none).
 template <typename T>
 std::size_t vjp(const T* xyz, std::size_t n, const T* cot, const T*, T* out, T*) {
-    return shh::sh_vjp<2, T>(xyz, n, cot, out);
+    using namespace shh;
+    using namespace shh::detail;
+    return products<Kernels, 2, T, want_vjp>(xyz, n, cot, nullptr, nullptr, out, nullptr, nullptr);
 }
 template <typename T>
 std::size_t jvp(const T* xyz, std::size_t n, const T*, const T* tangent, T* out, T*) {
-    return shh::sh_jvp<2, T>(xyz, n, tangent, out);
+    using namespace shh;
+    using namespace shh::detail;
+    return products<Kernels, 2, T, want_jvp>(xyz, n, nullptr, tangent, nullptr, nullptr, out, nullptr);
 }
 template <typename T>
 std::size_t hvp(const T* xyz, std::size_t n, const T* cot, const T* tangent, T* out, T* extra) {
-    return shh::sh_hvp<2, T>(xyz, n, cot, tangent, out, extra);
+    using namespace shh;
+    using namespace shh::detail;
+    std::vector<T> scratch(extra ? 0 : 3 * n);
+    return products<Kernels, 2, T, want_vjp | want_hvp>(xyz, n, cot, tangent, nullptr,
+                                                                 extra ? extra : scratch.data(), nullptr, out);
 }
 
 #if !defined(SHH_NATIVE_LEVEL)
