@@ -172,8 +172,9 @@ def _(xyz, cot, tangent, bands, normalized=True, condon_shortley=True, threads=0
     return xyz.new_empty((xyz.shape[0], 3)), xyz.new_empty((xyz.shape[0], 3))
 
 
-# --- autograd: each level's backward runs the next level's kernel, through an operator that is
-# itself differentiable, so the backward of a backward runs the Hessian kernel
+# --- autograd: Y's backward is the vjp, whose backward is the hvp and the jvp (each an operator with
+# its own backward, so a double backward stays on the products); the backward of dY, an output of
+# spherical_harmonics_with_gradients, runs the Hessian kernel
 
 def _save(ctx, inputs, output):
     xyz, bands, normalized, condon_shortley, threads = inputs
@@ -250,10 +251,14 @@ def _backward_jvp(ctx, grad_jvp):
     return grad_xyz, grad_tangent, None, None, None, None
 
 
+def _third_order_product() -> None:
+    raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
+                              "of their Hessian-vector product) are not implemented")
+
+
 def _backward_hvp(ctx, grad_hvp, grad_vjp):
     if grad_hvp is not None or grad_vjp is not None:
-        raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
-                                  "of their Hessian-vector product) are not implemented")
+        _third_order_product()
     return None, None, None, None, None, None, None
 
 
@@ -342,8 +347,7 @@ class _Hvp(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, grad_hvp):
-        raise NotImplementedError("shh_kernels.torch: third derivatives of the spherical harmonics (the backward "
-                                  "of their Hessian-vector product) are not implemented")
+        _third_order_product()
 
 
 class _Gradients(torch.autograd.Function):

@@ -345,7 +345,7 @@ def sh_hessian_contract(xyz, coeffs, normalize=False, packed=False, *, out=None,
     return _contracted("sh_hessian", xyz, coeffs, normalize, packed, out, threads, backend, condon_shortley)
 
 
-def _product_arrays(xyz, cot, tangent, normalize):
+def _product_arrays(xyz, cot, tangent):
     """(xyz, bands, cot, tangent) checked for a Jacobian product: cot (N, L*L) and tangent (N, 3) as
     C-contiguous arrays of xyz's dtype (None where the product takes none)."""
     xyz = native.points(xyz)
@@ -388,20 +388,20 @@ def _product(kind, xyz, bands, cot, tangent, normalize, threads, backend, condon
 def sh_vjp(xyz, cot, normalize=False, *, threads=1, backend=None, condon_shortley=True):
     """The vector-Jacobian product sum_i cot[n, i] dY_i/dx at the rows of xyz: (N, 3), for cot
     (N, L*L) (L from its width); what a backward pass needs, without the (N, L*L, 3) gradients."""
-    xyz, bands, cot, _ = _product_arrays(xyz, cot, None, normalize)
+    xyz, bands, cot, _ = _product_arrays(xyz, cot, None)
     return _product(0, xyz, bands, cot, None, normalize, threads, backend, condon_shortley)[0]
 
 
 def sh_jvp(xyz, tangent, bands, normalize=False, *, threads=1, backend=None, condon_shortley=True):
     """The Jacobian-vector product sum_a tangent[n, a] dY_i/dx_a: (N, L*L), for tangent (N, 3)."""
-    xyz, _, _, tangent = _product_arrays(xyz, None, tangent, normalize)
+    xyz, _, _, tangent = _product_arrays(xyz, None, tangent)
     return _product(1, xyz, native.check_bands(bands), None, tangent, normalize, threads, backend, condon_shortley)[0]
 
 
 def sh_hvp(xyz, cot, tangent, normalize=False, *, threads=1, backend=None, condon_shortley=True):
     """The Hessian-vector product sum_i cot[n, i] d2Y_i/dx dx . tangent[n] with its vjp: ((N, 3),
     (N, 3)), for cot (N, L*L) and tangent (N, 3); what a double backward needs, without the Hessians."""
-    xyz, bands, cot, tangent = _product_arrays(xyz, cot, tangent, normalize)
+    xyz, bands, cot, tangent = _product_arrays(xyz, cot, tangent)
     return _product(2, xyz, bands, cot, tangent, normalize, threads, backend, condon_shortley)
 
 
